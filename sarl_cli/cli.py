@@ -1,0 +1,165 @@
+"""The ``sarl`` command line: thin commands that turn options into a config and call a stage.
+
+Expected failures (:class:`~sarl_cli.errors.SarlError`) become one line on stderr and a non-zero
+exit code; anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from sarl_cli.console import console, err_console, progress_bar
+from sarl_cli.errors import NotImplementedStageError, SarlError, UsageError
+
+app = typer.Typer(
+    name="sarl",
+    help=(
+        "Learn low-dimensional state and action representations with MDP-homomorphism "
+        "losses, then learn policies in the latent spaces.\n\n"
+        "Stages: collect -> fit-repr -> fit-policy -> plot. Each reads the files the previous "
+        "one wrote; with defaults, `sarl collect --env maze6`, `sarl fit-repr --method jsae-c` "
+        "and `sarl plot pca` chain in a fresh folder."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+_PASS_THROUGH = {"allow_extra_args": True, "ignore_unknown_options": True}
+
+
+def _reports_errors(command):
+    """Turn SarlError into one red line and its exit code, Ctrl-C into exit 130."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except SarlError as exc:
+            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            raise typer.Exit(exc.exit_code) from None
+        except KeyboardInterrupt:
+            err_console.print("[bold red]interrupted[/]; nothing was written")
+            raise typer.Exit(130) from None
+
+    return wrapper
+
+
+def parse_key_values(pairs: list[str] | None, option: str) -> dict[str, Any]:
+    """``["size=6", "goal=[2,3]"]`` -> ``{"size": 6, "goal": [2, 3]}``; values are JSON or text."""
+    parsed: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, raw = pair.partition("=")
+        if not sep or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
+            raise UsageError(f"{option} expects key=value, got {pair!r}")
+        try:
+            parsed[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            parsed[key] = raw
+    return parsed
+
+
+def default_dataset_path(env_name: str) -> Path:
+    """``datasets/<env>.zarr`` relative to the working folder (ids like sarl/Maze-v0 -> Maze-v0)."""
+    return Path("datasets") / f"{env_name.rsplit('/', 1)[-1]}.zarr"
+
+
+@app.command()
+@_reports_errors
+def collect(
+    env: Annotated[
+        str, typer.Option(help="Preset (maze6, maze14, maze5-distractors) or gymnasium id.")
+    ] = "maze6",
+    samples: Annotated[
+        int | None,
+        typer.Option(help="Number of transitions. Default: the preset's recipe size."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of starts, actions and distractors.")] = 0,
+    out: Annotated[
+        Path | None, typer.Option(help="Output store. Default: datasets/<env>.zarr.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing output store.")] = False,
+    env_kwarg: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--env-kwarg",
+            help="Env argument as key=value (JSON values), repeatable, e.g. n_distractors=2.",
+        ),
+    ] = None,
+    n_envs: Annotated[
+        int, typer.Option(help="Envs stepped together; part of what the seed reproduces.")
+    ] = 32,
+) -> None:
+    """Collect transitions of a uniformly random policy into a zarr dataset."""
+    from sarl_cli.data.collect import CollectConfig
+    from sarl_cli.data.collect import collect as run_collect
+    from sarl_cli.envs import resolve_env
+
+    resolved = resolve_env(env, parse_key_values(env_kwarg, "--env-kwarg"))
+    if samples is None:
+        if resolved.preset is None:
+            raise UsageError(f"{env} is not a preset: give --samples")
+        samples = resolved.preset.default_samples
+    out = out if out is not None else default_dataset_path(env)
+    config = CollectConfig(n_samples=samples, seed=seed, n_envs=n_envs)
+    config.validate()
+    with progress_bar() as bar:
+        task = bar.add_task(f"collect {resolved.env_id}", total=samples)
+        attrs = run_collect(resolved, config, out, force, lambda k: bar.advance(task, k))
+    console.print(
+        f"wrote {attrs['n_transitions']} transitions ({attrs['n_episodes']} episodes) "
+        f"of {attrs['env_id']} to {out}",
+        highlight=False,
+    )
+
+
+@app.command()
+@_reports_errors
+def info(path: Annotated[Path, typer.Argument(help="A dataset store (.zarr).")]) -> None:
+    """Print a dataset's metadata after validating it."""
+    from rich.table import Table
+
+    from sarl_cli.data import read_metadata
+
+    attrs = read_metadata(path)
+    table = Table(title=str(path), show_header=False)
+    for key in sorted(attrs):
+        value = attrs[key]
+        table.add_row(key, json.dumps(value) if not isinstance(value, str) else value)
+    console.print(table)
+
+
+def _not_built(stage: str, issue: int) -> None:
+    raise NotImplementedStageError(f"`sarl {stage}` is not built yet (see issue #{issue})")
+
+
+@app.command("fit-repr", context_settings=_PASS_THROUGH)
+@_reports_errors
+def fit_repr(ctx: typer.Context) -> None:
+    """Learn state (and action) representations from a dataset. Not built yet."""
+    _not_built("fit-repr", 3)
+
+
+@app.command("fit-policy", context_settings=_PASS_THROUGH)
+@_reports_errors
+def fit_policy(ctx: typer.Context) -> None:
+    """Learn TD3 or DQN policies on frozen representations, over seeds. Not built yet."""
+    _not_built("fit-policy", 4)
+
+
+@app.command(context_settings=_PASS_THROUGH)
+@_reports_errors
+def plot(ctx: typer.Context) -> None:
+    """Draw PCA of latent spaces and learning curves from saved artifacts. Not built yet."""
+    _not_built("plot", 3)
+
+
+def main() -> None:
+    """Entry point of the ``sarl`` console script."""
+    app()

@@ -1,0 +1,197 @@
+"""Stage 1, ``sarl collect``: uniformly random interaction written to a zarr v3 store.
+
+``n_envs`` mazes (or other batched envs) step together; rows are stored in step-major order
+(step t of every stream, then step t+1), and ``episode`` ids group rows into trajectories. The
+stored ``next_obs`` of a final step is the true last frame, never an auto-reset one. Same env,
+kwargs, seed, size and ``n_envs`` give identical arrays.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import zarr
+from zarr.codecs import ZstdCodec
+
+from sarl_cli.atomic import atomic_output, check_writable
+from sarl_cli.data.schema import SCHEMA_NAME, SCHEMA_VERSION, ContentHasher, field_layout
+from sarl_cli.envs.registry import ResolvedEnv
+from sarl_cli.errors import UsageError
+
+CHUNK_ROWS = 1024
+DEFAULT_N_ENVS = 32
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """What ``sarl collect`` records in the store so a dataset can be regenerated exactly."""
+
+    n_samples: int
+    seed: int = 0
+    n_envs: int = DEFAULT_N_ENVS
+
+    def validate(self) -> None:
+        if self.n_samples <= 0:
+            raise UsageError(f"--samples must be positive, got {self.n_samples}")
+        if self.n_envs <= 0:
+            raise UsageError(f"--n-envs must be positive, got {self.n_envs}")
+
+
+class _ChunkedWriter:
+    """Fills one chunk of rows at a time and compresses full chunks on a background thread."""
+
+    def __init__(self, group: zarr.Group, layout: dict, n_rows: int) -> None:
+        self.layout = layout
+        self.n_rows = n_rows
+        self.hasher = ContentHasher(layout)
+        self.arrays = {
+            name: group.create_array(
+                name,
+                shape=(n_rows, *shape),
+                chunks=(CHUNK_ROWS, *shape),
+                dtype=dtype,
+                compressors=ZstdCodec(level=3),
+            )
+            for name, (dtype, shape) in layout.items()
+        }
+        self._pool = ThreadPoolExecutor(max_workers=1)
+        self._pending: list[Future] = []
+        self._new_buffer()
+        self.written = 0  # rows handed to the buffer so far
+
+    def _new_buffer(self) -> None:
+        self._buf = {
+            name: np.empty((CHUNK_ROWS, *shape), dtype=dtype)
+            for name, (dtype, shape) in self.layout.items()
+        }
+        self._fill = 0
+
+    def add(self, rows: dict[str, np.ndarray]) -> None:
+        """Append rows (all fields, equal length); never more than the store holds."""
+        count = min(len(rows["action"]), self.n_rows - self.written)
+        done = 0
+        while done < count:
+            take = min(count - done, CHUNK_ROWS - self._fill)
+            for name, buf in self._buf.items():
+                buf[self._fill : self._fill + take] = rows[name][done : done + take]
+            self._fill += take
+            done += take
+            if self._fill == CHUNK_ROWS or self.written + done == self.n_rows:
+                self._flush(self.written + done - self._fill)
+        self.written += count
+
+    def _flush(self, start: int) -> None:
+        buf, fill = self._buf, self._fill
+        for name in self.layout:
+            self.hasher.update(name, buf[name][:fill])
+        while len(self._pending) >= 2:  # bound memory: wait for the oldest chunk
+            self._pending.pop(0).result()
+        self._pending.append(self._pool.submit(self._write, buf, start, fill))
+        self._new_buffer()
+
+    def _write(self, buf: dict, start: int, fill: int) -> None:
+        for name, array in self.arrays.items():
+            array[start : start + fill] = buf[name][:fill]
+
+    def close(self) -> str:
+        """Wait for every chunk to land; returns the content fingerprint."""
+        for future in self._pending:
+            future.result()
+        self._pool.shutdown()
+        return self.hasher.hexdigest()
+
+
+def collect(
+    env: ResolvedEnv,
+    config: CollectConfig,
+    out: Path,
+    force: bool = False,
+    on_progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Collect ``config.n_samples`` random transitions of ``env`` into a new store at ``out``.
+
+    Returns the store's attributes. ``on_progress`` is called with the number of new rows.
+    """
+    config.validate()
+    check_writable(out, force)
+    from sarl_cli import __version__
+
+    rng = np.random.default_rng(config.seed)
+    batch = env.make_batched(config.n_envs, rng)
+    state_dim = batch.state().shape[1]
+    layout = field_layout(batch.obs_shape, state_dim)
+    with atomic_output(out, force) as tmp:
+        group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
+        writer = _ChunkedWriter(group, layout, config.n_samples)
+        n_episodes = _run_random_policy(batch, env.max_episode_steps, rng, writer, on_progress)
+        fingerprint = writer.close()
+        attrs = {
+            "schema": SCHEMA_NAME,
+            "schema_version": SCHEMA_VERSION,
+            "env_id": env.env_id,
+            "env_kwargs": env.kwargs,
+            "max_episode_steps": env.max_episode_steps,
+            "seed": config.seed,
+            "n_envs": config.n_envs,
+            "policy": "uniform-random",
+            "n_transitions": config.n_samples,
+            "n_episodes": n_episodes,
+            "n_actions": batch.n_actions,
+            "obs_shape": list(batch.obs_shape),
+            "state_dim": state_dim,
+            "sarl_version": __version__,
+            "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+            "fingerprint": fingerprint,
+            "complete": True,
+        }
+        group.attrs.update(attrs)
+    return attrs
+
+
+def _run_random_policy(batch, max_steps: int, rng, writer: _ChunkedWriter, on_progress) -> int:
+    """Step ``batch`` with uniform actions until the writer is full; returns the episode count."""
+    n = batch.n_envs
+    batch.reset()
+    obs, state = batch.observe(), batch.state()
+    elapsed = np.zeros(n, dtype=np.int64)
+    episode = np.arange(n, dtype=np.int64)
+    next_episode = n
+    last_episode = -1  # ids grow with time, so the largest written id counts the episodes
+    while writer.written < writer.n_rows:
+        action = rng.integers(batch.n_actions, size=n)
+        reward, terminated = batch.step(action)
+        elapsed += 1
+        truncated = (elapsed >= max_steps) & ~terminated
+        next_obs, next_state = batch.observe(), batch.state()
+        before = writer.written
+        writer.add(
+            {
+                "obs": obs,
+                "action": action,
+                "reward": reward,
+                "next_obs": next_obs,
+                "terminated": terminated,
+                "truncated": truncated,
+                "episode": episode,
+                "state": state,
+                "next_state": next_state,
+            }
+        )
+        taken = writer.written - before
+        last_episode = max(last_episode, int(episode[:taken].max()))
+        if on_progress:
+            on_progress(taken)
+        done = terminated | truncated
+        if done.any():
+            batch.reset(done)
+            elapsed[done] = 0
+            episode[done] = next_episode + np.arange(done.sum())
+            next_episode += int(done.sum())
+            next_obs, next_state = batch.observe(), batch.state()
+        obs, state = next_obs, next_state
+    return last_episode + 1

@@ -1,0 +1,217 @@
+"""Grid mazes (the paper's grid-world), implemented once in batched form.
+
+:class:`BatchedMaze` steps many mazes together with array operations; ``sarl collect`` uses it
+directly and the gymnasium class in :mod:`sarl_cli.envs.maze_env` is a one-maze view of it.
+
+Conventions (SPEC §2.1):
+
+- cells are ``(row, col)`` with row 0 at the top; the grid is bounded (moving off it, or into a
+  ``#`` cell, leaves the agent in place);
+- actions 0-3 are N, E, S, W; with 8 actions, 4-7 are NE, SE, SW, NW. A diagonal move only
+  checks its destination cell (it may pass between two walls that touch at a corner);
+- the reward is computed after the move: ``r_reached`` on entering the goal (terminal), else
+  ``-eta * d`` with ``d`` the Manhattan distance from the new cell to the goal divided by the
+  largest such distance over free cells, so ``d`` lies in [0, 1];
+- distractors take one uniformly random step among {stay, N, E, S, W} every env step (a blocked
+  step stays) and never affect the agent or the reward.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sarl_cli.errors import UsageError
+
+#: (d_row, d_col) for each action: N, E, S, W, then the diagonals NE, SE, SW, NW.
+MOVES = np.array([[-1, 0], [0, 1], [1, 0], [0, -1], [-1, 1], [1, 1], [1, -1], [-1, -1]])
+ACTION_NAMES = ("N", "E", "S", "W", "NE", "SE", "SW", "NW")
+#: Distractor moves: stay, N, E, S, W.
+DISTRACTOR_MOVES = np.array([[0, 0], [-1, 0], [0, 1], [1, 0], [0, -1]])
+MAX_DISTRACTORS = 3
+
+
+@dataclass(frozen=True)
+class MazeConfig:
+    """The static description of a maze: its walls, goal, action set, distractors and reward.
+
+    Build it with :meth:`from_kwargs`, which validates the user-facing arguments.
+    """
+
+    walls: np.ndarray  # (N, N) bool, True where a cell is a wall
+    goal: tuple[int, int]
+    n_actions: int = 4
+    n_distractors: int = 0
+    r_reached: float = 1.0
+    eta: float = 1.0
+    target_color: str = "green"
+
+    @property
+    def size(self) -> int:
+        return int(self.walls.shape[0])
+
+    @property
+    def free_cells(self) -> np.ndarray:
+        """(F, 2) array of the non-wall cells in row-major order."""
+        return np.argwhere(~self.walls)
+
+    @property
+    def max_distance(self) -> int:
+        """Largest Manhattan distance from a free cell to the goal (the reward's normaliser)."""
+        return int(np.abs(self.free_cells - np.array(self.goal)).sum(axis=1).max())
+
+    @property
+    def state_dim(self) -> int:
+        return 2 + 2 * self.n_distractors
+
+    @classmethod
+    def from_kwargs(
+        cls,
+        size: int | None = None,
+        n_actions: int = 4,
+        goal: Sequence[int] | None = None,
+        layout: str | Sequence[str] | None = None,
+        n_distractors: int = 0,
+        r_reached: float = 1.0,
+        eta: float = 1.0,
+        target_color: str = "green",
+    ) -> MazeConfig:
+        """Validate the gymnasium kwargs of ``sarl/Maze-v0`` and build the config.
+
+        Args:
+            size: N for an open N×N room; implied by ``layout`` when that is given.
+            n_actions: 4 (N, E, S, W) or 8 (adds the diagonals).
+            goal: the goal cell (row, col); defaults to the layout's ``G``, else the
+                bottom-right cell.
+            layout: rows of ``#`` (wall), ``.`` (free) and ``G`` (goal), as a list of strings
+                or one string with newlines.
+            n_distractors: 0 to 3 randomly moving circles that do not affect dynamics.
+            r_reached: reward for entering the goal.
+            eta: scale of the distance penalty.
+            target_color: ``green`` or ``yellow`` (the paper's distractor maze uses yellow).
+        """
+        walls, layout_goal = _parse_layout(layout) if layout is not None else (None, None)
+        if walls is None:
+            if size is None:
+                size = 6
+            if not isinstance(size, int) or size < 2:
+                raise UsageError(f"maze size must be an integer >= 2, got {size!r}")
+            walls = np.zeros((size, size), dtype=bool)
+        elif size is not None and size != walls.shape[0]:
+            raise UsageError(f"size={size} contradicts the {walls.shape[0]}x{walls.shape[0]} layout")
+        n = walls.shape[0]
+        if goal is None:
+            goal = layout_goal if layout_goal is not None else (n - 1, n - 1)
+        elif layout_goal is not None and tuple(goal) != layout_goal:
+            raise UsageError(f"goal={list(goal)} contradicts the layout's G at {list(layout_goal)}")
+        goal = _validate_cell(goal, walls)
+        if n_actions not in (4, 8):
+            raise UsageError(f"n_actions must be 4 or 8, got {n_actions!r}")
+        if not isinstance(n_distractors, int) or not 0 <= n_distractors <= MAX_DISTRACTORS:
+            raise UsageError(f"n_distractors must be 0..{MAX_DISTRACTORS}, got {n_distractors!r}")
+        if target_color not in ("green", "yellow"):
+            raise UsageError(f"target_color must be 'green' or 'yellow', got {target_color!r}")
+        if (~walls).sum() < 2:
+            raise UsageError("a maze needs at least two free cells (a start and the goal)")
+        return cls(walls, goal, n_actions, n_distractors, float(r_reached), float(eta), target_color)
+
+
+def _parse_layout(layout: str | Sequence[str]) -> tuple[np.ndarray, tuple[int, int] | None]:
+    rows = layout.strip().splitlines() if isinstance(layout, str) else list(layout)
+    rows = [row.strip() for row in rows if row.strip()]
+    if not rows or any(len(row) != len(rows) for row in rows):
+        raise UsageError("a maze layout must be a square of '#', '.' and 'G' characters")
+    if set("".join(rows)) - set("#.G"):
+        raise UsageError("a maze layout may only contain '#' (wall), '.' (free) and 'G' (goal)")
+    grid = np.array([list(row) for row in rows])
+    goals = [tuple(int(v) for v in cell) for cell in np.argwhere(grid == "G")]
+    if len(goals) > 1:
+        raise UsageError("a maze layout may contain at most one 'G'")
+    return grid == "#", (goals[0] if goals else None)
+
+
+def _validate_cell(cell: Sequence[int], walls: np.ndarray) -> tuple[int, int]:
+    try:
+        row, col = (int(v) for v in cell)
+    except (TypeError, ValueError):
+        raise UsageError(f"goal must be a (row, col) pair, got {cell!r}") from None
+    n = walls.shape[0]
+    if not (0 <= row < n and 0 <= col < n) or walls[row, col]:
+        raise UsageError(f"goal {[row, col]} is outside the maze or on a wall")
+    return row, col
+
+
+class BatchedMaze:
+    """``n_envs`` copies of one maze, stepped together.
+
+    All randomness (starts, distractor moves) comes from ``rng``, so a seeded generator makes a
+    run reproducible. Observations are rendered by :class:`~sarl_cli.envs.maze_render.MazeRenderer`.
+
+    Args:
+        config: the maze.
+        n_envs: number of mazes stepped together.
+        rng: the generator that draws starts and distractor moves.
+    """
+
+    def __init__(self, config: MazeConfig, n_envs: int, rng: np.random.Generator) -> None:
+        from sarl_cli.envs.maze_render import MazeRenderer
+
+        self.config = config
+        self.n_envs = n_envs
+        self.rng = rng
+        self.renderer = MazeRenderer(config)
+        self._free = config.free_cells
+        self._starts = self._free[~np.all(self._free == np.array(config.goal), axis=1)]
+        self._moves = MOVES[: config.n_actions]
+        self.agent = np.zeros((n_envs, 2), dtype=np.int64)
+        self.distractors = np.zeros((n_envs, config.n_distractors, 2), dtype=np.int64)
+
+    @property
+    def n_actions(self) -> int:
+        return self.config.n_actions
+
+    @property
+    def obs_shape(self) -> tuple[int, int, int]:
+        return self.renderer.obs_shape
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Draw new starts for the mazes where ``mask`` is True (all when None)."""
+        idx = np.arange(self.n_envs) if mask is None else np.flatnonzero(mask)
+        self.agent[idx] = self._starts[self.rng.integers(len(self._starts), size=len(idx))]
+        if self.config.n_distractors:
+            picks = self.rng.integers(len(self._free), size=(len(idx), self.config.n_distractors))
+            self.distractors[idx] = self._free[picks]
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Apply one action per maze; returns ``(reward, terminated)`` as float32 and bool arrays."""
+        actions = np.asarray(actions)
+        if actions.shape != (self.n_envs,) or actions.min() < 0 or actions.max() >= self.n_actions:
+            raise ValueError(f"expected {self.n_envs} actions in [0, {self.n_actions})")
+        self.agent = self._blocked_move(self.agent, self._moves[actions])
+        if self.config.n_distractors:
+            steps = DISTRACTOR_MOVES[self.rng.integers(5, size=self.distractors.shape[:2])]
+            self.distractors = self._blocked_move(self.distractors, steps)
+        goal = np.array(self.config.goal)
+        terminated = np.all(self.agent == goal, axis=1)
+        distance = np.abs(self.agent - goal).sum(axis=1) / self.config.max_distance
+        reward = np.where(terminated, self.config.r_reached, -self.config.eta * distance)
+        return reward.astype(np.float32), terminated
+
+    def _blocked_move(self, cells: np.ndarray, moves: np.ndarray) -> np.ndarray:
+        target = cells + moves
+        n = self.config.size
+        inside = np.all((target >= 0) & (target < n), axis=-1)
+        clipped = np.clip(target, 0, n - 1)
+        free = inside & ~self.config.walls[clipped[..., 0], clipped[..., 1]]
+        return np.where(free[..., None], target, cells)
+
+    def observe(self) -> np.ndarray:
+        """(n_envs, 50, 50, 3) uint8 frames of the current states."""
+        return self.renderer.render(self.agent, self.distractors)
+
+    def state(self) -> np.ndarray:
+        """(n_envs, 2 + 2 * n_distractors) float32: agent (row, col), then each distractor's."""
+        parts = [self.agent, self.distractors.reshape(self.n_envs, -1)]
+        return np.concatenate(parts, axis=1).astype(np.float32)

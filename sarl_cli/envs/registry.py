@@ -1,0 +1,122 @@
+"""The environments sarl knows: gymnasium ids, CLI presets, and their batched collectors.
+
+Every env is a gymnasium env registered under ``sarl/``; a *preset* is a short CLI name for an id
+plus the default dataset size of its recipe (``datasets/README.md``). ``sarl collect`` needs a
+batched form of the env, found through the env's entry point in :data:`BATCHED_FACTORIES`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sarl_cli.errors import UsageError
+
+MAZE_ENTRY_POINT = "sarl_cli.envs.maze_env:MazeEnv"
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    """One registered gymnasium id: its entry point, fixed kwargs and time limit."""
+
+    env_id: str
+    entry_point: str
+    kwargs: dict[str, Any]
+    max_episode_steps: int
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A CLI name for a registered env and the size of its default dataset."""
+
+    name: str
+    env_id: str
+    default_samples: int
+    description: str
+
+
+ENV_ENTRIES = (
+    EnvEntry("sarl/Maze-v0", MAZE_ENTRY_POINT, {}, 200),
+    EnvEntry("sarl/Maze6-v0", MAZE_ENTRY_POINT, {"size": 6, "n_actions": 4}, 100),
+    EnvEntry("sarl/Maze14-v0", MAZE_ENTRY_POINT, {"size": 14, "n_actions": 8}, 200),
+    EnvEntry(
+        "sarl/Maze5Distractors-v0",
+        MAZE_ENTRY_POINT,
+        {"size": 5, "n_actions": 4, "n_distractors": 0, "target_color": "yellow"},
+        100,
+    ),
+)
+
+PRESETS = {
+    p.name: p
+    for p in (
+        Preset("maze6", "sarl/Maze6-v0", 20_000, "6x6 open room, 4 actions"),
+        Preset("maze14", "sarl/Maze14-v0", 50_000, "14x14 open room, 8 actions"),
+        Preset(
+            "maze5-distractors",
+            "sarl/Maze5Distractors-v0",
+            20_000,
+            "5x5 open room, 4 actions, yellow target, 0-3 distractors (n_distractors)",
+        ),
+    )
+}
+
+
+def _make_batched_maze(kwargs: dict[str, Any], n_envs: int, rng: np.random.Generator):
+    from sarl_cli.envs.maze import BatchedMaze, MazeConfig
+
+    return BatchedMaze(MazeConfig.from_kwargs(**kwargs), n_envs, rng)
+
+
+#: entry point -> factory(kwargs, n_envs, rng) returning a batched env (see ``BatchedMaze``).
+BATCHED_FACTORIES: dict[str, Callable[..., Any]] = {MAZE_ENTRY_POINT: _make_batched_maze}
+
+
+def register_all() -> None:
+    """Register every sarl env with gymnasium (idempotent)."""
+    for entry in ENV_ENTRIES:
+        if entry.env_id not in gym.registry:
+            gym.register(
+                id=entry.env_id,
+                entry_point=entry.entry_point,
+                kwargs=dict(entry.kwargs),
+                max_episode_steps=entry.max_episode_steps,
+            )
+
+
+@dataclass(frozen=True)
+class ResolvedEnv:
+    """An env named on the command line, resolved to its id, full kwargs and time limit."""
+
+    name: str
+    env_id: str
+    kwargs: dict[str, Any]
+    max_episode_steps: int
+    entry_point: str
+    preset: Preset | None = field(default=None)
+
+    def make_batched(self, n_envs: int, rng: np.random.Generator):
+        """The batched form of this env, validating its kwargs."""
+        factory = BATCHED_FACTORIES.get(self.entry_point)
+        if factory is None:
+            raise UsageError(f"env {self.env_id} has no batched collector in sarl")
+        try:
+            return factory(self.kwargs, n_envs, rng)
+        except TypeError as exc:
+            raise UsageError(f"bad env kwargs for {self.env_id}: {exc}") from None
+
+
+def resolve_env(name: str, overrides: dict[str, Any] | None = None) -> ResolvedEnv:
+    """Resolve a preset name (``maze6``) or gymnasium id (``sarl/Maze6-v0``) plus kwargs."""
+    preset = PRESETS.get(name)
+    env_id = preset.env_id if preset else name
+    entry = next((e for e in ENV_ENTRIES if e.env_id == env_id), None)
+    if entry is None:
+        known = ", ".join([*PRESETS, *(e.env_id for e in ENV_ENTRIES)])
+        raise UsageError(f"unknown env {name!r}; known: {known}")
+    kwargs = {**entry.kwargs, **(overrides or {})}
+    return ResolvedEnv(name, env_id, kwargs, entry.max_episode_steps, entry.entry_point, preset)
