@@ -43,7 +43,14 @@ class CollectConfig:
 
 
 class _ChunkedWriter:
-    """Fills one chunk of rows at a time and compresses full chunks on a background thread."""
+    """Fills one chunk of rows at a time; full chunks are hashed and compressed off-thread.
+
+    Fields are split over two writer lanes (``obs`` alone, everything else), each a
+    single-thread pool, so the two image arrays compress in parallel while a lane still sees its
+    fields' chunks in row order, as the fingerprint needs.
+    """
+
+    LANES = (("obs",), None)  # None: every field not named in an earlier lane
 
     def __init__(self, group: zarr.Group, layout: dict, n_rows: int) -> None:
         self.layout = layout
@@ -56,10 +63,14 @@ class _ChunkedWriter:
                 chunks=(CHUNK_ROWS, *shape),
                 dtype=dtype,
                 compressors=ZstdCodec(level=3),
+                # Skips zarr's all-fill-value scan of every chunk, which costs more than zstd.
+                config={"write_empty_chunks": True},
             )
             for name, (dtype, shape) in layout.items()
         }
-        self._pool = ThreadPoolExecutor(max_workers=1)
+        first = self.LANES[0]
+        self._lanes = [first, tuple(name for name in layout if name not in first)]
+        self._pools = [ThreadPoolExecutor(max_workers=1) for _ in self._lanes]
         self._pending: list[Future] = []
         self._new_buffer()
         self.written = 0  # rows handed to the buffer so far
@@ -86,23 +97,24 @@ class _ChunkedWriter:
         self.written += count
 
     def _flush(self, start: int) -> None:
-        buf, fill = self._buf, self._fill
-        for name in self.layout:
-            self.hasher.update(name, buf[name][:fill])
-        while len(self._pending) >= 2:  # bound memory: wait for the oldest chunk
+        while len(self._pending) >= 2 * len(self._lanes):  # bound memory to two chunks
             self._pending.pop(0).result()
-        self._pending.append(self._pool.submit(self._write, buf, start, fill))
+        for pool, names in zip(self._pools, self._lanes, strict=True):
+            self._pending.append(pool.submit(self._write, self._buf, names, start, self._fill))
         self._new_buffer()
 
-    def _write(self, buf: dict, start: int, fill: int) -> None:
-        for name, array in self.arrays.items():
-            array[start : start + fill] = buf[name][:fill]
+    def _write(self, buf: dict, names: tuple[str, ...], start: int, fill: int) -> None:
+        for name in names:
+            rows = buf[name][:fill]
+            self.hasher.update(name, rows)
+            self.arrays[name][start : start + fill] = rows
 
     def close(self) -> str:
         """Wait for every chunk to land; returns the content fingerprint."""
         for future in self._pending:
             future.result()
-        self._pool.shutdown()
+        for pool in self._pools:
+            pool.shutdown()
         return self.hasher.hexdigest()
 
 
