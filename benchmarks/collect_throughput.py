@@ -1,9 +1,8 @@
 """Throughput of ``sarl collect`` against a plain per-step gymnasium loop, both to zarr.
 
 Both paths write the same fields with the same codec, chunking and zarr config into a zarr v3
-store; the
-baseline steps ``gymnasium.make("sarl/Maze6-v0")`` one transition at a time. Prints the median
-transitions/s of each over ``--repeats`` runs, their ratio, and the store size.
+store; the baseline steps ``gymnasium.make("sarl/Maze6-v0")`` one transition at a time. Prints
+the median transitions/s of each over ``--repeats`` runs, their ratio, and the store size.
 
     python benchmarks/collect_throughput.py --samples 100000 --repeats 3
 """
@@ -48,9 +47,15 @@ def run_gym_loop(samples: int, out: Path) -> float:
         action = int(rng.integers(4))
         next_obs, reward, terminated, truncated, next_info = env.step(action)
         for name, value in (
-            ("obs", obs), ("action", action), ("reward", reward), ("next_obs", next_obs),
-            ("terminated", terminated), ("truncated", truncated), ("episode", episode),
-            ("state", info["state"]), ("next_state", next_info["state"]),
+            ("obs", obs),
+            ("action", action),
+            ("reward", reward),
+            ("next_obs", next_obs),
+            ("terminated", terminated),
+            ("truncated", truncated),
+            ("episode", episode),
+            ("state", info["state"]),
+            ("next_state", next_info["state"]),
         ):
             rows[name].append(value)
         obs, info = next_obs, next_info
@@ -61,8 +66,12 @@ def run_gym_loop(samples: int, out: Path) -> float:
     for name, (dtype, shape) in field_layout((50, 50, 3), 2).items():
         data = np.asarray(rows[name], dtype=dtype)
         array = group.create_array(
-            name, shape=data.shape, chunks=(CHUNK_ROWS, *shape), dtype=dtype,
-            compressors=ZstdCodec(level=3), config={"write_empty_chunks": True},
+            name,
+            shape=data.shape,
+            chunks=(CHUNK_ROWS, *shape),
+            dtype=dtype,
+            compressors=ZstdCodec(level=3),
+            config={"write_empty_chunks": True},
         )
         array[:] = data
     return time.perf_counter() - start
@@ -85,7 +94,9 @@ def main() -> None:
     rates = {}
     for name, ts in times.items():
         rates[name] = args.samples / statistics.median(ts)
-        print(f"  {name:15s} {rates[name]:10,.0f} transitions/s   store {sizes[name] / 1e6:6.1f} MB")
+        print(
+            f"  {name:15s} {rates[name]:10,.0f} transitions/s   store {sizes[name] / 1e6:6.1f} MB"
+        )
     print(f"  ratio sarl/gym  {rates['sarl collect'] / rates['gymnasium loop']:10.1f}x")
 
 

@@ -113,9 +113,16 @@ class _ChunkedWriter:
         """Wait for every chunk to land; returns the content fingerprint."""
         for future in self._pending:
             future.result()
-        for pool in self._pools:
-            pool.shutdown()
         return self.hasher.hexdigest()
+
+    def __enter__(self) -> _ChunkedWriter:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        # On an error, drop queued chunks but let running ones finish before the caller
+        # removes the temporary store, so no thread writes into a deleted folder.
+        for pool in self._pools:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def collect(
@@ -139,9 +146,9 @@ def collect(
     layout = field_layout(batch.obs_shape, state_dim)
     with atomic_output(out, force) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
-        writer = _ChunkedWriter(group, layout, config.n_samples)
-        n_episodes = _run_random_policy(batch, env.max_episode_steps, rng, writer, on_progress)
-        fingerprint = writer.close()
+        with _ChunkedWriter(group, layout, config.n_samples) as writer:
+            n_episodes = _run_random_policy(batch, env.max_episode_steps, rng, writer, on_progress)
+            fingerprint = writer.close()
         attrs = {
             "schema": SCHEMA_NAME,
             "schema_version": SCHEMA_VERSION,

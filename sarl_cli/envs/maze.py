@@ -100,7 +100,9 @@ class MazeConfig:
                 raise UsageError(f"maze size must be an integer >= 2, got {size!r}")
             walls = np.zeros((size, size), dtype=bool)
         elif size is not None and size != walls.shape[0]:
-            raise UsageError(f"size={size} contradicts the {walls.shape[0]}x{walls.shape[0]} layout")
+            raise UsageError(
+                f"size={size} contradicts the {walls.shape[0]}x{walls.shape[0]} layout"
+            )
         n = walls.shape[0]
         if goal is None:
             goal = layout_goal if layout_goal is not None else (n - 1, n - 1)
@@ -115,7 +117,9 @@ class MazeConfig:
             raise UsageError(f"target_color must be 'green' or 'yellow', got {target_color!r}")
         if (~walls).sum() < 2:
             raise UsageError("a maze needs at least two free cells (a start and the goal)")
-        return cls(walls, goal, n_actions, n_distractors, float(r_reached), float(eta), target_color)
+        return cls(
+            walls, goal, n_actions, n_distractors, float(r_reached), float(eta), target_color
+        )
 
 
 def _parse_layout(layout: str | Sequence[str]) -> tuple[np.ndarray, tuple[int, int] | None]:
@@ -185,7 +189,7 @@ class BatchedMaze:
             self.distractors[idx] = self._free[picks]
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Apply one action per maze; returns ``(reward, terminated)`` as float32 and bool arrays."""
+        """Apply one action per maze; returns float32 ``reward`` and bool ``terminated``."""
         actions = np.asarray(actions)
         if actions.shape != (self.n_envs,) or actions.min() < 0 or actions.max() >= self.n_actions:
             raise ValueError(f"expected {self.n_envs} actions in [0, {self.n_actions})")

@@ -1,0 +1,16 @@
+"""Shared fixtures: small datasets collected once per test session."""
+
+from __future__ import annotations
+
+import pytest
+
+from sarl_cli.data.collect import CollectConfig, collect
+from sarl_cli.envs import resolve_env
+
+
+@pytest.fixture(scope="session")
+def maze6_store(tmp_path_factory):
+    """A 600-transition maze6 store (seed 0, 8 parallel envs) and its attributes."""
+    out = tmp_path_factory.mktemp("data") / "maze6.zarr"
+    attrs = collect(resolve_env("maze6"), CollectConfig(n_samples=600, seed=0, n_envs=8), out)
+    return out, attrs

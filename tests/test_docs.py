@@ -1,0 +1,34 @@
+"""The documentation quotes the code's numbers; these tests keep the two in step."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from sarl_cli.envs.registry import ENV_ENTRIES, PRESETS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _table_rows(text: str, first_cell: str) -> dict[str, list[str]]:
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and re.fullmatch(first_cell, cells[0]):
+            rows[cells[0]] = cells
+    return rows
+
+
+def test_dataset_recipes_match_the_presets():
+    rows = _table_rows((ROOT / "datasets" / "README.md").read_text(), r"maze[\w-]*")
+    assert set(rows) == set(PRESETS)
+    for name, preset in PRESETS.items():
+        assert rows[name][1] == preset.env_id
+        assert int(rows[name][2]) == preset.default_samples
+
+
+def test_readme_env_table_matches_the_registry():
+    rows = _table_rows((ROOT / "README.md").read_text(), r"sarl/\w+-v\d")
+    assert set(rows) == {entry.env_id for entry in ENV_ENTRIES}
+    for entry in ENV_ENTRIES:
+        assert int(rows[entry.env_id][2]) == entry.max_episode_steps
