@@ -11,3 +11,12 @@ except PackageNotFoundError:  # running from a source tree that was not installe
     __version__ = "0.0.0+unknown"
 
 from sarl_cli import envs  # noqa: E402,F401  (registers the environments)
+
+
+def __getattr__(name: str):
+    """Lazy public API, so ``import sarl_cli`` (env registration) does not import torch."""
+    if name == "load_representation":
+        from sarl_cli.representation import load_representation
+
+        return load_representation
+    raise AttributeError(f"module 'sarl_cli' has no attribute {name!r}")

@@ -6,6 +6,7 @@ exit code; anything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import re
@@ -16,6 +17,7 @@ import typer
 
 from sarl_cli.console import console, err_console, progress_bar
 from sarl_cli.errors import NotImplementedStageError, SarlError, UsageError
+from sarl_cli.methods.config import ReprConfig
 
 app = typer.Typer(
     name="sarl",
@@ -139,11 +141,83 @@ def _not_built(stage: str, issue: int) -> None:
     raise NotImplementedStageError(f"`sarl {stage}` is not built yet (see issue #{issue})")
 
 
-@app.command("fit-repr", context_settings=_PASS_THROUGH)
+_REPR = ReprConfig()
+
+
+def _repr_help(name: str) -> str:
+    return next(f.metadata["help"] for f in dataclasses.fields(ReprConfig) if f.name == name)
+
+
+@app.command("fit-repr")
 @_reports_errors
-def fit_repr(ctx: typer.Context) -> None:
-    """Learn state (and action) representations from a dataset. Not built yet."""
-    _not_built("fit-repr", 3)
+def fit_repr(
+    method: Annotated[str, typer.Option(help=_repr_help("method"))] = _REPR.method,
+    data: Annotated[Path, typer.Option(help="Dataset store from `sarl collect`.")] = Path(
+        "datasets/maze6.zarr"
+    ),
+    epochs: Annotated[int, typer.Option(help=_repr_help("epochs"))] = _REPR.epochs,
+    batch_size: Annotated[int, typer.Option(help=_repr_help("batch_size"))] = _REPR.batch_size,
+    lr: Annotated[float, typer.Option(help=_repr_help("lr"))] = _REPR.lr,
+    latent_dim: Annotated[int, typer.Option(help=_repr_help("latent_dim"))] = _REPR.latent_dim,
+    action_dim: Annotated[int, typer.Option(help=_repr_help("action_dim"))] = _REPR.action_dim,
+    seed: Annotated[int, typer.Option(help=_repr_help("seed"))] = _REPR.seed,
+    device: Annotated[str, typer.Option(help="auto (cuda if available), cpu or cuda.")] = "auto",
+    bf16: Annotated[bool, typer.Option(help=_repr_help("bf16"))] = _REPR.bf16,
+    threads: Annotated[
+        int | None, typer.Option(help="CPU threads for torch. Default: torch's choice.")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Checkpoint path. Default: runs/repr/<env>-<method>-s<seed>.pt."),
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing checkpoint.")] = False,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="Any other setting as key=value, repeatable: hinge, squared, w_transition, "
+            "w_reward, w_contrastive, w_action, w_reconstruction, eval_fraction, dedup_frames.",
+        ),
+    ] = None,
+) -> None:
+    """Learn a state (and action) representation from a dataset; prints held-out metrics."""
+    import torch
+
+    from sarl_cli.methods import get_method
+    from sarl_cli.repr_stage import fit_representation
+    from sarl_cli.torch_utils import resolve_device
+
+    get_method(method)
+    config = (
+        ReprConfig(
+            method=method,
+            epochs=epochs,
+            batch_size=batch_size,
+            lr=lr,
+            latent_dim=latent_dim,
+            action_dim=action_dim,
+            seed=seed,
+            bf16=bf16,
+        )
+        .replace(**parse_key_values(set_, "--set"))
+        .validate()
+    )
+    if threads is not None:
+        if threads <= 0:
+            raise UsageError(f"--threads must be positive, got {threads}")
+        torch.set_num_threads(threads)
+    path, meta = fit_representation(data, config, resolve_device(device), out, force)
+    _print_metrics(meta["metrics"], f"{method} on {meta['env_id']} (held-out split)")
+    console.print(f"wrote {path}", highlight=False)
+
+
+def _print_metrics(metrics: dict, title: str) -> None:
+    from rich.table import Table
+
+    table = Table(title=title, show_header=False)
+    for key, value in metrics.items():
+        table.add_row(key, f"{value:.4f}" if isinstance(value, float) else str(value))
+    console.print(table)
 
 
 @app.command("fit-policy", context_settings=_PASS_THROUGH)

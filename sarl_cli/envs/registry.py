@@ -120,3 +120,17 @@ def resolve_env(name: str, overrides: dict[str, Any] | None = None) -> ResolvedE
         raise UsageError(f"unknown env {name!r}; known: {known}")
     kwargs = {**entry.kwargs, **(overrides or {})}
     return ResolvedEnv(name, env_id, kwargs, entry.max_episode_steps, entry.entry_point, preset)
+
+
+def short_name(env_id: str) -> str:
+    """The preset name of ``env_id`` (``maze6``), else the id without namespace (``Maze-v0``)."""
+    for preset in PRESETS.values():
+        if preset.env_id == env_id:
+            return preset.name
+    return env_id.rsplit("/", 1)[-1]
+
+
+def is_grid_maze(env_id: str) -> bool:
+    """True for the grid mazes, whose ground truth starts with the agent's (row, col) cell."""
+    entry = next((e for e in ENV_ENTRIES if e.env_id == env_id), None)
+    return entry is not None and entry.entry_point == MAZE_ENTRY_POINT

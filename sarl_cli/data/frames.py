@@ -1,0 +1,41 @@
+"""Distinct frames of a dataset: one table of frames plus per-transition indices into it.
+
+Grid datasets repeat the same few frames thousands of times (``maze6`` has 36), and ``next_obs``
+repeats ``obs`` one row on. Indexing a table of distinct frames keeps RAM small and lets
+training encode each distinct frame of a minibatch once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FrameTable:
+    """``frames[obs[i]]`` and ``frames[next_obs[i]]`` are transition i's two frames."""
+
+    frames: np.ndarray  # (U, H, W, C) uint8, distinct
+    obs: np.ndarray  # (N,) int64
+    next_obs: np.ndarray  # (N,) int64
+
+    @classmethod
+    def from_arrays(cls, obs: np.ndarray, next_obs: np.ndarray) -> FrameTable:
+        """Deduplicate frames by their exact bytes (first occurrence order)."""
+        index: dict[bytes, int] = {}
+        rows: list[np.ndarray] = []
+
+        def lookup(frames: np.ndarray) -> np.ndarray:
+            ids = np.empty(len(frames), dtype=np.int64)
+            for i, frame in enumerate(frames):
+                key = frame.tobytes()
+                found = index.get(key)
+                if found is None:
+                    found = index[key] = len(rows)
+                    rows.append(frame)
+                ids[i] = found
+            return ids
+
+        obs_ids, next_ids = lookup(obs), lookup(next_obs)
+        return cls(np.stack(rows), obs_ids, next_ids)

@@ -1,0 +1,11 @@
+"""Representation methods: the registry, one module per method, shared nets and losses.
+
+Importing this package registers every method; tests iterate over :data:`METHODS`.
+"""
+
+from sarl_cli.methods import d_mdp, jsae, jsae_c, mdp_h, sarl  # noqa: F401  (registers them)
+from sarl_cli.methods.base import Batch, RepresentationMethod
+from sarl_cli.methods.config import ReprConfig
+from sarl_cli.methods.registry import METHODS, get_method
+
+__all__ = ["METHODS", "Batch", "ReprConfig", "RepresentationMethod", "get_method"]

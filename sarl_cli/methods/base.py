@@ -1,0 +1,133 @@
+"""What every representation method provides, and the minibatch it learns from.
+
+A method is an ``nn.Module`` that owns its networks and its loss: :meth:`losses` maps a
+:class:`Batch` to a dict of weighted loss terms plus ``total``. The training loop, evaluation,
+checkpoints and plots only use the interface below, so a new method is one new file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from sarl_cli.methods.config import ReprConfig
+from sarl_cli.methods.nets import StateEncoder
+
+
+@dataclass
+class Batch:
+    """A minibatch as indices into a small table of distinct frames.
+
+    ``frames`` holds each frame the batch needs once; ``obs``, ``next_obs`` and ``negative``
+    index it per transition, so a method encodes ``frames`` once and gathers latents (exactly
+    the same losses and gradients as encoding every transition's frames).
+    """
+
+    frames: torch.Tensor  # (U, H, W, C) uint8
+    obs: torch.Tensor  # (B,) long, index into frames
+    next_obs: torch.Tensor  # (B,) long
+    negative: torch.Tensor  # (B,) long: next frames of other transitions (a permutation)
+    action: torch.Tensor  # (B,) long
+    reward: torch.Tensor  # (B,) float
+
+
+class RepresentationMethod(nn.Module):
+    """Base class: a state encoder φ_e, an action representation and a latent model.
+
+    Subclasses set the class attributes, build their modules in ``__init__`` and implement
+    :meth:`latent_action` and :meth:`losses`.
+
+    Args:
+        config: hyperparameters (latent sizes, loss weights, hinge, distance).
+        obs_shape: (H, W, C) of the frames.
+        n_actions: K, the number of discrete env actions.
+    """
+
+    name: ClassVar[str]
+    summary: ClassVar[str]
+    #: True when the method learns ψ_e and δ_d (latent actions the policy stage can act in).
+    has_action_encoder: ClassVar[bool] = False
+    #: True when it has a reward model R̄.
+    has_reward_model: ClassVar[bool] = True
+
+    def __init__(self, config: ReprConfig, obs_shape: tuple[int, int, int], n_actions: int):
+        super().__init__()
+        self.config = config
+        self.obs_shape = tuple(obs_shape)
+        self.n_actions = n_actions
+        self.encoder = StateEncoder(self.obs_shape, config.latent_dim)
+
+    @property
+    def transition_input_dim(self) -> int:
+        """Size of ``x`` fed to T̄ and R̄: ā's size, or K for a one-hot action."""
+        return self.config.action_dim if self.has_action_encoder else self.n_actions
+
+    def encode(self, frames: torch.Tensor) -> torch.Tensor:
+        """uint8 (B, H, W, C) -> latent states (B, latent_dim)."""
+        return self.encoder(frames)
+
+    @torch.no_grad()
+    def encode_many(self, frames: torch.Tensor, batch_size: int = 512) -> torch.Tensor:
+        """float32 latents of any number of frames, in batches (512 is fastest on small CPUs)."""
+        if len(frames) == 0:
+            return torch.zeros(0, self.config.latent_dim, device=frames.device)
+        parts = [self.encode(frames[i : i + batch_size]) for i in range(0, len(frames), batch_size)]
+        return torch.cat(parts).float()
+
+    def onehot(self, actions: torch.Tensor) -> torch.Tensor:
+        return F.one_hot(actions, self.n_actions).float()
+
+    def latent_action(self, latent: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The ``x`` that T̄ and R̄ take for env ``actions`` in latent states ``latent``."""
+        raise NotImplementedError
+
+    def predict_next(self, latent: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """T̄(s̄, x), the predicted next latent state."""
+        return self.transition(latent, x)
+
+    def decode_actions(self, latent_action: torch.Tensor) -> torch.Tensor:
+        """δ_d(ā): action logits (methods with an action encoder only)."""
+        raise NotImplementedError(f"method {self.name} has no action decoder")
+
+    def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """Weighted loss terms of ``batch`` (named as in the paper) and their sum ``total``."""
+        raise NotImplementedError
+
+    def encode_batch(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Latents of the batch's observations, next observations and negatives."""
+        latents = self.encode(batch.frames)
+        return latents[batch.obs], latents[batch.next_obs], latents[batch.negative]
+
+
+def total(terms: dict[str, tuple[float, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """``{name: (weight, loss)}`` -> unweighted terms for logging, plus the weighted ``total``."""
+    out = {name: loss for name, (_, loss) in terms.items()}
+    out["total"] = sum(weight * loss for weight, loss in terms.values())
+    return out
+
+
+def homomorphism_terms(
+    model: RepresentationMethod,
+    batch: Batch,
+    latents: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
+    x: torch.Tensor,
+    contrastive: bool,
+) -> dict[str, tuple[float, torch.Tensor]]:
+    """The MDP-homomorphism terms L_T, L_R (and L_c) for transition input ``x``."""
+    from sarl_cli.methods.losses import contrastive_loss, reward_loss, transition_loss
+
+    cfg = model.config
+    latent, next_latent, negative = latents
+    predicted = model.transition(latent, x)
+    terms = {
+        "transition": (cfg.w_transition, transition_loss(next_latent, predicted, cfg.squared)),
+        "reward": (cfg.w_reward, reward_loss(batch.reward, model.reward(latent, x))),
+    }
+    if contrastive:
+        hinge = contrastive_loss(negative, predicted, cfg.hinge, cfg.squared)
+        terms["contrastive"] = (cfg.w_contrastive, hinge)
+    return terms

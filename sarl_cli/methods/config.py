@@ -1,0 +1,71 @@
+"""Hyperparameters of representation learning; defaults are the paper's Table 1.
+
+The dataclass is the one source of these numbers: the CLI's ``--set key=value`` overrides any
+field, and the whole config is written into every checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from sarl_cli.errors import UsageError
+
+
+def _help(text: str, default: Any) -> Any:
+    return field(default=default, metadata={"help": text})
+
+
+@dataclass(frozen=True)
+class ReprConfig:
+    """Everything that determines a representation run, apart from the dataset."""
+
+    method: str = _help("representation method: sarl, mdp-h, d-mdp, jsae, jsae-c", "sarl")
+    latent_dim: int = _help("dimension of the latent state s̄ (Table 1)", 10)
+    action_dim: int = _help("dimension of the latent action ā (Table 1)", 5)
+    lr: float = _help("Adam learning rate (Table 1)", 5e-4)
+    batch_size: int = _help("transitions per minibatch (Table 1)", 256)
+    epochs: int = _help("passes over the training split (Table 1)", 100)
+    seed: int = _help("seed of initialisation, split, shuffling and negatives", 0)
+    hinge: float = _help("ε of the contrastive hinge loss L_c", 1.0)
+    squared: bool = _help("squared instead of Euclidean distances in L_T and L_c", False)
+    w_transition: float = _help("weight ω_T of the transition loss", 1.0)
+    w_reward: float = _help("weight ω_R of the reward loss", 1.0)
+    w_contrastive: float = _help("weight ω_c of the contrastive loss", 1.0)
+    w_action: float = _help("weight ω_δ of the action-decoder loss", 1.0)
+    w_reconstruction: float = _help("weight of JSAE's next-frame reconstruction loss", 1.0)
+    eval_fraction: float = _help("share of episodes held out for evaluation", 0.1)
+    dedup_frames: bool = _help("encode each distinct frame of a batch once (exact)", True)
+    bf16: bool = _help("bfloat16 autocast for the networks (opt-in; faster on AMX CPUs)", False)
+
+    def validate(self) -> ReprConfig:
+        for name in ("latent_dim", "action_dim", "batch_size", "epochs"):
+            if getattr(self, name) <= 0:
+                raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.lr > 0:
+            raise UsageError(f"lr must be positive, got {self.lr}")
+        if not 0 < self.eval_fraction < 1:
+            raise UsageError(f"eval_fraction must lie in (0, 1), got {self.eval_fraction}")
+        return self
+
+    def replace(self, **changes: Any) -> ReprConfig:
+        """A copy with ``changes`` applied; unknown keys and wrongly typed values are refused."""
+        fields = {f.name: f for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise UsageError(f"unknown setting {unknown[0]!r}; known: {', '.join(fields)}")
+        typed = {name: _coerce(name, value, fields[name].type) for name, value in changes.items()}
+        return dataclasses.replace(self, **typed)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _coerce(name: str, value: Any, annotation: str) -> Any:
+    kind = {"int": int, "float": float, "bool": bool, "str": str}[annotation]
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+        raise UsageError(f"setting {name} expects {annotation}, got {value!r}")
+    return value

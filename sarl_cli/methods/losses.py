@@ -1,0 +1,38 @@
+"""The paper's losses (Eq. 8-13, SPEC §4.2) as plain functions of latents.
+
+The paper's distances are Euclidean norms; ``squared=True`` uses squared distances instead,
+as most peers (C-SWM, PRAE) do.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def distance(a: torch.Tensor, b: torch.Tensor, squared: bool = False) -> torch.Tensor:
+    """Row-wise ‖a − b‖₂ (or its square)."""
+    sq = (a - b).pow(2).sum(dim=-1)
+    return sq if squared else (sq + 1e-12).sqrt()
+
+
+def transition_loss(next_latent, predicted, squared: bool = False) -> torch.Tensor:
+    """L_T = mean ‖φ_e(o') − T̄(φ_e(o), x)‖."""
+    return distance(next_latent, predicted, squared).mean()
+
+
+def reward_loss(reward: torch.Tensor, predicted: torch.Tensor) -> torch.Tensor:
+    """L_R = mean |r − R̄(φ_e(o), x)|."""
+    return (reward - predicted).abs().mean()
+
+
+def contrastive_loss(
+    negatives: torch.Tensor, predicted: torch.Tensor, hinge: float = 1.0, squared: bool = False
+) -> torch.Tensor:
+    """L_c = mean max(0, ε − ‖s̄'_n − T̄(s̄, x)‖), pushing predictions away from negatives."""
+    return F.relu(hinge - distance(negatives, predicted, squared)).mean()
+
+
+def action_loss(logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """L_δ = cross-entropy(δ_d(ψ_e(s̄, a)), a)."""
+    return F.cross_entropy(logits, actions)

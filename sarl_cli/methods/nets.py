@@ -1,0 +1,125 @@
+"""The networks every method shares (paper §4.4, SPEC §4.1).
+
+Pixel inputs are uint8 (B, H, W, C) frames; :func:`to_input` scales them to [0, 1] and permutes
+to NCHW *without* a copy, which is the channels_last layout the CPU convolutions prefer.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def to_input(frames: torch.Tensor) -> torch.Tensor:
+    """uint8 (B, H, W, C) -> float (B, C, H, W) in [0, 1], channels_last in memory."""
+    return frames.permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (64, 32)) -> nn.Sequential:
+    """ReLU MLP with a linear output layer."""
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        in_dim = width
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class StateEncoder(nn.Module):
+    """φ_e: Conv(3→32, 3×3) ReLU, Conv(32→64, 5×5) ReLU, FC 64, FC 32, FC → latent (linear).
+
+    Stride 1 and no padding, the literal reading of the paper (PRAE's encoder has this shape).
+    """
+
+    def __init__(self, obs_shape: tuple[int, int, int], latent_dim: int) -> None:
+        super().__init__()
+        height, width, channels = obs_shape
+        self.convs = nn.Sequential(
+            nn.Conv2d(channels, 32, 3), nn.ReLU(), nn.Conv2d(32, 64, 5), nn.ReLU()
+        )
+        flat = 64 * (height - 6) * (width - 6)
+        self.head = mlp(flat, latent_dim, (64, 32))
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        """uint8 (B, H, W, C) frames -> (B, latent_dim) latent states."""
+        return self.head(self.convs(to_input(frames)).flatten(1))
+
+
+class TransitionModel(nn.Module):
+    """T̄(s̄, x) = s̄ + ΔT(s̄, x), with ΔT an MLP 64-32 on the concatenation [s̄, x]."""
+
+    def __init__(self, latent_dim: int, action_dim: int) -> None:
+        super().__init__()
+        self.delta = mlp(latent_dim + action_dim, latent_dim)
+
+    def forward(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return state + self.delta(torch.cat([state, action], dim=-1))
+
+
+class RewardModel(nn.Module):
+    """R̄(s̄, x): an MLP 64-32 → 1 on [s̄, x]."""
+
+    def __init__(self, latent_dim: int, action_dim: int) -> None:
+        super().__init__()
+        self.net = mlp(latent_dim + action_dim, 1)
+
+    def forward(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([state, action], dim=-1)).squeeze(-1)
+
+
+class ActionEncoder(nn.Module):
+    """ψ_e: an MLP 64-32 → latent action with tanh output, on [s̄, one-hot a] (or one-hot a
+    alone when ``state_dependent`` is False, as in JSAE)."""
+
+    def __init__(self, latent_dim: int, n_actions: int, action_dim: int, state_dependent: bool):
+        super().__init__()
+        self.state_dependent = state_dependent
+        in_dim = (latent_dim if state_dependent else 0) + n_actions
+        self.net = nn.Sequential(mlp(in_dim, action_dim), nn.Tanh())
+
+    def forward(self, state: torch.Tensor, onehot: torch.Tensor) -> torch.Tensor:
+        inputs = torch.cat([state, onehot], dim=-1) if self.state_dependent else onehot
+        return self.net(inputs)
+
+
+class ActionDecoder(nn.Module):
+    """δ_d: an MLP 64-32 → K action logits (trained with cross-entropy)."""
+
+    def __init__(self, action_dim: int, n_actions: int) -> None:
+        super().__init__()
+        self.net = mlp(action_dim, n_actions)
+
+    def forward(self, latent_action: torch.Tensor) -> torch.Tensor:
+        return self.net(latent_action)
+
+
+class PixelDecoder(nn.Module):
+    """JSAE's decoder from a latent state to a frame: FC 32-64-(32×12×12), then transposed convs.
+
+    The paper does not give it; stride-2 transposed convolutions (12→24→48, then 3×3 to 50) keep
+    it at about half the encoder's cost. Outputs logits of pixels in [0, 1].
+    """
+
+    def __init__(self, latent_dim: int, obs_shape: tuple[int, int, int]) -> None:
+        super().__init__()
+        height, width, channels = obs_shape
+        if (height, width) != (50, 50) and (height, width) != (48, 48):
+            raise ValueError(f"PixelDecoder supports 50x50 and 48x48 frames, not {obs_shape}")
+        self.obs_shape = obs_shape
+        self.fc = nn.Sequential(mlp(latent_dim, 32 * 12 * 12, (32, 64)), nn.ReLU())
+        last = (
+            nn.ConvTranspose2d(32, channels, 3)
+            if height == 50
+            else nn.Conv2d(32, channels, 3, padding=1)
+        )
+        self.deconvs = nn.Sequential(
+            nn.ConvTranspose2d(32, 32, 4, stride=2, padding=1),
+            nn.ReLU(),
+            nn.ConvTranspose2d(32, 32, 4, stride=2, padding=1),
+            nn.ReLU(),
+            last,
+        )
+
+    def forward(self, latent: torch.Tensor) -> torch.Tensor:
+        """(B, latent_dim) -> (B, C, H, W) pixel logits."""
+        return self.deconvs(self.fc(latent).view(-1, 32, 12, 12))

@@ -1,0 +1,89 @@
+"""Quantitative evaluation of a representation on the held-out split (SPEC §4.4).
+
+- every loss term of the method, and the action decoder's accuracy;
+- ranking of 1-step latent predictions among the distinct held-out next frames' latents:
+  Hits@1 and MRR, with ties counted against the model (a collapsed encoder scores 0);
+- a linear probe from s̄ to the ground-truth state (R² on held-out transitions);
+- for grid mazes, k-NN accuracy of the agent's cell.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from sklearn.linear_model import LinearRegression
+from sklearn.metrics import r2_score
+from sklearn.neighbors import KNeighborsClassifier
+
+from sarl_cli.methods import RepresentationMethod
+from sarl_cli.repr_train import TrainingData, make_batch
+
+
+def ranking_metrics(
+    predicted: np.ndarray, candidates: np.ndarray, target: np.ndarray
+) -> dict[str, float]:
+    """Hits@1 and MRR of each prediction's true candidate; ties rank against the model.
+
+    Args:
+        predicted: (N, d) predicted next latents.
+        candidates: (M, d) latents of the distinct candidate next frames.
+        target: (N,) index of each prediction's true next frame among the candidates.
+    """
+    dist = ((predicted[:, None, :] - candidates[None, :, :]) ** 2).sum(-1)
+    true = dist[np.arange(len(predicted)), target][:, None]
+    # rank = 1 + candidates strictly closer + other candidates exactly as close
+    rank = 1 + (dist < true).sum(1) + (dist == true).sum(1) - 1
+    return {"hits_at_1": float((rank == 1).mean()), "mrr": float((1.0 / rank).mean())}
+
+
+@torch.no_grad()
+def held_out_losses(model, data: TrainingData, seed: int, batch_size: int = 1024) -> dict:
+    """Each loss term averaged over the held-out split (fixed negatives for a given seed)."""
+    generator = torch.Generator().manual_seed(seed)
+    sums: dict[str, float] = {}
+    for start in range(0, len(data.test), batch_size):
+        idx = data.test[start : start + batch_size]
+        losses = model.losses(make_batch(data, idx, generator))
+        for name, value in losses.items():
+            sums[name] = sums.get(name, 0.0) + float(value) * len(idx)
+    return {f"loss_{name}": value / len(data.test) for name, value in sums.items()}
+
+
+@torch.no_grad()
+def evaluate(
+    model: RepresentationMethod,
+    data: TrainingData,
+    states: np.ndarray,
+    grid_cells: np.ndarray | None,
+    seed: int = 0,
+) -> dict[str, float]:
+    """All held-out metrics of ``model``; ``grid_cells`` (N,) enables the k-NN cell accuracy."""
+    model.eval()
+    device = data.frames.device
+    latents = model.encode_many(data.frames)
+    test = data.test
+    obs_ids = torch.from_numpy(data.obs[test]).to(device)
+    actions = torch.from_numpy(data.action[test]).to(device)
+    z = latents[obs_ids]
+    x = model.latent_action(z, actions)
+    metrics = {"n_train": len(data.train), "n_test": len(test), "n_frames": len(data.frames)}
+    metrics.update(held_out_losses(model, data, seed))
+    if model.has_action_encoder:
+        decoded = model.decode_actions(x).argmax(-1)
+        metrics["action_accuracy"] = float((decoded == actions).float().mean())
+    candidate_ids, target = np.unique(data.next_obs[test], return_inverse=True)
+    metrics.update(
+        ranking_metrics(
+            model.predict_next(z, x).float().cpu().numpy(),
+            latents[torch.from_numpy(candidate_ids).to(device)].cpu().numpy(),
+            target,
+        )
+    )
+    all_latents = latents.cpu().numpy()
+    z_train, z_test = all_latents[data.obs[data.train]], all_latents[data.obs[test]]
+    probe = LinearRegression().fit(z_train, states[data.train])
+    metrics["probe_r2"] = float(r2_score(states[test], probe.predict(z_test)))
+    if grid_cells is not None:
+        knn = KNeighborsClassifier(n_neighbors=5).fit(z_train, grid_cells[data.train])
+        metrics["knn_cell_accuracy"] = float(knn.score(z_test, grid_cells[test]))
+    return metrics

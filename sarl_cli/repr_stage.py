@@ -1,0 +1,91 @@
+"""Stage 2 end to end: a dataset in, a trained and evaluated representation checkpoint out."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sarl_cli.checkpoint import save_checkpoint
+from sarl_cli.console import progress_bar
+from sarl_cli.data import load_dataset
+from sarl_cli.envs.registry import is_grid_maze, short_name
+from sarl_cli.methods import ReprConfig
+from sarl_cli.repr_eval import evaluate
+from sarl_cli.repr_train import train_representation
+
+DEFAULT_REPR_DIR = Path("runs") / "repr"
+
+
+def default_output(env_id: str, config: ReprConfig) -> Path:
+    """``runs/repr/<env>-<method>-s<seed>.pt``."""
+    return DEFAULT_REPR_DIR / f"{short_name(env_id)}-{config.method}-s{config.seed}.pt"
+
+
+def grid_cell_labels(env_id: str, states: np.ndarray) -> np.ndarray | None:
+    """One integer label per agent cell for grid mazes, None for other envs."""
+    if not is_grid_maze(env_id):
+        return None
+    return np.unique(states[:, :2], axis=0, return_inverse=True)[1].ravel()
+
+
+def fit_representation(
+    data_path: Path, config: ReprConfig, device: torch.device, out: Path | None, force: bool
+) -> tuple[Path, dict[str, Any]]:
+    """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint."""
+    from sarl_cli.atomic import check_writable
+
+    config.validate()
+    dataset = load_dataset(data_path)
+    meta = dataset.meta
+    out = out if out is not None else default_output(meta["env_id"], config)
+    check_writable(out, force)  # fail before training, not after
+    started = time.perf_counter()
+    with progress_bar() as bar:
+        steps = -(-int(len(dataset) * (1 - config.eval_fraction)) // config.batch_size)
+        task = bar.add_task(f"{config.method} epoch 1/{config.epochs}", total=steps)
+
+        def on_step(epoch: int, losses: dict[str, float]) -> None:
+            shown = "  ".join(f"{k} {v:.3f}" for k, v in losses.items())
+            bar.update(
+                task,
+                advance=1,
+                description=f"{config.method} epoch {epoch + 1}/{config.epochs}  {shown}",
+            )
+
+        def on_epoch(epoch: int, means: dict[str, float]) -> None:
+            bar.reset(task)
+
+        result = train_representation(dataset, config, device, on_step, on_epoch)
+    train_seconds = time.perf_counter() - started
+    metrics = evaluate(
+        result.model,
+        result.data,
+        dataset["state"],
+        grid_cell_labels(meta["env_id"], dataset["state"]),
+        seed=config.seed,
+    )
+    model = result.model
+    metadata = {
+        "method": config.method,
+        "config": config.to_dict(),
+        "env_id": meta["env_id"],
+        "env_kwargs": meta["env_kwargs"],
+        "obs_shape": meta["obs_shape"],
+        "n_actions": meta["n_actions"],
+        "latent_dim": config.latent_dim,
+        "action_dim": config.action_dim if model.has_action_encoder else None,
+        "inputs": {
+            "dataset": {"path": str(Path(data_path).resolve()), "fingerprint": meta["fingerprint"]}
+        },
+        "metrics": metrics,
+        "history": result.history,
+        "device": str(device),
+        "train_seconds": round(train_seconds, 1),
+        "torch_version": torch.__version__,
+    }
+    written = save_checkpoint(out, "representation", model.state_dict(), metadata, force)
+    return out, written
