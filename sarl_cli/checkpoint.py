@@ -50,7 +50,8 @@ def save_checkpoint(
         "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         **metadata,
     }
-    json_text = json.dumps(meta, indent=2, sort_keys=True)  # also proves it is JSON-compatible
+    json_text = json.dumps(meta, indent=2, sort_keys=True)
+    meta = json.loads(json_text)  # plain JSON types only, so weights_only loading accepts them
     buffer = io.BytesIO()
     tensors = {name: t.detach().cpu().contiguous() for name, t in state_dict.items()}
     torch.save({"metadata": meta, "state_dict": tensors}, buffer)

@@ -206,9 +206,9 @@ def fit_repr(
         if threads <= 0:
             raise UsageError(f"--threads must be positive, got {threads}")
         torch.set_num_threads(threads)
-    path, meta = fit_representation(data, config, resolve_device(device), out, force)
-    _print_metrics(meta["metrics"], f"{method} on {meta['env_id']} (held-out split)")
-    console.print(f"wrote {path}", highlight=False)
+    run = fit_representation(data, config, resolve_device(device), out, force)
+    _print_metrics(run.metadata["metrics"], f"{method} on {run.metadata['env_id']} (held-out)")
+    console.print(f"wrote {run.path}", highlight=False)
 
 
 def _print_metrics(metrics: dict, title: str) -> None:

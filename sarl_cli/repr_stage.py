@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +14,7 @@ from sarl_cli.checkpoint import save_checkpoint
 from sarl_cli.console import progress_bar
 from sarl_cli.data import load_dataset
 from sarl_cli.envs.registry import is_grid_maze, short_name
-from sarl_cli.methods import ReprConfig
+from sarl_cli.methods import ReprConfig, RepresentationMethod
 from sarl_cli.repr_eval import evaluate
 from sarl_cli.repr_train import train_representation
 
@@ -32,9 +33,18 @@ def grid_cell_labels(env_id: str, states: np.ndarray) -> np.ndarray | None:
     return np.unique(states[:, :2], axis=0, return_inverse=True)[1].ravel()
 
 
+@dataclass
+class ReprRun:
+    """What ``fit_representation`` produced: the checkpoint and the model still in memory."""
+
+    path: Path
+    metadata: dict[str, Any]
+    model: RepresentationMethod
+
+
 def fit_representation(
     data_path: Path, config: ReprConfig, device: torch.device, out: Path | None, force: bool
-) -> tuple[Path, dict[str, Any]]:
+) -> ReprRun:
     """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint."""
     from sarl_cli.atomic import check_writable
 
@@ -88,4 +98,4 @@ def fit_representation(
         "torch_version": torch.__version__,
     }
     written = save_checkpoint(out, "representation", model.state_dict(), metadata, force)
-    return out, written
+    return ReprRun(out, written, model)

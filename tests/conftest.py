@@ -14,3 +14,12 @@ def maze6_store(tmp_path_factory):
     out = tmp_path_factory.mktemp("data") / "maze6.zarr"
     attrs = collect(resolve_env("maze6"), CollectConfig(n_samples=600, seed=0, n_envs=8), out)
     return out, attrs
+
+
+@pytest.fixture(scope="session")
+def tiny_maze_store(tmp_path_factory):
+    """A 3x3 maze (9 distinct frames, cheap to encode) with 480 transitions."""
+    out = tmp_path_factory.mktemp("data") / "tiny.zarr"
+    env = resolve_env("sarl/Maze-v0", {"size": 3})
+    collect(env, CollectConfig(n_samples=480, seed=0, n_envs=8), out)
+    return out

@@ -1,0 +1,104 @@
+"""Every registered representation method: finite losses, learning, exact frame dedup."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from sarl_cli.data import load_dataset
+from sarl_cli.methods import METHODS, ReprConfig
+from sarl_cli.methods.losses import contrastive_loss, distance, transition_loss
+from sarl_cli.repr_train import TrainingData, build_model, make_batch
+
+ALL_METHODS = sorted(METHODS)
+
+
+@pytest.fixture(scope="module")
+def tiny(tiny_maze_store):
+    dataset = load_dataset(tiny_maze_store)
+    return dataset, TrainingData.build(dataset, 0.2, seed=0, device=torch.device("cpu"))
+
+
+def _model(method: str, dataset, seed: int = 0, **settings):
+    torch.manual_seed(seed)
+    config = ReprConfig(method=method, **settings)
+    return build_model(config, dataset.meta["obs_shape"], dataset.meta["n_actions"], "cpu")
+
+
+def test_registry_has_the_papers_five_methods():
+    assert set(METHODS) == {"sarl", "mdp-h", "d-mdp", "jsae", "jsae-c"}
+    for name, cls in METHODS.items():
+        assert cls.name == name and cls.summary
+
+
+@pytest.mark.parametrize("method", ALL_METHODS)
+def test_one_finite_loss_step(method, tiny):
+    dataset, data = tiny
+    model = _model(method, dataset)
+    batch = make_batch(data, data.train[:64], torch.Generator().manual_seed(0))
+    losses = model.losses(batch)
+    assert "total" in losses and all(torch.isfinite(v) for v in losses.values())
+    expected = {
+        "sarl": {"transition", "reward", "contrastive", "action"},
+        "mdp-h": {"transition", "reward", "contrastive"},
+        "d-mdp": {"transition", "reward"},
+        "jsae": {"reconstruction", "action"},
+        "jsae-c": {"reconstruction", "action", "contrastive"},
+    }[method]
+    assert set(losses) - {"total"} == expected
+    losses["total"].backward()
+    grads = [p.grad for p in model.encoder.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+    assert any(g.abs().sum() > 0 for g in grads)
+
+
+@pytest.mark.parametrize("method", ALL_METHODS)
+def test_loss_falls_on_a_tiny_maze(method, tiny):
+    dataset, data = tiny
+    model = _model(method, dataset)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    generator = torch.Generator().manual_seed(0)
+    fixed = make_batch(data, data.train[:128], torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        before = float(model.losses(fixed)["total"])
+    rng = np.random.default_rng(0)
+    for _ in range(25):
+        batch = make_batch(data, rng.choice(data.train, 128, replace=False), generator)
+        optimizer.zero_grad()
+        model.losses(batch)["total"].backward()
+        optimizer.step()
+    with torch.no_grad():
+        after = float(model.losses(fixed)["total"])
+    assert after < 0.8 * before, (before, after)
+
+
+@pytest.mark.parametrize("method", ALL_METHODS)
+def test_frame_dedup_is_exact(method, tiny):
+    dataset, data = tiny
+    idx = data.train[:96]
+    losses, grads = [], []
+    for dedup in (True, False):
+        model = _model(method, dataset, seed=3)
+        batch = make_batch(data, idx, torch.Generator().manual_seed(5), dedup=dedup)
+        if dedup:
+            assert len(batch.frames) <= len(dataset.arrays["obs"]) and len(batch.frames) <= 9
+        else:
+            assert len(batch.frames) == 2 * len(idx)
+        terms = model.losses(batch)
+        terms["total"].backward()
+        losses.append({k: float(v.detach()) for k, v in terms.items()})
+        grads.append([p.grad.clone() for p in model.parameters() if p.grad is not None])
+    for name in losses[0]:
+        assert losses[0][name] == pytest.approx(losses[1][name], rel=1e-4, abs=1e-6)
+    for a, b in zip(*grads, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-6)
+
+
+def test_loss_functions_on_known_values():
+    a, b = torch.tensor([[0.0, 0.0], [3.0, 4.0]]), torch.tensor([[0.0, 0.0], [0.0, 0.0]])
+    torch.testing.assert_close(distance(a, b), torch.tensor([0.0, 5.0]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(distance(a, b, squared=True), torch.tensor([0.0, 25.0]))
+    assert float(transition_loss(a, b)) == pytest.approx(2.5, abs=1e-5)
+    # hinge: distance 0 costs the full margin, distance 5 costs nothing
+    assert float(contrastive_loss(a, b, hinge=1.0)) == pytest.approx(0.5, abs=1e-5)

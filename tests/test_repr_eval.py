@@ -1,0 +1,45 @@
+"""The evaluation metrics on constructed cases, and the split."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sarl_cli.errors import SarlError
+from sarl_cli.repr_eval import ranking_metrics
+from sarl_cli.repr_train import split_by_episode
+
+
+def test_perfect_predictions_rank_first():
+    candidates = np.eye(4)
+    target = np.array([0, 1, 2, 3, 1])
+    metrics = ranking_metrics(candidates[target] + 0.01, candidates, target)
+    assert metrics == {"hits_at_1": 1.0, "mrr": 1.0}
+
+
+def test_a_collapsed_encoder_scores_zero_hits():
+    candidates = np.zeros((5, 3))  # every next latent identical
+    predicted = np.zeros((7, 3))
+    metrics = ranking_metrics(predicted, candidates, np.arange(7) % 5)
+    assert metrics["hits_at_1"] == 0.0
+    assert metrics["mrr"] == pytest.approx(1 / 5)
+
+
+def test_ranks_count_closer_candidates():
+    candidates = np.array([[0.0], [1.0], [2.0]])
+    predicted = np.array([[0.9], [0.9]])  # nearest is candidate 1
+    metrics = ranking_metrics(predicted, candidates, np.array([1, 0]))
+    # first: rank 1; second: candidate 1 closer, so rank 2
+    assert metrics["hits_at_1"] == 0.5 and metrics["mrr"] == pytest.approx((1 + 1 / 2) / 2)
+
+
+def test_split_holds_out_whole_episodes():
+    episode = np.repeat(np.arange(20), 7)
+    train, test = split_by_episode(episode, 0.25, seed=0)
+    assert len(np.intersect1d(episode[train], episode[test])) == 0
+    assert len(np.unique(episode[test])) == 5
+    assert len(train) + len(test) == len(episode)
+    again = split_by_episode(episode, 0.25, seed=0)
+    np.testing.assert_array_equal(test, again[1])
+    with pytest.raises(SarlError):
+        split_by_episode(np.zeros(10, dtype=int), 0.1, seed=0)
