@@ -227,11 +227,123 @@ def fit_policy(ctx: typer.Context) -> None:
     _not_built("fit-policy", 4)
 
 
-@app.command(context_settings=_PASS_THROUGH)
+plot_app = typer.Typer(
+    help="Figures from saved artifacts: PCA of latent spaces, learning curves. PNG and PDF.",
+    no_args_is_help=True,
+)
+app.add_typer(plot_app, name="plot")
+
+CheckpointArg = Annotated[
+    Path | None,
+    typer.Argument(help="Representation checkpoint. Default: the newest in runs/repr."),
+]
+DataOption = Annotated[
+    Path | None, typer.Option(help="Dataset to encode. Default: the checkpoint's own dataset.")
+]
+ComponentsOption = Annotated[
+    int | None, typer.Option(help="Principal components, 2 or 3. Default: 2 (mazes), 3 (robot).")
+]
+MaxPointsOption = Annotated[int, typer.Option(help="Random subsample of transitions to draw.")]
+OutOption = Annotated[Path, typer.Option(help="Folder for the PNG, PDF and JSON files.")]
+ForceOption = Annotated[bool, typer.Option(help="Replace existing figure files.")]
+
+
+def _latent_figure(
+    kind: str,
+    checkpoints: list[Path],
+    data: Path | None,
+    components: int | None,
+    max_points: int,
+    out: Path,
+    force: bool,
+    stem: str,
+) -> None:
+    from sarl_cli.envs.registry import is_grid_maze
+    from sarl_cli.plotting.latent import dataset_of, figure_for
+    from sarl_cli.plotting.output import save_figure
+    from sarl_cli.representation import load_representation
+
+    if max_points <= 0:
+        raise UsageError(f"--max-points must be positive, got {max_points}")
+    reps = [load_representation(path) for path in checkpoints]
+    datasets = [dataset_of(rep, data) for rep in reps]
+    if components is None:
+        components = 2 if is_grid_maze(reps[0].metadata["env_id"]) else 3
+    if components not in (2, 3):
+        raise UsageError(f"--components must be 2 or 3, got {components}")
+    fig = figure_for(reps, datasets, kind, components, max_points)
+    inputs = {
+        "figure": kind,
+        "checkpoints": [str(p.resolve()) for p in checkpoints],
+        "datasets": [{"path": str(d.path), "fingerprint": d.meta["fingerprint"]} for d in datasets],
+        "components": components,
+        "max_points": max_points,
+    }
+    paths = save_figure(fig, out / stem, inputs, force)
+    console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
+
+
+def _checkpoint_or_newest(checkpoint: Path | None) -> Path:
+    from sarl_cli.checkpoint import newest_checkpoint
+    from sarl_cli.repr_stage import DEFAULT_REPR_DIR
+
+    return checkpoint if checkpoint is not None else newest_checkpoint(DEFAULT_REPR_DIR)
+
+
+def _single_checkpoint_command(kind: str, doc: str):
+    def command(
+        checkpoint: CheckpointArg = None,
+        data: DataOption = None,
+        components: ComponentsOption = None,
+        max_points: MaxPointsOption = 5000,
+        out: OutOption = Path("figures"),
+        force: ForceOption = False,
+    ) -> None:
+        path = _checkpoint_or_newest(checkpoint)
+        _latent_figure(
+            kind, [path], data, components, max_points, out, force, f"{path.stem}-{kind}"
+        )
+
+    command.__doc__ = doc
+    plot_app.command(kind)(_reports_errors(command))
+
+
+_single_checkpoint_command(
+    "pca", "PCA of latent states over a dataset, coloured by reward (paper Fig. 5, 9, 11)."
+)
+_single_checkpoint_command(
+    "actions", "PCA of latent actions ψ_e(s̄, a), coloured by action (paper Fig. 6a)."
+)
+_single_checkpoint_command(
+    "transitions", "PCA of latent transitions ΔT(s̄, x), coloured by action (paper Fig. 6b)."
+)
+
+
+@plot_app.command("compare")
 @_reports_errors
-def plot(ctx: typer.Context) -> None:
-    """Draw PCA of latent spaces and learning curves from saved artifacts. Not built yet."""
-    _not_built("plot", 3)
+def plot_compare(
+    checkpoints: Annotated[list[Path], typer.Argument(help="Representation checkpoints.")],
+    kind: Annotated[str, typer.Option(help="pca, actions or transitions.")] = "pca",
+    data: DataOption = None,
+    components: ComponentsOption = None,
+    max_points: MaxPointsOption = 5000,
+    out: OutOption = Path("figures"),
+    force: ForceOption = False,
+) -> None:
+    """Side-by-side panels of several checkpoints, one per method (paper Fig. 5)."""
+    from sarl_cli.plotting.latent import KINDS
+
+    if kind not in KINDS:
+        raise UsageError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    stem = f"compare-{kind}-" + "-".join(p.stem for p in checkpoints)
+    _latent_figure(kind, checkpoints, data, components, max_points, out, force, stem[:120])
+
+
+@plot_app.command("curves", context_settings=_PASS_THROUGH)
+@_reports_errors
+def plot_curves(ctx: typer.Context) -> None:
+    """Learning curves of policy runs (paper Fig. 7, 10). Not built yet."""
+    _not_built("plot curves", 4)
 
 
 def main() -> None:

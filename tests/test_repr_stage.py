@@ -84,8 +84,17 @@ def test_bad_checkpoints_are_refused(tmp_path):
     with pytest.raises(CheckpointError, match="policy checkpoint, not a representation"):
         sarl_cli.load_representation(policy)
     newer = tmp_path / "newer.pt"
-    torch.save({"metadata": {"format": "sarl.checkpoint", "format_version": FORMAT_VERSION + 1,
-                             "kind": "representation"}, "state_dict": {}}, newer)
+    torch.save(
+        {
+            "metadata": {
+                "format": "sarl.checkpoint",
+                "format_version": FORMAT_VERSION + 1,
+                "kind": "representation",
+            },
+            "state_dict": {},
+        },
+        newer,
+    )
     with pytest.raises(CheckpointError, match="newer"):
         sarl_cli.load_representation(newer)
     foreign = tmp_path / "foreign.pt"
@@ -102,10 +111,26 @@ def _one_line_error(result, fragment):
 
 def test_cli_fit_repr(tiny_maze_store, tmp_path):
     out = tmp_path / "cli.pt"
-    result = runner.invoke(app, [
-        "fit-repr", "--method", "jsae-c", "--data", str(tiny_maze_store), "--epochs", "1",
-        "--batch-size", "128", "--out", str(out), "--set", "hinge=0.5", "--device", "cpu",
-    ])
+    result = runner.invoke(
+        app,
+        [
+            "fit-repr",
+            "--method",
+            "jsae-c",
+            "--data",
+            str(tiny_maze_store),
+            "--epochs",
+            "1",
+            "--batch-size",
+            "128",
+            "--out",
+            str(out),
+            "--set",
+            "hinge=0.5",
+            "--device",
+            "cpu",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "hits_at_1" in result.output and out.exists()
     assert load_checkpoint(out, "representation")[0]["config"]["hinge"] == 0.5
@@ -113,8 +138,9 @@ def test_cli_fit_repr(tiny_maze_store, tmp_path):
 
 def test_cli_default_output_path(tiny_maze_store, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    result = runner.invoke(app, ["fit-repr", "--data", str(tiny_maze_store), "--epochs", "1",
-                                 "--seed", "7"])
+    result = runner.invoke(
+        app, ["fit-repr", "--data", str(tiny_maze_store), "--epochs", "1", "--seed", "7"]
+    )
     assert result.exit_code == 0, result.output
     assert (tmp_path / "runs" / "repr" / "Maze-v0-sarl-s7.pt").exists()
 
@@ -138,8 +164,9 @@ def test_cli_fit_repr_bad_input(args, fragment, tiny_maze_store, tmp_path):
 
 
 def test_cli_fit_repr_bad_datasets(tiny_maze_store, tmp_path):
-    _one_line_error(runner.invoke(app, ["fit-repr", "--data", str(tmp_path / "no.zarr")]),
-                    "no dataset")
+    _one_line_error(
+        runner.invoke(app, ["fit-repr", "--data", str(tmp_path / "no.zarr")]), "no dataset"
+    )
     import shutil
 
     broken = tmp_path / "broken.zarr"

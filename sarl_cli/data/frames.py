@@ -22,20 +22,24 @@ class FrameTable:
 
     @classmethod
     def from_arrays(cls, obs: np.ndarray, next_obs: np.ndarray) -> FrameTable:
-        """Deduplicate frames by their exact bytes (first occurrence order)."""
-        index: dict[bytes, int] = {}
-        rows: list[np.ndarray] = []
+        frames, (obs_ids, next_ids) = distinct_frames(obs, next_obs)
+        return cls(frames, obs_ids, next_ids)
 
-        def lookup(frames: np.ndarray) -> np.ndarray:
-            ids = np.empty(len(frames), dtype=np.int64)
-            for i, frame in enumerate(frames):
-                key = frame.tobytes()
-                found = index.get(key)
-                if found is None:
-                    found = index[key] = len(rows)
-                    rows.append(frame)
-                ids[i] = found
-            return ids
 
-        obs_ids, next_ids = lookup(obs), lookup(next_obs)
-        return cls(np.stack(rows), obs_ids, next_ids)
+def distinct_frames(*arrays: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The distinct frames of ``arrays`` (by exact bytes, first-seen order) and, per array,
+    each frame's index into them."""
+    index: dict[bytes, int] = {}
+    rows: list[np.ndarray] = []
+    all_ids = []
+    for frames in arrays:
+        ids = np.empty(len(frames), dtype=np.int64)
+        for i, frame in enumerate(frames):
+            key = frame.tobytes()
+            found = index.get(key)
+            if found is None:
+                found = index[key] = len(rows)
+                rows.append(frame)
+            ids[i] = found
+        all_ids.append(ids)
+    return np.stack(rows), all_ids

@@ -1,0 +1,1 @@
+"""Figures drawn from saved artifacts only (checkpoints, datasets, curves); nothing trains here."""

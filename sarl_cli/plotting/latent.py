@@ -1,0 +1,127 @@
+"""PCA figures of learned latent spaces (the paper's Fig. 5, 6, 9 and 11).
+
+- ``pca``: principal components of φ_e(o') over a dataset, coloured by the reward of reaching
+  o' (so the colour is the state's reward, as in the paper);
+- ``actions``: PCA of latent actions ψ_e(s̄, a), coloured by action;
+- ``transitions``: PCA of latent transitions ΔT(s̄, x), coloured by action;
+- ``compare``: one ``pca`` panel per checkpoint, side by side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from sklearn.decomposition import PCA
+
+from sarl_cli.data import Dataset, load_dataset
+from sarl_cli.data.frames import distinct_frames
+from sarl_cli.envs.maze import ACTION_NAMES
+from sarl_cli.errors import SarlError
+from sarl_cli.representation import Representation
+
+KINDS = ("pca", "actions", "transitions")
+
+
+@dataclass(frozen=True)
+class LatentPoints:
+    """Points to project and what colours them."""
+
+    points: np.ndarray  # (N, d)
+    colour: np.ndarray  # (N,) reward (float) or action (int)
+    by_action: bool
+    label: str
+
+
+def dataset_of(rep: Representation, data: Path | None) -> Dataset:
+    """The dataset a checkpoint was trained on (or ``data``), checked to be of the same env."""
+    recorded = rep.metadata["inputs"]["dataset"]
+    dataset = load_dataset(data if data is not None else recorded["path"])
+    if dataset.meta["env_id"] != rep.metadata["env_id"]:
+        raise SarlError(
+            f"dataset env {dataset.meta['env_id']} differs from the checkpoint's "
+            f"{rep.metadata['env_id']}"
+        )
+    return dataset
+
+
+def subsample(n: int, max_points: int, seed: int = 0) -> np.ndarray:
+    if n <= max_points:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).choice(n, max_points, replace=False))
+
+
+def encode_dataset(rep: Representation, frames: np.ndarray) -> np.ndarray:
+    """Encode frames through their distinct set (grid datasets repeat frames heavily)."""
+    distinct, (ids,) = distinct_frames(frames)
+    return rep.encode(distinct)[ids]
+
+
+def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndarray):
+    """The points a ``kind`` figure projects, for the transitions ``idx``."""
+    if kind == "pca":
+        z = encode_dataset(rep, dataset["next_obs"][idx])
+        return LatentPoints(z, dataset["reward"][idx], False, "latent states φ_e(o)")
+    z = encode_dataset(rep, dataset["obs"][idx])
+    actions = dataset["action"][idx]
+    if kind == "actions":
+        points = rep.encode_actions(z, actions)
+        return LatentPoints(points, actions, True, "latent actions ψ_e(s̄, a)")
+    if kind == "transitions":
+        return LatentPoints(
+            rep.transition_delta(z, actions), actions, True, "latent transitions ΔT"
+        )
+    raise SarlError(f"unknown figure kind {kind!r}; known: {', '.join(KINDS)}")
+
+
+def draw(ax, latent: LatentPoints, components: int, n_actions: int):
+    """Scatter the first ``components`` principal components; returns (variance share, artist)."""
+    if latent.points.shape[1] < components:
+        raise SarlError(f"cannot take {components} components of {latent.points.shape[1]}-d points")
+    pca = PCA(n_components=components).fit(latent.points)
+    projected = pca.transform(latent.points)
+    if latent.by_action:
+        cmap = plt.get_cmap("tab10", n_actions)
+        colour = dict(c=latent.colour, cmap=cmap, vmin=-0.5, vmax=n_actions - 0.5)
+    else:
+        colour = dict(c=latent.colour, cmap="viridis")
+    scatter = ax.scatter(*projected.T[:components], s=6, alpha=0.7, **colour)
+    ax.set_xlabel("PC 1")
+    ax.set_ylabel("PC 2")
+    if components == 3:
+        ax.set_zlabel("PC 3")
+    return float(pca.explained_variance_ratio_.sum()), scatter
+
+
+def new_axes(fig, position: int, n_panels: int, components: int):
+    projection = "3d" if components == 3 else None
+    return fig.add_subplot(1, n_panels, position, projection=projection)
+
+
+def colourbar(fig, scatter, ax, latent: LatentPoints, n_actions: int) -> None:
+    bar = fig.colorbar(scatter, ax=ax, shrink=0.8)
+    if latent.by_action:
+        names = ACTION_NAMES[:n_actions] if n_actions in (4, 8) else range(n_actions)
+        bar.set_ticks(range(n_actions))
+        bar.set_ticklabels([str(n) for n in names])
+        bar.set_label("action")
+    else:
+        bar.set_label("reward")
+
+
+def figure_for(
+    reps: list[Representation], datasets: list[Dataset], kind: str, components: int, max_points: int
+):
+    """One panel per representation; returns the figure."""
+    fig = plt.figure(figsize=(4.6 * len(reps), 4.0))
+    for k, (rep, dataset) in enumerate(zip(reps, datasets, strict=True), start=1):
+        idx = subsample(len(dataset), max_points)
+        latent = latent_points(rep, dataset, kind, idx)
+        ax = new_axes(fig, k, len(reps), components)
+        explained, scatter = draw(ax, latent, components, int(rep.metadata["n_actions"]))
+        ax.set_title(f"{rep.method}: {latent.label}\n{explained:.0%} of variance", fontsize=9)
+        colourbar(fig, scatter, ax, latent, int(rep.metadata["n_actions"]))
+    fig.tight_layout()
+    return fig
