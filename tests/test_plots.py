@@ -1,0 +1,90 @@
+"""`sarl plot` figures from saved checkpoints: files, traceability and errors."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from sarl_cli.cli import app
+from sarl_cli.methods import ReprConfig
+from sarl_cli.repr_stage import fit_representation
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tiny_maze_store, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ckpt")
+    paths = {}
+    for method in ("sarl", "mdp-h"):
+        config = ReprConfig(method=method, epochs=1, batch_size=128)
+        run = fit_representation(
+            tiny_maze_store, config, torch.device("cpu"), folder / f"{method}.pt", False
+        )
+        paths[method] = run.path
+    return paths
+
+
+@pytest.mark.parametrize("kind", ["pca", "actions", "transitions"])
+def test_single_checkpoint_figures(kind, checkpoints, tmp_path, tiny_maze_store):
+    result = runner.invoke(app, ["plot", kind, str(checkpoints["sarl"]), "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    stem = tmp_path / f"sarl-{kind}"
+    assert stem.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
+    assert stem.with_suffix(".pdf").read_bytes()[:4] == b"%PDF"
+    inputs = json.loads(stem.with_suffix(".json").read_text())
+    assert inputs["checkpoints"] == [str(checkpoints["sarl"].resolve())]
+    assert inputs["datasets"][0]["path"] == str(tiny_maze_store.resolve())
+    again = runner.invoke(app, ["plot", kind, str(checkpoints["sarl"]), "--out", str(tmp_path)])
+    assert again.exit_code != 0 and "--force" in again.output
+
+
+def test_pca_defaults_to_the_newest_checkpoint(checkpoints, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    folder = tmp_path / "runs" / "repr"
+    folder.mkdir(parents=True)
+    for i, method in enumerate(("sarl", "mdp-h")):
+        target = folder / f"{method}.pt"
+        target.write_bytes(checkpoints[method].read_bytes())
+        os.utime(target, (1_000_000 + i, 1_000_000 + i))
+    result = runner.invoke(app, ["plot", "pca"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "figures" / "mdp-h-pca.png").exists()
+
+
+def test_compare_draws_one_panel_per_checkpoint(checkpoints, tmp_path):
+    args = [
+        "plot",
+        "compare",
+        str(checkpoints["sarl"]),
+        str(checkpoints["mdp-h"]),
+        "--out",
+        str(tmp_path),
+    ]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    inputs = json.loads((tmp_path / "compare-pca-sarl-mdp-h.json").read_text())
+    assert len(inputs["checkpoints"]) == 2
+
+
+def test_plot_errors_are_one_line(checkpoints, tmp_path):
+    cases = [
+        (
+            ["plot", "actions", str(checkpoints["mdp-h"]), "--out", str(tmp_path)],
+            "no action encoder",
+        ),
+        (["plot", "pca", str(tmp_path / "none.pt")], "no checkpoint"),
+        (
+            ["plot", "pca", str(checkpoints["sarl"]), "--components", "4", "--out", str(tmp_path)],
+            "2 or 3",
+        ),
+        (["plot", "compare", str(checkpoints["sarl"]), "--kind", "x"], "--kind"),
+    ]
+    for args, fragment in cases:
+        result = runner.invoke(app, args)
+        assert result.exit_code != 0 and "Traceback" not in result.output
+        assert fragment in result.output, result.output
