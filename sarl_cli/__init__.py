@@ -19,4 +19,8 @@ def __getattr__(name: str):
         from sarl_cli.representation import load_representation
 
         return load_representation
+    if name == "load_policy":
+        from sarl_cli.policy.api import load_policy
+
+        return load_policy
     raise AttributeError(f"module 'sarl_cli' has no attribute {name!r}")

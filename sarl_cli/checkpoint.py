@@ -70,7 +70,9 @@ def load_checkpoint(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[s
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError:
-        raise CheckpointError(f"{path} holds pickled objects, not a sarl checkpoint") from None
+        raise CheckpointError(
+            f"{path} is not a readable sarl checkpoint (not a weights-only torch file)"
+        ) from None
     except Exception as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise CheckpointError(f"{path} is not a readable sarl checkpoint ({reason})") from None

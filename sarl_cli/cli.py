@@ -6,7 +6,6 @@ exit code; anything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import re
@@ -18,6 +17,8 @@ import typer
 from sarl_cli.console import console, err_console, progress_bar
 from sarl_cli.errors import NotImplementedStageError, SarlError, UsageError
 from sarl_cli.methods.config import ReprConfig
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.settings import setting_help
 
 app = typer.Typer(
     name="sarl",
@@ -145,7 +146,7 @@ _REPR = ReprConfig()
 
 
 def _repr_help(name: str) -> str:
-    return next(f.metadata["help"] for f in dataclasses.fields(ReprConfig) if f.name == name)
+    return setting_help(ReprConfig, name)
 
 
 @app.command("fit-repr")
@@ -220,11 +221,116 @@ def _print_metrics(metrics: dict, title: str) -> None:
     console.print(table)
 
 
-@app.command("fit-policy", context_settings=_PASS_THROUGH)
+_POLICY = PolicyConfig()
+
+
+@app.command("fit-policy")
 @_reports_errors
-def fit_policy(ctx: typer.Context) -> None:
-    """Learn TD3 or DQN policies on frozen representations, over seeds. Not built yet."""
-    _not_built("fit-policy", 4)
+def fit_policy(
+    algo: Annotated[str, typer.Option(help=setting_help(PolicyConfig, "algo"))] = _POLICY.algo,
+    repr_: Annotated[
+        Path | None,
+        typer.Option(
+            "--repr",
+            help="Representation checkpoint. Default: the newest sarl (td3) or mdp-h (dqn) "
+            "checkpoint in runs/repr for --env.",
+        ),
+    ] = None,
+    env: Annotated[
+        str | None, typer.Option(help="Env preset or id. Default: the representation's env.")
+    ] = None,
+    env_kwarg: Annotated[
+        list[str] | None,
+        typer.Option("--env-kwarg", help="Env argument as key=value, e.g. n_distractors=2."),
+    ] = None,
+    steps: Annotated[int, typer.Option(help=setting_help(PolicyConfig, "steps"))] = _POLICY.steps,
+    seeds: Annotated[int | None, typer.Option(help="Run seeds 0..K-1 (the paper uses 10).")] = None,
+    seed: Annotated[int | None, typer.Option(help="Run this one seed.")] = None,
+    workers: Annotated[
+        int, typer.Option(help="Local worker processes running seeds in parallel.")
+    ] = 1,
+    backend: Annotated[str, typer.Option(help="local (processes) or ray (a Ray cluster).")] = (
+        "local"
+    ),
+    address: Annotated[
+        str | None, typer.Option(help="Ray cluster address HOST:PORT. Default: a local Ray.")
+    ] = None,
+    eval_every: Annotated[
+        int, typer.Option(help=setting_help(PolicyConfig, "eval_every"))
+    ] = _POLICY.eval_every,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Run folder. Default: runs/policy/<env>-<algo>-<repr method>/."),
+    ] = None,
+    device: Annotated[str, typer.Option(help="auto (cuda if available), cpu or cuda.")] = "auto",
+    resume: Annotated[
+        bool, typer.Option(help="Continue interrupted seeds from their last checkpoint.")
+    ] = False,
+    force: Annotated[bool, typer.Option(help="Replace existing seed folders.")] = False,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Any other PolicyConfig setting as key=value, repeatable."),
+    ] = None,
+) -> None:
+    """Learn TD3 (latent actions) or DQN policies on a frozen representation, over seeds."""
+    from sarl_cli.checkpoint import load_checkpoint
+    from sarl_cli.envs import resolve_env
+    from sarl_cli.policy import stage
+    from sarl_cli.representation import load_representation
+    from sarl_cli.torch_utils import resolve_device
+
+    config = PolicyConfig(algo=algo, steps=steps, eval_every=eval_every)
+    config = config.replace(**parse_key_values(set_, "--set")).validate()
+    if seeds is not None and seed is not None:
+        raise UsageError("give --seeds K or --seed S, not both")
+    if (seeds is not None and seeds <= 0) or workers <= 0:
+        raise UsageError("--seeds and --workers must be positive")
+    if backend not in ("local", "ray"):
+        raise UsageError(f"--backend must be local or ray, got {backend!r}")
+    seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
+    repr_path = repr_ if repr_ is not None else stage.default_representation(algo, env)
+    rep = load_representation(repr_path)
+    resolved = resolve_env(
+        env or rep.metadata["env_id"], parse_key_values(env_kwarg, "--env-kwarg")
+    )
+    env_kwargs = resolved.kwargs if env else {**rep.metadata["env_kwargs"], **resolved.kwargs}
+    stage.check_env_matches(rep.metadata, resolved.env_id, env_kwargs)
+    folder = out if out is not None else stage.run_folder(resolved.env_id, algo, rep.method)
+    device_name = str(resolve_device(device))
+    jobs, done = stage.plan_jobs(
+        config,
+        seed_list,
+        resolved.env_id,
+        env_kwargs,
+        Path(repr_path),
+        folder,
+        resume,
+        force,
+        device_name,
+    )
+    metas = [load_checkpoint(folder / f"seed-{s}" / "checkpoint.pt", "policy")[0] for s in done]
+    with progress_bar() as bar:
+        task = bar.add_task(f"{algo} on {resolved.env_id}", total=len(jobs) * config.steps)
+        advance = lambda k: bar.advance(task, k)  # noqa: E731
+        if backend == "ray":
+            stage.run_ray(jobs, address, advance, metas.append)
+        else:
+            stage.run_local(jobs, workers, advance, metas.append)
+    _print_rows(stage.summarise(metas), f"{algo} on {resolved.env_id}: last greedy evaluation")
+    console.print(f"wrote {folder}", highlight=False)
+
+
+def _print_rows(rows: list[dict], title: str) -> None:
+    from rich.table import Table
+
+    if not rows:
+        return
+    table = Table(title=title)
+    for key in rows[0]:
+        table.add_column(key)
+    for row in rows:
+        table.add_row(*(f"{v:.3f}" if isinstance(v, float) else str(v) for v in row.values()))
+    console.print(table)
 
 
 plot_app = typer.Typer(

@@ -23,3 +23,24 @@ def tiny_maze_store(tmp_path_factory):
     env = resolve_env("sarl/Maze-v0", {"size": 3})
     collect(env, CollectConfig(n_samples=480, seed=0, n_envs=8), out)
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_policy_setup(tmp_path_factory):
+    """A 3x3 maze and sarl + mdp-h representations good enough for policies to learn on it."""
+    import torch
+
+    from sarl_cli.methods import ReprConfig
+    from sarl_cli.repr_stage import fit_representation
+
+    folder = tmp_path_factory.mktemp("policy-setup")
+    env = resolve_env("sarl/Maze-v0", {"size": 3})
+    collect(env, CollectConfig(n_samples=1000, seed=0, n_envs=8), folder / "d.zarr")
+    paths = {}
+    for method in ("sarl", "mdp-h"):
+        config = ReprConfig(method=method, epochs=30, lr=3e-3)
+        run = fit_representation(
+            folder / "d.zarr", config, torch.device("cpu"), folder / f"{method}.pt", False
+        )
+        paths[method] = run.path
+    return paths

@@ -166,3 +166,19 @@ def test_observation_is_a_function_of_the_state():
 def test_bad_maze_arguments_raise_usage_errors(kwargs):
     with pytest.raises(UsageError):
         MazeConfig.from_kwargs(**kwargs)
+
+
+def test_shortest_paths_match_manhattan_and_chebyshev_in_open_rooms():
+    four = MazeConfig.from_kwargs(size=5, goal=(1, 3))
+    eight = MazeConfig.from_kwargs(size=5, goal=(1, 3), n_actions=8)
+    rows, cols = np.indices((5, 5))
+    np.testing.assert_array_equal(four.shortest_path_lengths(), abs(rows - 1) + abs(cols - 3))
+    np.testing.assert_array_equal(
+        eight.shortest_path_lengths(), np.maximum(abs(rows - 1), abs(cols - 3))
+    )
+
+
+def test_shortest_paths_go_around_walls():
+    config = MazeConfig.from_kwargs(layout=["...", "##.", "G.."])
+    steps = config.shortest_path_lengths()
+    assert steps[0, 0] == 6 and steps[1, 0] == -1 and steps[2, 0] == 0

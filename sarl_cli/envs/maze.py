@@ -66,6 +66,24 @@ class MazeConfig:
     def state_dim(self) -> int:
         return 2 + 2 * self.n_distractors
 
+    def shortest_path_lengths(self) -> np.ndarray:
+        """(N, N) fewest steps from each cell to the goal under this maze's moves; -1 for walls
+        and cells that cannot reach it (breadth-first search from the goal)."""
+        n = self.size
+        steps = np.full((n, n), -1, dtype=np.int64)
+        steps[self.goal] = 0
+        frontier = [self.goal]
+        while frontier:
+            nxt = []
+            for row, col in frontier:
+                for d_row, d_col in MOVES[: self.n_actions]:
+                    r, c = row + d_row, col + d_col
+                    if 0 <= r < n and 0 <= c < n and not self.walls[r, c] and steps[r, c] < 0:
+                        steps[r, c] = steps[row, col] + 1
+                        nxt.append((r, c))
+            frontier = nxt
+        return steps
+
     @classmethod
     def from_kwargs(
         cls,

@@ -57,6 +57,7 @@ class MazeEnv(gym.Env):
         self._maze = BatchedMaze(self.config, 1, np.random.default_rng())
         self.observation_space = gym.spaces.Box(0, 255, self._maze.obs_shape, np.uint8)
         self.action_space = gym.spaces.Discrete(self.config.n_actions)
+        self._shortest: np.ndarray | None = None
 
     def _info(self) -> dict[str, np.ndarray]:
         return {"state": self._maze.state()[0], "goal": np.array(self.config.goal, np.float32)}
@@ -73,3 +74,10 @@ class MazeEnv(gym.Env):
 
     def render(self) -> np.ndarray:
         return self._maze.observe()[0]
+
+    def shortest_path_length(self) -> int:
+        """Fewest steps from the agent's current cell to the goal (for optimality gaps)."""
+        if self._shortest is None:
+            self._shortest = self.config.shortest_path_lengths()
+        row, col = self._maze.agent[0]
+        return int(self._shortest[row, col])

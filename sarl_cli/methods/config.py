@@ -7,14 +7,12 @@ field, and the whole config is written into every checkpoint.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from sarl_cli.errors import UsageError
-
-
-def _help(text: str, default: Any) -> Any:
-    return field(default=default, metadata={"help": text})
+from sarl_cli.settings import apply_settings
+from sarl_cli.settings import setting as _help
 
 
 @dataclass(frozen=True)
@@ -51,21 +49,7 @@ class ReprConfig:
 
     def replace(self, **changes: Any) -> ReprConfig:
         """A copy with ``changes`` applied; unknown keys and wrongly typed values are refused."""
-        fields = {f.name: f for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - set(fields))
-        if unknown:
-            raise UsageError(f"unknown setting {unknown[0]!r}; known: {', '.join(fields)}")
-        typed = {name: _coerce(name, value, fields[name].type) for name, value in changes.items()}
-        return dataclasses.replace(self, **typed)
+        return apply_settings(self, changes)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
-
-
-def _coerce(name: str, value: Any, annotation: str) -> Any:
-    kind = {"int": int, "float": float, "bool": bool, "str": str}[annotation]
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-        raise UsageError(f"setting {name} expects {annotation}, got {value!r}")
-    return value

@@ -1,0 +1,159 @@
+"""Env steps/s of sarl's TD3 and DQN against stable-baselines3's, on the same latent maze6 env.
+
+Both learners see the same frozen ``sarl`` representation: observations are latents (cached by
+frame, as ``sarl fit-policy`` does) and TD3's continuous actions are decoded by δ_d. Same
+hyperparameters (Table 2 and TD3's defaults), one torch thread each, the same number of steps.
+Prints steps/s, the ratio, and each policy's greedy success rate and excess steps over the
+shortest path, so speed is not bought with worse learning. Needs ``pip install stable-baselines3``.
+
+    python benchmarks/policy_throughput.py --steps 6000
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import sarl_cli
+from sarl_cli.data.collect import CollectConfig, collect
+from sarl_cli.envs import resolve_env
+from sarl_cli.methods import ReprConfig
+from sarl_cli.policy.api import file_sha256
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.latent_env import LatentCache, LatentObservation
+from sarl_cli.policy.loop import SeedJob, evaluate, run_seed
+from sarl_cli.repr_stage import fit_representation
+
+
+class DecodedActions(gym.ActionWrapper):
+    """Box(−1, 1, dim ā) actions decoded to env actions by the representation's δ_d."""
+
+    def __init__(self, env: gym.Env, rep) -> None:
+        super().__init__(env)
+        self.rep = rep
+        dim = rep.model.config.action_dim
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
+
+    def action(self, action):
+        return int(self.rep.decode_actions(np.asarray(action, np.float32)[None])[0])
+
+
+def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int):
+    from stable_baselines3 import DQN, TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    env = LatentObservation(gym.make("sarl/Maze6-v0"), LatentCache(rep))
+    common = dict(
+        learning_rate=cfg.lr,
+        batch_size=cfg.batch_size,
+        buffer_size=cfg.buffer_size,
+        gamma=cfg.gamma,
+        tau=cfg.tau,
+        learning_starts=cfg.start_steps,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs={"net_arch": [cfg.hidden, cfg.hidden]},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    if algo == "td3":
+        env = DecodedActions(env, rep)
+        dim = env.action_space.shape[0]
+        noise = NormalActionNoise(np.zeros(dim), cfg.exploration_noise * np.ones(dim))
+        model = TD3(
+            "MlpPolicy",
+            env,
+            action_noise=noise,
+            policy_delay=cfg.policy_delay,
+            target_policy_noise=cfg.target_noise,
+            target_noise_clip=cfg.noise_clip,
+            **common,
+        )
+    else:
+        model = DQN(
+            "MlpPolicy",
+            env,
+            exploration_initial_eps=cfg.epsilon,
+            exploration_final_eps=cfg.epsilon,
+            target_update_interval=1,
+            max_grad_norm=1e9,
+            **common,
+        )
+    start = time.perf_counter()
+    model.learn(total_timesteps=cfg.steps)
+    return model, time.perf_counter() - start
+
+
+class SB3Agent:
+    """The ``act`` interface of sarl's agents around an SB3 model, for the same evaluation."""
+
+    def __init__(self, model, rep, algo: str) -> None:
+        self.model, self.rep, self.algo = model, rep, algo
+
+    def act(self, latent, explore, rng):
+        action, _ = self.model.predict(latent, deterministic=True)
+        if self.algo == "td3":
+            return action, int(self.rep.decode_actions(action[None].astype(np.float32))[0])
+        return int(action), int(action)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=6000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repr-epochs", type=int, default=10)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        collect(resolve_env("maze6"), CollectConfig(5000, seed=0), tmp / "maze6.zarr")
+        config = ReprConfig(method="sarl", epochs=args.repr_epochs)
+        ckpt = fit_representation(
+            tmp / "maze6.zarr", config, torch.device("cpu"), tmp / "r.pt", False
+        ).path
+        rep = sarl_cli.load_representation(ckpt)
+        sha = file_sha256(ckpt)
+        eval_env = LatentObservation(gym.make("sarl/Maze6-v0"), LatentCache(rep))
+        print(f"maze6, {args.steps} env steps per run, 1 torch thread, seed {args.seed}")
+        print(f"{'algo':5s} {'library':8s} {'steps/s':>9s} {'success':>8s} {'excess steps':>13s}")
+        for algo in ("td3", "dqn"):
+            cfg = PolicyConfig(
+                algo=algo,
+                steps=args.steps,
+                seed=args.seed,
+                eval_every=10**9,
+                eval_episodes=20,
+                checkpoint_every=10**9,
+            )
+            job = SeedJob(cfg, "sarl/Maze6-v0", {}, str(ckpt), sha, str(tmp / algo))
+            start = time.perf_counter()
+            run_seed(job)
+            ours = args.steps / (time.perf_counter() - start)
+            # Evaluate sarl's final policy with the same protocol as SB3's below.
+            from sarl_cli.checkpoint import load_checkpoint
+            from sarl_cli.policy.loop import make_agent
+
+            meta, state = load_checkpoint(tmp / algo / "checkpoint.pt", "policy")
+            agent = make_agent(cfg, rep, 4, torch.device("cpu"))
+            agent.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("agent.")})
+            ours_eval = evaluate(agent, eval_env, cfg, args.steps)
+            model, seconds = sb3_run(algo, rep, cfg, args.seed)
+            theirs = args.steps / seconds
+            theirs_eval = evaluate(SB3Agent(model, rep, algo), eval_env, cfg, args.steps)
+            for name, rate, result in (("sarl", ours, ours_eval), ("sb3", theirs, theirs_eval)):
+                print(
+                    f"{algo:5s} {name:8s} {rate:9.0f} {result['success_rate']:8.2f} "
+                    f"{result['mean_excess_steps']:13.2f}"
+                )
+            print(f"{algo:5s} ratio    {ours / theirs:8.2f}x")
+
+
+if __name__ == "__main__":
+    main()

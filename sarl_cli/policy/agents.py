@@ -1,0 +1,87 @@
+"""What a latent agent provides to the training loop, and helpers shared by TD3 and DQN."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import torch
+from torch import nn
+
+
+class Agent(Protocol):
+    """A learner on latent states: acts, updates from replay batches, saves its state."""
+
+    def random_action(self, rng: np.random.Generator):
+        """``(stored_action, env_action)`` of the random start-steps phase."""
+
+    def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
+        """``(stored_action, env_action)`` for one latent state, exploring or greedy."""
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """One gradient update; returns its losses (tensors, read only when logged)."""
+
+    def state_dict(self) -> dict[str, torch.Tensor]: ...
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None: ...
+
+
+def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """θ⁻ ← τ θ + (1 − τ) θ⁻ for every parameter, in one fused call."""
+    with torch.no_grad():
+        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+
+
+def flatten_state(prefix: str, state: dict) -> dict[str, torch.Tensor]:
+    """Optimizer and module states as flat name -> tensor maps (weights-only checkpoints)."""
+    flat = {}
+    for key, value in state.items():
+        name = f"{prefix}.{key}"
+        if isinstance(value, dict):
+            flat.update(flatten_state(name, value))
+        elif isinstance(value, torch.Tensor):
+            flat[name] = value
+        else:
+            flat[name] = torch.tensor(value)
+    return flat
+
+
+def optimizer_state(optimizer: torch.optim.Optimizer) -> dict[str, torch.Tensor]:
+    """Adam's per-parameter moments and steps, flattened (hyperparameters come from config)."""
+    state = optimizer.state_dict()["state"]
+    return flatten_state("", {str(k): v for k, v in state.items()})
+
+
+def load_optimizer_state(optimizer: torch.optim.Optimizer, flat: dict[str, torch.Tensor]) -> None:
+    full = optimizer.state_dict()
+    state: dict[int, dict[str, torch.Tensor]] = {}
+    for name, value in flat.items():
+        index, key = name.strip(".").split(".", 1)
+        state.setdefault(int(index), {})[key] = value
+    full["state"] = state
+    optimizer.load_state_dict(full)
+
+
+def save_parts(modules: dict[str, nn.Module], optimizers: dict, updates: int) -> dict:
+    """One flat tensor map of several modules, their optimizers and the update count."""
+    state = {}
+    for name, module in modules.items():
+        state.update({f"{name}.{k}": v for k, v in module.state_dict().items()})
+    for name, optimizer in optimizers.items():
+        state.update({f"{name}{k}": v for k, v in optimizer_state(optimizer).items()})
+    state["updates"] = torch.tensor(updates)
+    return state
+
+
+def load_parts(state: dict, modules: dict[str, nn.Module], optimizers: dict) -> int:
+    """Inverse of :func:`save_parts`; returns the update count. Optimizers are optional."""
+    for name, module in modules.items():
+        prefix = f"{name}."
+        module.load_state_dict(
+            {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+        )
+    for name, optimizer in optimizers.items():
+        sub = {k[len(name) :]: v for k, v in state.items() if k.startswith(f"{name}.")}
+        if sub:
+            load_optimizer_state(optimizer, sub)
+    return int(state["updates"])

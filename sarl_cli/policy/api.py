@@ -1,0 +1,75 @@
+"""The public API of a trained policy: ``sarl_cli.load_policy(path)``."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sarl_cli.checkpoint import CheckpointError, load_checkpoint
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.loop import make_agent
+from sarl_cli.representation import Representation, load_representation
+
+
+def file_sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+class Policy:
+    """A greedy latent policy with its frozen representation.
+
+    Attributes:
+        metadata: the policy checkpoint's metadata (algo, config, env, inputs, progress).
+        representation: the :class:`Representation` it acts through.
+        agent: the TD3 or DQN agent (``agent.act(latent, explore, rng)``).
+    """
+
+    def __init__(self, agent, representation: Representation, metadata: dict[str, Any]) -> None:
+        self.agent, self.representation, self.metadata = agent, representation, metadata
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """uint8 observations (B, H, W, C) -> greedy env actions (B,) int64."""
+        latents = torch.from_numpy(self.representation.encode(obs)).to(self.representation.device)
+        greedy = self.agent.greedy(latents)
+        if self.metadata["algo"] == "td3":
+            greedy = self.agent.decode(greedy)
+        return greedy.cpu().numpy().astype(np.int64)
+
+
+def restore_agent(meta: dict, state: dict, rep: Representation, device):
+    """The agent a policy checkpoint holds, with its weights."""
+    agent = make_agent(PolicyConfig(**meta["config"]), rep, int(meta["n_actions"]), device)
+    agent.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("agent.")})
+    return agent
+
+
+def load_policy(
+    path: str | Path, representation: str | Path | None = None, device: str = "cpu"
+) -> Policy:
+    """Load a policy checkpoint and the representation it was trained on.
+
+    ``representation`` overrides the recorded path (e.g. after moving files); its contents must
+    still match the recorded SHA-256.
+    """
+    meta, state = load_checkpoint(path, "policy")
+    recorded = meta["inputs"]["representation"]
+    repr_path = Path(representation or recorded["path"])
+    if not repr_path.is_file():
+        raise CheckpointError(f"the policy's representation {repr_path} is missing")
+    if file_sha256(repr_path) != recorded["sha256"]:
+        raise CheckpointError(f"{repr_path} is not the representation this policy was trained on")
+    rep = load_representation(repr_path, device)
+    try:
+        agent = restore_agent(meta, state, rep, torch.device(device))
+    except (KeyError, RuntimeError) as exc:
+        raise CheckpointError(f"{path} does not match its algorithm's networks: {exc}") from None
+    return Policy(agent, rep, meta)

@@ -1,0 +1,69 @@
+"""Hyperparameters of latent policy learning; defaults from the paper's Table 2 and TD3.
+
+The dataclass is the one source of these numbers; it is written into every policy checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from sarl_cli.errors import UsageError
+from sarl_cli.settings import apply_settings
+from sarl_cli.settings import setting as _help
+
+ALGOS = ("td3", "dqn")
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Everything that determines one seed's policy run, apart from env and representation."""
+
+    algo: str = _help("td3 (latent actions, the paper's) or dqn (env actions, the baseline)", "td3")
+    steps: int = _help("env steps of training per seed", 20_000)
+    seed: int = _help("seed of the env, exploration and initialisation", 0)
+    gamma: float = _help("discount factor", 0.99)
+    lr: float = _help("Adam learning rate of actor, critics and Q-network (Table 2)", 5e-4)
+    batch_size: int = _help("minibatch size of updates (Table 2)", 64)
+    buffer_size: int = _help("replay buffer capacity in transitions", 100_000)
+    hidden: int = _help("width of the two hidden layers of every network", 256)
+    tau: float = _help("Polyak rate of the target networks", 0.005)
+    start_steps: int = _help("initial env steps with uniformly random actions", 1_000)
+    exploration_noise: float = _help("TD3: Gaussian σ on latent actions (Table 2)", 0.35)
+    target_noise: float = _help("TD3: σ of target policy smoothing", 0.2)
+    noise_clip: float = _help("TD3: clip of the target smoothing noise", 0.5)
+    policy_delay: int = _help("TD3: critic updates per actor update", 2)
+    epsilon: float = _help("DQN: ε of ε-greedy exploration (Table 2)", 0.25)
+    eval_every: int = _help("env steps between greedy evaluations", 1_000)
+    eval_episodes: int = _help("episodes per greedy evaluation", 10)
+    checkpoint_every: int = _help("env steps between resumable checkpoints", 5_000)
+
+    def validate(self) -> PolicyConfig:
+        if self.algo not in ALGOS:
+            raise UsageError(f"unknown algo {self.algo!r}; known: {', '.join(ALGOS)}")
+        positive = (
+            "steps",
+            "batch_size",
+            "buffer_size",
+            "hidden",
+            "policy_delay",
+            "eval_every",
+            "eval_episodes",
+            "checkpoint_every",
+        )
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.lr > 0 or not 0 < self.gamma <= 1 or not 0 < self.tau <= 1:
+            raise UsageError("lr must be positive, gamma and tau in (0, 1]")
+        if not 0 <= self.epsilon <= 1:
+            raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
+        return self
+
+    def replace(self, **changes: Any) -> PolicyConfig:
+        """A copy with ``changes`` applied; unknown keys and wrongly typed values are refused."""
+        return apply_settings(self, changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)

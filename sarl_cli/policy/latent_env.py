@@ -1,0 +1,52 @@
+"""An env seen through a frozen representation: observations become latent states.
+
+The encoder is frozen and frames are deterministic functions of the state, so latents are
+cached by frame bytes: on a grid maze every distinct frame is encoded once per run, which
+makes the encoder's cost vanish from the loop (on the robot the cache simply misses).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import gymnasium as gym
+import numpy as np
+
+from sarl_cli.representation import Representation
+
+
+class LatentCache:
+    """frame bytes -> latent, least-recently-used, bounded."""
+
+    def __init__(self, representation: Representation, capacity: int = 50_000) -> None:
+        self.representation = representation
+        self.capacity = capacity
+        self._latents: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self.hits = self.misses = 0
+
+    def __call__(self, frame: np.ndarray) -> np.ndarray:
+        key = frame.tobytes()
+        latent = self._latents.get(key)
+        if latent is None:
+            self.misses += 1
+            latent = self.representation.encode(frame[None])[0]
+            self._latents[key] = latent
+            if len(self._latents) > self.capacity:
+                self._latents.popitem(last=False)
+        else:
+            self.hits += 1
+            self._latents.move_to_end(key)
+        return latent
+
+
+class LatentObservation(gym.ObservationWrapper):
+    """``obs`` -> φ_e(obs) as a float32 Box; ``info`` keeps the env's ground truth."""
+
+    def __init__(self, env: gym.Env, cache: LatentCache) -> None:
+        super().__init__(env)
+        self.cache = cache
+        dim = cache.representation.latent_dim
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return self.cache(observation)

@@ -1,0 +1,182 @@
+"""Stage 3 end to end: a representation and an env in, one run folder of seeds out.
+
+Layout: ``runs/policy/<env>-<algo>-<repr method>/seed-<k>/`` with ``checkpoint.pt`` (+ JSON
+sidecar), ``episodes.jsonl`` and ``evals.jsonl``. Seeds run in this process, in local worker
+processes (``workers``), or as Ray tasks on a cluster (``backend="ray"``); every backend fills
+the same layout.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from sarl_cli.atomic import write_bytes_atomic
+from sarl_cli.checkpoint import CheckpointError, load_checkpoint, newest_checkpoint
+from sarl_cli.envs.registry import short_name
+from sarl_cli.errors import OutputExistsError, SarlError, UsageError
+from sarl_cli.policy.api import file_sha256
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.loop import CHECKPOINT, SeedJob, run_seed
+from sarl_cli.repr_stage import DEFAULT_REPR_DIR
+
+DEFAULT_POLICY_DIR = Path("runs") / "policy"
+#: The representation each algorithm takes by default (the paper's pairing).
+DEFAULT_METHOD = {"td3": "sarl", "dqn": "mdp-h"}
+#: Env kwargs a policy may change from those its representation was trained with.
+FREE_KWARGS = {"n_distractors"}
+
+
+def default_representation(algo: str, env: str | None) -> Path:
+    """The newest ``sarl`` (td3) or ``mdp-h`` (dqn) checkpoint in runs/repr, for ``env``."""
+    method = DEFAULT_METHOD[algo]
+    prefix = short_name(env) if env else "*"
+    try:
+        return newest_checkpoint(DEFAULT_REPR_DIR, f"{prefix}-{method}-s*.pt")
+    except CheckpointError:
+        raise CheckpointError(
+            f"no {method} representation in {DEFAULT_REPR_DIR} for {env or 'any env'}; run "
+            f"`sarl fit-repr --method {method}` first or pass --repr"
+        ) from None
+
+
+def check_env_matches(repr_meta: dict, env_id: str, env_kwargs: dict) -> None:
+    """Refuse an env other than the representation's (the distractor count may differ)."""
+    if repr_meta["env_id"] != env_id:
+        raise UsageError(
+            f"the representation was trained on {repr_meta['env_id']}, not {env_id}; "
+            "train one on this env with `sarl fit-repr`"
+        )
+    trained = {k: v for k, v in repr_meta["env_kwargs"].items() if k not in FREE_KWARGS}
+    asked = {k: v for k, v in env_kwargs.items() if k not in FREE_KWARGS}
+    if trained != asked:
+        raise UsageError(f"env kwargs {asked} differ from the representation's {trained}")
+
+
+def run_folder(env_id: str, algo: str, method: str) -> Path:
+    return DEFAULT_POLICY_DIR / f"{short_name(env_id)}-{algo}-{method}"
+
+
+def seed_state(folder: Path) -> str:
+    """``new``, ``partial`` or ``complete`` for one seed's folder."""
+    path = folder / CHECKPOINT
+    if not path.exists():
+        return "partial" if folder.exists() and any(folder.iterdir()) else "new"
+    meta, _ = load_checkpoint(path, "policy")
+    return "complete" if meta["progress"]["complete"] else "partial"
+
+
+def plan_jobs(
+    config: PolicyConfig,
+    seeds: list[int],
+    env_id: str,
+    env_kwargs: dict,
+    repr_path: Path,
+    out: Path,
+    resume: bool,
+    force: bool,
+    device: str,
+) -> tuple[list[SeedJob], list[int]]:
+    """The seeds still to run (with resume flags) and the ones already complete."""
+    sha = file_sha256(repr_path)
+    jobs, done = [], []
+    for seed in seeds:
+        folder = out / f"seed-{seed}"
+        state = seed_state(folder)
+        if state != "new" and not (resume or force):
+            raise OutputExistsError(f"{folder} already exists; pass --resume or --force")
+        if state == "complete" and resume:
+            done.append(seed)
+            continue
+        if force and not resume and folder.exists():
+            shutil.rmtree(folder)
+        job = SeedJob(
+            replace(config, seed=seed),
+            env_id,
+            env_kwargs,
+            str(repr_path.resolve()),
+            sha,
+            str(folder.resolve()),
+            resume=resume and state == "partial",
+            device=device,
+        )
+        jobs.append(job)
+    return jobs, done
+
+
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_local(jobs: list[SeedJob], workers: int, on_step: Callable[[int], None], on_seed) -> None:
+    """Seeds in this process (``workers == 1``) or in a pool of spawned processes."""
+    if workers == 1 or len(jobs) == 1:
+        for job in jobs:
+            on_seed(run_seed(job, on_step))
+        return
+    context = get_context("spawn")
+    with ProcessPoolExecutor(min(workers, len(jobs)), context, _worker_init) as pool:
+        futures = [pool.submit(run_seed, job) for job in jobs]
+        for future in as_completed(futures):
+            meta = future.result()
+            on_step(meta["config"]["steps"])
+            on_seed(meta)
+
+
+def _ray_seed(job: SeedJob) -> dict[str, bytes]:
+    """A Ray task: run one seed, return its folder's files so they land on the driver."""
+    _worker_init()
+    run_seed(job)
+    folder = Path(job.out_dir)
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
+    """Each seed as a Ray task on an existing cluster (or a local Ray when address is None)."""
+    try:
+        import ray
+    except ImportError:
+        raise UsageError("--backend ray needs Ray: pip install 'sarl[ray]'") from None
+    try:
+        ray.init(
+            address=address, ignore_reinit_error=True, log_to_driver=False, include_dashboard=False
+        )
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        raise SarlError(f"cannot connect to Ray at {address}: {exc}") from None
+    task = ray.remote(num_cpus=1)(_ray_seed)
+    pending = {task.remote(job): job for job in jobs}
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        job = pending.pop(ready[0])
+        files = ray.get(ready[0])
+        folder = Path(job.out_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, data in files.items():
+            target = folder / name
+            if not target.exists() or target.read_bytes() != data:
+                write_bytes_atomic(target, data, force=True)
+        meta, _ = load_checkpoint(folder / CHECKPOINT, "policy")
+        on_step(meta["config"]["steps"])
+        on_seed(meta)
+
+
+def default_workers() -> int:
+    return max(1, min(os.cpu_count() or 1, 8))
+
+
+def summarise(metas: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per seed: its last greedy evaluation."""
+    rows = []
+    for meta in sorted(metas, key=lambda m: m["seed"]):
+        row = {"seed": meta["seed"], "env_steps": meta["progress"]["env_step"]}
+        row.update({k: v for k, v in (meta.get("last_eval") or {}).items() if k != "env_step"})
+        rows.append(row)
+    return rows

@@ -1,0 +1,152 @@
+"""TD3 in the latent action space (Fujimoto et al. 2018; the paper's §2.3 and §4.4).
+
+The actor maps s̄ to ā ∈ [−1, 1]^dim ā; the env receives argmax δ_d(ā), with δ_d the frozen
+action decoder of the representation, so the policy is learned on latent actions only.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from sarl_cli.methods.nets import mlp
+from sarl_cli.policy.agents import load_parts, save_parts, soft_update
+from sarl_cli.policy.config import PolicyConfig
+
+
+class EnsembleLinear(nn.Module):
+    """``members`` independent linear layers as one batched matmul: (E, B, in) -> (E, B, out).
+
+    Each member is initialised like ``nn.Linear``; batching the twin critics halves the number
+    of small matmuls per update, which dominates on a CPU.
+    """
+
+    def __init__(self, members: int, in_features: int, out_features: int) -> None:
+        super().__init__()
+        layers = [nn.Linear(in_features, out_features) for _ in range(members)]
+        self.weight = nn.Parameter(torch.stack([layer.weight.T for layer in layers]).detach())
+        self.bias = nn.Parameter(torch.stack([layer.bias[None] for layer in layers]).detach())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class TwinCritic(nn.Module):
+    """Q₁(s̄, ā) and Q₂(s̄, ā), each 2×hidden ReLU, evaluated together."""
+
+    def __init__(self, latent_dim: int, action_dim: int, hidden: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            EnsembleLinear(2, latent_dim + action_dim, hidden),
+            nn.ReLU(),
+            EnsembleLinear(2, hidden, hidden),
+            nn.ReLU(),
+            EnsembleLinear(2, hidden, 1),
+        )
+
+    def forward(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """(2, B): row 0 is Q₁, row 1 is Q₂."""
+        inputs = torch.cat([latent, action], dim=-1)
+        return self.net(inputs.expand(2, *inputs.shape)).squeeze(-1)
+
+    def q1(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q₁ alone with detached weights: gradients reach the action, not the critic."""
+        x = torch.cat([latent, action], dim=-1)
+        layers = [m for m in self.net if isinstance(m, EnsembleLinear)]
+        for i, layer in enumerate(layers):
+            x = torch.addmm(layer.bias[0].detach(), x, layer.weight[0].detach())
+            if i < len(layers) - 1:
+                x = torch.relu(x)
+        return x.squeeze(-1)
+
+
+class TD3:
+    """Twin critics, delayed actor updates, target policy smoothing.
+
+    Args:
+        config: hyperparameters.
+        latent_dim: size of s̄.
+        action_dim: size of ā.
+        decode: maps a (B, dim ā) tensor of latent actions to env action indices (argmax δ_d).
+        device: where the networks live.
+    """
+
+    def __init__(self, config: PolicyConfig, latent_dim: int, action_dim: int, decode, device):
+        self.config, self.decode, self.device = config, decode, device
+        self.action_dim = action_dim
+        self.actor = nn.Sequential(mlp(latent_dim, action_dim, (config.hidden,) * 2), nn.Tanh())
+        self.critic = TwinCritic(latent_dim, action_dim, config.hidden)
+        self.actor.to(device)
+        self.critic.to(device)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        # Fused Adam: one kernel per step instead of ~10 per tensor (3x faster on small nets).
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr, fused=True)
+        self.updates = 0
+
+    @torch.no_grad()
+    def greedy(self, latents: torch.Tensor) -> torch.Tensor:
+        return self.actor(latents)
+
+    def _env_action(self, action: np.ndarray) -> int:
+        return int(self.decode(torch.from_numpy(action[None]).to(self.device))[0])
+
+    def random_action(self, rng: np.random.Generator):
+        """A uniformly random latent action (the start-steps phase)."""
+        action = rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
+        return action, self._env_action(action)
+
+    def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
+        """π̄(s̄), plus N(0, σ) exploration noise when ``explore``, clipped to [−1, 1]."""
+        action = self.greedy(torch.from_numpy(latent[None]).to(self.device))[0].cpu().numpy()
+        if explore:
+            noise = rng.normal(0.0, self.config.exploration_noise, self.action_dim)
+            action = np.clip(action + noise, -1.0, 1.0).astype(np.float32)
+        return action, self._env_action(action)
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        cfg = self.config
+        s, a, r = batch["latent"], batch["action"], batch["reward"]
+        s2, terminal = batch["next_latent"], batch["terminal"]
+        with torch.no_grad():
+            # Target policy smoothing: clipped noise on the target actor's action.
+            noise = (torch.randn_like(a) * cfg.target_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            a2 = (self.actor_target(s2) + noise).clamp(-1.0, 1.0)
+            # Clipped double Q-learning: bootstrap from the smaller target critic.
+            q_next = self.critic_target(s2, a2).min(dim=0).values
+            target = r + cfg.gamma * (1.0 - terminal) * q_next
+        # Both critics regress on the same target: sum of the two MSEs.
+        critic_loss = 2 * F.mse_loss(self.critic(s, a), target.expand(2, -1))
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        self.updates += 1
+        metrics = {"critic_loss": critic_loss}
+        # Delayed policy updates: the actor and the targets move every policy_delay steps.
+        if self.updates % cfg.policy_delay == 0:
+            # Maximise Q₁(s̄, π̄(s̄)); the critic's own gradients are not needed here.
+            actor_loss = -self.critic.q1(s, self.actor(s)).mean()
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.actor_opt.step()
+            soft_update(self.critic_target, self.critic, cfg.tau)
+            soft_update(self.actor_target, self.actor, cfg.tau)
+            metrics["actor_loss"] = actor_loss
+        return metrics
+
+    def _parts(self):
+        modules = {
+            n: getattr(self, n) for n in ("actor", "critic", "actor_target", "critic_target")
+        }
+        return modules, {"actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return save_parts(*self._parts(), self.updates)
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        self.updates = load_parts(state, *self._parts())

@@ -1,0 +1,198 @@
+"""Latent TD3 and DQN: learning on a tiny maze, resume, the loading API and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+import sarl_cli
+from sarl_cli.cli import app
+from sarl_cli.errors import SarlError, UsageError
+from sarl_cli.policy.api import file_sha256
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.loop import SeedJob, run_seed
+from sarl_cli.policy.replay import ReplayBuffer
+from sarl_cli.policy.stage import check_env_matches
+
+runner = CliRunner()
+ENV = ("sarl/Maze-v0", {"size": 3})
+
+
+def job(paths, tmp_path, algo="td3", steps=1500, resume=False, **settings):
+    repr_path = paths["sarl" if algo == "td3" else "mdp-h"]
+    config = PolicyConfig(algo=algo, steps=steps, start_steps=300, eval_every=500, **settings)
+    return SeedJob(config, *ENV, str(repr_path), file_sha256(repr_path), str(tmp_path), resume)
+
+
+def read_jsonl(path):
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+@pytest.mark.parametrize("algo", ["td3", "dqn"])
+def test_policy_learns_a_tiny_maze(algo, tiny_policy_setup, tmp_path):
+    meta = run_seed(job(tiny_policy_setup, tmp_path, algo))
+    final = meta["last_eval"]
+    assert final["success_rate"] == 1.0
+    assert final["mean_excess_steps"] <= 1.0
+    episodes = read_jsonl(tmp_path / "episodes.jsonl")
+    assert [e["episode"] for e in episodes] == list(range(len(episodes)))
+    assert all(e["env_step"] <= 1500 and e["length"] >= 1 for e in episodes)
+    evals = read_jsonl(tmp_path / "evals.jsonl")
+    assert [e["env_step"] for e in evals] == [500, 1000, 1500]
+    # exploration is seeded: the same job gives the same episodes
+    again = tmp_path / "again"
+    run_seed(job(tiny_policy_setup, again, algo, steps=600))
+    first = read_jsonl(tmp_path / "episodes.jsonl")
+    assert (
+        read_jsonl(again / "episodes.jsonl")
+        == [e for e in first if e["env_step"] <= 600][: len(read_jsonl(again / "episodes.jsonl"))]
+    )
+
+
+def test_resume_continues_without_losing_or_repeating_episodes(tiny_policy_setup, tmp_path):
+    full = tmp_path / "full"
+    run_seed(job(tiny_policy_setup, full, "dqn", steps=1200, checkpoint_every=300))
+    cut = tmp_path / "cut"
+    seen = [0]
+
+    def interrupt(k):
+        seen[0] += k
+        if seen[0] >= 800:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_seed(job(tiny_policy_setup, cut, "dqn", steps=1200, checkpoint_every=300), interrupt)
+    logged = read_jsonl(cut / "episodes.jsonl")
+    assert 0 < len(logged) < len(read_jsonl(full / "episodes.jsonl"))
+    meta = run_seed(
+        job(tiny_policy_setup, cut, "dqn", steps=1200, checkpoint_every=300, resume=True)
+    )
+    assert meta["progress"]["complete"]
+    assert read_jsonl(cut / "episodes.jsonl") == read_jsonl(full / "episodes.jsonl")
+    assert read_jsonl(cut / "evals.jsonl") == read_jsonl(full / "evals.jsonl")
+
+
+def test_load_policy_acts_greedily_to_the_goal(tiny_policy_setup, tmp_path):
+    run_seed(job(tiny_policy_setup, tmp_path, "td3"))
+    policy = sarl_cli.load_policy(tmp_path / "checkpoint.pt")
+    assert policy.metadata["algo"] == "td3" and policy.metadata["kind"] == "policy"
+    import gymnasium as gym
+
+    env = gym.make(ENV[0], **ENV[1])
+    for start in range(5):
+        obs, _ = env.reset(seed=start)
+        shortest = env.unwrapped.shortest_path_length()
+        for _ in range(shortest + 1):
+            action = policy.act(obs[None])
+            assert action.shape == (1,) and action.dtype == np.int64
+            obs, _, terminated, _, _ = env.step(int(action[0]))
+            if terminated:
+                break
+        assert terminated
+
+
+def test_load_policy_checks_its_representation(tiny_policy_setup, tmp_path):
+    run_seed(job(tiny_policy_setup, tmp_path, "dqn", steps=400))
+    with pytest.raises(SarlError, match="not the representation"):
+        sarl_cli.load_policy(tmp_path / "checkpoint.pt", representation=tiny_policy_setup["sarl"])
+    with pytest.raises(SarlError, match="policy checkpoint, not a representation"):
+        sarl_cli.load_representation(tmp_path / "checkpoint.pt")
+
+
+def test_td3_needs_latent_actions(tiny_policy_setup, tmp_path):
+    bad = job(tiny_policy_setup, tmp_path, "td3")
+    bad = SeedJob(bad.config, *ENV, str(tiny_policy_setup["mdp-h"]), "x", str(tmp_path))
+    with pytest.raises(SarlError, match="latent action space"):
+        run_seed(bad)
+
+
+def test_env_must_match_the_representation():
+    meta = {"env_id": "sarl/Maze5Distractors-v0", "env_kwargs": {"size": 5, "n_distractors": 0}}
+    check_env_matches(meta, "sarl/Maze5Distractors-v0", {"size": 5, "n_distractors": 3})
+    with pytest.raises(UsageError, match="trained on"):
+        check_env_matches(meta, "sarl/Maze6-v0", {"size": 6})
+    with pytest.raises(UsageError, match="differ"):
+        check_env_matches(meta, "sarl/Maze5Distractors-v0", {"size": 6})
+
+
+def test_replay_buffer_ring_and_state():
+    buffer = ReplayBuffer(4, 2, (), np.int64)
+    for i in range(6):
+        buffer.add(np.full(2, i), i, float(i), np.full(2, i + 1), i == 5)
+    assert buffer.size == 4 and sorted(buffer.action.tolist()) == [2, 3, 4, 5]
+    batch = buffer.sample(32, np.random.default_rng(0), "cpu")
+    assert batch["latent"].shape == (32, 2) and batch["action"].dtype == torch.int64
+    copy = ReplayBuffer(4, 2, (), np.int64)
+    copy.load_state_dict(buffer.state_dict())
+    np.testing.assert_array_equal(copy.action, buffer.action)
+    assert (copy.size, copy.position) == (buffer.size, buffer.position)
+
+
+def _cli(*args):
+    return runner.invoke(app, ["fit-policy", *args])
+
+
+def test_cli_seeds_in_worker_processes_and_resume(tiny_policy_setup, tmp_path):
+    out = tmp_path / "run"
+    args = [
+        "--algo",
+        "dqn",
+        "--repr",
+        str(tiny_policy_setup["mdp-h"]),
+        "--steps",
+        "400",
+        "--set",
+        "start_steps=100",
+        "--eval-every",
+        "200",
+        "--out",
+        str(out),
+        "--device",
+        "cpu",
+    ]
+    result = _cli(*args, "--seeds", "2", "--workers", "2")
+    assert result.exit_code == 0, result.output
+    for seed in (0, 1):
+        assert (out / f"seed-{seed}" / "checkpoint.pt").exists()
+        assert len(read_jsonl(out / f"seed-{seed}" / "evals.jsonl")) == 2
+    again = _cli(*args, "--seeds", "2")
+    assert again.exit_code != 0 and "--resume" in again.output and "Traceback" not in again.output
+    resumed = _cli(*args, "--seeds", "3", "--resume")  # seeds 0, 1 complete: only 2 runs
+    assert resumed.exit_code == 0, resumed.output
+    assert (out / "seed-2" / "checkpoint.pt").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--algo", "ppo"], "unknown algo"),
+        (["--seeds", "2", "--seed", "1"], "not both"),
+        (["--env", "maze6"], "trained on"),
+        (["--backend", "spark"], "--backend"),
+        (["--set", "epsilon=2.0"], "epsilon"),
+    ],
+)
+def test_cli_bad_input(args, fragment, tiny_policy_setup, tmp_path):
+    base = [
+        "--repr",
+        str(tiny_policy_setup["sarl"]),
+        "--steps",
+        "100",
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    result = _cli(*base, *args)
+    assert result.exit_code != 0 and "Traceback" not in result.output
+    assert fragment in result.output, result.output
+
+
+def test_cli_garbage_checkpoint(tmp_path):
+    garbage = tmp_path / "g.pt"
+    garbage.write_bytes(b"\x00" * 64)
+    result = _cli("--repr", str(garbage))
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code != 0 and len(lines) == 1 and "not a readable" in lines[0]
