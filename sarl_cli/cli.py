@@ -445,11 +445,33 @@ def plot_compare(
     _latent_figure(kind, checkpoints, data, components, max_points, out, force, stem[:120])
 
 
-@plot_app.command("curves", context_settings=_PASS_THROUGH)
+@plot_app.command("curves")
 @_reports_errors
-def plot_curves(ctx: typer.Context) -> None:
-    """Learning curves of policy runs (paper Fig. 7, 10). Not built yet."""
-    _not_built("plot curves", 4)
+def plot_curves(
+    runs: Annotated[
+        list[Path] | None,
+        typer.Argument(
+            help="Run folders (runs/policy/<env>-<algo>-<method>). Default: the "
+            "newest env's run folders."
+        ),
+    ] = None,
+    out: OutOption = Path("figures"),
+    force: ForceOption = False,
+) -> None:
+    """Learning curves: steps per episode (mazes) or success ratio, best 3 seeds and all seeds."""
+    from sarl_cli.plotting.curves import curves_figure, load_group, newest_env_groups
+    from sarl_cli.plotting.output import save_figure
+    from sarl_cli.policy.stage import DEFAULT_POLICY_DIR
+
+    folders = runs or newest_env_groups(DEFAULT_POLICY_DIR)
+    groups = [load_group(folder) for folder in folders]
+    envs = {g.env_id for g in groups}
+    if len(envs) > 1:
+        raise UsageError(f"run folders of different envs: {', '.join(sorted(envs))}")
+    inputs = {"figure": "curves", "runs": [str(Path(f).resolve()) for f in folders]}
+    stem = out / f"curves-{groups[0].env_id.rsplit('/', 1)[-1]}"
+    paths = save_figure(curves_figure(groups), stem, inputs, force)
+    console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
 
 
 def main() -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import socket
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
@@ -139,12 +140,24 @@ def _ray_seed(job: SeedJob) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
 
 
+def check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Fail in seconds, not minutes, when nothing listens at a Ray address HOST:PORT."""
+    host, _, port = address.rpartition(":")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except (OSError, ValueError) as exc:
+        raise SarlError(f"cannot connect to Ray at {address}: {exc}") from None
+
+
 def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
     """Each seed as a Ray task on an existing cluster (or a local Ray when address is None)."""
     try:
         import ray
     except ImportError:
         raise UsageError("--backend ray needs Ray: pip install 'sarl[ray]'") from None
+    if address:
+        check_reachable(address)
     try:
         ray.init(
             address=address, ignore_reinit_error=True, log_to_driver=False, include_dashboard=False

@@ -1,0 +1,87 @@
+"""Learning-curve statistics and `sarl plot curves` on constructed run folders."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from sarl_cli.cli import app
+from sarl_cli.plotting.curves import RunGroup, best_of, binned, bootstrap_interval, load_group
+
+
+def make_run(folder, env_id, lengths_per_seed, steps=1000):
+    for seed, lengths in enumerate(lengths_per_seed):
+        seed_dir = folder / f"seed-{seed}"
+        seed_dir.mkdir(parents=True)
+        meta = {"env_id": env_id, "config": {"steps": steps}, "seed": seed}
+        (seed_dir / "checkpoint.pt.json").write_text(json.dumps(meta))
+        step, lines = 0, []
+        for i, length in enumerate(lengths):
+            step += length
+            lines.append(
+                json.dumps(
+                    {
+                        "episode": i,
+                        "env_step": step,
+                        "length": length,
+                        "return": -1.0,
+                        "success": length < 50,
+                    }
+                )
+            )
+        (seed_dir / "episodes.jsonl").write_text("\n".join(lines) + "\n")
+    return folder
+
+
+def test_binned_means_and_forward_fill():
+    edges = np.array([0, 10, 20, 30, 40])
+    out = binned(np.array([5, 7, 25]), np.array([2.0, 4.0, 8.0]), edges)
+    np.testing.assert_array_equal(out, [3.0, 3.0, 8.0, 8.0])
+
+
+def test_best_of_picks_the_best_seeds_in_the_right_direction():
+    curves = np.array([[5.0, 5], [1, 1], [9, 9], [2, 2]])
+    steps = np.array([0.0, 1.0])
+    lower = RunGroup("a", "sarl/Maze6-v0", steps, curves, True, "")
+    higher = RunGroup("a", "sarl/Robot3-v0", steps, curves, False, "")
+    assert sorted(best_of(lower)[:, 0]) == [1, 2, 5]
+    assert sorted(best_of(higher)[:, 0]) == [2, 5, 9]
+
+
+def test_bootstrap_interval_brackets_the_mean():
+    curves = np.random.default_rng(0).normal(10, 1, size=(10, 5))
+    low, high = bootstrap_interval(curves)
+    mean = curves.mean(axis=0)
+    assert np.all(low <= mean) and np.all(mean <= high) and np.all(high - low < 2)
+    same = np.ones((4, 3))
+    np.testing.assert_array_equal(bootstrap_interval(same)[0], same[0])
+
+
+def test_load_group_reads_steps_per_episode_for_mazes(tmp_path):
+    run = make_run(tmp_path / "maze6-td3-sarl", "sarl/Maze6-v0", [[100] * 10, [20] * 50])
+    group = load_group(run)
+    assert group.curves.shape == (2, 40) and group.lower_is_better
+    first, second = group.curves
+    assert np.isnan(first[0]) and np.all(first[~np.isnan(first)] == 100)  # no episode ended yet
+    assert np.all(second == 20)
+
+
+def test_cli_curves_default_is_the_newest_env(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    root = tmp_path / "runs" / "policy"
+    make_run(root / "maze14-td3-sarl", "sarl/Maze14-v0", [[40] * 25] * 3)
+    make_run(root / "maze14-dqn-mdp-h", "sarl/Maze14-v0", [[60] * 16] * 3)
+    result = CliRunner().invoke(app, ["plot", "curves"])
+    assert result.exit_code == 0, result.output
+    inputs = json.loads((tmp_path / "figures" / "curves-Maze14-v0.json").read_text())
+    assert len(inputs["runs"]) == 2
+    make_run(root / "maze6-td3-sarl", "sarl/Maze6-v0", [[10] * 100])
+    mixed = CliRunner().invoke(
+        app,
+        ["plot", "curves", str(root / "maze6-td3-sarl"), str(root / "maze14-td3-sarl"), "--force"],
+    )
+    assert mixed.exit_code != 0 and "different envs" in mixed.output
+    empty = CliRunner().invoke(app, ["plot", "curves", str(tmp_path)])
+    assert empty.exit_code != 0 and "no seed-" in empty.output

@@ -1,0 +1,127 @@
+"""`sarl fit-policy --backend ray` against a real Ray instance started on 127.0.0.1."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from sarl_cli.cli import app
+
+# Before Ray is imported: keep every Ray address on loopback (Ray otherwise swaps 127.0.0.1 for
+# the machine's interface address), and give the test cluster its own auth token.
+os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+os.environ.setdefault("RAY_AUTH_TOKEN", secrets.token_hex(32))
+ray = pytest.importorskip("ray")
+RAY = shutil.which("ray") or str(Path(sys.executable).parent / "ray")
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def ray_address(tmp_path_factory):
+    port = _free_port()
+    temp = tmp_path_factory.mktemp("ray")
+    start = [
+        RAY,
+        "start",
+        "--head",
+        "--node-ip-address",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--num-cpus",
+        "2",
+        "--include-dashboard",
+        "false",
+        "--disable-usage-stats",
+        "--temp-dir",
+        str(temp),
+    ]
+    subprocess.run(start, check=True, capture_output=True, timeout=180)
+    try:
+        yield f"127.0.0.1:{port}"
+    finally:
+        if ray.is_initialized():
+            ray.shutdown()
+        subprocess.run([RAY, "stop", "--force"], capture_output=True, timeout=120)
+
+
+def test_seeds_run_as_ray_tasks_into_the_run_folder(ray_address, tiny_policy_setup, tmp_path):
+    out = tmp_path / "run"
+    result = CliRunner().invoke(
+        app,
+        [
+            "fit-policy",
+            "--algo",
+            "dqn",
+            "--repr",
+            str(tiny_policy_setup["mdp-h"]),
+            "--steps",
+            "300",
+            "--set",
+            "start_steps=100",
+            "--eval-every",
+            "150",
+            "--seeds",
+            "2",
+            "--backend",
+            "ray",
+            "--address",
+            ray_address,
+            "--out",
+            str(out),
+            "--device",
+            "cpu",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    for seed in (0, 1):
+        folder = out / f"seed-{seed}"
+        assert {p.name for p in folder.iterdir()} >= {
+            "checkpoint.pt",
+            "checkpoint.pt.json",
+            "episodes.jsonl",
+            "evals.jsonl",
+        }
+        assert len((folder / "evals.jsonl").read_text().splitlines()) == 2
+    assert ray.is_initialized() and ray.get_runtime_context().gcs_address.endswith(
+        ray_address.split(":")[1]
+    )
+
+
+def test_unreachable_cluster_is_one_line(tiny_policy_setup, tmp_path):
+    if ray.is_initialized():
+        ray.shutdown()
+    port = _free_port()
+    result = CliRunner().invoke(
+        app,
+        [
+            "fit-policy",
+            "--algo",
+            "dqn",
+            "--repr",
+            str(tiny_policy_setup["mdp-h"]),
+            "--steps",
+            "100",
+            "--backend",
+            "ray",
+            "--address",
+            f"127.0.0.1:{port}",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+    )
+    assert result.exit_code != 0 and "Traceback" not in result.output
+    assert "cannot connect to Ray" in result.output, result.output
