@@ -54,7 +54,11 @@ def atomic_output(target: Path, force: bool = False) -> Iterator[Path]:
                 raise OutputExistsError(f"{target} already exists; pass --force to replace it")
             old = target.with_name(f".{target.name}.old-{token}")
             os.replace(target, old)
-            os.replace(tmp, target)
+            try:
+                os.replace(tmp, target)
+            except BaseException:
+                os.replace(old, target)  # put the previous output back
+                raise
             _remove(old)
         else:
             os.replace(tmp, target)

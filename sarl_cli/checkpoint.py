@@ -16,7 +16,7 @@ from typing import Any
 
 import torch
 
-from sarl_cli.atomic import atomic_output, check_writable, write_bytes_atomic
+from sarl_cli.atomic import check_writable, write_bytes_atomic
 from sarl_cli.errors import SarlError
 
 FORMAT_NAME = "sarl.checkpoint"
@@ -56,9 +56,9 @@ def save_checkpoint(
     buffer = io.BytesIO()
     tensors = {name: t.detach().cpu().contiguous() for name, t in state_dict.items()}
     torch.save({"metadata": meta, "state_dict": tensors}, buffer)
-    with atomic_output(path, force) as tmp:
-        tmp.write_bytes(buffer.getvalue())
-        write_bytes_atomic(sidecar_path(path), json_text.encode() + b"\n", force=True)
+    # The tensors first, then the sidecar that describes them (plots read the sidecar).
+    write_bytes_atomic(path, buffer.getvalue(), force)
+    write_bytes_atomic(sidecar_path(path), json_text.encode() + b"\n", force=True)
     return meta
 
 

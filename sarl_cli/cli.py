@@ -15,9 +15,10 @@ from typing import Annotated, Any
 import typer
 
 from sarl_cli.console import console, err_console, progress_bar
-from sarl_cli.errors import NotImplementedStageError, SarlError, UsageError
-from sarl_cli.methods.config import ReprConfig
+from sarl_cli.errors import SarlError, UsageError
+from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, POLICY_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.repr_config import ReprConfig
 from sarl_cli.settings import setting_help
 
 app = typer.Typer(
@@ -34,7 +35,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-_PASS_THROUGH = {"allow_extra_args": True, "ignore_unknown_options": True}
+
+#: What Ctrl-C leaves behind, per command (others write atomically, so nothing).
+INTERRUPTED = {"fit_policy": "finished checkpoints are kept; rerun with --resume to continue"}
 
 
 def _reports_errors(command):
@@ -48,7 +51,8 @@ def _reports_errors(command):
             err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
             raise typer.Exit(exc.exit_code) from None
         except KeyboardInterrupt:
-            err_console.print("[bold red]interrupted[/]; nothing was written")
+            left = INTERRUPTED.get(command.__name__, "nothing was written")
+            err_console.print(f"[bold red]interrupted[/]; {left}")
             raise typer.Exit(130) from None
 
     return wrapper
@@ -70,7 +74,7 @@ def parse_key_values(pairs: list[str] | None, option: str) -> dict[str, Any]:
 
 def default_dataset_path(env_name: str) -> Path:
     """``datasets/<env>.zarr`` relative to the working folder (ids like sarl/Maze-v0 -> Maze-v0)."""
-    return Path("datasets") / f"{env_name.rsplit('/', 1)[-1]}.zarr"
+    return DATASET_DIR / f"{env_name.rsplit('/', 1)[-1]}.zarr"
 
 
 @app.command()
@@ -138,10 +142,6 @@ def info(path: Annotated[Path, typer.Argument(help="A dataset store (.zarr).")])
     console.print(table)
 
 
-def _not_built(stage: str, issue: int) -> None:
-    raise NotImplementedStageError(f"`sarl {stage}` is not built yet (see issue #{issue})")
-
-
 _REPR = ReprConfig()
 
 
@@ -153,9 +153,8 @@ def _repr_help(name: str) -> str:
 @_reports_errors
 def fit_repr(
     method: Annotated[str, typer.Option(help=_repr_help("method"))] = _REPR.method,
-    data: Annotated[Path, typer.Option(help="Dataset store from `sarl collect`.")] = Path(
-        "datasets/maze6.zarr"
-    ),
+    data: Annotated[Path, typer.Option(help="Dataset store from `sarl collect`.")] = DATASET_DIR
+    / "maze6.zarr",
     epochs: Annotated[int, typer.Option(help=_repr_help("epochs"))] = _REPR.epochs,
     batch_size: Annotated[int, typer.Option(help=_repr_help("batch_size"))] = _REPR.batch_size,
     lr: Annotated[float, typer.Option(help=_repr_help("lr"))] = _REPR.lr,
@@ -288,6 +287,7 @@ def fit_policy(
     if backend not in ("local", "ray"):
         raise UsageError(f"--backend must be local or ray, got {backend!r}")
     seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
+    algo = config.algo  # --set algo=... included
     repr_path = repr_ if repr_ is not None else stage.default_representation(algo, env)
     rep = load_representation(repr_path)
     resolved = resolve_env(
@@ -295,6 +295,7 @@ def fit_policy(
     )
     env_kwargs = resolved.kwargs if env else {**rep.metadata["env_kwargs"], **resolved.kwargs}
     stage.check_env_matches(rep.metadata, resolved.env_id, env_kwargs)
+    stage.check_env_builds(resolved.env_id, env_kwargs)  # before --force deletes anything
     folder = out if out is not None else stage.run_folder(resolved.env_id, algo, rep.method)
     device_name = str(resolve_device(device))
     jobs, done = stage.plan_jobs(
@@ -391,9 +392,8 @@ def _latent_figure(
 
 def _checkpoint_or_newest(checkpoint: Path | None) -> Path:
     from sarl_cli.checkpoint import newest_checkpoint
-    from sarl_cli.repr_stage import DEFAULT_REPR_DIR
 
-    return checkpoint if checkpoint is not None else newest_checkpoint(DEFAULT_REPR_DIR)
+    return checkpoint if checkpoint is not None else newest_checkpoint(REPR_DIR)
 
 
 def _single_checkpoint_command(kind: str, doc: str):
@@ -402,7 +402,7 @@ def _single_checkpoint_command(kind: str, doc: str):
         data: DataOption = None,
         components: ComponentsOption = None,
         max_points: MaxPointsOption = 5000,
-        out: OutOption = Path("figures"),
+        out: OutOption = FIGURE_DIR,
         force: ForceOption = False,
     ) -> None:
         path = _checkpoint_or_newest(checkpoint)
@@ -433,7 +433,7 @@ def plot_compare(
     data: DataOption = None,
     components: ComponentsOption = None,
     max_points: MaxPointsOption = 5000,
-    out: OutOption = Path("figures"),
+    out: OutOption = FIGURE_DIR,
     force: ForceOption = False,
 ) -> None:
     """Side-by-side panels of several checkpoints, one per method (paper Fig. 5)."""
@@ -455,15 +455,14 @@ def plot_curves(
             "newest env's run folders."
         ),
     ] = None,
-    out: OutOption = Path("figures"),
+    out: OutOption = FIGURE_DIR,
     force: ForceOption = False,
 ) -> None:
     """Learning curves: steps per episode (mazes) or success ratio, best 3 seeds and all seeds."""
     from sarl_cli.plotting.curves import curves_figure, load_group, newest_env_groups
     from sarl_cli.plotting.output import save_figure
-    from sarl_cli.policy.stage import DEFAULT_POLICY_DIR
 
-    folders = runs or newest_env_groups(DEFAULT_POLICY_DIR)
+    folders = runs or newest_env_groups(POLICY_DIR)
     groups = [load_group(folder) for folder in folders]
     envs = {g.env_id for g in groups}
     if len(envs) > 1:

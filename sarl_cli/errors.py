@@ -24,7 +24,3 @@ class DatasetError(SarlError):
 
 class OutputExistsError(SarlError):
     """The output path already holds something and ``--force`` was not given."""
-
-
-class NotImplementedStageError(SarlError):
-    """A pipeline stage that this version of sarl does not provide yet."""

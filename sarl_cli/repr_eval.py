@@ -18,6 +18,8 @@ from sklearn.neighbors import KNeighborsClassifier
 from sarl_cli.methods import RepresentationMethod
 from sarl_cli.repr_train import TrainingData, make_batch
 
+RANK_CHUNK = 256
+
 
 def ranking_metrics(
     predicted: np.ndarray, candidates: np.ndarray, target: np.ndarray
@@ -29,10 +31,14 @@ def ranking_metrics(
         candidates: (M, d) latents of the distinct candidate next frames.
         target: (N,) index of each prediction's true next frame among the candidates.
     """
-    dist = ((predicted[:, None, :] - candidates[None, :, :]) ** 2).sum(-1)
-    true = dist[np.arange(len(predicted)), target][:, None]
-    # rank = 1 + candidates strictly closer + other candidates exactly as close
-    rank = 1 + (dist < true).sum(1) + (dist == true).sum(1) - 1
+    ranks = []
+    for start in range(0, len(predicted), RANK_CHUNK):  # bounded memory for many candidates
+        pred = predicted[start : start + RANK_CHUNK]
+        dist = ((pred[:, None, :] - candidates[None, :, :]) ** 2).sum(-1)
+        true = dist[np.arange(len(pred)), target[start : start + RANK_CHUNK]][:, None]
+        # rank = 1 + candidates strictly closer + other candidates exactly as close
+        ranks.append(1 + (dist < true).sum(1) + (dist == true).sum(1) - 1)
+    rank = np.concatenate(ranks)
     return {"hits_at_1": float((rank == 1).mean()), "mrr": float((1.0 / rank).mean())}
 
 

@@ -15,15 +15,14 @@ from sarl_cli.console import progress_bar
 from sarl_cli.data import load_dataset
 from sarl_cli.envs.registry import is_grid_maze, short_name
 from sarl_cli.methods import ReprConfig, RepresentationMethod
+from sarl_cli.paths import REPR_DIR
 from sarl_cli.repr_eval import evaluate
 from sarl_cli.repr_train import train_representation
-
-DEFAULT_REPR_DIR = Path("runs") / "repr"
 
 
 def default_output(env_id: str, config: ReprConfig) -> Path:
     """``runs/repr/<env>-<method>-s<seed>.pt``."""
-    return DEFAULT_REPR_DIR / f"{short_name(env_id)}-{config.method}-s{config.seed}.pt"
+    return REPR_DIR / f"{short_name(env_id)}-{config.method}-s{config.seed}.pt"
 
 
 def grid_cell_labels(env_id: str, states: np.ndarray) -> np.ndarray | None:
@@ -55,8 +54,10 @@ def fit_representation(
     check_writable(out, force)  # fail before training, not after
     started = time.perf_counter()
     with progress_bar() as bar:
-        steps = -(-int(len(dataset) * (1 - config.eval_fraction)) // config.batch_size)
-        task = bar.add_task(f"{config.method} epoch 1/{config.epochs}", total=steps)
+        task = bar.add_task(f"{config.method} epoch 1/{config.epochs}", total=None)
+
+        def on_start(steps_per_epoch: int) -> None:
+            bar.update(task, total=steps_per_epoch)
 
         def on_step(epoch: int, losses: dict[str, float]) -> None:
             shown = "  ".join(f"{k} {v:.3f}" for k, v in losses.items())
@@ -69,7 +70,7 @@ def fit_representation(
         def on_epoch(epoch: int, means: dict[str, float]) -> None:
             bar.reset(task)
 
-        result = train_representation(dataset, config, device, on_step, on_epoch)
+        result = train_representation(dataset, config, device, on_step, on_epoch, on_start)
     train_seconds = time.perf_counter() - started
     metrics = evaluate(
         result.model,

@@ -120,10 +120,12 @@ def train_representation(
     device: torch.device,
     on_step: Callable[[int, dict[str, float]], None] | None = None,
     on_epoch: Callable[[int, dict[str, float]], None] | None = None,
+    on_start: Callable[[int], None] | None = None,
 ) -> TrainResult:
     """Fit ``config.method`` on ``dataset``; returns the model, data and per-epoch mean losses.
 
-    ``on_step(epoch, losses)`` and ``on_epoch(epoch, mean_losses)`` report progress.
+    ``on_start(steps_per_epoch)``, ``on_step(epoch, losses)`` and ``on_epoch(epoch,
+    mean_losses)`` report progress.
     """
     config.validate()
     generator = seed_everything(config.seed)
@@ -134,6 +136,8 @@ def train_representation(
     rng = np.random.default_rng(config.seed)
     steps_per_epoch = math.ceil(len(data.train) / config.batch_size)
     result = TrainResult(model, data)
+    if on_start:
+        on_start(steps_per_epoch)
     model.train()
     for epoch in range(config.epochs):
         order = rng.permutation(data.train)

@@ -45,16 +45,20 @@ class Representation:
     def _tensor(self, array: np.ndarray, dtype=None) -> torch.Tensor:
         return torch.as_tensor(np.asarray(array), dtype=dtype, device=self.device)
 
-    @torch.no_grad()
     def encode(self, obs: np.ndarray) -> np.ndarray:
         """uint8 observations (B, H, W, C) -> latent states (B, latent_dim) float32."""
+        return self.encode_tensor(obs).cpu().numpy()
+
+    @torch.no_grad()
+    def encode_tensor(self, obs: np.ndarray) -> torch.Tensor:
+        """As :meth:`encode`, but the latents stay a tensor on the model's device."""
         obs = np.asarray(obs)
         if obs.dtype != np.uint8 or obs.shape[1:] != self.model.obs_shape:
             expected = ", ".join(map(str, self.model.obs_shape))
             raise SarlError(
                 f"encode expects uint8 (B, {expected}) frames, got {obs.dtype} {obs.shape}"
             )
-        return self.model.encode_many(self._tensor(obs)).cpu().numpy()
+        return self.model.encode_many(self._tensor(obs))
 
     def _require_action_encoder(self) -> None:
         if not self.has_action_encoder:

@@ -31,11 +31,6 @@ def test_help_lists_every_stage():
         assert stage in result.output
 
 
-@pytest.mark.parametrize("stage", ["fit-repr", "fit-policy", "plot"])
-def test_unbuilt_stages_say_so_in_one_line(stage):
-    assert_one_line_error(invoke(stage, "--method", "jsae-c"), "not built yet")
-
-
 def test_collect_default_path_and_info(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     result = invoke("collect", "--env", "maze6", "--samples", "300", "--seed", "2")

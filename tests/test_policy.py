@@ -53,9 +53,10 @@ def test_policy_learns_a_tiny_maze(algo, tiny_policy_setup, tmp_path):
     )
 
 
-def test_resume_continues_without_losing_or_repeating_episodes(tiny_policy_setup, tmp_path):
+@pytest.mark.parametrize("algo", ["dqn", "td3"])
+def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy_setup, tmp_path):
     full = tmp_path / "full"
-    run_seed(job(tiny_policy_setup, full, "dqn", steps=1200, checkpoint_every=300))
+    run_seed(job(tiny_policy_setup, full, algo, steps=1200, checkpoint_every=300))
     cut = tmp_path / "cut"
     seen = [0]
 
@@ -65,15 +66,21 @@ def test_resume_continues_without_losing_or_repeating_episodes(tiny_policy_setup
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_seed(job(tiny_policy_setup, cut, "dqn", steps=1200, checkpoint_every=300), interrupt)
+        run_seed(job(tiny_policy_setup, cut, algo, steps=1200, checkpoint_every=300), interrupt)
     logged = read_jsonl(cut / "episodes.jsonl")
     assert 0 < len(logged) < len(read_jsonl(full / "episodes.jsonl"))
     meta = run_seed(
-        job(tiny_policy_setup, cut, "dqn", steps=1200, checkpoint_every=300, resume=True)
+        job(tiny_policy_setup, cut, algo, steps=1200, checkpoint_every=300, resume=True)
     )
     assert meta["progress"]["complete"]
     assert read_jsonl(cut / "episodes.jsonl") == read_jsonl(full / "episodes.jsonl")
     assert read_jsonl(cut / "evals.jsonl") == read_jsonl(full / "evals.jsonl")
+
+
+def test_a_fresh_start_discards_stale_logs(tiny_policy_setup, tmp_path):
+    (tmp_path / "episodes.jsonl").write_text('{"episode": 99}\n')
+    run_seed(job(tiny_policy_setup, tmp_path, "dqn", steps=300))
+    assert read_jsonl(tmp_path / "episodes.jsonl")[0]["episode"] == 0
 
 
 def test_load_policy_acts_greedily_to_the_goal(tiny_policy_setup, tmp_path):
@@ -164,6 +171,13 @@ def test_cli_seeds_in_worker_processes_and_resume(tiny_policy_setup, tmp_path):
     resumed = _cli(*args, "--seeds", "3", "--resume")  # seeds 0, 1 complete: only 2 runs
     assert resumed.exit_code == 0, resumed.output
     assert (out / "seed-2" / "checkpoint.pt").exists()
+    changed = _cli(*[a if a != "400" else "500" for a in args], "--seeds", "1", "--resume")
+    assert changed.exit_code != 0 and "other settings (steps)" in changed.output
+    moved = [
+        a if a != str(tiny_policy_setup["mdp-h"]) else str(tiny_policy_setup["sarl"]) for a in args
+    ]
+    refused = _cli(*moved, "--seeds", "1", "--resume")
+    assert refused.exit_code != 0 and "another representation" in refused.output
 
 
 @pytest.mark.parametrize(

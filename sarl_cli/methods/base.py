@@ -1,8 +1,9 @@
 """What every representation method provides, and the minibatch it learns from.
 
 A method is an ``nn.Module`` that owns its networks and its loss: :meth:`losses` maps a
-:class:`Batch` to a dict of weighted loss terms plus ``total``. The training loop, evaluation,
-checkpoints and plots only use the interface below, so a new method is one new file.
+:class:`Batch` to a dict of its unweighted loss terms plus their weighted sum ``total``. The
+training loop, evaluation, checkpoints and plots only use the interface below, so a new method
+is one new file.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from sarl_cli.methods.config import ReprConfig
 from sarl_cli.methods.nets import StateEncoder
+from sarl_cli.repr_config import ReprConfig
 
 
 @dataclass
@@ -51,8 +52,6 @@ class RepresentationMethod(nn.Module):
     summary: ClassVar[str]
     #: True when the method learns ψ_e and δ_d (latent actions the policy stage can act in).
     has_action_encoder: ClassVar[bool] = False
-    #: True when it has a reward model R̄.
-    has_reward_model: ClassVar[bool] = True
 
     def __init__(self, config: ReprConfig, obs_shape: tuple[int, int, int], n_actions: int):
         super().__init__()
@@ -94,7 +93,7 @@ class RepresentationMethod(nn.Module):
         raise NotImplementedError(f"method {self.name} has no action decoder")
 
     def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """Weighted loss terms of ``batch`` (named as in the paper) and their sum ``total``."""
+        """Unweighted loss terms of ``batch`` (named as in the paper) and the weighted ``total``."""
         raise NotImplementedError
 
     def encode_batch(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

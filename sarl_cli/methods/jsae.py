@@ -30,7 +30,6 @@ class JointStateActionEmbedding(RepresentationMethod):
     name = "jsae"
     summary = "φ_e + ψ(a) + δ_d, next-frame decoder; reconstruction + L_δ (Pritz et al.)"
     has_action_encoder = True
-    has_reward_model = False
     contrastive = False
 
     def __init__(self, config, obs_shape, n_actions):

@@ -63,7 +63,7 @@ def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndar
     """The points a ``kind`` figure projects, for the transitions ``idx``."""
     if kind == "pca":
         z = encode_dataset(rep, dataset["next_obs"][idx])
-        return LatentPoints(z, dataset["reward"][idx], False, "latent states φ_e(o)")
+        return LatentPoints(z, dataset["reward"][idx], False, "latent states φ_e(o')")
     z = encode_dataset(rep, dataset["obs"][idx])
     actions = dataset["action"][idx]
     if kind == "actions":

@@ -13,12 +13,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from sarl_cli.atomic import atomic_output, check_writable  # noqa: E402
 
-DEFAULT_FIGURE_DIR = Path("figures")
-
 
 def save_figure(fig, stem: Path, inputs: dict[str, Any], force: bool) -> list[Path]:
     """Write ``stem.png``, ``stem.pdf`` and ``stem.json`` (what the figure was drawn from)."""
-    paths = [stem.with_suffix(suffix) for suffix in (".png", ".pdf", ".json")]
+    paths = [stem.with_name(stem.name + suffix) for suffix in (".png", ".pdf", ".json")]
     for path in paths:
         check_writable(path, force)
     for path in paths[:2]:

@@ -38,8 +38,7 @@ class Policy:
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """uint8 observations (B, H, W, C) -> greedy env actions (B,) int64."""
-        latents = torch.from_numpy(self.representation.encode(obs)).to(self.representation.device)
-        greedy = self.agent.greedy(latents)
+        greedy = self.agent.greedy(self.representation.encode_tensor(obs))
         if self.metadata["algo"] == "td3":
             greedy = self.agent.decode(greedy)
         return greedy.cpu().numpy().astype(np.int64)
@@ -61,8 +60,11 @@ def load_policy(
     still match the recorded SHA-256.
     """
     meta, state = load_checkpoint(path, "policy")
-    recorded = meta["inputs"]["representation"]
-    repr_path = Path(representation or recorded["path"])
+    try:
+        recorded = meta["inputs"]["representation"]
+        repr_path = Path(representation or recorded["path"])
+    except (KeyError, TypeError):
+        raise CheckpointError(f"{path} does not record its representation") from None
     if not repr_path.is_file():
         raise CheckpointError(f"the policy's representation {repr_path} is missing")
     if file_sha256(repr_path) != recorded["sha256"]:
@@ -70,6 +72,6 @@ def load_policy(
     rep = load_representation(repr_path, device)
     try:
         agent = restore_agent(meta, state, rep, torch.device(device))
-    except (KeyError, RuntimeError) as exc:
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"{path} does not match its algorithm's networks: {exc}") from None
     return Policy(agent, rep, meta)

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 import sarl_cli  # noqa: F401  (registers the envs in worker processes)
+from sarl_cli.atomic import write_bytes_atomic
 from sarl_cli.checkpoint import load_checkpoint, save_checkpoint
 from sarl_cli.errors import SarlError
 from sarl_cli.policy.config import PolicyConfig
@@ -112,18 +113,33 @@ class _Logs:
             records.clear()
 
     def truncate_to(self, counts: dict[str, int]) -> None:
-        """Drop lines written after the checkpoint being resumed (a crash between the two)."""
+        """Drop lines written after the checkpoint being resumed (a crash between the two), or
+        every line when a seed starts afresh."""
         for name, count in counts.items():
             path = self.folder / name
             lines = path.read_text().splitlines(keepends=True) if path.exists() else []
             if len(lines) < count:
                 raise SarlError(f"{path} has {len(lines)} records, the checkpoint expects {count}")
-            path.write_text("".join(lines[:count]))
+            if len(lines) > count:
+                write_bytes_atomic(path, "".join(lines[:count]).encode(), force=True)
             self.written[name] = count
 
 
 def run_seed(job: SeedJob, on_progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    """Train one seed to ``job.config.steps`` env steps; returns the final checkpoint metadata."""
+    """Train one seed to ``job.config.steps`` env steps; returns the final checkpoint metadata.
+
+    Runs on one torch thread (the networks are small), so a seed gives the same numbers in
+    this process, in a worker process or in a Ray task.
+    """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _run_seed(job, on_progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run_seed(job: SeedJob, on_progress: Callable[[int], None] | None) -> dict[str, Any]:
     cfg = job.config
     folder = Path(job.out_dir)
     folder.mkdir(parents=True, exist_ok=True)
@@ -148,6 +164,8 @@ def run_seed(job: SeedJob, on_progress: Callable[[int], None] | None = None) -> 
     latent, _ = env.reset(seed=cfg.seed)
     if job.resume and (folder / CHECKPOINT).exists():
         meta, state = load_checkpoint(folder / CHECKPOINT, "policy")
+        if meta["config"] != cfg.to_dict():
+            raise SarlError(f"{folder / CHECKPOINT} was written with other settings; use --force")
         progress = meta["progress"]
         step, episode, last_eval = progress["env_step"], progress["episodes"], meta.get("last_eval")
         agent.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("agent.")})
@@ -155,8 +173,12 @@ def run_seed(job: SeedJob, on_progress: Callable[[int], None] | None = None) -> 
         rng.bit_generator.state = meta["rng"]["numpy"]
         env.unwrapped.np_random.bit_generator.state = meta["rng"]["env"]
         torch.set_rng_state(state["torch_rng"])
+        if "cuda_rng" in state:
+            torch.cuda.set_rng_state(state["cuda_rng"], device)
         logs.truncate_to({EPISODES: progress["episode_lines"], EVALS: progress["eval_lines"]})
         latent, _ = env.reset()
+    else:
+        logs.truncate_to({EPISODES: 0, EVALS: 0})
     next_checkpoint = (step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
     ep_return, ep_length = 0.0, 0
 
@@ -165,6 +187,8 @@ def run_seed(job: SeedJob, on_progress: Callable[[int], None] | None = None) -> 
         state = {f"agent.{k}": v for k, v in agent.state_dict().items()}
         state.update({f"replay.{k}": v for k, v in replay.state_dict().items()})
         state["torch_rng"] = torch.get_rng_state()
+        if device.type == "cuda":  # TD3's target noise draws from the device's generator
+            state["cuda_rng"] = torch.cuda.get_rng_state(device)
         meta = {
             "algo": cfg.algo,
             "config": cfg.to_dict(),

@@ -22,14 +22,15 @@ from sarl_cli.atomic import write_bytes_atomic
 from sarl_cli.checkpoint import CheckpointError, load_checkpoint, newest_checkpoint
 from sarl_cli.envs.registry import short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
+from sarl_cli.paths import POLICY_DIR, REPR_DIR
 from sarl_cli.policy.api import file_sha256
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.loop import CHECKPOINT, SeedJob, run_seed
-from sarl_cli.repr_stage import DEFAULT_REPR_DIR
 
-DEFAULT_POLICY_DIR = Path("runs") / "policy"
 #: The representation each algorithm takes by default (the paper's pairing).
 DEFAULT_METHOD = {"td3": "sarl", "dqn": "mdp-h"}
+#: Fraction of a GPU each Ray task asks for with --device cuda.
+GPU_SHARE_PER_SEED = 0.25
 #: Env kwargs a policy may change from those its representation was trained with.
 FREE_KWARGS = {"n_distractors"}
 
@@ -39,10 +40,10 @@ def default_representation(algo: str, env: str | None) -> Path:
     method = DEFAULT_METHOD[algo]
     prefix = short_name(env) if env else "*"
     try:
-        return newest_checkpoint(DEFAULT_REPR_DIR, f"{prefix}-{method}-s*.pt")
+        return newest_checkpoint(REPR_DIR, f"{prefix}-{method}-s*.pt")
     except CheckpointError:
         raise CheckpointError(
-            f"no {method} representation in {DEFAULT_REPR_DIR} for {env or 'any env'}; run "
+            f"no {method} representation in {REPR_DIR} for {env or 'any env'}; run "
             f"`sarl fit-repr --method {method}` first or pass --repr"
         ) from None
 
@@ -60,8 +61,18 @@ def check_env_matches(repr_meta: dict, env_id: str, env_kwargs: dict) -> None:
         raise UsageError(f"env kwargs {asked} differ from the representation's {trained}")
 
 
+def check_env_builds(env_id: str, env_kwargs: dict) -> None:
+    """Build the env once, so bad kwargs fail before any seed folder is touched."""
+    import gymnasium as gym
+
+    try:
+        gym.make(env_id, **env_kwargs).close()
+    except TypeError as exc:
+        raise UsageError(f"bad env kwargs for {env_id}: {exc}") from None
+
+
 def run_folder(env_id: str, algo: str, method: str) -> Path:
-    return DEFAULT_POLICY_DIR / f"{short_name(env_id)}-{algo}-{method}"
+    return POLICY_DIR / f"{short_name(env_id)}-{algo}-{method}"
 
 
 def seed_state(folder: Path) -> str:
@@ -71,6 +82,18 @@ def seed_state(folder: Path) -> str:
         return "partial" if folder.exists() and any(folder.iterdir()) else "new"
     meta, _ = load_checkpoint(path, "policy")
     return "complete" if meta["progress"]["complete"] else "partial"
+
+
+def check_resumable(path: Path, config: PolicyConfig, env_id: str, env_kwargs: dict, sha: str):
+    """Refuse to resume a seed with another representation, env or configuration."""
+    meta, _ = load_checkpoint(path, "policy")
+    if meta["inputs"]["representation"]["sha256"] != sha:
+        raise CheckpointError(f"{path} was trained on another representation; use --force")
+    if meta["env_id"] != env_id or meta["env_kwargs"] != env_kwargs:
+        raise CheckpointError(f"{path} was trained on another env or env kwargs; use --force")
+    if meta["config"] != config.to_dict():
+        changed = sorted(k for k, v in config.to_dict().items() if meta["config"].get(k) != v)
+        raise CheckpointError(f"{path} was trained with other settings ({', '.join(changed)})")
 
 
 def plan_jobs(
@@ -92,6 +115,10 @@ def plan_jobs(
         state = seed_state(folder)
         if state != "new" and not (resume or force):
             raise OutputExistsError(f"{folder} already exists; pass --resume or --force")
+        if state != "new" and resume and (folder / CHECKPOINT).exists():
+            check_resumable(
+                folder / CHECKPOINT, replace(config, seed=seed), env_id, env_kwargs, sha
+            )
         if state == "complete" and resume:
             done.append(seed)
             continue
@@ -134,7 +161,6 @@ def run_local(jobs: list[SeedJob], workers: int, on_step: Callable[[int], None],
 
 def _ray_seed(job: SeedJob) -> dict[str, bytes]:
     """A Ray task: run one seed, return its folder's files so they land on the driver."""
-    _worker_init()
     run_seed(job)
     folder = Path(job.out_dir)
     return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
@@ -164,12 +190,20 @@ def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
         )
     except (ConnectionError, RuntimeError, ValueError) as exc:
         raise SarlError(f"cannot connect to Ray at {address}: {exc}") from None
-    task = ray.remote(num_cpus=1)(_ray_seed)
+    # Ray hides GPUs from tasks that ask for none; small policy nets share a GPU four ways.
+    gpus = GPU_SHARE_PER_SEED if jobs and jobs[0].device.startswith("cuda") else 0
+    task = ray.remote(num_cpus=1, num_gpus=gpus)(_ray_seed)
     pending = {task.remote(job): job for job in jobs}
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
         job = pending.pop(ready[0])
-        files = ray.get(ready[0])
+        try:
+            files = ray.get(ready[0])
+        except ray.exceptions.RayTaskError as exc:
+            cause = exc.cause
+            if isinstance(cause, SarlError):
+                raise type(cause)(str(cause).splitlines()[0]) from None
+            raise SarlError(f"seed {job.config.seed} failed on Ray: {cause!r}") from None
         folder = Path(job.out_dir)
         folder.mkdir(parents=True, exist_ok=True)
         for name, data in files.items():
