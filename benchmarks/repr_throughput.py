@@ -3,8 +3,10 @@
 In one run, on the same data and model, it times full training steps (forward, backward, Adam)
 of the ``sarl`` method for:
 
-- naive: every transition's obs and next_obs encoded (2 × batch frames per step);
-- dedup: each distinct frame of the batch encoded once (exact; sarl's default path);
+- naive: every transition's obs and next_obs encoded (2 × batch frames per step), with
+  torch's default Adam;
+- dedup with the default Adam: each distinct frame of the batch encoded once (exact);
+- dedup fp32 with fused Adam: sarl's default path;
 - dedup + bf16 autocast (opt-in ``--bf16``);
 - dedup without channels_last (NCHW-contiguous input), to show what the layout buys;
 
@@ -53,13 +55,13 @@ def matmul_gflops(dtype: torch.dtype, n: int = 2048, reps: int = 8) -> float:
 
 
 def time_steps(
-    data, idx_batches, dedup: bool, bf16: bool, channels_last: bool
+    data, idx_batches, dedup: bool, bf16: bool, channels_last: bool, fused: bool
 ) -> tuple[float, float]:
     """Median seconds per training step and mean frames encoded per step."""
     torch.manual_seed(0)
     config = ReprConfig(method="sarl")
     model = build_model(config, (50, 50, 3), 4, torch.device("cpu"))
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=fused)
     generator = torch.Generator().manual_seed(0)
     times, frames = [], []
     for k, idx in enumerate(idx_batches):
@@ -95,15 +97,17 @@ def main() -> None:
     def batches(n):
         return [rng.choice(data.train, args.batch_size, replace=False) for _ in range(n + 1)]
 
+    # naive: every transition's frames, torch's default (per-tensor) Adam; sarl: dedup + fused
     variants = {
-        "naive (per sample)": dict(dedup=False, bf16=False, channels_last=True, n=args.naive_steps),
-        "dedup fp32": dict(dedup=True, bf16=False, channels_last=True, n=args.steps),
-        "dedup bf16": dict(dedup=True, bf16=True, channels_last=True, n=args.steps),
-        "dedup fp32 NCHW": dict(dedup=True, bf16=False, channels_last=False, n=args.steps),
+        "naive (per sample)": (False, False, True, False, args.naive_steps),
+        "dedup, default Adam": (True, False, True, False, args.steps),
+        "dedup fp32 (sarl)": (True, False, True, True, args.steps),
+        "dedup bf16 (--bf16)": (True, True, True, True, args.steps),
+        "dedup fp32 NCHW": (True, False, False, True, args.steps),
     }
     results = {}
-    for name, v in variants.items():
-        results[name] = time_steps(data, batches(v["n"]), v["dedup"], v["bf16"], v["channels_last"])
+    for name, (dedup, bf16, channels_last, fused, n) in variants.items():
+        results[name] = time_steps(data, batches(n), dedup, bf16, channels_last, fused)
     steps_100_epochs = 100 * -(-18_000 // args.batch_size)  # 20k transitions, 10% held out
     gflop = encoder_gflop()
     fp32, bf16 = matmul_gflops(torch.float32), matmul_gflops(torch.bfloat16)
@@ -114,7 +118,7 @@ def main() -> None:
     )
     print(
         f"{'variant':20s} {'frames':>7s} {'steps/s':>8s} {'vs naive':>9s} {'100 ep/20k':>11s} "
-        f"{'enc GFLOP/s':>12s}"
+        f"{'enc GFLOP/s*':>12s}"
     )
     for name, (seconds, frames) in results.items():
         achieved = 3 * gflop * frames / seconds  # forward + backward ≈ 3 × forward
@@ -122,6 +126,7 @@ def main() -> None:
             f"{name:20s} {frames:7.0f} {1 / seconds:8.2f} {naive / seconds:8.1f}x "
             f"{steps_100_epochs * seconds / 60:9.1f} min {achieved:12.0f}"
         )
+    print("* encoder FLOPs (forward + backward = 3x forward) over the whole training step's time")
 
 
 if __name__ == "__main__":
