@@ -363,9 +363,10 @@ def _latent_figure(
     max_points: int,
     out: Path,
     force: bool,
-    stem: str,
+    stem: str | None,
 ) -> None:
-    from sarl_cli.envs.registry import is_grid_maze
+    """Draw one panel per checkpoint; ``stem`` None names it compare-<kind>-<env>-<methods>."""
+    from sarl_cli.envs.registry import is_grid_maze, short_name
     from sarl_cli.plotting.latent import dataset_of, figure_for
     from sarl_cli.plotting.output import save_figure
     from sarl_cli.representation import load_representation
@@ -373,6 +374,9 @@ def _latent_figure(
     if max_points <= 0:
         raise UsageError(f"--max-points must be positive, got {max_points}")
     reps = [load_representation(path) for path in checkpoints]
+    if stem is None:
+        env = short_name(reps[0].metadata["env_id"])
+        stem = f"compare-{kind}-{env}-" + "-".join(dict.fromkeys(rep.method for rep in reps))
     datasets = [dataset_of(rep, data) for rep in reps]
     if components is None:
         components = 2 if is_grid_maze(reps[0].metadata["env_id"]) else 3
@@ -441,8 +445,7 @@ def plot_compare(
 
     if kind not in KINDS:
         raise UsageError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    stem = f"compare-{kind}-" + "-".join(p.stem for p in checkpoints)
-    _latent_figure(kind, checkpoints, data, components, max_points, out, force, stem[:120])
+    _latent_figure(kind, checkpoints, data, components, max_points, out, force, None)
 
 
 @plot_app.command("curves")

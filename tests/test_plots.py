@@ -67,7 +67,7 @@ def test_compare_draws_one_panel_per_checkpoint(checkpoints, tmp_path):
     ]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    inputs = json.loads((tmp_path / "compare-pca-sarl-mdp-h.json").read_text())
+    inputs = json.loads((tmp_path / "compare-pca-Maze-v0-sarl-mdp-h.json").read_text())
     assert len(inputs["checkpoints"]) == 2
 
 
