@@ -6,12 +6,13 @@ hyperparameters (Table 2 and TD3's defaults), one torch thread each, the same nu
 Prints steps/s, the ratio, and each policy's greedy success rate and excess steps over the
 shortest path, so speed is not bought with worse learning. Needs ``pip install stable-baselines3``.
 
-    python benchmarks/policy_throughput.py --steps 6000
+    python benchmarks/policy_throughput.py --steps 5000 --repeats 3
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -106,22 +107,21 @@ class SB3Agent:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=6000)
+    parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--repeats", type=int, default=3, help="alternating runs per library")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--repr-epochs", type=int, default=10)
+    parser.add_argument("--repr-epochs", type=int, default=5)
     args = parser.parse_args()
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         collect(resolve_env("maze6"), CollectConfig(5000, seed=0), tmp / "maze6.zarr")
         config = ReprConfig(method="sarl", epochs=args.repr_epochs)
-        ckpt = fit_representation(
-            tmp / "maze6.zarr", config, torch.device("cpu"), tmp / "r.pt", False
-        ).path
+        cpu = torch.device("cpu")
+        ckpt = fit_representation(tmp / "maze6.zarr", config, cpu, tmp / "r.pt", False).path
         rep = sarl_cli.load_representation(ckpt)
-        sha = file_sha256(ckpt)
         eval_env = LatentObservation(gym.make("sarl/Maze6-v0"), LatentCache(rep))
-        print(f"maze6, {args.steps} env steps per run, 1 torch thread, seed {args.seed}")
+        print(f"maze6, {args.steps} env steps per run, median of {args.repeats}, 1 torch thread")
         print(f"{'algo':5s} {'library':8s} {'steps/s':>9s} {'success':>8s} {'excess steps':>13s}")
         for algo in ("td3", "dqn"):
             cfg = PolicyConfig(
@@ -132,27 +132,28 @@ def main() -> None:
                 eval_episodes=20,
                 checkpoint_every=10**9,
             )
-            job = SeedJob(cfg, "sarl/Maze6-v0", {}, str(ckpt), sha, str(tmp / algo))
-            start = time.perf_counter()
-            run_seed(job)
-            ours = args.steps / (time.perf_counter() - start)
-            # Evaluate sarl's final policy with the same protocol as SB3's below.
-            from sarl_cli.checkpoint import load_checkpoint
-            from sarl_cli.policy.loop import make_agent
-
-            meta, state = load_checkpoint(tmp / algo / "checkpoint.pt", "policy")
-            agent = make_agent(cfg, rep, 4, torch.device("cpu"))
-            agent.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("agent.")})
-            ours_eval = evaluate(agent, eval_env, cfg, args.steps)
-            model, seconds = sb3_run(algo, rep, cfg, args.seed)
-            theirs = args.steps / seconds
-            theirs_eval = evaluate(SB3Agent(model, rep, algo), eval_env, cfg, args.steps)
-            for name, rate, result in (("sarl", ours, ours_eval), ("sb3", theirs, theirs_eval)):
+            rates = {"sarl": [], "sb3": []}
+            for r in range(args.repeats):
+                folder = tmp / f"{algo}-{r}"
+                job = SeedJob(cfg, "sarl/Maze6-v0", {}, str(ckpt), file_sha256(ckpt), str(folder))
+                start = time.perf_counter()
+                run_seed(job)
+                rates["sarl"].append(args.steps / (time.perf_counter() - start))
+                model, seconds = sb3_run(algo, rep, cfg, args.seed)
+                rates["sb3"].append(args.steps / seconds)
+            # The last repeat's policies, evaluated with one protocol from the same starts.
+            ours = sarl_cli.load_policy(folder / "checkpoint.pt").agent
+            results = {
+                "sarl": evaluate(ours, eval_env, cfg, args.steps),
+                "sb3": evaluate(SB3Agent(model, rep, algo), eval_env, cfg, args.steps),
+            }
+            median = {name: statistics.median(values) for name, values in rates.items()}
+            for name, result in results.items():
                 print(
-                    f"{algo:5s} {name:8s} {rate:9.0f} {result['success_rate']:8.2f} "
+                    f"{algo:5s} {name:8s} {median[name]:9.0f} {result['success_rate']:8.2f} "
                     f"{result['mean_excess_steps']:13.2f}"
                 )
-            print(f"{algo:5s} ratio    {ours / theirs:8.2f}x")
+            print(f"{algo:5s} ratio    {median['sarl'] / median['sb3']:8.2f}x")
 
 
 if __name__ == "__main__":

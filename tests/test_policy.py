@@ -210,3 +210,22 @@ def test_cli_garbage_checkpoint(tmp_path):
     result = _cli("--repr", str(garbage))
     lines = [line for line in result.output.splitlines() if line.strip()]
     assert result.exit_code != 0 and len(lines) == 1 and "not a readable" in lines[0]
+
+
+def test_fused_adam_step_matches_torch_adam_bitwise():
+    from sarl_cli.policy.agents import FusedAdamStep
+
+    torch.manual_seed(0)
+    nets = [torch.nn.Linear(6, 4), torch.nn.Linear(6, 4)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    opts = [torch.optim.Adam(n.parameters(), lr=1e-2, fused=True) for n in nets]
+    fast = FusedAdamStep(opts[1])
+    x = torch.randn(16, 6)
+    for _ in range(5):
+        for net, opt, step in zip(nets, opts, (opts[0].step, fast.step), strict=True):
+            opt.zero_grad()
+            net(x).pow(2).mean().backward()
+            step()
+    for a, b in zip(nets[0].parameters(), nets[1].parameters(), strict=True):
+        assert torch.equal(a, b)
+    assert fast.fast and int(opts[1].state[nets[1].weight]["step"]) == 5

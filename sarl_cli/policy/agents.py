@@ -85,3 +85,53 @@ def load_parts(state: dict, modules: dict[str, nn.Module], optimizers: dict) -> 
         if sub:
             load_optimizer_state(optimizer, sub)
     return int(state["updates"])
+
+
+class FusedAdamStep:
+    """``optimizer.step()`` of a fused torch Adam, without its per-call Python bookkeeping.
+
+    On networks this small the bookkeeping (~0.2 ms) costs as much as the fused kernel itself,
+    so this calls the same kernel, ``torch._fused_adam_``, on the optimizer's own state: the
+    update is bitwise identical (a test checks it) and ``state_dict`` keeps working. Should a
+    torch release change that private kernel, it falls back to ``optimizer.step()``.
+    """
+
+    def __init__(self, optimizer: torch.optim.Optimizer) -> None:
+        (group,) = optimizer.param_groups
+        self.optimizer = optimizer
+        self.params = list(group["params"])
+        self.fast = (
+            hasattr(torch, "_fused_adam_")
+            and group.get("fused", False)
+            and not group["amsgrad"]
+            and not group.get("decoupled_weight_decay", False)
+        )
+
+    def step(self) -> None:
+        states = [self.optimizer.state.get(p) for p in self.params]
+        if not self.fast or not all(states):  # torch initialises the state on its first step
+            self.optimizer.step()
+            return
+        group = self.optimizer.param_groups[0]
+        steps = [s["step"] for s in states]
+        torch._foreach_add_(steps, 1)
+        try:
+            torch._fused_adam_(
+                self.params,
+                [p.grad for p in self.params],
+                [s["exp_avg"] for s in states],
+                [s["exp_avg_sq"] for s in states],
+                [],
+                steps,
+                amsgrad=False,
+                lr=group["lr"],
+                beta1=group["betas"][0],
+                beta2=group["betas"][1],
+                weight_decay=group["weight_decay"],
+                eps=group["eps"],
+                maximize=False,
+            )
+        except (TypeError, RuntimeError):  # the private kernel changed: use the public path
+            torch._foreach_sub_(steps, 1)
+            self.fast = False
+            self.optimizer.step()

@@ -13,7 +13,7 @@ import torch
 import torch.nn.functional as F
 
 from sarl_cli.methods.nets import mlp
-from sarl_cli.policy.agents import load_parts, save_parts, soft_update
+from sarl_cli.policy.agents import FusedAdamStep, load_parts, save_parts, soft_update
 from sarl_cli.policy.config import PolicyConfig
 
 
@@ -25,6 +25,7 @@ class DQN:
         self.q = mlp(latent_dim, n_actions, (config.hidden,) * 2).to(device)
         self.q_target = copy.deepcopy(self.q).requires_grad_(False)
         self.q_opt = torch.optim.Adam(self.q.parameters(), lr=config.lr, fused=True)
+        self.q_step = FusedAdamStep(self.q_opt)
         self.updates = 0
 
     @torch.no_grad()
@@ -50,7 +51,7 @@ class DQN:
         loss = F.smooth_l1_loss(q, target)
         self.q_opt.zero_grad(set_to_none=True)
         loss.backward()
-        self.q_opt.step()
+        self.q_step.step()
         soft_update(self.q_target, self.q, cfg.tau)
         self.updates += 1
         return {"q_loss": loss}

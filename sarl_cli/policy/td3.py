@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.methods.nets import mlp
-from sarl_cli.policy.agents import load_parts, save_parts, soft_update
+from sarl_cli.policy.agents import FusedAdamStep, load_parts, save_parts, soft_update
 from sarl_cli.policy.config import PolicyConfig
 
 
@@ -87,6 +87,8 @@ class TD3:
         # Fused Adam: one kernel per step instead of ~10 per tensor (3x faster on small nets).
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr, fused=True)
+        self.critic_step = FusedAdamStep(self.critic_opt)
+        self.actor_step = FusedAdamStep(self.actor_opt)
         self.updates = 0
 
     @torch.no_grad()
@@ -124,7 +126,7 @@ class TD3:
         critic_loss = 2 * F.mse_loss(self.critic(s, a), target.expand(2, -1))
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
-        self.critic_opt.step()
+        self.critic_step.step()
         self.updates += 1
         metrics = {"critic_loss": critic_loss}
         # Delayed policy updates: the actor and the targets move every policy_delay steps.
@@ -133,7 +135,7 @@ class TD3:
             actor_loss = -self.critic.q1(s, self.actor(s)).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
-            self.actor_opt.step()
+            self.actor_step.step()
             soft_update(self.critic_target, self.critic, cfg.tau)
             soft_update(self.actor_target, self.actor, cfg.tau)
             metrics["actor_loss"] = actor_loss
