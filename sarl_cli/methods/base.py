@@ -81,8 +81,11 @@ class RepresentationMethod(nn.Module):
         return F.one_hot(actions, self.n_actions).float()
 
     def latent_action(self, latent: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """The ``x`` that T̄ and R̄ take for env ``actions`` in latent states ``latent``."""
-        raise NotImplementedError
+        """The ``x`` that T̄ and R̄ take for env ``actions`` in latent states ``latent``:
+        ψ_e(s̄, a) for methods with an action encoder, else the one-hot action."""
+        if self.has_action_encoder:
+            return self.action_encoder(latent, self.onehot(actions))
+        return self.onehot(actions)
 
     def predict_next(self, latent: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """T̄(s̄, x), the predicted next latent state."""
@@ -90,7 +93,9 @@ class RepresentationMethod(nn.Module):
 
     def decode_actions(self, latent_action: torch.Tensor) -> torch.Tensor:
         """δ_d(ā): action logits (methods with an action encoder only)."""
-        raise NotImplementedError(f"method {self.name} has no action decoder")
+        if not self.has_action_encoder:
+            raise NotImplementedError(f"method {self.name} has no action decoder")
+        return self.action_decoder(latent_action)
 
     def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
         """Unweighted loss terms of ``batch`` (named as in the paper) and the weighted ``total``."""

@@ -24,9 +24,6 @@ class DeepMDP(RepresentationMethod):
         self.transition = TransitionModel(config.latent_dim, n_actions)
         self.reward = RewardModel(config.latent_dim, n_actions)
 
-    def latent_action(self, latent: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        return self.onehot(actions)
-
     def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
         latents = self.encode_batch(batch)
         x = self.onehot(batch.action)

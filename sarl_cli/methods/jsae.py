@@ -40,12 +40,6 @@ class JointStateActionEmbedding(RepresentationMethod):
         self.transition = TransitionModel(c.latent_dim, c.action_dim)
         self.pixel_decoder = PixelDecoder(c.latent_dim, self.obs_shape)
 
-    def latent_action(self, latent: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        return self.action_encoder(latent, self.onehot(actions))
-
-    def decode_actions(self, latent_action: torch.Tensor) -> torch.Tensor:
-        return self.action_decoder(latent_action)
-
     def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.config
         latents = self.encode(batch.frames)

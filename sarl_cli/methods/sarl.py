@@ -28,12 +28,6 @@ class Sarl(RepresentationMethod):
         self.transition = TransitionModel(c.latent_dim, c.action_dim)
         self.reward = RewardModel(c.latent_dim, c.action_dim)
 
-    def latent_action(self, latent: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        return self.action_encoder(latent, self.onehot(actions))
-
-    def decode_actions(self, latent_action: torch.Tensor) -> torch.Tensor:
-        return self.action_decoder(latent_action)
-
     def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
         latents = self.encode_batch(batch)
         x = self.latent_action(latents[0], batch.action)
