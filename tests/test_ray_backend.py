@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 import secrets
 import shutil
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -31,12 +33,15 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def ray_address(tmp_path_factory):
+    """A Ray head of our own (``ray start --block`` in its own process group), stopped by
+    killing that group, so a Ray cluster the user runs on this machine is left alone."""
     port = _free_port()
     temp = tmp_path_factory.mktemp("ray")
     start = [
         RAY,
         "start",
         "--head",
+        "--block",
         "--node-ip-address",
         "127.0.0.1",
         "--port",
@@ -49,13 +54,28 @@ def ray_address(tmp_path_factory):
         "--temp-dir",
         str(temp),
     ]
-    subprocess.run(start, check=True, capture_output=True, timeout=180)
+    head = subprocess.Popen(
+        start, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     try:
+        deadline = time.monotonic() + 180
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                if head.poll() is not None or time.monotonic() > deadline:
+                    pytest.fail("the Ray head did not start")
+                time.sleep(0.5)
         yield f"127.0.0.1:{port}"
     finally:
         if ray.is_initialized():
             ray.shutdown()
-        subprocess.run([RAY, "stop", "--force"], capture_output=True, timeout=120)
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
 
 
 def test_seeds_run_as_ray_tasks_into_the_run_folder(ray_address, tiny_policy_setup, tmp_path):
