@@ -6,17 +6,15 @@ field, and the whole config is written into every checkpoint.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from typing import Any
 
 from sarl_cli.errors import UsageError
-from sarl_cli.settings import apply_settings
+from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 
 
 @dataclass(frozen=True)
-class ReprConfig:
+class ReprConfig(Settings):
     """Everything that determines a representation run, apart from the dataset."""
 
     method: str = _help("representation method: sarl, mdp-h, d-mdp, jsae, jsae-c", "sarl")
@@ -46,10 +44,3 @@ class ReprConfig:
         if not 0 < self.eval_fraction < 1:
             raise UsageError(f"eval_fraction must lie in (0, 1), got {self.eval_fraction}")
         return self
-
-    def replace(self, **changes: Any) -> ReprConfig:
-        """A copy with ``changes`` applied; unknown keys and wrongly typed values are refused."""
-        return apply_settings(self, changes)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)

@@ -16,6 +16,17 @@ T = TypeVar("T")
 _TYPES = {"int": int, "float": float, "bool": bool, "str": str}
 
 
+class Settings:
+    """Mixin of the hyperparameter dataclasses: checked copies and plain-dict export."""
+
+    def replace(self: T, **changes: Any) -> T:
+        """A copy with ``changes`` applied; unknown keys and wrongly typed values are refused."""
+        return apply_settings(self, changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
 def setting(help_text: str, default: Any) -> Any:
     """A dataclass field with its help text."""
     return dataclasses.field(default=default, metadata={"help": help_text})

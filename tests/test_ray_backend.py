@@ -78,33 +78,41 @@ def ray_address(tmp_path_factory):
             os.killpg(head.pid, signal.SIGKILL)
 
 
+def fit_policy_on_ray(repr_path, address: str, out, *extra: str):
+    """`sarl fit-policy --algo dqn --backend ray` through the CLI."""
+    args = [
+        "fit-policy",
+        "--algo",
+        "dqn",
+        "--repr",
+        str(repr_path),
+        "--backend",
+        "ray",
+        "--address",
+        address,
+        "--out",
+        str(out),
+        "--device",
+        "cpu",
+        *extra,
+    ]
+    return CliRunner().invoke(app, args)
+
+
 def test_seeds_run_as_ray_tasks_into_the_run_folder(ray_address, tiny_policy_setup, tmp_path):
     out = tmp_path / "run"
-    result = CliRunner().invoke(
-        app,
-        [
-            "fit-policy",
-            "--algo",
-            "dqn",
-            "--repr",
-            str(tiny_policy_setup["mdp-h"]),
-            "--steps",
-            "300",
-            "--set",
-            "start_steps=100",
-            "--eval-every",
-            "150",
-            "--seeds",
-            "2",
-            "--backend",
-            "ray",
-            "--address",
-            ray_address,
-            "--out",
-            str(out),
-            "--device",
-            "cpu",
-        ],
+    result = fit_policy_on_ray(
+        tiny_policy_setup["mdp-h"],
+        ray_address,
+        out,
+        "--steps",
+        "300",
+        "--set",
+        "start_steps=100",
+        "--eval-every",
+        "150",
+        "--seeds",
+        "2",
     )
     assert result.exit_code == 0, result.output
     for seed in (0, 1):
@@ -124,24 +132,9 @@ def test_seeds_run_as_ray_tasks_into_the_run_folder(ray_address, tiny_policy_set
 def test_unreachable_cluster_is_one_line(tiny_policy_setup, tmp_path):
     if ray.is_initialized():
         ray.shutdown()
-    port = _free_port()
-    result = CliRunner().invoke(
-        app,
-        [
-            "fit-policy",
-            "--algo",
-            "dqn",
-            "--repr",
-            str(tiny_policy_setup["mdp-h"]),
-            "--steps",
-            "100",
-            "--backend",
-            "ray",
-            "--address",
-            f"127.0.0.1:{port}",
-            "--out",
-            str(tmp_path / "o"),
-        ],
+    address = f"127.0.0.1:{_free_port()}"
+    result = fit_policy_on_ray(
+        tiny_policy_setup["mdp-h"], address, tmp_path / "o", "--steps", "100"
     )
     assert result.exit_code != 0 and "Traceback" not in result.output
     assert "cannot connect to Ray" in result.output, result.output

@@ -5,19 +5,17 @@ The dataclass is the one source of these numbers; it is written into every polic
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from typing import Any
 
 from sarl_cli.errors import UsageError
-from sarl_cli.settings import apply_settings
+from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 
 ALGOS = ("td3", "dqn")
 
 
 @dataclass(frozen=True)
-class PolicyConfig:
+class PolicyConfig(Settings):
     """Everything that determines one seed's policy run, apart from env and representation."""
 
     algo: str = _help("td3 (latent actions, the paper's) or dqn (env actions, the baseline)", "td3")
@@ -60,10 +58,3 @@ class PolicyConfig:
         if not 0 <= self.epsilon <= 1:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
         return self
-
-    def replace(self, **changes: Any) -> PolicyConfig:
-        """A copy with ``changes`` applied; unknown keys and wrongly typed values are refused."""
-        return apply_settings(self, changes)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
