@@ -13,7 +13,7 @@ import torch
 from sarl_cli.checkpoint import save_checkpoint
 from sarl_cli.console import progress_bar
 from sarl_cli.data import load_dataset
-from sarl_cli.envs.registry import is_grid_maze, short_name
+from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
 from sarl_cli.methods import ReprConfig, RepresentationMethod
 from sarl_cli.paths import REPR_DIR
 from sarl_cli.repr_eval import evaluate
@@ -75,7 +75,7 @@ def fit_representation(
     metrics = evaluate(
         result.model,
         result.data,
-        dataset["state"],
+        probe_targets(meta["env_id"], dataset["state"]),
         grid_cell_labels(meta["env_id"], dataset["state"]),
         seed=config.seed,
     )

@@ -56,7 +56,8 @@ def test_same_seed_same_rollout(env_id):
 def test_observation_contract(env_id):
     env = gym.make(env_id)
     obs, info = env.reset(seed=0)
-    assert obs.shape == (50, 50, 3) and obs.dtype == np.uint8
+    side = 48 if "Robot" in env_id else 50  # the robot's camera is 48x48, as in the paper
+    assert obs.shape == (side, side, 3) and obs.dtype == np.uint8
     assert info["state"].dtype == np.float32 and info["state"].ndim == 1
     assert info["goal"].shape == (2,)
     # the observation never carries the state itself: it is an image of it

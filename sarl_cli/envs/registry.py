@@ -17,6 +17,7 @@ import numpy as np
 from sarl_cli.errors import UsageError
 
 MAZE_ENTRY_POINT = "sarl_cli.envs.maze_env:MazeEnv"
+ROBOT_ENTRY_POINT = "sarl_cli.envs.robot_env:RobotEnv"
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,8 @@ ENV_ENTRIES = (
         {"size": 5, "n_actions": 4, "n_distractors": 0, "target_color": "yellow"},
         100,
     ),
+    EnvEntry("sarl/Robot3-v0", ROBOT_ENTRY_POINT, {"n_actions": 3}, 200),
+    EnvEntry("sarl/Robot8-v0", ROBOT_ENTRY_POINT, {"n_actions": 8}, 200),
 )
 
 PRESETS = {
@@ -62,6 +65,8 @@ PRESETS = {
             20_000,
             "5x5 open room, 4 actions, yellow target, 0-3 distractors (n_distractors)",
         ),
+        Preset("robot3", "sarl/Robot3-v0", 20_000, "pybullet robot, 48x48 camera, 3 actions"),
+        Preset("robot8", "sarl/Robot8-v0", 20_000, "pybullet robot, 48x48 camera, 8 actions"),
     )
 }
 
@@ -72,8 +77,17 @@ def _make_batched_maze(kwargs: dict[str, Any], n_envs: int, rng: np.random.Gener
     return BatchedMaze(MazeConfig.from_kwargs(**kwargs), n_envs, rng)
 
 
+def _make_batched_robot(kwargs: dict[str, Any], n_envs: int, rng: np.random.Generator):
+    from sarl_cli.envs.robot import BatchedRobot, RobotConfig
+
+    return BatchedRobot(RobotConfig.from_kwargs(**kwargs), n_envs, rng)
+
+
 #: entry point -> factory(kwargs, n_envs, rng) returning a batched env (see ``BatchedMaze``).
-BATCHED_FACTORIES: dict[str, Callable[..., Any]] = {MAZE_ENTRY_POINT: _make_batched_maze}
+BATCHED_FACTORIES: dict[str, Callable[..., Any]] = {
+    MAZE_ENTRY_POINT: _make_batched_maze,
+    ROBOT_ENTRY_POINT: _make_batched_robot,
+}
 
 
 def register_all() -> None:
@@ -134,3 +148,14 @@ def is_grid_maze(env_id: str) -> bool:
     """True for the grid mazes, whose ground truth starts with the agent's (row, col) cell."""
     entry = next((e for e in ENV_ENTRIES if e.env_id == env_id), None)
     return entry is not None and entry.entry_point == MAZE_ENTRY_POINT
+
+
+def probe_targets(env_id: str, states: np.ndarray) -> np.ndarray:
+    """The ground truth a linear probe of the latent state should recover: the state itself
+    on mazes; on the robot, the heading as (cos, sin), since the angle wraps at ±pi."""
+    entry = next((e for e in ENV_ENTRIES if e.env_id == env_id), None)
+    if entry is not None and entry.entry_point == ROBOT_ENTRY_POINT:
+        from sarl_cli.envs.robot import probe_features
+
+        return probe_features(states)
+    return states
