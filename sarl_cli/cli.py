@@ -470,8 +470,14 @@ def plot_curves(
     envs = {g.env_id for g in groups}
     if len(envs) > 1:
         raise UsageError(f"run folders of different envs: {', '.join(sorted(envs))}")
-    inputs = {"figure": "curves", "runs": [str(Path(f).resolve()) for f in folders]}
-    stem = out / f"curves-{groups[0].env_id.rsplit('/', 1)[-1]}"
+    from sarl_cli.envs.registry import short_name
+
+    inputs = {
+        "figure": "curves",
+        "y": groups[0].ylabel,
+        "runs": [str(Path(f).resolve()) for f in folders],
+    }
+    stem = out / f"curves-{short_name(groups[0].env_id)}"
     paths = save_figure(curves_figure(groups), stem, inputs, force)
     console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
 

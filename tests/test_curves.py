@@ -75,8 +75,8 @@ def test_cli_curves_default_is_the_newest_env(tmp_path, monkeypatch):
     make_run(root / "maze14-dqn-mdp-h", "sarl/Maze14-v0", [[60] * 16] * 3)
     result = CliRunner().invoke(app, ["plot", "curves"])
     assert result.exit_code == 0, result.output
-    inputs = json.loads((tmp_path / "figures" / "curves-Maze14-v0.json").read_text())
-    assert len(inputs["runs"]) == 2
+    inputs = json.loads((tmp_path / "figures" / "curves-maze14.json").read_text())
+    assert len(inputs["runs"]) == 2 and inputs["y"] == "steps per episode"
     make_run(root / "maze6-td3-sarl", "sarl/Maze6-v0", [[10] * 100])
     mixed = CliRunner().invoke(
         app,

@@ -20,7 +20,7 @@ def _table_rows(text: str, first_cell: str) -> dict[str, list[str]]:
 
 
 def test_dataset_recipes_match_the_presets():
-    rows = _table_rows((ROOT / "datasets" / "README.md").read_text(), r"maze[\w-]*")
+    rows = _table_rows((ROOT / "datasets" / "README.md").read_text(), r"(maze|robot)[\w-]*")
     assert set(rows) == set(PRESETS)
     for name, preset in PRESETS.items():
         assert rows[name][1] == preset.env_id

@@ -144,17 +144,34 @@ def short_name(env_id: str) -> str:
     return env_id.rsplit("/", 1)[-1]
 
 
+def _entry_point(env_id: str) -> str | None:
+    """The entry point (the env family) of a registered id, None for unknown ids."""
+    return next((e.entry_point for e in ENV_ENTRIES if e.env_id == env_id), None)
+
+
 def is_grid_maze(env_id: str) -> bool:
     """True for the grid mazes, whose ground truth starts with the agent's (row, col) cell."""
-    entry = next((e for e in ENV_ENTRIES if e.env_id == env_id), None)
-    return entry is not None and entry.entry_point == MAZE_ENTRY_POINT
+    return _entry_point(env_id) == MAZE_ENTRY_POINT
+
+
+def action_names(env_id: str, n_actions: int) -> list[str]:
+    """Human names of an env's actions (``N``, ``forward``...), else their indices."""
+    family = _entry_point(env_id)
+    if family == ROBOT_ENTRY_POINT:
+        from sarl_cli.envs.robot import ACTION_SETS
+
+        return [name for name, _, _ in ACTION_SETS[n_actions]]
+    if family == MAZE_ENTRY_POINT:
+        from sarl_cli.envs.maze import ACTION_NAMES
+
+        return list(ACTION_NAMES[:n_actions])
+    return [str(a) for a in range(n_actions)]
 
 
 def probe_targets(env_id: str, states: np.ndarray) -> np.ndarray:
     """The ground truth a linear probe of the latent state should recover: the state itself
     on mazes; on the robot, the heading as (cos, sin), since the angle wraps at ±pi."""
-    entry = next((e for e in ENV_ENTRIES if e.env_id == env_id), None)
-    if entry is not None and entry.entry_point == ROBOT_ENTRY_POINT:
+    if _entry_point(env_id) == ROBOT_ENTRY_POINT:
         from sarl_cli.envs.robot import probe_features
 
         return probe_features(states)

@@ -18,7 +18,7 @@ from sklearn.decomposition import PCA
 
 from sarl_cli.data import Dataset, load_dataset
 from sarl_cli.data.frames import distinct_frames
-from sarl_cli.envs.maze import ACTION_NAMES
+from sarl_cli.envs.registry import action_names
 from sarl_cli.errors import SarlError
 from sarl_cli.representation import Representation
 
@@ -85,8 +85,9 @@ def draw(ax, latent: LatentPoints, components: int, n_actions: int):
     if latent.by_action:
         cmap = plt.get_cmap("tab10", n_actions)
         colour = dict(c=latent.colour, cmap=cmap, vmin=-0.5, vmax=n_actions - 0.5)
-    else:
-        colour = dict(c=latent.colour, cmap="viridis")
+    else:  # terminal rewards (goal, crash) are rare outliers: scale to the bulk, clip the rest
+        low, high = np.percentile(latent.colour, [1, 99])
+        colour = dict(c=latent.colour, cmap="viridis", vmin=low, vmax=max(high, low + 1e-6))
     scatter = ax.scatter(*projected.T[:components], s=6, alpha=0.7, **colour)
     ax.set_xlabel("PC 1")
     ax.set_ylabel("PC 2")
@@ -100,10 +101,10 @@ def new_axes(fig, position: int, n_panels: int, components: int):
     return fig.add_subplot(1, n_panels, position, projection=projection)
 
 
-def colourbar(fig, scatter, ax, latent: LatentPoints, n_actions: int) -> None:
-    bar = fig.colorbar(scatter, ax=ax, shrink=0.8)
+def colourbar(fig, scatter, ax, latent: LatentPoints, names: list[str]) -> None:
+    bar = fig.colorbar(scatter, ax=ax, shrink=0.8, extend="neither" if latent.by_action else "both")
     if latent.by_action:
-        names = ACTION_NAMES[:n_actions] if n_actions in (4, 8) else range(n_actions)
+        n_actions = len(names)
         bar.set_ticks(range(n_actions))
         bar.set_ticklabels([str(n) for n in names])
         bar.set_label("action")
@@ -120,8 +121,9 @@ def figure_for(
         idx = subsample(len(dataset), max_points)
         latent = latent_points(rep, dataset, kind, idx)
         ax = new_axes(fig, k, len(reps), components)
-        explained, scatter = draw(ax, latent, components, int(rep.metadata["n_actions"]))
+        names = action_names(rep.metadata["env_id"], int(rep.metadata["n_actions"]))
+        explained, scatter = draw(ax, latent, components, len(names))
         ax.set_title(f"{rep.method}: {latent.label}\n{explained:.0%} of variance", fontsize=9)
-        colourbar(fig, scatter, ax, latent, int(rep.metadata["n_actions"]))
+        colourbar(fig, scatter, ax, latent, names)
     fig.tight_layout()
     return fig

@@ -16,11 +16,11 @@ from sarl_cli.representation import Representation
 
 
 class LatentCache:
-    """frame bytes -> latent, least-recently-used, bounded."""
+    """frame bytes -> latent, least-recently-used, bounded to about ``max_bytes`` of frames."""
 
-    def __init__(self, representation: Representation, capacity: int = 50_000) -> None:
+    def __init__(self, representation: Representation, max_bytes: int = 128 * 2**20) -> None:
         self.representation = representation
-        self.capacity = capacity
+        self.max_bytes = max_bytes
         self._latents: OrderedDict[bytes, np.ndarray] = OrderedDict()
         self.hits = self.misses = 0
 
@@ -31,7 +31,7 @@ class LatentCache:
             self.misses += 1
             latent = self.representation.encode(frame[None])[0]
             self._latents[key] = latent
-            if len(self._latents) > self.capacity:
+            if len(self._latents) * len(key) > self.max_bytes:
                 self._latents.popitem(last=False)
         else:
             self.hits += 1
