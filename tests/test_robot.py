@@ -63,7 +63,7 @@ def test_driving_into_a_wall_crashes_and_terminates(robot3):
         _, reward, terminated, _, info = robot3.step(FORWARD)
         if terminated:
             break
-    assert terminated and reward == cfg.r_crashed
+    assert terminated and reward == cfg.r_crashed and not info["is_success"]
     # stopped at the first touching substep: the chassis front (0.225 m) is at the wall
     assert ROOM_HALF - 0.25 < info["state"][0] < ROOM_HALF - 0.2
 
@@ -87,7 +87,7 @@ def test_driving_to_the_target_arrives(robot3):
         rewards.append(reward)
         if terminated:
             break
-    assert terminated and rewards[-1] == cfg.r_reached
+    assert terminated and rewards[-1] == cfg.r_reached and info["is_success"]
     assert info["state"][3] <= cfg.d_min
     # before arriving, the reward is the normalised distance penalty and grows as it nears
     assert all(-cfg.eta <= r < 0 for r in rewards[:-1]) and np.all(np.diff(rewards[:-1]) > 0)

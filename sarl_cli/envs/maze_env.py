@@ -38,7 +38,7 @@ class MazeEnv(gym.Env):
 
     ## Info
     ``info["state"]`` float32 (agent row, agent col, then distractor rows/cols);
-    ``info["goal"]`` the goal's (row, col).
+    ``info["goal"]`` the goal's (row, col); ``info["is_success"]`` True on reaching it.
 
     ## Arguments
     ``size``, ``n_actions`` (4 or 8), ``goal`` (row, col), ``layout`` (rows of ``#``/``.``/``G``),
@@ -59,8 +59,12 @@ class MazeEnv(gym.Env):
         self.action_space = gym.spaces.Discrete(self.config.n_actions)
         self._shortest: np.ndarray | None = None
 
-    def _info(self) -> dict[str, np.ndarray]:
-        return {"state": self._maze.state()[0], "goal": np.array(self.config.goal, np.float32)}
+    def _info(self, success: bool = False) -> dict[str, Any]:
+        return {
+            "state": self._maze.state()[0],
+            "goal": np.array(self.config.goal, np.float32),
+            "is_success": success,
+        }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -70,7 +74,8 @@ class MazeEnv(gym.Env):
 
     def step(self, action):
         reward, terminated = self._maze.step(np.array([int(action)]))
-        return self._maze.observe()[0], float(reward[0]), bool(terminated[0]), False, self._info()
+        done = bool(terminated[0])  # the goal is the only terminal state
+        return self._maze.observe()[0], float(reward[0]), done, False, self._info(done)
 
     def render(self) -> np.ndarray:
         return self._maze.observe()[0]

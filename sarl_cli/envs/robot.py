@@ -328,6 +328,7 @@ class BatchedRobot:
         self.n_envs = n_envs
         self.rng = rng
         self.sims = [RobotSim(config) for _ in range(n_envs)]
+        self.reached = np.zeros(n_envs, dtype=bool)  # which robots arrived at the last step
 
     @property
     def n_actions(self) -> int:
@@ -352,7 +353,8 @@ class BatchedRobot:
                 raise UsageError("no collision-free start pose found; do obstacles fill the room?")
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Apply one action per robot; returns float32 ``reward`` and bool ``terminated``."""
+        """Apply one action per robot; returns float32 ``reward`` and bool ``terminated`` (an
+        arrival or a crash; :attr:`reached` tells them apart)."""
         actions = np.asarray(actions)
         if actions.shape != (self.n_envs,) or actions.min() < 0 or actions.max() >= self.n_actions:
             raise ValueError(f"expected {self.n_envs} actions in [0, {self.n_actions})")
@@ -361,6 +363,7 @@ class BatchedRobot:
         terminated = np.zeros(self.n_envs, dtype=bool)
         for i, (sim, action) in enumerate(zip(self.sims, actions, strict=True)):
             reached, crashed = sim.drive(*cfg.wheel_speeds[action])
+            self.reached[i] = reached
             terminated[i] = reached or crashed
             if reached:
                 reward[i] = cfg.r_reached

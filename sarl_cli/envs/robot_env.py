@@ -48,7 +48,8 @@ class RobotEnv(gym.Env):
 
     ## Info
     ``info["state"]`` float32 (x, y, heading, distance to the target); ``info["goal"]`` the
-    target's (x, y).
+    target's (x, y); ``info["is_success"]`` True on the step that arrives (a crash also
+    terminates, with ``is_success`` False).
 
     ## Arguments
     ``n_actions`` (3 or 8), ``target`` (x, y), ``obstacles`` (a list of (x, y, half_x, half_y)
@@ -68,13 +69,18 @@ class RobotEnv(gym.Env):
         self.observation_space = gym.spaces.Box(0, 255, self._robot.obs_shape, np.uint8)
         self.action_space = gym.spaces.Discrete(self.config.n_actions)
 
-    def _info(self) -> dict[str, np.ndarray]:
-        return {"state": self._robot.state()[0], "goal": np.array(self.config.target, np.float32)}
+    def _info(self) -> dict[str, Any]:
+        return {
+            "state": self._robot.state()[0],
+            "goal": np.array(self.config.target, np.float32),
+            "is_success": bool(self._robot.reached[0]),
+        }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._robot.rng = self.np_random
         self._robot.reset()
+        self._robot.reached[:] = False
         return self._robot.observe()[0], self._info()
 
     def step(self, action):

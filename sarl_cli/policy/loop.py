@@ -71,16 +71,17 @@ def evaluate(agent, env: gym.Env, config: PolicyConfig, step: int) -> dict[str, 
     for k in range(config.eval_episodes):
         latent, _ = env.reset(seed=1_000_003 * (config.seed + 1) + k)
         shortest = getattr(env.unwrapped, "shortest_path_length", lambda: None)()
-        total, length, done, terminated = 0.0, 0, False, False
+        total, length, done, success = 0.0, 0, False, False
         while not done:
             _, action = agent.act(latent, explore=False, rng=None)
-            latent, reward, terminated, truncated, _ = env.step(action)
+            latent, reward, terminated, truncated, info = env.step(action)
             total += float(reward)
             length += 1
             done = terminated or truncated
+            success = info["is_success"]
         lengths.append(length)
         returns.append(total)
-        successes.append(bool(terminated))
+        successes.append(success)
         if shortest is not None:
             excess.append(length - shortest)
     result = {
@@ -226,7 +227,7 @@ def _run_seed(job: SeedJob, on_progress: Callable[[int], None] | None) -> dict[s
             stored, action = agent.random_action(rng)
         else:
             stored, action = agent.act(latent, explore=True, rng=rng)
-        next_latent, reward, terminated, truncated, _ = env.step(action)
+        next_latent, reward, terminated, truncated, info = env.step(action)
         replay.add(latent, stored, reward, next_latent, terminated)
         latent = next_latent
         step += 1
@@ -247,7 +248,7 @@ def _run_seed(job: SeedJob, on_progress: Callable[[int], None] | None) -> dict[s
                     "env_step": step,
                     "length": ep_length,
                     "return": ep_return,
-                    "success": bool(terminated),
+                    "success": info["is_success"],  # a crash terminates, unsuccessfully
                 },
             )
             episode += 1
