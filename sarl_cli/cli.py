@@ -353,6 +353,9 @@ ComponentsOption = Annotated[
 MaxPointsOption = Annotated[int, typer.Option(help="Random subsample of transitions to draw.")]
 OutOption = Annotated[Path, typer.Option(help="Folder for the PNG, PDF and JSON files.")]
 ForceOption = Annotated[bool, typer.Option(help="Replace existing figure files.")]
+NameOption = Annotated[
+    str | None, typer.Option(help="File name without extension. Default: built from the inputs.")
+]
 
 
 def _latent_figure(
@@ -439,13 +442,14 @@ def plot_compare(
     max_points: MaxPointsOption = 5000,
     out: OutOption = FIGURE_DIR,
     force: ForceOption = False,
+    name: NameOption = None,
 ) -> None:
     """Side-by-side panels of several checkpoints, one per method (paper Fig. 5)."""
     from sarl_cli.plotting.latent import KINDS
 
     if kind not in KINDS:
         raise UsageError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    _latent_figure(kind, checkpoints, data, components, max_points, out, force, None)
+    _latent_figure(kind, checkpoints, data, components, max_points, out, force, name)
 
 
 @plot_app.command("curves")
@@ -460,6 +464,7 @@ def plot_curves(
     ] = None,
     out: OutOption = FIGURE_DIR,
     force: ForceOption = False,
+    name: NameOption = None,
 ) -> None:
     """Learning curves: steps per episode (mazes) or success ratio, best 3 seeds and all seeds."""
     from sarl_cli.plotting.curves import curves_figure, load_group, newest_env_groups
@@ -477,7 +482,7 @@ def plot_curves(
         "y": groups[0].ylabel,
         "runs": [str(Path(f).resolve()) for f in folders],
     }
-    stem = out / f"curves-{short_name(groups[0].env_id)}"
+    stem = out / (name or f"curves-{short_name(groups[0].env_id)}")
     paths = save_figure(curves_figure(groups), stem, inputs, force)
     console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
 

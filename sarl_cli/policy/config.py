@@ -32,6 +32,12 @@ class PolicyConfig(Settings):
     target_noise: float = _help("TD3: σ of target policy smoothing", 0.2)
     noise_clip: float = _help("TD3: clip of the target smoothing noise", 0.5)
     policy_delay: int = _help("TD3: critic updates per actor update", 2)
+    preact_penalty: float = _help(
+        "TD3: weight of a penalty on the actor's squared pre-tanh outputs. It keeps the actor "
+        "off the corners of [-1, 1]^dim ā, where tanh' ≈ 0 and learning stalls; 0 is the "
+        "paper's TD3",
+        0.0,
+    )
     epsilon: float = _help("DQN: ε of ε-greedy exploration (Table 2)", 0.25)
     eval_every: int = _help("env steps between greedy evaluations", 1_000)
     eval_episodes: int = _help("episodes per greedy evaluation", 10)
@@ -55,6 +61,8 @@ class PolicyConfig(Settings):
                 raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
         if not self.lr > 0 or not 0 < self.gamma <= 1 or not 0 < self.tau <= 1:
             raise UsageError("lr must be positive, gamma and tau in (0, 1]")
+        if self.preact_penalty < 0:
+            raise UsageError(f"preact_penalty must be >= 0, got {self.preact_penalty}")
         if not 0 <= self.epsilon <= 1:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
         return self

@@ -132,7 +132,10 @@ class TD3:
         # Delayed policy updates: the actor and the targets move every policy_delay steps.
         if self.updates % cfg.policy_delay == 0:
             # Maximise Q₁(s̄, π̄(s̄)); the critic's own gradients are not needed here.
-            actor_loss = -self.critic.q1(s, self.actor(s)).mean()
+            pre_tanh = self.actor[0](s)
+            actor_loss = -self.critic.q1(s, torch.tanh(pre_tanh)).mean()
+            if cfg.preact_penalty:  # optional: keep the actor out of tanh's flat tails
+                actor_loss = actor_loss + cfg.preact_penalty * pre_tanh.square().mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_step.step()

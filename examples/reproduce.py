@@ -1,0 +1,364 @@
+"""Reproduce the paper end to end: datasets, representations, policies, figures and a report.
+
+    python examples/reproduce.py --scale quick              # about an hour on 2 CPU cores
+    python examples/reproduce.py --scale paper --device cuda
+    python examples/reproduce.py --scale paper --backend ray --address HOST:PORT
+
+What it runs (the paper's §5; sizes per scale in :data:`SCALES`):
+
+- datasets of uniformly random interaction for maze6, maze14, maze5-distractors (without
+  distractors), robot3 and robot8;
+- representations: the 5 methods × ``repr_seeds`` seeds on maze6, maze14 and robot8, plus the
+  two that policies need (sarl and mdp-h, seed 0) on maze5-distractors and robot3;
+- policies: td3 on the sarl representation against dqn on the mdp-h one, ``policy_seeds``
+  seeds each, on maze6, maze14, maze5-distractors with 0, 1, 2 and 3 unseen distractors,
+  robot3 and robot8;
+- every result figure of the paper, and ``RESULTS.md`` beside them (``results_report.py``).
+
+Every step is a ``sarl`` command, run in this process and appended to ``<work>/commands.log``,
+so any artifact can be rebuilt by hand. A rerun skips each artifact that is finished and whose
+inputs still match (dataset recipe; representation config and dataset fingerprint; policy
+config and representation SHA-256), resumes interrupted policy seeds, and redoes the rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import typer
+
+from sarl_cli.cli import app
+from sarl_cli.data import read_metadata
+from sarl_cli.envs import resolve_env
+from sarl_cli.errors import SarlError
+from sarl_cli.methods import METHODS, ReprConfig
+from sarl_cli.policy.api import file_sha256
+from sarl_cli.policy.config import PolicyConfig
+
+REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
+POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
+DISTRACTORS = (0, 1, 2, 3)
+POLICY_METHOD = {"td3": "sarl", "dqn": "mdp-h"}  # the paper's pairing
+FIGURE_METHODS = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
+
+
+@dataclass(frozen=True)
+class Scale:
+    """How big each experiment is; everything else is the paper's defaults."""
+
+    samples: dict[str, int]  # dataset transitions per env
+    epochs: dict[str, int]  # representation epochs per env
+    repr_seeds: int
+    policy_seeds: int
+    policy_steps: dict[str, int]  # env steps per policy seed, per env
+    evals_per_run: int  # greedy evaluations over a policy run
+    eval_episodes: int
+    bf16: bool  # bf16 autocast for representation training (about 2x on CPUs with AMX)
+    expected: str  # measured or estimated wall time, for --help and the report
+
+
+SCALES = {
+    "smoke": Scale(  # checks the whole pipeline in minutes; its numbers mean nothing
+        samples=dict.fromkeys(POLICY_ENVS, 300),
+        epochs=dict.fromkeys(POLICY_ENVS, 1),
+        repr_seeds=1,
+        policy_seeds=3,
+        policy_steps=dict.fromkeys(POLICY_ENVS, 200),
+        evals_per_run=2,
+        eval_episodes=1,
+        bf16=False,
+        expected="a few minutes; checks the pipeline, its numbers mean nothing",
+    ),
+    "quick": Scale(
+        samples={
+            "maze6": 3000,
+            "maze14": 5000,
+            "maze5-distractors": 3000,
+            "robot3": 3000,
+            "robot8": 3000,
+        },
+        epochs={"maze6": 20, "maze14": 20, "maze5-distractors": 20, "robot3": 3, "robot8": 3},
+        repr_seeds=3,
+        policy_seeds=10,
+        policy_steps={
+            "maze6": 3000,
+            "maze14": 6000,
+            "maze5-distractors": 3000,
+            "robot3": 3000,
+            "robot8": 3000,
+        },
+        evals_per_run=6,
+        eval_episodes=5,
+        bf16=True,
+        expected="about 60 minutes on 2 CPU cores",
+    ),
+    "paper": Scale(
+        samples={
+            "maze6": 20_000,
+            "maze14": 50_000,
+            "maze5-distractors": 20_000,
+            "robot3": 20_000,
+            "robot8": 20_000,
+        },
+        epochs=dict.fromkeys(POLICY_ENVS, 100),
+        repr_seeds=3,
+        policy_seeds=10,
+        policy_steps={
+            "maze6": 20_000,
+            "maze14": 50_000,
+            "maze5-distractors": 20_000,
+            "robot3": 50_000,
+            "robot8": 50_000,
+        },
+        evals_per_run=20,
+        eval_episodes=10,
+        bf16=False,
+        expected="estimated 10-14 hours on one GPU plus 16 CPU cores (not measured)",
+    ),
+}
+
+
+class Reproduction:
+    """Runs the experiments of one scale in ``work``; figures and the report go to ``report``."""
+
+    def __init__(self, scale: Scale, work: Path, figures: Path, args: argparse.Namespace):
+        self.scale, self.work, self.figures = scale, work, figures
+        self.device = args.device
+        self.parallel = ["--workers", str(args.workers)]
+        if args.backend == "ray":
+            self.parallel = ["--backend", "ray"] + (
+                ["--address", args.address] if args.address else []
+            )
+        self.log = work / "commands.log"
+        self.skipped = 0
+
+    # -- plumbing -------------------------------------------------------------------------
+    def sarl(self, *args: str) -> None:
+        """Run one ``sarl`` command in this process; stop the reproduction if it fails."""
+        line = "sarl " + shlex.join(args)
+        print(f"\n$ {line}", flush=True)
+        started = time.perf_counter()
+        code = typer.main.get_command(app).main(list(args), prog_name="sarl", standalone_mode=False)
+        with open(self.log, "a") as fh:
+            fh.write(f"{line}  # {time.perf_counter() - started:.0f} s\n")
+        if code:
+            raise SystemExit(f"stopped: `{line}` exited with {code}")
+
+    def skip(self, what: str) -> None:
+        self.skipped += 1
+        print(f"  up to date: {what}")
+
+    def dataset(self, env: str) -> Path:
+        return self.work / "datasets" / f"{env}.zarr"
+
+    def representation(self, env: str, method: str, seed: int) -> Path:
+        return self.work / "runs" / "repr" / f"{env}-{method}-s{seed}.pt"
+
+    def policy_folder(self, env: str, algo: str, distractors: int | None) -> Path:
+        tag = env if distractors is None else f"{env}-d{distractors}"
+        return self.work / "runs" / "policy" / f"{tag}-{algo}-{POLICY_METHOD[algo]}"
+
+    # -- stages ---------------------------------------------------------------------------
+    def collect(self) -> None:
+        for env in POLICY_ENVS:
+            path, samples = self.dataset(env), self.scale.samples[env]
+            try:
+                meta = read_metadata(path)
+                fresh = (meta["env_id"], meta["n_transitions"], meta["seed"]) == (
+                    resolve_env(env).env_id,
+                    samples,
+                    0,
+                )
+            except SarlError:
+                fresh = False
+            if fresh:
+                self.skip(str(path))
+                continue
+            self.sarl(
+                "collect", "--env", env, "--samples", str(samples), "--out", str(path), "--force"
+            )
+
+    def repr_jobs(self) -> list[tuple[str, str, int]]:
+        jobs = [
+            (env, m, s) for env in REPR_ENVS for m in METHODS for s in range(self.scale.repr_seeds)
+        ]
+        extra = [
+            (env, m, 0)
+            for env in POLICY_ENVS
+            if env not in REPR_ENVS
+            for m in POLICY_METHOD.values()
+        ]
+        return jobs + extra
+
+    def fit_representations(self) -> None:
+        for env, method, seed in self.repr_jobs():
+            out = self.representation(env, method, seed)
+            config = ReprConfig(
+                method=method, epochs=self.scale.epochs[env], seed=seed, bf16=self.scale.bf16
+            )
+            fingerprint = read_metadata(self.dataset(env))["fingerprint"]
+            sidecar = out.with_name(out.name + ".json")
+            if sidecar.exists() and out.exists():
+                meta = json.loads(sidecar.read_text())
+                if (meta["config"], meta["inputs"]["dataset"]["fingerprint"]) == (
+                    config.to_dict(),
+                    fingerprint,
+                ):
+                    self.skip(str(out))
+                    continue
+            self.sarl(
+                "fit-repr",
+                "--method",
+                method,
+                "--data",
+                str(self.dataset(env)),
+                "--epochs",
+                str(config.epochs),
+                "--seed",
+                str(seed),
+                "--bf16" if config.bf16 else "--no-bf16",
+                "--device",
+                self.device,
+                "--out",
+                str(out),
+                "--force",
+            )
+
+    def policy_groups(self) -> list[tuple[str, str, int | None]]:
+        groups = []
+        for env in POLICY_ENVS:
+            counts = DISTRACTORS if env == "maze5-distractors" else (None,)
+            groups += [(env, algo, n) for n in counts for algo in POLICY_METHOD]
+        return groups
+
+    def policy_config(self, env: str, algo: str) -> PolicyConfig:
+        steps = self.scale.policy_steps[env]
+        return PolicyConfig(
+            algo=algo,
+            steps=steps,
+            eval_every=steps // self.scale.evals_per_run,
+            eval_episodes=self.scale.eval_episodes,
+        )
+
+    def fit_policies(self) -> None:
+        for env, algo, distractors in self.policy_groups():
+            folder = self.policy_folder(env, algo, distractors)
+            rep = self.representation(env, POLICY_METHOD[algo], 0)
+            config = self.policy_config(env, algo)
+            state = self._policy_state(folder, config, file_sha256(rep))
+            if state == "done":
+                self.skip(str(folder))
+                continue
+            kwargs = [] if distractors is None else ["--env-kwarg", f"n_distractors={distractors}"]
+            self.sarl(
+                "fit-policy",
+                "--algo",
+                algo,
+                "--repr",
+                str(rep),
+                "--env",
+                env,
+                *kwargs,
+                "--steps",
+                str(config.steps),
+                "--seeds",
+                str(self.scale.policy_seeds),
+                "--eval-every",
+                str(config.eval_every),
+                "--set",
+                f"eval_episodes={config.eval_episodes}",
+                *self.parallel,
+                "--device",
+                self.device,
+                "--out",
+                str(folder),
+                "--resume" if state == "resume" else "--force",
+            )
+
+    def _policy_state(self, folder: Path, config: PolicyConfig, repr_sha: str) -> str:
+        """``done`` (every seed finished on these inputs), ``resume`` or ``restart``."""
+        finished = 0
+        for seed in range(self.scale.policy_seeds):
+            sidecar = folder / f"seed-{seed}" / "checkpoint.pt.json"
+            if not sidecar.exists():
+                continue
+            meta = json.loads(sidecar.read_text())
+            same = (
+                meta["config"] == config.replace(seed=seed).to_dict()
+                and meta["inputs"]["representation"]["sha256"] == repr_sha
+            )
+            if not same:
+                return "restart"
+            finished += bool(meta["progress"]["complete"])
+        return "done" if finished == self.scale.policy_seeds else "resume"
+
+    def plot(self) -> None:
+        """The paper's result figures, redrawn every run (they take seconds)."""
+        out = ["--out", str(self.figures), "--force"]
+        for env in REPR_ENVS:
+            reps = [str(self.representation(env, m, 0)) for m in FIGURE_METHODS]
+            self.sarl("plot", "compare", *reps, "--kind", "pca", "--name", f"pca-{env}", *out)
+        for kind in ("actions", "transitions"):
+            self.sarl(
+                "plot",
+                "compare",
+                str(self.representation("maze14", "sarl", 0)),
+                "--kind",
+                kind,
+                "--name",
+                f"{kind}-maze14",
+                *out,
+            )
+        for env in POLICY_ENVS:
+            counts = DISTRACTORS if env == "maze5-distractors" else (None,)
+            folders = [
+                str(self.policy_folder(env, algo, n)) for n in counts for algo in POLICY_METHOD
+            ]
+            self.sarl("plot", "curves", *folders, "--name", f"curves-{env}", *out)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        epilog="; ".join(f"{name}: {s.expected}" for name, s in SCALES.items()),
+    )
+    parser.add_argument("--scale", choices=SCALES, default="quick")
+    parser.add_argument(
+        "--work",
+        type=Path,
+        default=None,
+        help="folder for datasets and runs (default: runs/reproduce-<scale>)",
+    )
+    parser.add_argument(
+        "--report",
+        type=Path,
+        default=Path(__file__).parent / "RESULTS.md",
+        help="the report to write; its figures go to figures/ beside it",
+    )
+    parser.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    parser.add_argument("--workers", type=int, default=2, help="local processes for policy seeds")
+    parser.add_argument("--backend", choices=["local", "ray"], default="local")
+    parser.add_argument("--address", default=None, help="Ray cluster HOST:PORT")
+    args = parser.parse_args()
+    scale = SCALES[args.scale]
+    work = args.work or Path("runs") / f"reproduce-{args.scale}"
+    work.mkdir(parents=True, exist_ok=True)
+    figures = args.report.parent / "figures"
+    run = Reproduction(scale, work, figures, args)
+    started = time.perf_counter()
+    for stage in (run.collect, run.fit_representations, run.fit_policies, run.plot):
+        stage()
+    minutes = (time.perf_counter() - started) / 60
+    from results_report import write_report
+
+    write_report(run, args.scale, minutes, args.report)
+    print(f"\nwrote {args.report} ({minutes:.1f} min, {run.skipped} artifacts up to date)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,311 @@
+"""Write RESULTS.md from a reproduction's artifacts: tables, figures and a verdict per claim.
+
+Every number is read from the checkpoints' metadata and the policies' JSONL logs in the
+reproduction's work folder; nothing is typed in. Called by ``reproduce.py`` at its end, or
+alone to rewrite the report from finished runs:
+
+    python examples/results_report.py --scale quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import platform
+from pathlib import Path
+
+import numpy as np
+from reproduce import POLICY_ENVS, REPR_ENVS, SCALES, Reproduction
+
+from sarl_cli import __version__
+from sarl_cli.methods import METHODS
+from sarl_cli.plotting.curves import best_of, load_group
+from sarl_cli.torch_utils import resolve_device
+
+BOOTSTRAP = 4000
+
+
+def _seed_means(folder: Path) -> tuple[np.ndarray, bool]:
+    """Per seed, the mean of its learning curve over training (lower is better on mazes)."""
+    group = load_group(folder)
+    return np.nanmean(group.curves, axis=1), group.lower_is_better
+
+
+def _best3_mean(folder: Path) -> float:
+    return float(np.nanmean(best_of(load_group(folder))))
+
+
+def _final_evals(folder: Path) -> list[dict]:
+    finals = []
+    for seed in sorted(folder.glob("seed-*")):
+        lines = (seed / "evals.jsonl").read_text().splitlines()
+        if lines:
+            finals.append(json.loads(lines[-1]))
+    return finals
+
+
+def _interval(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+    picks = rng.integers(len(values), size=(BOOTSTRAP, len(values)))
+    means = values[picks].mean(axis=1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+def _difference(a: np.ndarray, b: np.ndarray, rng) -> tuple[float, float, float]:
+    """mean(a) − mean(b) and its 95% bootstrap interval, resampling seeds within each group."""
+    pa = a[rng.integers(len(a), size=(BOOTSTRAP, len(a)))].mean(axis=1)
+    pb = b[rng.integers(len(b), size=(BOOTSTRAP, len(b)))].mean(axis=1)
+    diffs = pa - pb
+    return (
+        float(a.mean() - b.mean()),
+        float(np.percentile(diffs, 2.5)),
+        float(np.percentile(diffs, 97.5)),
+    )
+
+
+def _mean_or_dash(values: np.ndarray) -> str:
+    finite = values[np.isfinite(values)]
+    return f"{finite.mean():.2f}" if len(finite) else "–"
+
+
+# -- representations ------------------------------------------------------------------------
+REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy")
+
+
+def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
+    """Markdown rows (mean ± std over seeds) and the means, per method."""
+    rows, means = [], {}
+    for method in METHODS:
+        metrics = []
+        for seed in range(run.scale.repr_seeds):
+            sidecar = run.representation(env, method, seed)
+            metrics.append(
+                json.loads(sidecar.with_name(sidecar.name + ".json").read_text())["metrics"]
+            )
+        cells, means[method] = [], {}
+        for column in REPR_COLUMNS:
+            values = np.array([m[column] for m in metrics if column in m])
+            if len(values) == 0:
+                cells.append("–")
+                continue
+            means[method][column] = float(values.mean())
+            cells.append(f"{values.mean():.3f} ± {values.std():.3f}")
+        rows.append(f"| {method} | " + " | ".join(cells) + " |")
+    header = (
+        "| method | " + " | ".join(REPR_COLUMNS) + " |\n|---" * 1 + "|---" * len(REPR_COLUMNS) + "|"
+    )
+    return [header, *rows], means
+
+
+def grid_claim(means_by_env: dict[str, dict]) -> tuple[str, str]:
+    """sarl and mdp-h recover the grid, d-mdp only partly, jsae and jsae-c struggle."""
+
+    def recovers(m):
+        return m["probe_r2"] >= 0.95 and m["hits_at_1"] >= 0.9
+
+    checks = []
+    for env, means in means_by_env.items():
+        if not env.startswith("maze"):
+            continue
+        checks += [
+            (f"sarl recovers {env}", recovers(means["sarl"])),
+            (f"mdp-h recovers {env}", recovers(means["mdp-h"])),
+            (
+                f"d-mdp only partly on {env}",
+                not recovers(means["d-mdp"])
+                and means["d-mdp"]["probe_r2"]
+                < min(means["sarl"]["probe_r2"], means["mdp-h"]["probe_r2"]),
+            ),
+            (
+                f"jsae and jsae-c below d-mdp on {env}",
+                max(means["jsae"]["probe_r2"], means["jsae-c"]["probe_r2"])
+                < means["d-mdp"]["probe_r2"],
+            ),
+        ]
+    held = sum(ok for _, ok in checks)
+    verdict = (
+        "supported" if held == len(checks) else ("partly supported" if held else "not supported")
+    )
+    detail = "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks)
+    return verdict, (
+        f"{held} of {len(checks)} checks hold ({detail}). *Recovers* means held-out "
+        "probe R² ≥ 0.95 and Hits@1 ≥ 0.9, averaged over seeds."
+    )
+
+
+# -- policies -------------------------------------------------------------------------------
+def policy_rows(run) -> list[str]:
+    rng = np.random.default_rng(0)
+    rows = [
+        "| run | seeds | final success, all seeds [95% CI] | final success, best 3 | "
+        "final excess steps | curve mean, all seeds [95% CI] | curve mean, best 3 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for env, algo, distractors in run.policy_groups():
+        folder = run.policy_folder(env, algo, distractors)
+        finals = _final_evals(folder)
+        success = np.array([f["success_rate"] for f in finals])
+        excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
+        curve, lower = _seed_means(folder)
+        low, high = _interval(success, rng)
+        clow, chigh = _interval(curve, rng)
+        best_success = np.sort(success)[-3:].mean()
+        rows.append(
+            f"| {folder.name} | {len(finals)} | {success.mean():.2f} [{low:.2f}, {high:.2f}] | "
+            f"{best_success:.2f} | {_mean_or_dash(excess)} | "
+            f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {_best3_mean(folder):.2f} |"
+        )
+    return rows
+
+
+def compare_claim(run, env: str, distractors=None) -> tuple[str, str]:
+    """TD3 against DQN on the mean of the learning curve, all seeds and best 3."""
+    rng = np.random.default_rng(1)
+    td3, lower = _seed_means(run.policy_folder(env, "td3", distractors))
+    dqn, _ = _seed_means(run.policy_folder(env, "dqn", distractors))
+    diff, low, high = _difference(td3, dqn, rng)
+    best = _best3_mean(run.policy_folder(env, "td3", distractors)) - _best3_mean(
+        run.policy_folder(env, "dqn", distractors)
+    )
+    better = (high < 0) if lower else (low > 0)
+    worse = (low > 0) if lower else (high < 0)
+    best_better = best < 0 if lower else best > 0
+    quantity = (
+        "steps per episode (lower is better)" if lower else "success ratio (higher is better)"
+    )
+    verdict = "supported" if better else ("contradicted" if worse else "not shown")
+    text = (
+        f"{env}: mean {quantity} over training, TD3 − DQN = {diff:+.2f} "
+        f"[95% CI {low:+.2f}, {high:+.2f}] over all seeds; {best:+.2f} on the best 3 of each "
+        f"({'TD3 ahead' if best_better else 'DQN ahead or level'} on the paper's statistic)"
+    )
+    return verdict, text
+
+
+def distractor_claim(run) -> tuple[str, str]:
+    """The latent policy keeps its final success with unseen distractors."""
+    rng = np.random.default_rng(2)
+    parts, successes = [], []
+    for n in (0, 1, 2, 3):
+        folder = run.policy_folder("maze5-distractors", "td3", n)
+        success = np.array([f["success_rate"] for f in _final_evals(folder)])
+        low, high = _interval(success, rng)
+        successes.append(success.mean())
+        parts.append(
+            f"{n} distractor{'s' * (n != 1)}: {success.mean():.2f} [{low:.2f}, {high:.2f}]"
+        )
+    if successes[0] < 0.5:
+        verdict = "not testable here (TD3 did not learn the maze without distractors)"
+    elif min(successes[1:]) >= successes[0] - 0.1:
+        verdict = "supported"
+    else:
+        verdict = "not supported"
+    return verdict, (
+        "TD3 final greedy success, all seeds: "
+        + "; ".join(parts)
+        + ". *Robust* means within 0.1 of the distractor-free success."
+    )
+
+
+# -- the document ---------------------------------------------------------------------------
+def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
+    scale = run.scale
+    took = f"this invocation took {minutes:.0f} min and " if np.isfinite(minutes) else ""
+    figures = Path("figures")
+    lines = [
+        f"# Reproduction results: `--scale {scale_name}`",
+        "",
+        f"Generated by `python examples/reproduce.py --scale {scale_name}` on "
+        f"{dt.date.today().isoformat()} with sarl {__version__} ({platform.machine()}, "
+        f"{resolve_device(run.device)}); {took}reused {run.skipped} finished artifacts. "
+        f"Every number is read from the artifacts in `{run.work}`; `commands.log` there lists "
+        "each `sarl` command that made them.",
+        "",
+        "| setting | " + " | ".join(POLICY_ENVS) + " |",
+        "|---" * (len(POLICY_ENVS) + 1) + "|",
+        "| dataset transitions | " + " | ".join(str(scale.samples[e]) for e in POLICY_ENVS) + " |",
+        "| representation epochs | " + " | ".join(str(scale.epochs[e]) for e in POLICY_ENVS) + " |",
+        "| policy env steps per seed | "
+        + " | ".join(str(scale.policy_steps[e]) for e in POLICY_ENVS)
+        + " |",
+        "",
+        f"Representations: {scale.repr_seeds} seeds per method on {', '.join(REPR_ENVS)}"
+        f"{' (bf16 autocast)' if scale.bf16 else ''}. Policies: {scale.policy_seeds} seeds per "
+        f"algorithm, {scale.evals_per_run} greedy evaluations of {scale.eval_episodes} episodes "
+        "each. All other settings are the paper's (Tables 1 and 2).",
+        "",
+    ]
+    means = {}
+    repr_sections = []
+    for env in REPR_ENVS:
+        table, means[env] = repr_table(run, env)
+        repr_sections += [
+            f"### {env}",
+            "",
+            *table,
+            "",
+            f"![PCA of {env}]({figures}/pca-{env}.png)",
+            "",
+        ]
+    claims = [
+        (
+            "sarl and mdp-h recover the grid, d-mdp only partly, jsae and jsae-c struggle",
+            grid_claim(means),
+        ),
+        (
+            "The latent TD3 converges faster than DQN as mazes grow (maze14, 8 actions)",
+            compare_claim(run, "maze14"),
+        ),
+        ("The latent policy is robust to unseen distractors", distractor_claim(run)),
+        ("The latent policy beats DQN on the robot (3 actions)", compare_claim(run, "robot3")),
+        ("The latent policy beats DQN on the robot (8 actions)", compare_claim(run, "robot8")),
+    ]
+    lines += ["## The paper's claims", ""]
+    for k, (claim, (verdict, evidence)) in enumerate(claims, start=1):
+        lines += [f"{k}. **{claim}: {verdict}.** {evidence}", ""]
+    _, maze6 = compare_claim(run, "maze6")
+    lines += [f"For contrast, {maze6}.", ""]
+    lines += [
+        "## Representations (Fig. 5, 6 and 9)",
+        "",
+        "Held-out metrics (split by episode), mean ± std over seeds. Hits@1 and MRR rank each "
+        "predicted next latent among all distinct held-out next latents, with ties counted "
+        "against the model; probe R² is a linear map from s̄ to the ground-truth state. jsae's "
+        "prediction is not tied to φ_e(o′) by any of its losses, so its Hits@1 is low by "
+        "construction.",
+        "",
+        *repr_sections,
+        f"![latent actions, maze14]({figures}/actions-maze14.png)",
+        f"![latent transitions, maze14]({figures}/transitions-maze14.png)",
+        "",
+        "## Policies (Fig. 7 and 10)",
+        "",
+        "Final success is the last greedy evaluation from fixed starts; excess steps are over "
+        "the BFS shortest path (mazes). The curve mean is the mean over training of the "
+        "learning curve: steps per episode on mazes (lower is better), success ratio on the "
+        "robot. *Best 3* is the paper's statistic; *all seeds* with a bootstrap interval is the "
+        "honest one.",
+        "",
+        *policy_rows(run),
+        "",
+        *[f"![curves {env}]({figures}/curves-{env}.png)" for env in POLICY_ENVS],
+        "",
+    ]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scale", choices=SCALES, default="quick")
+    parser.add_argument("--work", type=Path, default=None)
+    parser.add_argument("--report", type=Path, default=Path(__file__).parent / "RESULTS.md")
+    args = parser.parse_args()
+    work = args.work or Path("runs") / f"reproduce-{args.scale}"
+    options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
+    run = Reproduction(SCALES[args.scale], work, args.report.parent / "figures", options)
+    write_report(run, args.scale, float("nan"), args.report)
+    print(f"wrote {args.report}")
+
+
+if __name__ == "__main__":
+    main()
