@@ -240,3 +240,35 @@ def test_fused_adam_step_matches_torch_adam_bitwise():
     for a, b in zip(nets[0].parameters(), nets[1].parameters(), strict=True):
         assert torch.equal(a, b)
     assert fast.fast and int(opts[1].state[nets[1].weight]["step"]) == 5
+
+
+def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
+    """With a flat critic the actor loss is the penalty alone, so saturated pre-tanh outputs
+    shrink; without the penalty the actor does not move."""
+    from sarl_cli.policy.td3 import TD3
+
+    def pre_tanh_size(penalty: float) -> tuple[float, float]:
+        torch.manual_seed(0)
+        config = PolicyConfig(policy_delay=1, preact_penalty=penalty)
+        agent = TD3(config, 4, 2, decode=lambda a: a.argmax(-1), device=torch.device("cpu"))
+        with torch.no_grad():
+            agent.actor[0][-1].bias.fill_(4.0)  # tanh(4) = 0.9993: a saturated corner
+            for p in agent.critic.parameters():
+                p.zero_()
+        s = torch.randn(64, 4)
+        batch = {
+            "latent": s,
+            "action": torch.rand(64, 2) * 2 - 1,
+            "reward": torch.zeros(64),
+            "next_latent": s,
+            "terminal": torch.zeros(64),
+        }
+        before = agent.actor[0](s).abs().mean().item()
+        for _ in range(50):
+            agent.update(batch)
+        return before, agent.actor[0](s).abs().mean().item()
+
+    before, after = pre_tanh_size(0.1)
+    assert after < 0.5 * before
+    before, after = pre_tanh_size(0.0)
+    assert after == pytest.approx(before, rel=1e-6)
