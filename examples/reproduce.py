@@ -8,8 +8,9 @@ What it runs (the paper's §5; sizes per scale in :data:`SCALES`):
 
 - datasets of uniformly random interaction for maze6, maze14, maze5-distractors (without
   distractors), robot3 and robot8;
-- representations: the 5 methods × ``repr_seeds`` seeds on maze6, maze14 and robot8, plus the
-  two that policies need (sarl and mdp-h, seed 0) on maze5-distractors and robot3;
+- representations: the 5 methods × ``repr_seeds`` seeds (3 at paper scale) on maze6, maze14
+  and robot8, plus the two that policies need (sarl and mdp-h, seed 0) on maze5-distractors
+  and robot3;
 - policies: td3 on the sarl representation against dqn on the mdp-h one, ``policy_seeds``
   seeds each, on maze6, maze14, maze5-distractors with 0, 1, 2 and 3 unseen distractors,
   robot3 and robot8;
@@ -53,7 +54,7 @@ class Scale:
 
     samples: dict[str, int]  # dataset transitions per env
     epochs: dict[str, int]  # representation epochs per env
-    repr_seeds: int
+    repr_seeds: dict[str, int]  # per env; used for the 5-method comparison envs
     policy_seeds: int
     policy_steps: dict[str, int]  # env steps per policy seed, per env
     evals_per_run: int  # greedy evaluations over a policy run
@@ -62,65 +63,84 @@ class Scale:
     expected: str  # measured or estimated wall time, for --help and the report
 
 
+def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
+    """One value per env of :data:`POLICY_ENVS`, in that order."""
+    return dict(zip(POLICY_ENVS, (maze6, maze14, maze5_distractors, robot3, robot8), strict=True))
+
+
 SCALES = {
     "smoke": Scale(  # checks the whole pipeline in minutes; its numbers mean nothing
-        samples=dict.fromkeys(POLICY_ENVS, 300),
-        epochs=dict.fromkeys(POLICY_ENVS, 1),
-        repr_seeds=1,
+        samples=per_env(300, 300, 300, 300, 300),
+        epochs=per_env(1, 1, 1, 1, 1),
+        repr_seeds=per_env(1, 1, 1, 1, 1),
         policy_seeds=3,
-        policy_steps=dict.fromkeys(POLICY_ENVS, 200),
+        policy_steps=per_env(200, 200, 200, 200, 200),
         evals_per_run=2,
         eval_episodes=1,
         bf16=False,
-        expected="a few minutes; checks the pipeline, its numbers mean nothing",
+        expected="about 5 minutes on 2 CPU cores; checks the pipeline, its numbers mean nothing",
     ),
+    # Sized to about 45 minutes of 2 CPU cores: maze6 (36 distinct frames, cheap) gets 3 seeds
+    # and enough epochs to converge; maze14 and robot8 frames cost far more per step, so they
+    # get one seed and few epochs, and their representations are not converged.
     "quick": Scale(
-        samples={
-            "maze6": 3000,
-            "maze14": 5000,
-            "maze5-distractors": 3000,
-            "robot3": 3000,
-            "robot8": 3000,
-        },
-        epochs={"maze6": 20, "maze14": 20, "maze5-distractors": 20, "robot3": 3, "robot8": 3},
-        repr_seeds=3,
+        samples=per_env(2000, 3000, 2000, 2500, 2500),
+        epochs=per_env(40, 20, 20, 5, 5),
+        repr_seeds=per_env(3, 1, 1, 1, 1),
         policy_seeds=10,
-        policy_steps={
-            "maze6": 3000,
-            "maze14": 6000,
-            "maze5-distractors": 3000,
-            "robot3": 3000,
-            "robot8": 3000,
-        },
-        evals_per_run=6,
+        policy_steps=per_env(3000, 6000, 3000, 3000, 3000),
+        evals_per_run=4,
         eval_episodes=5,
         bf16=True,
-        expected="about 60 minutes on 2 CPU cores",
+        expected="about 45-60 minutes on 2 CPU cores",
     ),
     "paper": Scale(
-        samples={
-            "maze6": 20_000,
-            "maze14": 50_000,
-            "maze5-distractors": 20_000,
-            "robot3": 20_000,
-            "robot8": 20_000,
-        },
-        epochs=dict.fromkeys(POLICY_ENVS, 100),
-        repr_seeds=3,
+        samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),
+        epochs=per_env(100, 100, 100, 100, 100),
+        repr_seeds=per_env(3, 3, 3, 3, 3),
         policy_seeds=10,
-        policy_steps={
-            "maze6": 20_000,
-            "maze14": 50_000,
-            "maze5-distractors": 20_000,
-            "robot3": 50_000,
-            "robot8": 50_000,
-        },
+        policy_steps=per_env(20_000, 50_000, 20_000, 50_000, 50_000),
         evals_per_run=20,
         eval_episodes=10,
         bf16=False,
-        expected="estimated 10-14 hours on one GPU plus 16 CPU cores (not measured)",
+        expected="not measured; estimated 10-14 hours on one GPU with 16 CPU cores",
     ),
 }
+
+
+def dataset_up_to_date(path: Path, env_id: str, samples: int, seed: int = 0) -> bool:
+    """A complete store of this recipe (a half-written or foreign one is rebuilt)."""
+    try:
+        meta = read_metadata(path)
+    except SarlError:
+        return False
+    return (meta["env_id"], meta["n_transitions"], meta["seed"]) == (env_id, samples, seed)
+
+
+def representation_up_to_date(path: Path, config: ReprConfig, dataset_fingerprint: str) -> bool:
+    """A checkpoint trained with exactly ``config`` on the dataset with this fingerprint."""
+    sidecar = path.with_name(path.name + ".json")
+    if not (path.exists() and sidecar.exists()):
+        return False
+    meta = json.loads(sidecar.read_text())
+    inputs = (meta["config"], meta["inputs"]["dataset"]["fingerprint"])
+    return inputs == (config.to_dict(), dataset_fingerprint)
+
+
+def policy_state(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) -> str:
+    """``done`` when every seed finished on these inputs; ``restart`` when any seed was trained
+    on other settings or another representation; else ``resume``."""
+    finished = 0
+    for seed in range(seeds):
+        sidecar = folder / f"seed-{seed}" / "checkpoint.pt.json"
+        if not sidecar.exists():
+            continue
+        meta = json.loads(sidecar.read_text())
+        same_settings = meta["config"] == config.replace(seed=seed).to_dict()
+        if not same_settings or meta["inputs"]["representation"]["sha256"] != repr_sha:
+            return "restart"
+        finished += bool(meta["progress"]["complete"])
+    return "done" if finished == seeds else "resume"
 
 
 class Reproduction:
@@ -167,15 +187,7 @@ class Reproduction:
     def collect(self) -> None:
         for env in POLICY_ENVS:
             path, samples = self.dataset(env), self.scale.samples[env]
-            try:
-                meta = read_metadata(path)
-                fresh = (meta["env_id"], meta["n_transitions"], meta["seed"]) == (
-                    resolve_env(env).env_id,
-                    samples,
-                    0,
-                )
-            except SarlError:
-                fresh = False
+            fresh = dataset_up_to_date(path, resolve_env(env).env_id, samples)
             if fresh:
                 self.skip(str(path))
                 continue
@@ -185,7 +197,10 @@ class Reproduction:
 
     def repr_jobs(self) -> list[tuple[str, str, int]]:
         jobs = [
-            (env, m, s) for env in REPR_ENVS for m in METHODS for s in range(self.scale.repr_seeds)
+            (env, m, s)
+            for env in REPR_ENVS
+            for m in METHODS
+            for s in range(self.scale.repr_seeds[env])
         ]
         extra = [
             (env, m, 0)
@@ -202,15 +217,9 @@ class Reproduction:
                 method=method, epochs=self.scale.epochs[env], seed=seed, bf16=self.scale.bf16
             )
             fingerprint = read_metadata(self.dataset(env))["fingerprint"]
-            sidecar = out.with_name(out.name + ".json")
-            if sidecar.exists() and out.exists():
-                meta = json.loads(sidecar.read_text())
-                if (meta["config"], meta["inputs"]["dataset"]["fingerprint"]) == (
-                    config.to_dict(),
-                    fingerprint,
-                ):
-                    self.skip(str(out))
-                    continue
+            if representation_up_to_date(out, config, fingerprint):
+                self.skip(str(out))
+                continue
             self.sarl(
                 "fit-repr",
                 "--method",
@@ -250,7 +259,7 @@ class Reproduction:
             folder = self.policy_folder(env, algo, distractors)
             rep = self.representation(env, POLICY_METHOD[algo], 0)
             config = self.policy_config(env, algo)
-            state = self._policy_state(folder, config, file_sha256(rep))
+            state = policy_state(folder, self.scale.policy_seeds, config, file_sha256(rep))
             if state == "done":
                 self.skip(str(folder))
                 continue
@@ -279,23 +288,6 @@ class Reproduction:
                 str(folder),
                 "--resume" if state == "resume" else "--force",
             )
-
-    def _policy_state(self, folder: Path, config: PolicyConfig, repr_sha: str) -> str:
-        """``done`` (every seed finished on these inputs), ``resume`` or ``restart``."""
-        finished = 0
-        for seed in range(self.scale.policy_seeds):
-            sidecar = folder / f"seed-{seed}" / "checkpoint.pt.json"
-            if not sidecar.exists():
-                continue
-            meta = json.loads(sidecar.read_text())
-            same = (
-                meta["config"] == config.replace(seed=seed).to_dict()
-                and meta["inputs"]["representation"]["sha256"] == repr_sha
-            )
-            if not same:
-                return "restart"
-            finished += bool(meta["progress"]["complete"])
-        return "done" if finished == self.scale.policy_seeds else "resume"
 
     def plot(self) -> None:
         """The paper's result figures, redrawn every run (they take seconds)."""

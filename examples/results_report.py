@@ -77,7 +77,7 @@ def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
     rows, means = [], {}
     for method in METHODS:
         metrics = []
-        for seed in range(run.scale.repr_seeds):
+        for seed in range(run.scale.repr_seeds[env]):
             sidecar = run.representation(env, method, seed)
             metrics.append(
                 json.loads(sidecar.with_name(sidecar.name + ".json").read_text())["metrics"]
@@ -229,8 +229,9 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         + " | ".join(str(scale.policy_steps[e]) for e in POLICY_ENVS)
         + " |",
         "",
-        f"Representations: {scale.repr_seeds} seeds per method on {', '.join(REPR_ENVS)}"
-        f"{' (bf16 autocast)' if scale.bf16 else ''}. Policies: {scale.policy_seeds} seeds per "
+        "Representations: "
+        + ", ".join(f"{scale.repr_seeds[e]} seed(s) per method on {e}" for e in REPR_ENVS)
+        + f"{' (bf16 autocast)' if scale.bf16 else ''}. Policies: {scale.policy_seeds} seeds per "
         f"algorithm, {scale.evals_per_run} greedy evaluations of {scale.eval_episodes} episodes "
         "each. All other settings are the paper's (Tables 1 and 2).",
         "",

@@ -1,0 +1,107 @@
+"""examples/reproduce.py: what a rerun skips, resumes or redoes; and the whole pipeline (slow)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sarl_cli.data.collect import CollectConfig, collect
+from sarl_cli.envs import resolve_env
+from sarl_cli.methods import ReprConfig
+from sarl_cli.policy.config import PolicyConfig
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+sys.path.insert(0, str(EXAMPLES))
+from reproduce import (  # noqa: E402
+    dataset_up_to_date,
+    policy_state,
+    representation_up_to_date,
+)
+
+
+def test_a_dataset_is_reused_only_when_its_recipe_matches(maze6_store, tmp_path):
+    path, attrs = maze6_store
+    assert dataset_up_to_date(path, "sarl/Maze6-v0", 600)
+    assert not dataset_up_to_date(path, "sarl/Maze6-v0", 700)
+    assert not dataset_up_to_date(path, "sarl/Maze14-v0", 600)
+    assert not dataset_up_to_date(tmp_path / "missing.zarr", "sarl/Maze6-v0", 600)
+
+
+def _sidecar(path: Path, meta: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"weights")
+    path.with_name(path.name + ".json").write_text(json.dumps(meta))
+
+
+def test_a_representation_is_refit_when_its_config_or_dataset_changes(tmp_path):
+    config = ReprConfig(method="sarl", epochs=3)
+    ckpt = tmp_path / "r.pt"
+    assert not representation_up_to_date(ckpt, config, "sha256:a")
+    _sidecar(ckpt, {"config": config.to_dict(), "inputs": {"dataset": {"fingerprint": "sha256:a"}}})
+    assert representation_up_to_date(ckpt, config, "sha256:a")
+    assert not representation_up_to_date(ckpt, config, "sha256:b")  # the dataset changed
+    assert not representation_up_to_date(ckpt, config.replace(epochs=4), "sha256:a")
+
+
+def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):
+    config = PolicyConfig(algo="dqn", steps=100)
+
+    def write(seed: int, complete: bool, sha: str = "r1", steps: int = 100) -> None:
+        meta = {
+            "config": config.replace(seed=seed, steps=steps).to_dict(),
+            "inputs": {"representation": {"sha256": sha}},
+            "progress": {"complete": complete},
+        }
+        _sidecar(tmp_path / f"seed-{seed}" / "checkpoint.pt", meta)
+
+    assert policy_state(tmp_path, 2, config, "r1") == "resume"  # nothing yet
+    write(0, True)
+    write(1, False)
+    assert policy_state(tmp_path, 2, config, "r1") == "resume"
+    write(1, True)
+    assert policy_state(tmp_path, 2, config, "r1") == "done"
+    assert policy_state(tmp_path, 2, config, "r2") == "restart"  # another representation
+    write(1, True, steps=50)
+    assert policy_state(tmp_path, 2, config, "r1") == "restart"  # other settings
+
+
+@pytest.mark.slow
+def test_smoke_reproduction_runs_end_to_end_and_a_rerun_reuses_everything(tmp_path):
+    """About 5 minutes on 2 cores: every stage, figure and the report at the smoke scale."""
+    command = [
+        sys.executable,
+        str(EXAMPLES / "reproduce.py"),
+        "--scale",
+        "smoke",
+        "--work",
+        str(tmp_path / "work"),
+        "--report",
+        str(tmp_path / "RESULTS.md"),
+    ]
+    subprocess.run(command, check=True, capture_output=True)
+    report = (tmp_path / "RESULTS.md").read_text()
+    assert report.count("**") >= 10 and "robust to unseen distractors" in report
+    for name in ("pca-maze14", "pca-robot8", "curves-maze5-distractors", "curves-robot8"):
+        assert (tmp_path / "figures" / f"{name}.png").exists()
+    again = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+    assert "40 artifacts up to date" in again
+
+
+def test_the_scales_cover_every_env():
+    from reproduce import POLICY_ENVS, SCALES
+
+    for scale in SCALES.values():
+        for table in (scale.samples, scale.epochs, scale.repr_seeds, scale.policy_steps):
+            assert set(table) == set(POLICY_ENVS)
+    assert SCALES["paper"].policy_seeds == 10 and set(SCALES["paper"].repr_seeds.values()) == {3}
+
+
+def test_collect_fixture_is_the_recipe_the_check_reads(tmp_path):
+    out = tmp_path / "m.zarr"
+    collect(resolve_env("maze6"), CollectConfig(n_samples=50, seed=3), out)
+    assert dataset_up_to_date(out, "sarl/Maze6-v0", 50, seed=3)
+    assert not dataset_up_to_date(out, "sarl/Maze6-v0", 50, seed=0)
