@@ -188,6 +188,7 @@ class BatchedMaze:
         self._starts = self._free[~np.all(self._free == np.array(config.goal), axis=1)]
         self._moves = MOVES[: config.n_actions]
         self.agent = np.zeros((n_envs, 2), dtype=np.int64)
+        self.reached = np.zeros(n_envs, dtype=bool)  # which mazes entered the goal last step
         self.distractors = np.zeros((n_envs, config.n_distractors, 2), dtype=np.int64)
 
     @property
@@ -201,6 +202,7 @@ class BatchedMaze:
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Draw new starts for the mazes where ``mask`` is True (all when None)."""
         idx = np.arange(self.n_envs) if mask is None else np.flatnonzero(mask)
+        self.reached[idx] = False
         self.agent[idx] = self._starts[self.rng.integers(len(self._starts), size=len(idx))]
         if self.config.n_distractors:
             picks = self.rng.integers(len(self._free), size=(len(idx), self.config.n_distractors))
@@ -217,6 +219,7 @@ class BatchedMaze:
             self.distractors = self._blocked_move(self.distractors, steps)
         goal = np.array(self.config.goal)
         terminated = np.all(self.agent == goal, axis=1)
+        self.reached = terminated  # the goal is the only terminal state
         distance = np.abs(self.agent - goal).sum(axis=1) / self.config.max_distance
         reward = np.where(terminated, self.config.r_reached, -self.config.eta * distance)
         return reward.astype(np.float32), terminated

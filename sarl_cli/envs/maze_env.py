@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
+from sarl_cli.envs.batched_view import BatchedEnvView
 from sarl_cli.envs.maze import BatchedMaze, MazeConfig
 
 
-class MazeEnv(gym.Env):
+class MazeEnv(BatchedEnvView):
     """Steer a red triangle to the target square of an N×N grid, seen as a 50×50 RGB image.
 
     ## Description
@@ -53,29 +53,9 @@ class MazeEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.config = MazeConfig.from_kwargs(**kwargs)
-        self.render_mode = render_mode
         self._maze = BatchedMaze(self.config, 1, np.random.default_rng())
-        self.observation_space = gym.spaces.Box(0, 255, self._maze.obs_shape, np.uint8)
-        self.action_space = gym.spaces.Discrete(self.config.n_actions)
+        super().__init__(self._maze, self.config.goal, render_mode)
         self._shortest: np.ndarray | None = None
-
-    def _info(self, success: bool = False) -> dict[str, Any]:
-        return {
-            "state": self._maze.state()[0],
-            "goal": np.array(self.config.goal, np.float32),
-            "is_success": success,
-        }
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        self._maze.rng = self.np_random
-        self._maze.reset()
-        return self._maze.observe()[0], self._info()
-
-    def step(self, action):
-        reward, terminated = self._maze.step(np.array([int(action)]))
-        done = bool(terminated[0])  # the goal is the only terminal state
-        return self._maze.observe()[0], float(reward[0]), done, False, self._info(done)
 
     def render(self) -> np.ndarray:
         return self._maze.observe()[0]

@@ -341,6 +341,7 @@ class BatchedRobot:
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Draw collision-free start poses, away from the target, where ``mask`` is True."""
         idx = range(self.n_envs) if mask is None else np.flatnonzero(mask)
+        self.reached[idx] = False
         low = -ROOM_HALF + min(CHASSIS_HALF[:2])
         for i in idx:
             sim = self.sims[i]

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
+from sarl_cli.envs.batched_view import BatchedEnvView
 from sarl_cli.envs.robot import BatchedRobot, RobotConfig
 
 
-class RobotEnv(gym.Env):
+class RobotEnv(BatchedEnvView):
     """Drive a differential-drive robot to a purple target, seeing only its onboard camera.
 
     ## Description
@@ -64,28 +64,8 @@ class RobotEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.config = RobotConfig.from_kwargs(**kwargs)
-        self.render_mode = render_mode
         self._robot = BatchedRobot(self.config, 1, np.random.default_rng())
-        self.observation_space = gym.spaces.Box(0, 255, self._robot.obs_shape, np.uint8)
-        self.action_space = gym.spaces.Discrete(self.config.n_actions)
-
-    def _info(self) -> dict[str, Any]:
-        return {
-            "state": self._robot.state()[0],
-            "goal": np.array(self.config.target, np.float32),
-            "is_success": bool(self._robot.reached[0]),
-        }
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        self._robot.rng = self.np_random
-        self._robot.reset()
-        self._robot.reached[:] = False
-        return self._robot.observe()[0], self._info()
-
-    def step(self, action):
-        reward, terminated = self._robot.step(np.array([int(action)]))
-        return self._robot.observe()[0], float(reward[0]), bool(terminated[0]), False, self._info()
+        super().__init__(self._robot, self.config.target, render_mode)
 
     def render(self) -> np.ndarray:
         return self._robot.sims[0].overhead()

@@ -1,0 +1,48 @@
+"""The gymnasium face of a batched env core: one member of a batch of size one.
+
+Each env family is written once, batched (``BatchedMaze``, ``BatchedRobot``: ``reset(mask)``,
+``step(actions) -> (reward, terminated)``, ``observe()``, ``state()``, ``reached``,
+``obs_shape``, ``n_actions``, ``rng``); its gymnasium class only adds the docstring, the
+arguments and any extras, so the two can never disagree about dynamics or rewards.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+
+class BatchedEnvView(gym.Env):
+    """A one-member batch seen as a gymnasium env; seeding goes through ``reset(seed=...)``.
+
+    Args:
+        batch: the batched core, built with ``n_envs=1``.
+        goal: what ``info["goal"]`` reports.
+        render_mode: ``None`` or ``"rgb_array"``.
+    """
+
+    def __init__(self, batch, goal: tuple[float, ...], render_mode: str | None) -> None:
+        self._batch = batch
+        self._goal = np.array(goal, np.float32)
+        self.render_mode = render_mode
+        self.observation_space = gym.spaces.Box(0, 255, batch.obs_shape, np.uint8)
+        self.action_space = gym.spaces.Discrete(batch.n_actions)
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "state": self._batch.state()[0],
+            "goal": self._goal.copy(),  # a fresh array per call: callers keep infos
+            "is_success": bool(self._batch.reached[0]),
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._batch.rng = self.np_random
+        self._batch.reset()
+        return self._batch.observe()[0], self._info()
+
+    def step(self, action):
+        reward, terminated = self._batch.step(np.array([int(action)]))
+        return self._batch.observe()[0], float(reward[0]), bool(terminated[0]), False, self._info()
