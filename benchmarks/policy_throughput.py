@@ -92,6 +92,57 @@ def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int):
     return model, time.perf_counter() - start
 
 
+def td3_matmul_floor_ms(cfg: PolicyConfig, latent_dim: int, action_dim: int, repeats: int = 300):
+    """Milliseconds per env step of the matrix products alone that one TD3 step needs.
+
+    The same shapes as sarl's TD3 (twin critics batched, Q₁-only actor loss, the actor updated
+    every ``policy_delay`` steps, a batch-1 actor for acting), with no autograd, optimizer,
+    replay or env: a floor that any implementation at this precision pays.
+    """
+    b, h, e = cfg.batch_size, cfg.hidden, 2
+    critic_in = latent_dim + action_dim
+    crit = [(critic_in, h), (h, h), (h, 1)]
+    act = [(latent_dim, h), (h, h), (h, action_dim)]
+    twin = {  # input, weight, bias, output gradient
+        (i, o): (
+            torch.randn(e, b, i),
+            torch.randn(e, i, o),
+            torch.randn(e, 1, o),
+            torch.randn(e, b, o),
+        )
+        for i, o in crit
+    }
+    single = {
+        (i, o): (torch.randn(b, i), torch.randn(i, o), torch.randn(1, o)) for i, o in act + crit
+    }
+
+    def step(actor_turn: bool) -> None:
+        for _ in range(2):  # target critic and online critic, forward
+            for i, o in crit:
+                x, w, bias, _ = twin[(i, o)]
+                torch.baddbmm(bias, x, w)
+        for i, o in crit:  # critic backward: weight grads, and input grads above layer 1
+            x, w, _, g = twin[(i, o)]
+            torch.bmm(x.transpose(1, 2), g)
+            if i != critic_in:
+                torch.bmm(g, w.transpose(1, 2))
+        # target actor; on actor turns also the actor and Q₁ forward, Q₁'s input gradients and
+        # the actor's weight and input gradients
+        layers = act if not actor_turn else act * 4 + crit * 2
+        for i, o in layers:
+            x, w, bias = single[(i, o)]
+            torch.addmm(bias, x, w)
+        for i, o in act:  # acting: batch of one
+            torch.addmm(single[(i, o)][2], single[(i, o)][0][:1], single[(i, o)][1])
+
+    for _ in range(20):
+        step(True)
+    start = time.perf_counter()
+    for k in range(repeats):
+        step(k % cfg.policy_delay == 0)
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
 class SB3Agent:
     """The ``act`` interface of sarl's agents around an SB3 model, for the same evaluation."""
 
@@ -154,6 +205,13 @@ def main() -> None:
                     f"{result['mean_excess_steps']:13.2f}"
                 )
             print(f"{algo:5s} ratio    {median['sarl'] / median['sb3']:8.2f}x")
+            if algo == "td3":
+                floor = td3_matmul_floor_ms(cfg, rep.latent_dim, rep.model.config.action_dim)
+                print(
+                    f"td3   ms/step: sarl {1e3 / median['sarl']:.2f}, "
+                    f"sb3 {1e3 / median['sb3']:.2f}, matmuls alone {floor:.2f} "
+                    f"(2x sb3 needs {0.5e3 / median['sb3']:.2f})"
+                )
 
 
 if __name__ == "__main__":
