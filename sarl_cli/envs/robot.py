@@ -42,6 +42,7 @@ CHASSIS_LIFT = 0.06  # ground clearance of the chassis box
 WHEEL_RADIUS = 0.0975
 AXLE_LENGTH = 0.33
 CAMERA_OFFSET = (0.2, 0.0, 0.32)  # from the chassis centre: front edge, above the top plate
+CAMERA_SIZE = 48  # pixels per side, as in the paper
 CAMERA_FOV = 60.0  # vertical field of view, degrees
 CAMERA_LOOK = (1.0, 0.0, 0.2)  # a point ahead of the camera, in the robot frame
 CONTROL_PERIOD = 0.2  # seconds each action is held
@@ -276,7 +277,7 @@ class RobotSim:
                 return True, False
         return False, False
 
-    def camera(self, size: int = 48) -> np.ndarray:
+    def camera(self, size: int = CAMERA_SIZE) -> np.ndarray:
         """(size, size, 3) uint8 from the forward camera on the chassis's front edge."""
         eye = self._robot_to_world(CAMERA_OFFSET)
         look = self._robot_to_world(np.add(CAMERA_OFFSET, CAMERA_LOOK))
@@ -336,7 +337,7 @@ class BatchedRobot:
 
     @property
     def obs_shape(self) -> tuple[int, int, int]:
-        return (48, 48, 3)
+        return (CAMERA_SIZE, CAMERA_SIZE, 3)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Draw collision-free start poses, away from the target, where ``mask`` is True."""
@@ -375,7 +376,7 @@ class BatchedRobot:
         return reward, terminated
 
     def observe(self) -> np.ndarray:
-        """(n_envs, 48, 48, 3) uint8 camera frames."""
+        """(n_envs, CAMERA_SIZE, CAMERA_SIZE, 3) uint8 camera frames."""
         return np.stack([sim.camera() for sim in self.sims])
 
     def state(self) -> np.ndarray:
