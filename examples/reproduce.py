@@ -103,7 +103,8 @@ SCALES = {
         evals_per_run=20,
         eval_episodes=10,
         bf16=False,
-        expected="not measured; estimated 10-14 hours on one GPU with 16 CPU cores",
+        expected="not measured (no GPU was lent); estimated 2-4 hours on one GPU with 16 CPU "
+        "cores, see the README",
     ),
 }
 
