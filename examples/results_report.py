@@ -134,7 +134,8 @@ def grid_claim(means_by_env: dict[str, dict]) -> tuple[str, str]:
 
 
 # -- policies -------------------------------------------------------------------------------
-def policy_rows(run) -> list[str]:
+def policy_rows(run, only_env: str) -> list[str]:
+    """The policy table of one env's run groups."""
     rng = np.random.default_rng(0)
     rows = [
         "| run | seeds | final success, all seeds [95% CI] | final success, best 3 | "
@@ -142,11 +143,13 @@ def policy_rows(run) -> list[str]:
         "|---|---|---|---|---|---|---|",
     ]
     for env, algo, distractors in run.policy_groups():
+        if env != only_env:
+            continue
         folder = run.policy_folder(env, algo, distractors)
         finals = _final_evals(folder)
         success = np.array([f["success_rate"] for f in finals])
         excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
-        curve, lower = _seed_means(folder)
+        curve, _ = _seed_means(folder)
         low, high = _interval(success, rng)
         clow, chigh = _interval(curve, rng)
         best_success = np.sort(success)[-3:].mean()
@@ -287,11 +290,10 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         "robot. *Best 3* is the paper's statistic; *all seeds* with a bootstrap interval is the "
         "honest one.",
         "",
-        *policy_rows(run),
-        "",
-        *[f"![curves {env}]({figures}/curves-{env}.png)" for env in POLICY_ENVS],
-        "",
     ]
+    for env in POLICY_ENVS:
+        picture = f"![curves {env}]({figures}/curves-{env}.png)"
+        lines += [f"### {env}", "", *policy_rows(run, env), "", picture, ""]
     path.write_text("\n".join(lines) + "\n")
 
 
