@@ -250,7 +250,7 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
     def pre_tanh_size(penalty: float) -> tuple[float, float]:
         torch.manual_seed(0)
         config = PolicyConfig(policy_delay=1, preact_penalty=penalty)
-        agent = TD3(config, 4, 2, decode=lambda a: a.argmax(-1), device=torch.device("cpu"))
+        agent = TD3(config, 4, 2, torch.nn.Linear(2, 3), device=torch.device("cpu"))
         with torch.no_grad():
             agent.actor[0][-1].bias.fill_(4.0)  # tanh(4) = 0.9993: a saturated corner
             for p in agent.critic.parameters():
@@ -272,3 +272,20 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
     assert after < 0.5 * before
     before, after = pre_tanh_size(0.0)
     assert after == pytest.approx(before, rel=1e-6)
+
+
+def test_numpy_acting_matches_torch_and_follows_weight_updates():
+    from sarl_cli.methods.nets import mlp
+    from sarl_cli.policy.agents import NumpyMLP
+
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(mlp(10, 5, (256, 256)), torch.nn.Tanh())
+    fast = NumpyMLP(net)
+    x = torch.randn(10)
+    np.testing.assert_allclose(fast(x.numpy()), net(x).detach().numpy(), rtol=1e-5, atol=1e-6)
+    with torch.no_grad():  # an optimizer step writes into the same storage
+        for p in net.parameters():
+            p.mul_(0.5)
+    np.testing.assert_allclose(fast(x.numpy()), net(x).detach().numpy(), rtol=1e-5, atol=1e-6)
+    with pytest.raises(TypeError, match="cannot run"):
+        NumpyMLP(torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.Sigmoid()))

@@ -26,10 +26,47 @@ class Agent(Protocol):
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None: ...
 
 
-def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """θ⁻ ← τ θ + (1 − τ) θ⁻ for every parameter, in one fused call."""
-    with torch.no_grad():
-        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+class SoftUpdate:
+    """θ⁻ ← τ θ + (1 − τ) θ⁻ for every parameter, in one fused call.
+
+    The parameter lists are built once: listing a module's parameters walks its submodules,
+    which costs more than the fused update itself on networks this small.
+    """
+
+    def __init__(self, target: nn.Module, source: nn.Module) -> None:
+        self.targets, self.sources = list(target.parameters()), list(source.parameters())
+
+    def __call__(self, tau: float) -> None:
+        with torch.no_grad():
+            torch._foreach_lerp_(self.targets, self.sources, tau)
+
+
+class NumpyMLP:
+    """Batch-of-one forward passes of a Linear/ReLU/Tanh stack in numpy, for acting.
+
+    At batch size one torch's per-op dispatch dominates; numpy views of the module's own
+    weights avoid it and see every in-place optimizer step and ``load_state_dict`` (both
+    write into the same storage). CPU modules only.
+    """
+
+    def __init__(self, module: nn.Module) -> None:
+        self.layers: list = []
+        for leaf in (m for m in module.modules() if not list(m.children())):
+            if isinstance(leaf, nn.Linear):
+                self.layers.append((leaf.weight.detach().numpy().T, leaf.bias.detach().numpy()))
+            elif isinstance(leaf, nn.ReLU | nn.Tanh):
+                self.layers.append(np.tanh if isinstance(leaf, nn.Tanh) else _relu)
+            else:
+                raise TypeError(f"NumpyMLP cannot run {type(leaf).__name__}")
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        for layer in self.layers:
+            x = layer(x) if callable(layer) else x @ layer[0] + layer[1]
+        return x
+
+
+def _relu(x: np.ndarray) -> np.ndarray:
+    return np.maximum(x, 0.0)
 
 
 def flatten_state(prefix: str, state: dict) -> dict[str, torch.Tensor]:
@@ -106,6 +143,11 @@ class FusedAdamStep:
             and not group["amsgrad"]
             and not group.get("decoupled_weight_decay", False)
         )
+
+    def zero_grad(self) -> None:
+        """``optimizer.zero_grad(set_to_none=True)`` without walking its param groups."""
+        for p in self.params:
+            p.grad = None
 
     def step(self) -> None:
         states = [self.optimizer.state.get(p) for p in self.params]

@@ -13,7 +13,7 @@ import torch
 import torch.nn.functional as F
 
 from sarl_cli.methods.nets import mlp
-from sarl_cli.policy.agents import FusedAdamStep, load_parts, save_parts, soft_update
+from sarl_cli.policy.agents import FusedAdamStep, NumpyMLP, SoftUpdate, load_parts, save_parts
 from sarl_cli.policy.config import PolicyConfig
 
 
@@ -26,6 +26,8 @@ class DQN:
         self.q_target = copy.deepcopy(self.q).requires_grad_(False)
         self.q_opt = torch.optim.Adam(self.q.parameters(), lr=config.lr, fused=True)
         self.q_step = FusedAdamStep(self.q_opt)
+        self.sync_target = SoftUpdate(self.q_target, self.q)
+        self.q_numpy = NumpyMLP(self.q) if torch.device(device).type == "cpu" else None
         self.updates = 0
 
     @torch.no_grad()
@@ -39,7 +41,10 @@ class DQN:
     def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
         if explore and rng.random() < self.config.epsilon:
             return self.random_action(rng)
-        action = int(self.greedy(torch.from_numpy(latent[None]).to(self.device))[0])
+        if self.q_numpy is not None:
+            action = int(self.q_numpy(latent).argmax())
+        else:
+            action = int(self.greedy(torch.from_numpy(latent[None]).to(self.device))[0])
         return action, action
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -49,10 +54,10 @@ class DQN:
             target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
         q = self.q(batch["latent"]).gather(1, batch["action"][:, None]).squeeze(1)
         loss = F.smooth_l1_loss(q, target)
-        self.q_opt.zero_grad(set_to_none=True)
+        self.q_step.zero_grad()
         loss.backward()
         self.q_step.step()
-        soft_update(self.q_target, self.q, cfg.tau)
+        self.sync_target(cfg.tau)
         self.updates += 1
         return {"q_loss": loss}
 

@@ -58,11 +58,7 @@ def make_agent(config: PolicyConfig, rep: Representation, n_actions: int, device
             "(use sarl, jsae or jsae-c, or --algo dqn)"
         )
     action_dim = rep.model.config.action_dim
-
-    def decode(latent_actions: torch.Tensor) -> torch.Tensor:
-        return rep.model.decode_actions(latent_actions).argmax(-1)
-
-    return TD3(config, rep.latent_dim, action_dim, torch.no_grad()(decode), device)
+    return TD3(config, rep.latent_dim, action_dim, rep.model.action_decoder, device)
 
 
 def evaluate(agent, env: gym.Env, config: PolicyConfig, step: int) -> dict[str, float]:

@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.methods.nets import mlp
-from sarl_cli.policy.agents import FusedAdamStep, load_parts, save_parts, soft_update
+from sarl_cli.policy.agents import FusedAdamStep, NumpyMLP, SoftUpdate, load_parts, save_parts
 from sarl_cli.policy.config import PolicyConfig
 
 
@@ -71,12 +71,14 @@ class TD3:
         config: hyperparameters.
         latent_dim: size of s̄.
         action_dim: size of ā.
-        decode: maps a (B, dim ā) tensor of latent actions to env action indices (argmax δ_d).
+        decoder: the frozen action decoder δ_d, (B, dim ā) latent actions -> (B, K) logits.
         device: where the networks live.
     """
 
-    def __init__(self, config: PolicyConfig, latent_dim: int, action_dim: int, decode, device):
-        self.config, self.decode, self.device = config, decode, device
+    def __init__(
+        self, config: PolicyConfig, latent_dim: int, action_dim: int, decoder: nn.Module, device
+    ):
+        self.config, self.decoder, self.device = config, decoder, device
         self.action_dim = action_dim
         self.actor = nn.Sequential(mlp(latent_dim, action_dim, (config.hidden,) * 2), nn.Tanh())
         self.critic = TwinCritic(latent_dim, action_dim, config.hidden)
@@ -89,13 +91,24 @@ class TD3:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr, fused=True)
         self.critic_step = FusedAdamStep(self.critic_opt)
         self.actor_step = FusedAdamStep(self.actor_opt)
+        self.sync_critic = SoftUpdate(self.critic_target, self.critic)
+        self.sync_actor = SoftUpdate(self.actor_target, self.actor)
+        on_cpu = torch.device(device).type == "cpu"
+        self.numpy_actor = (NumpyMLP(self.actor), NumpyMLP(decoder)) if on_cpu else None
         self.updates = 0
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         return self.actor(latents)
 
+    @torch.no_grad()
+    def decode(self, latent_actions: torch.Tensor) -> torch.Tensor:
+        """argmax δ_d(ā): env action indices."""
+        return self.decoder(latent_actions).argmax(-1)
+
     def _env_action(self, action: np.ndarray) -> int:
+        if self.numpy_actor is not None:
+            return int(self.numpy_actor[1](action).argmax())
         return int(self.decode(torch.from_numpy(action[None]).to(self.device))[0])
 
     def random_action(self, rng: np.random.Generator):
@@ -105,7 +118,10 @@ class TD3:
 
     def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
         """π̄(s̄), plus N(0, σ) exploration noise when ``explore``, clipped to [−1, 1]."""
-        action = self.greedy(torch.from_numpy(latent[None]).to(self.device))[0].cpu().numpy()
+        if self.numpy_actor is not None:
+            action = self.numpy_actor[0](latent).astype(np.float32)
+        else:
+            action = self.greedy(torch.from_numpy(latent[None]).to(self.device))[0].cpu().numpy()
         if explore:
             noise = rng.normal(0.0, self.config.exploration_noise, self.action_dim)
             action = np.clip(action + noise, -1.0, 1.0).astype(np.float32)
@@ -124,7 +140,7 @@ class TD3:
             target = r + cfg.gamma * (1.0 - terminal) * q_next
         # Both critics regress on the same target: sum of the two MSEs.
         critic_loss = 2 * F.mse_loss(self.critic(s, a), target.expand(2, -1))
-        self.critic_opt.zero_grad(set_to_none=True)
+        self.critic_step.zero_grad()
         critic_loss.backward()
         self.critic_step.step()
         self.updates += 1
@@ -136,11 +152,11 @@ class TD3:
             actor_loss = -self.critic.q1(s, torch.tanh(pre_tanh)).mean()
             if cfg.preact_penalty:  # optional: keep the actor out of tanh's flat tails
                 actor_loss = actor_loss + cfg.preact_penalty * pre_tanh.square().mean()
-            self.actor_opt.zero_grad(set_to_none=True)
+            self.actor_step.zero_grad()
             actor_loss.backward()
             self.actor_step.step()
-            soft_update(self.critic_target, self.critic, cfg.tau)
-            soft_update(self.actor_target, self.actor, cfg.tau)
+            self.sync_critic(cfg.tau)
+            self.sync_actor(cfg.tau)
             metrics["actor_loss"] = actor_loss
         return metrics
 
