@@ -26,14 +26,12 @@ from sarl_cli.torch_utils import resolve_device
 BOOTSTRAP = 4000
 
 
-def _seed_means(folder: Path) -> tuple[np.ndarray, bool]:
-    """Per seed, the mean of its learning curve over training (lower is better on mazes)."""
+def _curve_stats(folder: Path) -> tuple[np.ndarray, float, bool]:
+    """From one read of the logs: per seed, the mean of its learning curve over training; the
+    same over the best 3 seeds (the paper's statistic); and whether lower is better (mazes)."""
     group = load_group(folder)
-    return np.nanmean(group.curves, axis=1), group.lower_is_better
-
-
-def _best3_mean(folder: Path) -> float:
-    return float(np.nanmean(best_of(load_group(folder))))
+    per_seed = np.nanmean(group.curves, axis=1)
+    return per_seed, float(np.nanmean(best_of(group))), group.lower_is_better
 
 
 def _final_evals(folder: Path) -> list[dict]:
@@ -91,10 +89,9 @@ def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
             means[method][column] = float(values.mean())
             cells.append(f"{values.mean():.3f} ± {values.std():.3f}")
         rows.append(f"| {method} | " + " | ".join(cells) + " |")
-    header = (
-        "| method | " + " | ".join(REPR_COLUMNS) + " |\n|---" * 1 + "|---" * len(REPR_COLUMNS) + "|"
-    )
-    return [header, *rows], means
+    header = "| method | " + " | ".join(REPR_COLUMNS) + " |"
+    rule = "|---" * (len(REPR_COLUMNS) + 1) + "|"
+    return [header, rule, *rows], means
 
 
 def grid_claim(means_by_env: dict[str, dict]) -> tuple[str, str]:
@@ -149,14 +146,14 @@ def policy_rows(run, only_env: str) -> list[str]:
         finals = _final_evals(folder)
         success = np.array([f["success_rate"] for f in finals])
         excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
-        curve, _ = _seed_means(folder)
+        curve, best3, _ = _curve_stats(folder)
         low, high = _interval(success, rng)
         clow, chigh = _interval(curve, rng)
         best_success = np.sort(success)[-3:].mean()
         rows.append(
             f"| {folder.name} | {len(finals)} | {success.mean():.2f} [{low:.2f}, {high:.2f}] | "
             f"{best_success:.2f} | {_mean_or_dash(excess)} | "
-            f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {_best3_mean(folder):.2f} |"
+            f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {best3:.2f} |"
         )
     return rows
 
@@ -164,12 +161,10 @@ def policy_rows(run, only_env: str) -> list[str]:
 def compare_claim(run, env: str, distractors=None) -> tuple[str, str]:
     """TD3 against DQN on the mean of the learning curve, all seeds and best 3."""
     rng = np.random.default_rng(1)
-    td3, lower = _seed_means(run.policy_folder(env, "td3", distractors))
-    dqn, _ = _seed_means(run.policy_folder(env, "dqn", distractors))
+    td3, td3_best3, lower = _curve_stats(run.policy_folder(env, "td3", distractors))
+    dqn, dqn_best3, _ = _curve_stats(run.policy_folder(env, "dqn", distractors))
     diff, low, high = _difference(td3, dqn, rng)
-    best = _best3_mean(run.policy_folder(env, "td3", distractors)) - _best3_mean(
-        run.policy_folder(env, "dqn", distractors)
-    )
+    best = td3_best3 - dqn_best3
     better = (high < 0) if lower else (low > 0)
     worse = (low > 0) if lower else (high < 0)
     best_better = best < 0 if lower else best > 0
