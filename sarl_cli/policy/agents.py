@@ -144,11 +144,6 @@ class FusedAdamStep:
             and not group.get("decoupled_weight_decay", False)
         )
 
-    def zero_grad(self) -> None:
-        """``optimizer.zero_grad(set_to_none=True)`` without walking its param groups."""
-        for p in self.params:
-            p.grad = None
-
     def step(self) -> None:
         states = [self.optimizer.state.get(p) for p in self.params]
         if not self.fast or not all(states):  # torch initialises the state on its first step

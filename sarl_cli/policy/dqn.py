@@ -15,6 +15,7 @@ import torch.nn.functional as F
 from sarl_cli.methods.nets import mlp
 from sarl_cli.policy.agents import FusedAdamStep, NumpyMLP, SoftUpdate, load_parts, save_parts
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.explicit_mlp import ExplicitMLP
 
 
 class DQN:
@@ -27,6 +28,7 @@ class DQN:
         self.q_opt = torch.optim.Adam(self.q.parameters(), lr=config.lr, fused=True)
         self.q_step = FusedAdamStep(self.q_opt)
         self.sync_target = SoftUpdate(self.q_target, self.q)
+        self.q_net, self.q_target_net = ExplicitMLP(self.q), ExplicitMLP(self.q_target)
         self.q_numpy = NumpyMLP(self.q) if torch.device(device).type == "cpu" else None
         self.updates = 0
 
@@ -49,17 +51,18 @@ class DQN:
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         cfg = self.config
-        with torch.no_grad():
-            best_next = self.q_target(batch["next_latent"]).max(-1).values
-            target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
-        q = self.q(batch["latent"]).gather(1, batch["action"][:, None]).squeeze(1)
-        loss = F.smooth_l1_loss(q, target)
-        self.q_step.zero_grad()
-        loss.backward()
+        action = batch["action"][:, None]
+        best_next = self.q_target_net.forward(batch["next_latent"])[0].amax(-1)
+        target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
+        q_all, inputs = self.q_net.forward(batch["latent"])
+        q = q_all.gather(1, action).squeeze(1)
+        # Huber loss (δ = 1), mean over the batch: its gradient is the clipped error / B.
+        grad_q = (q - target).clamp_(-1.0, 1.0).div_(len(q))
+        self.q_net.backward(inputs, torch.zeros_like(q_all).scatter_(1, action, grad_q[:, None]))
         self.q_step.step()
         self.sync_target(cfg.tau)
         self.updates += 1
-        return {"q_loss": loss}
+        return {"q_loss": F.smooth_l1_loss(q, target)}
 
     def _parts(self):
         return {"q": self.q, "q_target": self.q_target}, {"q_opt": self.q_opt}

@@ -10,29 +10,12 @@ import copy
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.methods.nets import mlp
 from sarl_cli.policy.agents import FusedAdamStep, NumpyMLP, SoftUpdate, load_parts, save_parts
 from sarl_cli.policy.config import PolicyConfig
-
-
-class EnsembleLinear(nn.Module):
-    """``members`` independent linear layers as one batched matmul: (E, B, in) -> (E, B, out).
-
-    Each member is initialised like ``nn.Linear``; batching the twin critics halves the number
-    of small matmuls per update, which dominates on a CPU.
-    """
-
-    def __init__(self, members: int, in_features: int, out_features: int) -> None:
-        super().__init__()
-        layers = [nn.Linear(in_features, out_features) for _ in range(members)]
-        self.weight = nn.Parameter(torch.stack([layer.weight.T for layer in layers]).detach())
-        self.bias = nn.Parameter(torch.stack([layer.bias[None] for layer in layers]).detach())
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.baddbmm(self.bias, x, self.weight)
+from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
 
 
 class TwinCritic(nn.Module):
@@ -50,18 +33,7 @@ class TwinCritic(nn.Module):
 
     def forward(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """(2, B): row 0 is Q₁, row 1 is Q₂."""
-        inputs = torch.cat([latent, action], dim=-1)
-        return self.net(inputs.expand(2, *inputs.shape)).squeeze(-1)
-
-    def q1(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Q₁ alone with detached weights: gradients reach the action, not the critic."""
-        x = torch.cat([latent, action], dim=-1)
-        layers = [m for m in self.net if isinstance(m, EnsembleLinear)]
-        for i, layer in enumerate(layers):
-            x = torch.addmm(layer.bias[0].detach(), x, layer.weight[0].detach())
-            if i < len(layers) - 1:
-                x = torch.relu(x)
-        return x.squeeze(-1)
+        return self.net(_twice(latent, action)).squeeze(-1)
 
 
 class TD3:
@@ -93,6 +65,12 @@ class TD3:
         self.actor_step = FusedAdamStep(self.actor_opt)
         self.sync_critic = SoftUpdate(self.critic_target, self.critic)
         self.sync_actor = SoftUpdate(self.actor_target, self.actor)
+        # The same networks, differentiated by hand (see explicit_mlp); Q₁ alone for the actor.
+        self.actor_net = ExplicitMLP(self.actor[0])
+        self.actor_target_net = ExplicitMLP(self.actor_target[0])
+        self.critic_net = ExplicitMLP(self.critic.net)
+        self.critic_target_net = ExplicitMLP(self.critic_target.net)
+        self.q1_net = ExplicitMLP(self.critic.net, member=0)
         on_cpu = torch.device(device).type == "cpu"
         self.numpy_actor = (NumpyMLP(self.actor), NumpyMLP(decoder)) if on_cpu else None
         self.updates = 0
@@ -131,34 +109,42 @@ class TD3:
         cfg = self.config
         s, a, r = batch["latent"], batch["action"], batch["reward"]
         s2, terminal = batch["next_latent"], batch["terminal"]
-        with torch.no_grad():
-            # Target policy smoothing: clipped noise on the target actor's action.
-            noise = (torch.randn_like(a) * cfg.target_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
-            a2 = (self.actor_target(s2) + noise).clamp(-1.0, 1.0)
-            # Clipped double Q-learning: bootstrap from the smaller target critic.
-            q_next = self.critic_target(s2, a2).min(dim=0).values
-            target = r + cfg.gamma * (1.0 - terminal) * q_next
-        # Both critics regress on the same target: sum of the two MSEs.
-        critic_loss = 2 * F.mse_loss(self.critic(s, a), target.expand(2, -1))
-        self.critic_step.zero_grad()
-        critic_loss.backward()
+        # Target policy smoothing: clipped noise on the target actor's action.
+        noise = torch.randn_like(a).mul_(cfg.target_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
+        a2 = self.actor_target_net.forward(s2)[0].tanh_().add_(noise).clamp_(-1.0, 1.0)
+        # Clipped double Q-learning: bootstrap from the smaller target critic.
+        q_next = self.critic_target_net.forward(_twice(s2, a2))[0].squeeze(-1).amin(0)
+        target = r + cfg.gamma * (1.0 - terminal) * q_next
+        # Both critics regress on the same target: the loss is the sum of the two MSEs.
+        q, inputs = self.critic_net.forward(_twice(s, a))
+        error = q.squeeze(-1) - target
+        self.critic_net.backward(inputs, error.mul(2.0 / len(r)).unsqueeze(-1))
         self.critic_step.step()
         self.updates += 1
-        metrics = {"critic_loss": critic_loss}
+        metrics = {"critic_loss": error.square().mean() * 2}
         # Delayed policy updates: the actor and the targets move every policy_delay steps.
         if self.updates % cfg.policy_delay == 0:
-            # Maximise Q₁(s̄, π̄(s̄)); the critic's own gradients are not needed here.
-            pre_tanh = self.actor[0](s)
-            actor_loss = -self.critic.q1(s, torch.tanh(pre_tanh)).mean()
-            if cfg.preact_penalty:  # optional: keep the actor out of tanh's flat tails
-                actor_loss = actor_loss + cfg.preact_penalty * pre_tanh.square().mean()
-            self.actor_step.zero_grad()
-            actor_loss.backward()
-            self.actor_step.step()
+            metrics["actor_loss"] = self._update_actor(s)
             self.sync_critic(cfg.tau)
             self.sync_actor(cfg.tau)
-            metrics["actor_loss"] = actor_loss
         return metrics
+
+    def _update_actor(self, s: torch.Tensor) -> torch.Tensor:
+        """Maximise Q₁(s̄, π̄(s̄)): the gradient reaches the actor through ā, not the critic."""
+        pre_tanh, actor_inputs = self.actor_net.forward(s)
+        action = torch.tanh(pre_tanh)
+        q1, q1_inputs = self.q1_net.forward(torch.cat([s, action], dim=-1))
+        loss = -q1.mean()
+        grad_q1 = torch.full_like(q1, -1.0 / len(q1))
+        grad_input = self.q1_net.backward(q1_inputs, grad_q1, weight_grads=False, input_grad=True)
+        grad_pre = grad_input[:, s.shape[1] :] * (1.0 - action.square())  # tanh' = 1 − tanh²
+        if self.config.preact_penalty:  # optional: keep the actor out of tanh's flat tails
+            weight = self.config.preact_penalty
+            loss = loss + weight * pre_tanh.square().mean()
+            grad_pre.add_(pre_tanh, alpha=2.0 * weight / pre_tanh.numel())
+        self.actor_net.backward(actor_inputs, grad_pre)
+        self.actor_step.step()
+        return loss
 
     def _parts(self):
         modules = {
@@ -171,3 +157,9 @@ class TD3:
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         self.updates = load_parts(state, *self._parts())
+
+
+def _twice(latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """[s̄, ā] as the (2, B, in) input of both twin critics (a view, not a copy)."""
+    inputs = torch.cat([latent, action], dim=-1)
+    return inputs.expand(2, *inputs.shape)

@@ -1,0 +1,150 @@
+"""Forward and backward passes of the policies' ReLU MLPs, written out as matrix products.
+
+At batch 64 with 256-unit layers, autograd's graph recording and engine cost about a fifth of
+a TD3 update on a CPU, as much as several of its matrix products. The networks stay
+``nn.Module``s (checkpoints, optimizers, :class:`~sarl_cli.policy.agents.NumpyMLP` and
+:class:`~sarl_cli.policy.agents.SoftUpdate` see the same parameters); this module only reads
+their weights and writes gradients into preallocated ``.grad`` buffers, which a fused Adam step
+then consumes. A test checks every gradient against autograd's.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class EnsembleLinear(nn.Module):
+    """``members`` independent linear layers as one batched matmul: (E, B, in) -> (E, B, out).
+
+    Each member is initialised like ``nn.Linear``; batching the twin critics halves the number
+    of small matmuls per update, which dominates on a CPU.
+    """
+
+    def __init__(self, members: int, in_features: int, out_features: int) -> None:
+        super().__init__()
+        layers = [nn.Linear(in_features, out_features) for _ in range(members)]
+        self.weight = nn.Parameter(torch.stack([layer.weight.T for layer in layers]).detach())
+        self.bias = nn.Parameter(torch.stack([layer.bias[None] for layer in layers]).detach())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class _Linear:
+    """An ``nn.Linear``: weight (out, in)."""
+
+    def __init__(self, layer: nn.Linear) -> None:
+        self.weight, self.bias = layer.weight, layer.bias
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.addmm(self.bias, x, self.weight.t())
+
+    def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
+        torch.mm(grad.t(), x, out=self.weight.grad)
+        torch.sum(grad, 0, out=self.bias.grad)
+
+    def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
+        return torch.mm(grad, self.weight)
+
+
+class _Ensemble:
+    """All members of an :class:`EnsembleLinear`: weight (E, in, out), inputs (E, B, in)."""
+
+    def __init__(self, layer: EnsembleLinear) -> None:
+        self.weight, self.bias = layer.weight, layer.bias
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+    def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
+        torch.bmm(x.transpose(1, 2), grad, out=self.weight.grad)
+        torch.sum(grad, 1, keepdim=True, out=self.bias.grad)
+
+    def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
+        return torch.bmm(grad, self.weight.transpose(1, 2))
+
+
+class _Member:
+    """One member of an :class:`EnsembleLinear` as a plain layer (inputs (B, in)); used where
+    gradients reach the inputs only, so it has no weight gradients."""
+
+    def __init__(self, layer: EnsembleLinear, member: int) -> None:
+        # views of the live parameters, outside autograd's history
+        self.weight, self.bias = layer.weight.detach()[member], layer.bias.detach()[member]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.addmm(self.bias, x, self.weight)
+
+    def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
+        raise TypeError("a single ensemble member has no weight gradients of its own")
+
+    def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
+        return torch.mm(grad, self.weight.t())
+
+
+class ExplicitMLP:
+    """A Linear-ReLU-...-Linear stack, evaluated and differentiated without autograd.
+
+    Args:
+        module: an ``nn.Sequential`` of ``nn.Linear`` or :class:`EnsembleLinear` layers with an
+            ``nn.ReLU`` between consecutive ones and a linear output.
+        member: evaluate only this member of an ensemble (inputs (B, in) instead of (E, B, in)).
+
+    The parameters that require gradients get zeroed ``.grad`` buffers, which
+    :meth:`backward` overwrites (no zeroing between updates is needed).
+    """
+
+    def __init__(self, module: nn.Module, member: int | None = None) -> None:
+        self.layers: list = []
+        expect_linear = True
+        for leaf in module:
+            if expect_linear and isinstance(leaf, nn.Linear) and member is None:
+                self.layers.append(_Linear(leaf))
+            elif expect_linear and isinstance(leaf, EnsembleLinear):
+                self.layers.append(_Ensemble(leaf) if member is None else _Member(leaf, member))
+            elif not expect_linear and isinstance(leaf, nn.ReLU):
+                pass
+            else:
+                raise TypeError(f"ExplicitMLP cannot run {type(leaf).__name__} here")
+            expect_linear = not expect_linear
+        if expect_linear:
+            raise TypeError("ExplicitMLP needs a linear output layer")
+        for p in module.parameters():
+            if p.requires_grad and p.grad is None:
+                p.grad = torch.zeros_like(p)
+
+    @torch.no_grad()
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """The output and the input of every layer (what :meth:`backward` needs)."""
+        inputs = []
+        for i, layer in enumerate(self.layers):
+            if i:
+                x = x.relu_()
+            inputs.append(x)
+            x = layer.forward(x)
+        return x, inputs
+
+    @torch.no_grad()
+    def backward(
+        self,
+        inputs: list[torch.Tensor],
+        grad: torch.Tensor,
+        weight_grads: bool = True,
+        input_grad: bool = False,
+    ) -> torch.Tensor | None:
+        """Backpropagate ``grad`` (dLoss/dOutput) through the stack.
+
+        Writes dLoss/dParameter into every parameter's ``.grad`` when ``weight_grads``, and
+        returns dLoss/dInput when ``input_grad``.
+        """
+        for i in reversed(range(len(self.layers))):
+            layer = self.layers[i]
+            if weight_grads:
+                layer.weight_grads(inputs[i], grad)
+            if i == 0 and not input_grad:
+                return None
+            grad = layer.input_grad(grad)
+            if i:  # through the ReLU that produced this layer's input
+                grad = torch.ops.aten.threshold_backward(grad, inputs[i], 0)
+        return grad
