@@ -3,8 +3,11 @@
 Both learners see the same frozen ``sarl`` representation: observations are latents (cached by
 frame, as ``sarl fit-policy`` does) and TD3's continuous actions are decoded by δ_d. Same
 hyperparameters (Table 2 and TD3's defaults), one torch thread each, the same number of steps.
-Prints steps/s, the ratio, and each policy's greedy success rate and excess steps over the
-shortest path, so speed is not bought with worse learning. Needs ``pip install stable-baselines3``.
+Prints steps/s (each run timed from building its env and networks to the end of training;
+sarl's also loads the representation from disk and writes its checkpoint), the ratio of the
+medians and the paired per-repeat ratios, and each policy's greedy success rate and excess
+steps over the shortest path, so speed is not bought with worse learning. Needs
+``pip install stable-baselines3``.
 
     python benchmarks/policy_throughput.py --steps 5000 --repeats 3
 """
@@ -49,6 +52,7 @@ def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int):
     from stable_baselines3 import DQN, TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
+    start = time.perf_counter()  # like sarl's run, the time includes building env and model
     env = LatentObservation(gym.make("sarl/Maze6-v0"), LatentCache(rep))
     common = dict(
         learning_rate=cfg.lr,
@@ -87,7 +91,6 @@ def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int):
             max_grad_norm=1e9,
             **common,
         )
-    start = time.perf_counter()
     model.learn(total_timesteps=cfg.steps)
     return model, time.perf_counter() - start
 
@@ -204,7 +207,13 @@ def main() -> None:
                     f"{algo:5s} {name:8s} {median[name]:9.0f} {result['success_rate']:8.2f} "
                     f"{result['mean_excess_steps']:13.2f}"
                 )
-            print(f"{algo:5s} ratio    {median['sarl'] / median['sb3']:8.2f}x")
+            # each sarl run is paired with the SB3 run right after it, so slow drifts of a
+            # shared machine cancel in the paired ratios
+            paired = [a / b for a, b in zip(rates["sarl"], rates["sb3"], strict=True)]
+            print(
+                f"{algo:5s} ratio    {median['sarl'] / median['sb3']:8.2f}x   paired: median "
+                f"{statistics.median(paired):.2f}x [{min(paired):.2f}-{max(paired):.2f}]"
+            )
             if algo == "td3":
                 floor = td3_matmul_floor_ms(cfg, rep.latent_dim, rep.model.config.action_dim)
                 print(

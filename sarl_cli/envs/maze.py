@@ -185,7 +185,9 @@ class BatchedMaze:
         self.rng = rng
         self.renderer = MazeRenderer(config)
         self._free = config.free_cells
-        self._starts = self._free[~np.all(self._free == np.array(config.goal), axis=1)]
+        self._goal = np.array(config.goal)
+        self._max_distance = config.max_distance  # derived from the walls: computed once
+        self._starts = self._free[~np.all(self._free == self._goal, axis=1)]
         self._moves = MOVES[: config.n_actions]
         self.agent = np.zeros((n_envs, 2), dtype=np.int64)
         self.reached = np.zeros(n_envs, dtype=bool)  # which mazes entered the goal last step
@@ -217,18 +219,17 @@ class BatchedMaze:
         if self.config.n_distractors:
             steps = DISTRACTOR_MOVES[self.rng.integers(5, size=self.distractors.shape[:2])]
             self.distractors = self._blocked_move(self.distractors, steps)
-        goal = np.array(self.config.goal)
-        terminated = np.all(self.agent == goal, axis=1)
+        terminated = np.all(self.agent == self._goal, axis=1)
         self.reached = terminated  # the goal is the only terminal state
-        distance = np.abs(self.agent - goal).sum(axis=1) / self.config.max_distance
+        distance = np.abs(self.agent - self._goal).sum(axis=1) / self._max_distance
         reward = np.where(terminated, self.config.r_reached, -self.config.eta * distance)
         return reward.astype(np.float32), terminated
 
     def _blocked_move(self, cells: np.ndarray, moves: np.ndarray) -> np.ndarray:
         target = cells + moves
         n = self.config.size
-        inside = np.all((target >= 0) & (target < n), axis=-1)
-        clipped = np.clip(target, 0, n - 1)
+        inside = ((target >= 0) & (target < n)).all(axis=-1)
+        clipped = np.minimum(np.maximum(target, 0), n - 1)
         free = inside & ~self.config.walls[clipped[..., 0], clipped[..., 1]]
         return np.where(free[..., None], target, cells)
 

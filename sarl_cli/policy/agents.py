@@ -143,6 +143,7 @@ class FusedAdamStep:
             and not group["amsgrad"]
             and not group.get("decoupled_weight_decay", False)
         )
+        self._ones: list[torch.Tensor] = []  # the step increments, a tensor per parameter
 
     def step(self) -> None:
         states = [self.optimizer.state.get(p) for p in self.params]
@@ -151,7 +152,9 @@ class FusedAdamStep:
             return
         group = self.optimizer.param_groups[0]
         steps = [s["step"] for s in states]
-        torch._foreach_add_(steps, 1)
+        if not self._ones:  # adding tensors, not a Python scalar, skips a slow foreach path
+            self._ones = [torch.ones_like(steps[0])] * len(steps)
+        torch._foreach_add_(steps, self._ones)
         try:
             torch._fused_adam_(
                 self.params,
@@ -169,6 +172,6 @@ class FusedAdamStep:
                 maximize=False,
             )
         except (TypeError, RuntimeError):  # the private kernel changed: use the public path
-            torch._foreach_sub_(steps, 1)
+            torch._foreach_sub_(steps, self._ones)
             self.fast = False
             self.optimizer.step()

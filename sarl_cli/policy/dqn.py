@@ -53,7 +53,7 @@ class DQN:
         cfg = self.config
         action = batch["action"][:, None]
         best_next = self.q_target_net.forward(batch["next_latent"])[0].amax(-1)
-        target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
+        target = torch.addcmul(batch["reward"], 1.0 - batch["terminal"], best_next, value=cfg.gamma)
         q_all, inputs = self.q_net.forward(batch["latent"])
         q = q_all.gather(1, action).squeeze(1)
         # Huber loss (δ = 1), mean over the batch: its gradient is the clipped error / B.

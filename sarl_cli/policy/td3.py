@@ -114,7 +114,7 @@ class TD3:
         a2 = self.actor_target_net.forward(s2)[0].tanh_().add_(noise).clamp_(-1.0, 1.0)
         # Clipped double Q-learning: bootstrap from the smaller target critic.
         q_next = self.critic_target_net.forward(_twice(s2, a2))[0].squeeze(-1).amin(0)
-        target = r + cfg.gamma * (1.0 - terminal) * q_next
+        target = torch.addcmul(r, 1.0 - terminal, q_next, value=cfg.gamma)
         # Both critics regress on the same target: the loss is the sum of the two MSEs.
         q, inputs = self.critic_net.forward(_twice(s, a))
         error = q.squeeze(-1) - target
