@@ -144,10 +144,23 @@ def test_replay_buffer_ring_and_state():
     assert buffer.size == 4 and sorted(buffer.action.tolist()) == [2, 3, 4, 5]
     batch = buffer.sample(32, np.random.default_rng(0), "cpu")
     assert batch["latent"].shape == (32, 2) and batch["action"].dtype == torch.int64
+    # every sampled row is one stored transition, its fields kept together
+    i = batch["action"].float()
+    assert torch.equal(batch["latent"][:, 0], i) and torch.equal(batch["reward"], i)
+    assert torch.equal(batch["next_latent"][:, 1], i + 1)
+    assert torch.equal(batch["terminal"], (i == 5).float())
+    state = buffer.state_dict()
+    assert state["action"].dtype == torch.int64 and state["latent"].shape == (4, 2)
     copy = ReplayBuffer(4, 2, (), np.int64)
-    copy.load_state_dict(buffer.state_dict())
+    copy.load_state_dict(state)
     np.testing.assert_array_equal(copy.action, buffer.action)
     assert (copy.size, copy.position) == (buffer.size, buffer.position)
+    continuous = ReplayBuffer(8, 3, (2,), np.float32)
+    continuous.add(np.ones(3), np.array([0.5, -0.5]), -1.0, np.zeros(3), False)
+    batch = continuous.sample(4, np.random.default_rng(0), "cpu")
+    assert batch["action"].shape == (4, 2) and torch.all(
+        batch["action"] == torch.tensor([0.5, -0.5])
+    )
 
 
 def _cli(*args):
