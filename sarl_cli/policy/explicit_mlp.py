@@ -31,47 +31,60 @@ class EnsembleLinear(nn.Module):
         return torch.baddbmm(self.bias, x, self.weight)
 
 
-class _Linear:
+class _Layer:
+    """Detached views of a layer's live parameters (so no op here records autograd history,
+    and in-place optimizer steps and ``load_state_dict`` show through), and the parameters
+    themselves, whose ``.grad`` buffers the weight gradients are written into."""
+
+    def __init__(self, weight: nn.Parameter, bias: nn.Parameter) -> None:
+        self.weight_param, self.bias_param = weight, bias
+        self.weight, self.bias = weight.detach(), bias.detach()
+
+
+class _Linear(_Layer):
     """An ``nn.Linear``: weight (out, in)."""
 
     def __init__(self, layer: nn.Linear) -> None:
-        self.weight, self.bias = layer.weight, layer.bias
+        super().__init__(layer.weight, layer.bias)
+        self.weight_t = self.weight.t()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.addmm(self.bias, x, self.weight.t())
+        return torch.addmm(self.bias, x, self.weight_t)
 
     def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
-        torch.mm(grad.t(), x, out=self.weight.grad)
-        torch.sum(grad, 0, out=self.bias.grad)
+        torch.mm(grad.t(), x, out=self.weight_param.grad)
+        torch.sum(grad, 0, out=self.bias_param.grad)
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
         return torch.mm(grad, self.weight)
 
 
-class _Ensemble:
+class _Ensemble(_Layer):
     """All members of an :class:`EnsembleLinear`: weight (E, in, out), inputs (E, B, in)."""
 
     def __init__(self, layer: EnsembleLinear) -> None:
-        self.weight, self.bias = layer.weight, layer.bias
+        super().__init__(layer.weight, layer.bias)
+        self.weight_t = self.weight.transpose(1, 2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.baddbmm(self.bias, x, self.weight)
 
     def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
-        torch.bmm(x.transpose(1, 2), grad, out=self.weight.grad)
-        torch.sum(grad, 1, keepdim=True, out=self.bias.grad)
+        torch.bmm(x.transpose(1, 2), grad, out=self.weight_param.grad)
+        torch.sum(grad, 1, keepdim=True, out=self.bias_param.grad)
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
-        return torch.bmm(grad, self.weight.transpose(1, 2))
+        return torch.bmm(grad, self.weight_t)
 
 
-class _Member:
+class _Member(_Layer):
     """One member of an :class:`EnsembleLinear` as a plain layer (inputs (B, in)); used where
     gradients reach the inputs only, so it has no weight gradients."""
 
     def __init__(self, layer: EnsembleLinear, member: int) -> None:
-        # views of the live parameters, outside autograd's history
-        self.weight, self.bias = layer.weight.detach()[member], layer.bias.detach()[member]
+        super().__init__(layer.weight, layer.bias)
+        self.weight, self.bias = self.weight[member], self.bias[member]
+        self.weight_t = self.weight.t()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.addmm(self.bias, x, self.weight)
@@ -80,7 +93,7 @@ class _Member:
         raise TypeError("a single ensemble member has no weight gradients of its own")
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
-        return torch.mm(grad, self.weight.t())
+        return torch.mm(grad, self.weight_t)
 
 
 class ExplicitMLP:
@@ -114,7 +127,6 @@ class ExplicitMLP:
             if p.requires_grad and p.grad is None:
                 p.grad = torch.zeros_like(p)
 
-    @torch.no_grad()
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """The output and the input of every layer (what :meth:`backward` needs)."""
         inputs = []
@@ -125,7 +137,6 @@ class ExplicitMLP:
             x = layer.forward(x)
         return x, inputs
 
-    @torch.no_grad()
     def backward(
         self,
         inputs: list[torch.Tensor],
@@ -146,5 +157,10 @@ class ExplicitMLP:
                 return None
             grad = layer.input_grad(grad)
             if i:  # through the ReLU that produced this layer's input
-                grad = torch.ops.aten.threshold_backward(grad, inputs[i], 0)
+                grad = _relu_backward(grad, inputs[i])
         return grad
+
+
+def _relu_backward(grad: torch.Tensor, output: torch.Tensor) -> torch.Tensor:
+    """Zero ``grad`` (in place) where the ReLU's ``output`` is 0."""
+    return torch.ops.aten.threshold_backward.grad_input(grad, output, 0, grad_input=grad)

@@ -113,12 +113,12 @@ class TD3:
         noise = torch.randn_like(a).mul_(cfg.target_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
         a2 = self.actor_target_net.forward(s2)[0].tanh_().add_(noise).clamp_(-1.0, 1.0)
         # Clipped double Q-learning: bootstrap from the smaller target critic.
-        q_next = self.critic_target_net.forward(_twice(s2, a2))[0].squeeze(-1).amin(0)
+        q_next = self.critic_target_net.forward(_twice(s2, a2))[0].amin(dim=(0, 2))
         target = torch.addcmul(r, 1.0 - terminal, q_next, value=cfg.gamma)
         # Both critics regress on the same target: the loss is the sum of the two MSEs.
         q, inputs = self.critic_net.forward(_twice(s, a))
-        error = q.squeeze(-1) - target
-        self.critic_net.backward(inputs, error.mul(2.0 / len(r)).unsqueeze(-1))
+        error = q - target[:, None]  # (2, B, 1)
+        self.critic_net.backward(inputs, error.mul(2.0 / len(r)))
         self.critic_step.step()
         self.updates += 1
         metrics = {"critic_loss": error.square().mean() * 2}
@@ -137,7 +137,8 @@ class TD3:
         loss = -q1.mean()
         grad_q1 = torch.full_like(q1, -1.0 / len(q1))
         grad_input = self.q1_net.backward(q1_inputs, grad_q1, weight_grads=False, input_grad=True)
-        grad_pre = grad_input[:, s.shape[1] :] * (1.0 - action.square())  # tanh' = 1 − tanh²
+        # through the tanh: grad · (1 − tanh²), in one op
+        grad_pre = torch.ops.aten.tanh_backward(grad_input[:, s.shape[1] :], action)
         if self.config.preact_penalty:  # optional: keep the actor out of tanh's flat tails
             weight = self.config.preact_penalty
             loss = loss + weight * pre_tanh.square().mean()
