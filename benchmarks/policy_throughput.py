@@ -28,6 +28,7 @@ import sarl_cli
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
+from sarl_cli.policy.agents import NumpyMLP
 from sarl_cli.policy.api import file_sha256
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.latent_env import LatentCache, LatentObservation
@@ -36,16 +37,20 @@ from sarl_cli.repr_stage import fit_representation
 
 
 class DecodedActions(gym.ActionWrapper):
-    """Box(−1, 1, dim ā) actions decoded to env actions by the representation's δ_d."""
+    """Box(−1, 1, dim ā) actions decoded to env actions by the representation's δ_d.
+
+    It decodes through the same numpy forward pass sarl's TD3 uses, so the decoding costs
+    both libraries the same.
+    """
 
     def __init__(self, env: gym.Env, rep) -> None:
         super().__init__(env)
-        self.rep = rep
+        self.decoder = NumpyMLP(rep.model.action_decoder)
         dim = rep.model.config.action_dim
         self.action_space = gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
 
     def action(self, action):
-        return int(self.rep.decode_actions(np.asarray(action, np.float32)[None])[0])
+        return int(self.decoder(np.asarray(action, np.float32)).argmax())
 
 
 def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int):
