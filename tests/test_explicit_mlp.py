@@ -48,10 +48,13 @@ def test_forward_and_gradients_match_autograd(module, x):
     torch.testing.assert_close(grad_x, x_leaf.grad)
     for mine, theirs in zip(module.parameters(), reference.parameters(), strict=True):
         torch.testing.assert_close(mine.grad, theirs.grad)
-    # gradients are overwritten, not accumulated: a second pass gives the same values
-    explicit.backward(inputs, grad_out)
-    for mine, theirs in zip(module.parameters(), reference.parameters(), strict=True):
-        torch.testing.assert_close(mine.grad, theirs.grad)
+    # gradients are overwritten, not accumulated, and come back after zero_grad(set_to_none)
+    for reset in (False, True):
+        if reset:
+            module.zero_grad()
+        explicit.backward(inputs, grad_out)
+        for mine, theirs in zip(module.parameters(), reference.parameters(), strict=True):
+            torch.testing.assert_close(mine.grad, theirs.grad)
 
 
 def test_one_ensemble_member_gives_input_gradients_only():

@@ -4,8 +4,8 @@ At batch 64 with 256-unit layers, autograd's graph recording and engine cost abo
 a TD3 update on a CPU, as much as several of its matrix products. The networks stay
 ``nn.Module``s (checkpoints, optimizers, :class:`~sarl_cli.policy.agents.NumpyMLP` and
 :class:`~sarl_cli.policy.agents.SoftUpdate` see the same parameters); this module only reads
-their weights and writes gradients into preallocated ``.grad`` buffers, which a fused Adam step
-then consumes. A test checks every gradient against autograd's.
+their weights and writes gradients into their ``.grad`` buffers in place, which a fused Adam
+step then consumes. A test checks every gradient against autograd's.
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ class _Linear(_Layer):
         return torch.addmm(self.bias, x, self.weight_t)
 
     def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
-        torch.mm(grad.t(), x, out=self.weight_param.grad)
-        torch.sum(grad, 0, out=self.bias_param.grad)
+        torch.mm(grad.t(), x, out=_grad_buffer(self.weight_param))
+        torch.sum(grad, 0, out=_grad_buffer(self.bias_param))
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
         return torch.mm(grad, self.weight)
@@ -70,8 +70,8 @@ class _Ensemble(_Layer):
         return torch.baddbmm(self.bias, x, self.weight)
 
     def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
-        torch.bmm(x.transpose(1, 2), grad, out=self.weight_param.grad)
-        torch.sum(grad, 1, keepdim=True, out=self.bias_param.grad)
+        torch.bmm(x.transpose(1, 2), grad, out=_grad_buffer(self.weight_param))
+        torch.sum(grad, 1, keepdim=True, out=_grad_buffer(self.bias_param))
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
         return torch.bmm(grad, self.weight_t)
@@ -104,8 +104,8 @@ class ExplicitMLP:
             ``nn.ReLU`` between consecutive ones and a linear output.
         member: evaluate only this member of an ensemble (inputs (B, in) instead of (E, B, in)).
 
-    The parameters that require gradients get zeroed ``.grad`` buffers, which
-    :meth:`backward` overwrites (no zeroing between updates is needed).
+    :meth:`backward` overwrites each parameter's ``.grad`` buffer in place (allocated on first
+    use), so no zeroing between updates is needed.
     """
 
     def __init__(self, module: nn.Module, member: int | None = None) -> None:
@@ -123,9 +123,6 @@ class ExplicitMLP:
             expect_linear = not expect_linear
         if expect_linear:
             raise TypeError("ExplicitMLP needs a linear output layer")
-        for p in module.parameters():
-            if p.requires_grad and p.grad is None:
-                p.grad = torch.zeros_like(p)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """The output and the input of every layer (what :meth:`backward` needs)."""
@@ -164,3 +161,10 @@ class ExplicitMLP:
 def _relu_backward(grad: torch.Tensor, output: torch.Tensor) -> torch.Tensor:
     """Zero ``grad`` (in place) where the ReLU's ``output`` is 0."""
     return torch.ops.aten.threshold_backward.grad_input(grad, output, 0, grad_input=grad)
+
+
+def _grad_buffer(param: nn.Parameter) -> torch.Tensor:
+    """``param.grad``, allocated if it is missing (first use, or after ``zero_grad``)."""
+    if param.grad is None:
+        param.grad = torch.empty_like(param)
+    return param.grad
