@@ -21,13 +21,17 @@ def check_writable(target: Path, force: bool) -> None:
     """Fail early, before any work, if ``target`` exists (without force) or cannot be written."""
     if target.exists() and not force:
         raise OutputExistsError(f"{target} already exists; pass --force to replace it")
-    parent = target.parent
+    ensure_writable_folder(target.parent)
+
+
+def ensure_writable_folder(folder: Path) -> None:
+    """Create ``folder`` (and its parents) if needed; fail in one line if it cannot be written."""
     try:
-        parent.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise SarlError(f"cannot create output folder {parent}: {exc.strerror}") from None
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise SarlError(f"cannot write to {parent}: permission denied")
+        raise SarlError(f"cannot create output folder {folder}: {exc.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise SarlError(f"cannot write to {folder}: permission denied")
 
 
 def _remove(path: Path) -> None:

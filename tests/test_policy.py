@@ -228,6 +228,15 @@ def test_cli_bad_input(args, fragment, tiny_policy_setup, tmp_path):
     assert fragment in result.output, result.output
 
 
+def test_cli_unwritable_output_is_one_line(tiny_policy_setup, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    result = _cli("--repr", str(tiny_policy_setup["sarl"]), "--out", str(blocker / "run"))
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code != 0 and len(lines) == 1, result.output
+    assert "cannot create output folder" in lines[0] and blocker.read_text() == "not a folder"
+
+
 def test_cli_garbage_checkpoint(tmp_path):
     garbage = tmp_path / "g.pt"
     garbage.write_bytes(b"\x00" * 64)

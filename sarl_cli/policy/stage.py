@@ -18,7 +18,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from sarl_cli.atomic import write_bytes_atomic
+from sarl_cli.atomic import ensure_writable_folder, write_bytes_atomic
 from sarl_cli.checkpoint import CheckpointError, load_checkpoint, newest_checkpoint
 from sarl_cli.envs.registry import short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
@@ -108,6 +108,7 @@ def plan_jobs(
     device: str,
 ) -> tuple[list[SeedJob], list[int]]:
     """The seeds still to run (with resume flags) and the ones already complete."""
+    ensure_writable_folder(out)  # before any seed starts, not inside a worker
     sha = file_sha256(repr_path)
     jobs, done = [], []
     for seed in seeds:
