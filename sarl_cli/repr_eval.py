@@ -1,6 +1,8 @@
 """Quantitative evaluation of a representation on the held-out split (SPEC §4.4).
 
 - every loss term of the method, and the action decoder's accuracy;
+- how much of the latent action box [−1, 1]^dim ā the decoder gives its rarest action (what a
+  uniformly random latent explorer, like TD3's start steps, gets to try);
 - ranking of 1-step latent predictions among the distinct held-out next frames' latents:
   Hits@1 and MRR, with ties counted against the model (a collapsed encoder scores 0);
 - a linear probe from s̄ to the ground-truth state (R² on held-out transitions);
@@ -42,6 +44,20 @@ def ranking_metrics(
     return {"hits_at_1": float((rank == 1).mean()), "mrr": float((1.0 / rank).mean())}
 
 
+def uniform_decoding_shares(
+    decode, action_dim: int, n_actions: int, samples: int = 8192, seed: int = 0
+) -> np.ndarray:
+    """(K,) share of latent actions ā ~ U[−1, 1]^dim ā that ``decode`` maps to each env action.
+
+    1/K each when the decoder splits the box evenly; an action near 0 is one that TD3's
+    uniform start steps and small exploration noise will almost never try.
+    """
+    generator = torch.Generator().manual_seed(seed)
+    latent_actions = torch.rand(samples, action_dim, generator=generator) * 2 - 1
+    decoded = decode(latent_actions).argmax(-1).cpu()
+    return np.bincount(decoded.numpy(), minlength=n_actions) / samples
+
+
 @torch.no_grad()
 def held_out_losses(model, data: TrainingData, seed: int, batch_size: int = 1024) -> dict:
     """Each loss term averaged over the held-out split (fixed negatives for a given seed)."""
@@ -77,6 +93,10 @@ def evaluate(
     if model.has_action_encoder:
         decoded = model.decode_actions(x).argmax(-1)
         metrics["action_accuracy"] = float((decoded == actions).float().mean())
+        shares = uniform_decoding_shares(
+            lambda a: model.decode_actions(a.to(device)), model.config.action_dim, model.n_actions
+        )
+        metrics["decoder_min_share"] = float(shares.min())
     candidate_ids, target = np.unique(data.next_obs[test], return_inverse=True)
     metrics.update(
         ranking_metrics(

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from sarl_cli.errors import SarlError
-from sarl_cli.repr_eval import ranking_metrics
+from sarl_cli.repr_eval import ranking_metrics, uniform_decoding_shares
 from sarl_cli.repr_train import split_by_episode
 
 
@@ -43,3 +44,14 @@ def test_split_holds_out_whole_episodes():
     np.testing.assert_array_equal(test, again[1])
     with pytest.raises(SarlError):
         split_by_episode(np.zeros(10, dtype=int), 0.1, seed=0)
+
+
+def test_uniform_decoding_shares_measure_the_decoders_regions():
+    even = uniform_decoding_shares(lambda a: a[:, :4], 5, 4)  # argmax of 4 iid coordinates
+    np.testing.assert_allclose(even, 0.25, atol=0.03)
+    # action 1 wins only where ā₀ > 0.9 (5% of the box); action 2 never does
+    lopsided = uniform_decoding_shares(
+        lambda a: torch.stack([torch.zeros(len(a)), 10 * (a[:, 0] - 0.9), a[:, 1] - 5], 1), 3, 3
+    )
+    assert lopsided[1] == pytest.approx(0.05, abs=0.01) and lopsided[2] == 0.0
+    assert lopsided.sum() == pytest.approx(1.0)

@@ -71,6 +71,10 @@ def test_fit_repr_every_method(robot_run, method):
     assert math.isfinite(metrics["probe_r2"]) and metrics["probe_r2"] <= 1
     assert 0 <= metrics["hits_at_1"] <= metrics["mrr"] <= 1
     assert "knn_cell_accuracy" not in metrics  # a grid-maze metric only
+    has_decoder = METHODS[method].has_action_encoder
+    assert ("decoder_min_share" in metrics) == has_decoder
+    if has_decoder:  # the rarest of the 8 actions gets at most an even share of the box
+        assert 0 <= metrics["decoder_min_share"] <= 1 / 8
 
 
 @pytest.mark.parametrize("algo, method", [("td3", "sarl"), ("dqn", "mdp-h")])
