@@ -114,8 +114,9 @@ class TD3:
         a2 = self.actor_target_net.forward(s2)[0].tanh_().add_(noise).clamp_(-1.0, 1.0)
         # Clipped double Q-learning: bootstrap from the smaller target critic.
         q_next = self.critic_target_net.forward(_twice(s2, a2))[0].amin(dim=(0, 2))
-        target = torch.addcmul(r, 1.0 - terminal, q_next, value=cfg.gamma)
-        # Both critics regress on the same target: the loss is the sum of the two MSEs.
+        target = torch.addcmul(r, 1.0 - terminal, q_next, value=cfg.gamma)  # y = r + γ(1−d)Q′
+        # Both critics regress on the same target: the loss is the sum of the two MSEs,
+        # whose gradient with respect to each Qᵢ is 2(Qᵢ − y)/B.
         q, inputs = self.critic_net.forward(_twice(s, a))
         error = q - target[:, None]  # (2, B, 1)
         self.critic_net.backward(inputs, error.mul(2.0 / len(r)))
