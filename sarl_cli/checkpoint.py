@@ -2,7 +2,9 @@
 
 The file holds tensors and JSON-compatible metadata only, so it loads with
 ``torch.load(..., weights_only=True)`` (no pickled code). Loading refuses other formats, newer
-format versions and the wrong kind with one clear message. Writes are atomic.
+format versions, the wrong kind and metadata that lacks what a later stage reads (see
+:data:`REQUIRED_METADATA`), each with one clear line. Writes are atomic, and ``--force``
+replaces only a file that is itself a sarl checkpoint of the same kind.
 """
 
 from __future__ import annotations
@@ -11,17 +13,55 @@ import datetime as dt
 import io
 import json
 import pickle
+import warnings
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from sarl_cli.atomic import check_writable, write_bytes_atomic
+from sarl_cli.atomic import ArtifactKind, check_writable, write_bytes_atomic
 from sarl_cli.errors import SarlError
 
 FORMAT_NAME = "sarl.checkpoint"
 FORMAT_VERSION = 1
 KINDS = ("representation", "policy")
+
+#: Metadata each kind must carry, as dotted key -> type; later stages read these without
+#: further checks, so a checkpoint lacking one is refused on load.
+REQUIRED_METADATA: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "representation": {
+        "method": str,
+        "config": dict,
+        "env_id": str,
+        "env_kwargs": dict,
+        "obs_shape": list,
+        "n_actions": int,
+        "latent_dim": int,
+        "inputs.dataset.path": str,
+        "inputs.dataset.fingerprint": str,
+        "metrics": dict,
+    },
+    "policy": {
+        "algo": str,
+        "config": dict,
+        "config.steps": int,
+        "env_id": str,
+        "env_kwargs": dict,
+        "seed": int,
+        "n_actions": int,
+        "latent_dim": int,
+        "inputs.representation.path": str,
+        "inputs.representation.sha256": str,
+        "inputs.representation.method": str,
+        "progress.env_step": int,
+        "progress.episodes": int,
+        "progress.episode_lines": int,
+        "progress.eval_lines": int,
+        "progress.complete": bool,
+        "rng": dict,
+    },
+}
 
 
 class CheckpointError(SarlError):
@@ -32,17 +72,62 @@ def sidecar_path(path: Path) -> Path:
     return path.with_suffix(path.suffix + ".json")
 
 
+def _reads_as_checkpoint(path: Path, kind: str) -> bool:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            payload = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+    except Exception:
+        return False
+    meta = payload.get("metadata") if isinstance(payload, dict) else None
+    return isinstance(meta, dict) and meta.get("format") == FORMAT_NAME and meta.get("kind") == kind
+
+
+def _reads_as_sidecar(path: Path) -> bool:
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and meta.get("format") == FORMAT_NAME
+
+
+def checkpoint_kind(kind: str) -> ArtifactKind:
+    """The artifact ``--force`` may replace where a ``kind`` checkpoint goes."""
+    return ArtifactKind(
+        f"a sarl {kind} checkpoint", False, lambda path: _reads_as_checkpoint(path, kind)
+    )
+
+
+SIDECAR = ArtifactKind("a sarl checkpoint's JSON sidecar", False, _reads_as_sidecar)
+
+
+def check_checkpoint_writable(
+    path: Path, kind: str, force: bool, inputs: Iterable[Path] = ()
+) -> None:
+    """Fail before any work if the checkpoint or its sidecar cannot be written at ``path``."""
+    check_writable(path, force, checkpoint_kind(kind), inputs)
+    check_writable(sidecar_path(path), force, SIDECAR, inputs)
+
+
 def save_checkpoint(
-    path: Path, kind: str, state_dict: dict[str, torch.Tensor], metadata: dict, force: bool
+    path: Path,
+    kind: str,
+    state_dict: dict[str, torch.Tensor],
+    metadata: dict,
+    force: bool,
+    inputs: Iterable[Path] = (),
 ) -> dict[str, Any]:
-    """Write ``path`` and its ``.json`` sidecar; returns the full metadata written."""
+    """Write ``path`` and its ``.json`` sidecar; returns the full metadata written.
+
+    ``inputs`` are the paths the checkpoint was made from, which it must never replace.
+    """
     from sarl_cli import __version__
 
     if kind not in KINDS:
         raise ValueError(f"unknown checkpoint kind {kind!r}")
     path = Path(path)
-    check_writable(path, force)
-    check_writable(sidecar_path(path), force)
+    inputs = list(inputs)
+    check_checkpoint_writable(path, kind, force, inputs)
     meta = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
@@ -57,9 +142,33 @@ def save_checkpoint(
     tensors = {name: t.detach().cpu().contiguous() for name, t in state_dict.items()}
     torch.save({"metadata": meta, "state_dict": tensors}, buffer)
     # The tensors first, then the sidecar that describes them (plots read the sidecar).
-    write_bytes_atomic(path, buffer.getvalue(), force)
-    write_bytes_atomic(sidecar_path(path), json_text.encode() + b"\n", force=True)
+    write_bytes_atomic(path, buffer.getvalue(), force, checkpoint_kind(kind))
+    write_bytes_atomic(sidecar_path(path), json_text.encode() + b"\n", True, SIDECAR)
     return meta
+
+
+def _lookup(meta: dict, dotted: str) -> Any:
+    value: Any = meta
+    for key in dotted.split("."):
+        if not isinstance(value, dict) or key not in value:
+            raise KeyError(dotted)
+        value = value[key]
+    return value
+
+
+def check_metadata(path: Path, meta: dict[str, Any], kind: str) -> None:
+    """Refuse metadata that lacks a key of :data:`REQUIRED_METADATA` or holds the wrong type."""
+    for dotted, expected in REQUIRED_METADATA[kind].items():
+        try:
+            value = _lookup(meta, dotted)
+        except KeyError:
+            raise CheckpointError(f"{path} is corrupt: its metadata lacks {dotted!r}") from None
+        wrong_bool = isinstance(value, bool) and expected is int
+        if wrong_bool or not isinstance(value, expected):
+            raise CheckpointError(
+                f"{path} is corrupt: metadata {dotted!r} is {type(value).__name__}, "
+                f"expected {getattr(expected, '__name__', expected)}"
+            )
 
 
 def load_checkpoint(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
@@ -68,7 +177,9 @@ def load_checkpoint(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[s
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns before refusing a code-running pickle
+            warnings.simplefilter("ignore")
+            payload = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError:
         raise CheckpointError(
             f"{path} is not a readable sarl checkpoint (not a weights-only torch file)"
@@ -87,7 +198,11 @@ def load_checkpoint(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[s
         )
     if meta.get("kind") != kind:
         raise CheckpointError(f"{path} is a {meta.get('kind')} checkpoint, not a {kind} one")
-    return meta, payload["state_dict"]
+    check_metadata(path, meta, kind)
+    state_dict = payload.get("state_dict")
+    if not isinstance(state_dict, dict):
+        raise CheckpointError(f"{path} is corrupt: it holds no state_dict")
+    return meta, state_dict
 
 
 def newest_checkpoint(folder: Path, pattern: str = "*.pt") -> Path:

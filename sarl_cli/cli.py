@@ -102,11 +102,24 @@ def collect(
     n_envs: Annotated[
         int, typer.Option(help="Envs stepped together; part of what the seed reproduces.")
     ] = 32,
+    max_bytes: Annotated[
+        str | None,
+        typer.Option(
+            help="Largest store to write, e.g. 500M or 20G. The estimate is the uncompressed "
+            "size (an upper bound on disk, and what fit-repr holds in RAM). Default: the free "
+            "space on the output's disk."
+        ),
+    ] = None,
 ) -> None:
-    """Collect transitions of a uniformly random policy into a zarr dataset."""
+    """Collect transitions of a uniformly random policy into a zarr dataset.
+
+    Grid mazes (sarl/Maze-v0) are limited to 25x25 cells: beyond that a 50x50 frame cannot
+    draw every cell as a distinct image.
+    """
     from sarl_cli.data.collect import CollectConfig
     from sarl_cli.data.collect import collect as run_collect
     from sarl_cli.envs import resolve_env
+    from sarl_cli.validation import parse_bytes
 
     resolved = resolve_env(env, parse_key_values(env_kwarg, "--env-kwarg"))
     if samples is None:
@@ -114,7 +127,8 @@ def collect(
             raise UsageError(f"{env} is not a preset: give --samples")
         samples = resolved.preset.default_samples
     out = out if out is not None else default_dataset_path(env)
-    config = CollectConfig(n_samples=samples, seed=seed, n_envs=n_envs)
+    limit = parse_bytes("--max-bytes", max_bytes) if max_bytes is not None else None
+    config = CollectConfig(n_samples=samples, seed=seed, n_envs=n_envs, max_bytes=limit)
     config.validate()
     with progress_bar() as bar:
         task = bar.add_task(f"collect {resolved.env_id}", total=samples)
@@ -275,13 +289,17 @@ def fit_policy(
     from sarl_cli.checkpoint import load_checkpoint
     from sarl_cli.envs import resolve_env
     from sarl_cli.policy import stage
+    from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
     from sarl_cli.representation import load_representation
     from sarl_cli.torch_utils import resolve_device
+    from sarl_cli.validation import integer
 
     config = PolicyConfig(algo=algo, steps=steps, eval_every=eval_every)
     config = config.replace(**parse_key_values(set_, "--set")).validate()
     if seeds is not None and seed is not None:
         raise UsageError("give --seeds K or --seed S, not both")
+    if seed is not None:
+        integer("--seed", seed, minimum=0)
     if (seeds is not None and seeds <= 0) or workers <= 0:
         raise UsageError("--seeds and --workers must be positive")
     if backend not in ("local", "ray"):
@@ -298,7 +316,7 @@ def fit_policy(
     stage.check_env_builds(resolved.env_id, env_kwargs)  # before --force deletes anything
     folder = out if out is not None else stage.run_folder(resolved.env_id, algo, rep.method)
     device_name = str(resolve_device(device))
-    jobs, done = stage.plan_jobs(
+    jobs, done, replaced = stage.plan_jobs(
         config,
         seed_list,
         resolved.env_id,
@@ -309,8 +327,8 @@ def fit_policy(
         force,
         device_name,
     )
-    metas = [load_checkpoint(folder / f"seed-{s}" / "checkpoint.pt", "policy")[0] for s in done]
-    with progress_bar() as bar:
+    metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
+    with progress_bar() as bar, stage.replacing(replaced):
         task = bar.add_task(f"{algo} on {resolved.env_id}", total=len(jobs) * config.steps)
         advance = lambda k: bar.advance(task, k)  # noqa: E731
         if backend == "ray":
@@ -393,7 +411,8 @@ def _latent_figure(
         "components": components,
         "max_points": max_points,
     }
-    paths = save_figure(fig, out / stem, inputs, force)
+    sources = [*checkpoints, *(d.path for d in datasets)]
+    paths = save_figure(fig, out / stem, inputs, force, sources)
     console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
 
 
@@ -482,8 +501,11 @@ def plot_curves(
         "y": groups[0].ylabel,
         "runs": [str(Path(f).resolve()) for f in folders],
     }
+    for group in groups:
+        for note in group.notes:
+            err_console.print(f"note: {group.name}/{note}", highlight=False, soft_wrap=True)
     stem = out / (name or f"curves-{short_name(groups[0].env_id)}")
-    paths = save_figure(curves_figure(groups), stem, inputs, force)
+    paths = save_figure(curves_figure(groups), stem, inputs, force, folders)
     console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
 
 

@@ -24,3 +24,7 @@ class DatasetError(SarlError):
 
 class OutputExistsError(SarlError):
     """The output path already holds something and ``--force`` was not given."""
+
+
+class WriteError(SarlError):
+    """Writing an output failed (disk full, permission, missing or read-only filesystem)."""

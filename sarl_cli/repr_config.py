@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from sarl_cli.errors import UsageError
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
+from sarl_cli.validation import integer, non_negative
 
 
 @dataclass(frozen=True)
@@ -36,9 +37,13 @@ class ReprConfig(Settings):
     bf16: bool = _help("bfloat16 autocast for the networks (opt-in; faster on AMX CPUs)", False)
 
     def validate(self) -> ReprConfig:
+        self.check_finite()
         for name in ("latent_dim", "action_dim", "batch_size", "epochs"):
-            if getattr(self, name) <= 0:
-                raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
+            integer(name, getattr(self, name), minimum=1)
+        integer("seed", self.seed, minimum=0)
+        weights = ("w_transition", "w_reward", "w_contrastive", "w_action", "w_reconstruction")
+        for name in ("hinge", *weights):
+            non_negative(name, getattr(self, name))
         if not self.lr > 0:
             raise UsageError(f"lr must be positive, got {self.lr}")
         if not 0 < self.eval_fraction < 1:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import secrets
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,10 +12,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from sarl_cli.checkpoint import save_checkpoint
+from sarl_cli.checkpoint import check_checkpoint_writable, save_checkpoint
 from sarl_cli.console import progress_bar
 from sarl_cli.data import load_dataset
 from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
+from sarl_cli.errors import WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod
 from sarl_cli.paths import REPR_DIR
 from sarl_cli.repr_eval import evaluate
@@ -44,14 +47,17 @@ class ReprRun:
 def fit_representation(
     data_path: Path, config: ReprConfig, device: torch.device, out: Path | None, force: bool
 ) -> ReprRun:
-    """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint."""
-    from sarl_cli.atomic import check_writable
+    """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint.
 
+    The output is checked (writable, not the dataset, replaceable with ``force``) before
+    training; if saving still fails afterwards, the weights go to a recovery file (see
+    :func:`save_or_recover`), so a full disk never costs the training time.
+    """
     config.validate()
     dataset = load_dataset(data_path)
     meta = dataset.meta
     out = out if out is not None else default_output(meta["env_id"], config)
-    check_writable(out, force)  # fail before training, not after
+    check_checkpoint_writable(out, "representation", force, inputs=[data_path])
     started = time.perf_counter()
     with progress_bar() as bar:
         task = bar.add_task(f"{config.method} epoch 1/{config.epochs}", total=None)
@@ -98,5 +104,31 @@ def fit_representation(
         "train_seconds": round(train_seconds, 1),
         "torch_version": torch.__version__,
     }
-    written = save_checkpoint(out, "representation", model.state_dict(), metadata, force)
+    written = save_or_recover(out, model.state_dict(), metadata, force, Path(data_path))
     return ReprRun(out, written, model)
+
+
+def recovery_folders() -> list[Path]:
+    """Where a checkpoint goes when its own path cannot be written: the temp folder, home."""
+    return [Path(tempfile.gettempdir()), Path.home()]
+
+
+def save_or_recover(
+    out: Path, state_dict: dict, metadata: dict, force: bool, data_path: Path
+) -> dict[str, Any]:
+    """Save the checkpoint at ``out``; on a write failure, save it in a recovery folder and
+    fail with one line that says where it is."""
+    try:
+        return save_checkpoint(out, "representation", state_dict, metadata, force, [data_path])
+    except WriteError as failure:
+        for folder in recovery_folders():
+            rescue = folder / f"sarl-recovered-{secrets.token_hex(4)}-{Path(out).name}"
+            try:
+                save_checkpoint(rescue, "representation", state_dict, metadata, False)
+            except WriteError:
+                continue
+            raise WriteError(
+                f"{failure}; the trained representation is safe at {rescue} (move it and its "
+                f".json sidecar to {out} once there is room)"
+            ) from None
+        raise WriteError(f"{failure}; no recovery folder was writable either") from None

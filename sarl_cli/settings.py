@@ -11,6 +11,7 @@ import dataclasses
 from typing import Any, TypeVar
 
 from sarl_cli.errors import UsageError
+from sarl_cli.validation import finite_float
 
 T = TypeVar("T")
 _TYPES = {"int": int, "float": float, "bool": bool, "str": str}
@@ -25,6 +26,12 @@ class Settings:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    def check_finite(self) -> None:
+        """Refuse NaN and infinite values in every float field (``--lr nan``, ``x=Infinity``)."""
+        for f in dataclasses.fields(self):
+            if f.type == "float":
+                finite_float(f.name, getattr(self, f.name))
 
 
 def setting(help_text: str, default: Any) -> Any:

@@ -5,18 +5,42 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import torch
 from typer.testing import CliRunner
 
+from sarl_cli.checkpoint import save_checkpoint
 from sarl_cli.cli import app
 from sarl_cli.plotting.curves import RunGroup, best_of, binned, bootstrap_interval, load_group
+
+
+def policy_metadata(env_id: str, steps: int, seed: int, episode_lines: int) -> dict:
+    """The metadata a policy checkpoint must carry (checkpoint.REQUIRED_METADATA)."""
+    return {
+        "algo": "dqn",
+        "config": {"steps": steps},
+        "env_id": env_id,
+        "env_kwargs": {},
+        "seed": seed,
+        "n_actions": 4,
+        "latent_dim": 2,
+        "inputs": {"representation": {"path": "r.pt", "sha256": "0", "method": "mdp-h"}},
+        "progress": {
+            "env_step": steps,
+            "episodes": episode_lines,
+            "episode_lines": episode_lines,
+            "eval_lines": 0,
+            "complete": True,
+        },
+        "rng": {},
+    }
 
 
 def make_run(folder, env_id, lengths_per_seed, steps=1000):
     for seed, lengths in enumerate(lengths_per_seed):
         seed_dir = folder / f"seed-{seed}"
         seed_dir.mkdir(parents=True)
-        meta = {"env_id": env_id, "config": {"steps": steps}, "seed": seed}
-        (seed_dir / "checkpoint.pt.json").write_text(json.dumps(meta))
+        meta = policy_metadata(env_id, steps, seed, len(lengths))
+        save_checkpoint(seed_dir / "checkpoint.pt", "policy", {"w": torch.zeros(1)}, meta, False)
         step, lines = 0, []
         for i, length in enumerate(lengths):
             step += length
@@ -84,4 +108,4 @@ def test_cli_curves_default_is_the_newest_env(tmp_path, monkeypatch):
     )
     assert mixed.exit_code != 0 and "different envs" in mixed.output
     empty = CliRunner().invoke(app, ["plot", "curves", str(tmp_path)])
-    assert empty.exit_code != 0 and "no seed-" in empty.output
+    assert empty.exit_code != 0 and "no seed with a readable checkpoint" in empty.output

@@ -152,7 +152,7 @@ def test_cli_default_output_path(tiny_maze_store, tmp_path, monkeypatch):
         (["--epochs", "0"], "epochs must be positive"),
         (["--set", "hinge=oops"], "expects float"),
         (["--set", "colour=1"], "unknown setting"),
-        (["--set", "w_reward=NaN"], "non-finite"),
+        (["--set", "w_reward=NaN"], "finite number"),
         (["--device", "tpu"], "--device"),
     ],
 )

@@ -9,6 +9,7 @@ kwargs, seed, size and ``n_envs`` give identical arrays.
 from __future__ import annotations
 
 import datetime as dt
+import shutil
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -19,9 +20,16 @@ import zarr
 from zarr.codecs import ZstdCodec
 
 from sarl_cli.atomic import atomic_output, check_writable
-from sarl_cli.data.schema import SCHEMA_NAME, SCHEMA_VERSION, ContentHasher, field_layout
+from sarl_cli.data.schema import (
+    DATASET_STORE,
+    SCHEMA_NAME,
+    SCHEMA_VERSION,
+    ContentHasher,
+    field_layout,
+)
 from sarl_cli.envs.registry import ResolvedEnv
 from sarl_cli.errors import UsageError
+from sarl_cli.validation import format_bytes, integer
 
 CHUNK_ROWS = 1024
 DEFAULT_N_ENVS = 32
@@ -34,12 +42,47 @@ class CollectConfig:
     n_samples: int
     seed: int = 0
     n_envs: int = DEFAULT_N_ENVS
+    #: Largest estimated store size to write; None: the free space on the output's disk.
+    max_bytes: int | None = None
 
     def validate(self) -> None:
-        if self.n_samples <= 0:
-            raise UsageError(f"--samples must be positive, got {self.n_samples}")
-        if self.n_envs <= 0:
-            raise UsageError(f"--n-envs must be positive, got {self.n_envs}")
+        integer("--samples", self.n_samples, minimum=1)
+        integer("--seed", self.seed, minimum=0)
+        integer("--n-envs", self.n_envs, minimum=1)
+        if self.max_bytes is not None:
+            integer("--max-bytes", self.max_bytes, minimum=1)
+
+
+def estimate_store_bytes(layout: dict[str, tuple[str, tuple]], n_rows: int) -> int:
+    """The uncompressed size of ``n_rows`` rows: an upper bound of the store on disk (zstd
+    only shrinks it) and what the later stages hold in RAM when they load it."""
+    row = sum(np.dtype(dtype).itemsize * int(np.prod(shape)) for dtype, shape in layout.values())
+    return row * n_rows
+
+
+def _existing_ancestor(path: Path) -> Path:
+    path = Path(path).absolute()
+    while not path.exists():
+        path = path.parent
+    return path
+
+
+def check_size(out: Path, estimate: int, max_bytes: int | None) -> None:
+    """Refuse, before any work, a store larger than ``max_bytes`` or than the free disk."""
+    if max_bytes is not None:
+        if estimate > max_bytes:
+            raise UsageError(
+                f"the store would take up to {format_bytes(estimate)} (uncompressed), more "
+                f"than --max-bytes {format_bytes(max_bytes)}; lower --samples or raise it"
+            )
+        return
+    free = shutil.disk_usage(_existing_ancestor(out.parent)).free
+    if estimate > free:
+        raise UsageError(
+            f"the store would take up to {format_bytes(estimate)} (uncompressed), more than "
+            f"the {format_bytes(free)} free beside {out}; lower --samples, or pass --max-bytes "
+            "if you know it compresses to fit"
+        )
 
 
 class _ChunkedWriter:
@@ -109,11 +152,10 @@ class _ChunkedWriter:
             self.hasher.update(name, rows)
             self.arrays[name][start : start + fill] = rows
 
-    def close(self) -> str:
-        """Wait for every chunk to land; returns the content fingerprint."""
+    def close(self) -> None:
+        """Wait for every chunk to land (re-raising a failed write)."""
         for future in self._pending:
             future.result()
-        return self.hasher.hexdigest()
 
     def __enter__(self) -> _ChunkedWriter:
         return self
@@ -137,18 +179,19 @@ def collect(
     Returns the store's attributes. ``on_progress`` is called with the number of new rows.
     """
     config.validate()
-    check_writable(out, force)
+    check_writable(out, force, DATASET_STORE)
     from sarl_cli import __version__
 
     rng = np.random.default_rng(config.seed)
     batch = env.make_batched(config.n_envs, rng)
     state_dim = batch.state().shape[1]
     layout = field_layout(batch.obs_shape, state_dim)
-    with atomic_output(out, force) as tmp:
+    check_size(out, estimate_store_bytes(layout, config.n_samples), config.max_bytes)
+    with atomic_output(out, force, DATASET_STORE) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         with _ChunkedWriter(group, layout, config.n_samples) as writer:
             n_episodes = _run_random_policy(batch, env.max_episode_steps, rng, writer, on_progress)
-            fingerprint = writer.close()
+            writer.close()
         attrs = {
             "schema": SCHEMA_NAME,
             "schema_version": SCHEMA_VERSION,
@@ -165,9 +208,9 @@ def collect(
             "state_dim": state_dim,
             "sarl_version": __version__,
             "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-            "fingerprint": fingerprint,
             "complete": True,
         }
+        attrs["fingerprint"] = writer.hasher.hexdigest(attrs)
         group.attrs.update(attrs)
     return attrs
 

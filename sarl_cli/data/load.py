@@ -18,6 +18,7 @@ from sarl_cli.data.schema import (
     SCHEMA_NAME,
     SCHEMA_VERSION,
     ContentHasher,
+    attribute_problem,
     field_layout,
 )
 from sarl_cli.errors import DatasetError
@@ -71,7 +72,21 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
     missing = [key for key in REQUIRED_ATTRS if key not in attrs]
     if missing:
         raise DatasetError(f"{path} lacks required attributes: {', '.join(missing)}")
+    problem = attribute_problem(attrs)
+    if problem:
+        raise DatasetError(f"{path} is corrupt: {problem}")
     return attrs
+
+
+def _read_array(group: zarr.Group, path: Path, name: str) -> np.ndarray | None:
+    """One array into RAM, None when absent; damaged array metadata is a one-line error."""
+    try:
+        if name not in group:
+            return None
+        return np.asarray(group[name][:])
+    except Exception as exc:  # zarr raises JSON, value and key errors for damaged metadata
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DatasetError(f"{path} is corrupt: cannot read array {name!r} ({reason})") from None
 
 
 def load_dataset(path: str | Path, verify: bool = True) -> Dataset:
@@ -84,12 +99,9 @@ def load_dataset(path: str | Path, verify: bool = True) -> Dataset:
     arrays: dict[str, np.ndarray] = {}
     hasher = ContentHasher(layout)
     for name, (dtype, shape) in layout.items():
-        if name not in group:
+        array = _read_array(group, path, name)
+        if array is None:
             raise DatasetError(f"{path} is corrupt: array {name!r} is missing")
-        try:
-            array = np.asarray(group[name][:])
-        except Exception as exc:
-            raise DatasetError(f"{path} is corrupt: cannot read {name!r}: {exc}") from None
         if array.shape != (n, *shape) or array.dtype != np.dtype(dtype):
             raise DatasetError(
                 f"{path} is corrupt: {name!r} is {array.dtype}{list(array.shape)}, "
@@ -97,6 +109,14 @@ def load_dataset(path: str | Path, verify: bool = True) -> Dataset:
             )
         hasher.update(name, array)
         arrays[name] = array
-    if verify and hasher.hexdigest() != meta["fingerprint"]:
-        raise DatasetError(f"{path} is corrupt: its contents do not match its fingerprint")
+    if verify and hasher.hexdigest(meta) != meta["fingerprint"]:
+        raise DatasetError(
+            f"{path} is corrupt: its arrays or attributes do not match its fingerprint"
+        )
+    actions = arrays["action"]
+    if actions.min() < 0 or actions.max() >= meta["n_actions"]:
+        raise DatasetError(
+            f"{path} is corrupt: actions span {actions.min()}..{actions.max()}, "
+            f"outside the {meta['n_actions']} actions it records"
+        )
     return Dataset(path, meta, arrays)

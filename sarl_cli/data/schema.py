@@ -1,8 +1,10 @@
-"""The dataset schema (``sarl.dataset``, version 1), documented in ``datasets/README.md``.
+"""The dataset schema (``sarl.dataset``, version 2), documented in ``datasets/README.md``.
 
 A store is a zarr v3 group with one array per field below (first axis: transition) and the
-group attributes in :data:`REQUIRED_ATTRS`. Bump :data:`SCHEMA_VERSION` on any change readers
-must know about.
+group attributes in :data:`REQUIRED_ATTRS`. The fingerprint covers the arrays and the
+attributes in :data:`FINGERPRINTED_ATTRS`, the ones later stages rely on, so an edited
+``n_actions`` fails verification like an edited array. Bump :data:`SCHEMA_VERSION` on any
+change readers must know about (v2: attributes under the fingerprint).
 """
 
 from __future__ import annotations
@@ -10,11 +12,15 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from sarl_cli.atomic import ArtifactKind
+
 SCHEMA_NAME = "sarl.dataset"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 REQUIRED_ATTRS = (
     "schema",
@@ -30,7 +36,74 @@ REQUIRED_ATTRS = (
     "sarl_version",
     "created",
     "fingerprint",
+    "max_episode_steps",
+    "n_envs",
+    "n_episodes",
+    "policy",
 )
+
+#: Attributes the fingerprint covers besides the arrays: what later stages read the store by.
+FINGERPRINTED_ATTRS = (
+    "env_id",
+    "env_kwargs",
+    "max_episode_steps",
+    "seed",
+    "n_envs",
+    "policy",
+    "n_transitions",
+    "n_episodes",
+    "n_actions",
+    "obs_shape",
+    "state_dim",
+)
+
+
+def _is_int(value: Any, minimum: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= minimum
+
+
+#: attribute -> (check, what it must be); applied before any attribute is used.
+ATTR_CHECKS = {
+    "env_id": (lambda v: isinstance(v, str) and bool(v), "a non-empty string"),
+    "env_kwargs": (lambda v: isinstance(v, dict), "an object"),
+    "max_episode_steps": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "seed": (lambda v: _is_int(v, 0), "an integer >= 0"),
+    "n_envs": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "policy": (lambda v: isinstance(v, str), "a string"),
+    "n_transitions": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "n_episodes": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "n_actions": (lambda v: _is_int(v, 2), "an integer >= 2"),
+    "obs_shape": (
+        lambda v: isinstance(v, list) and len(v) == 3 and all(_is_int(d, 1) for d in v),
+        "a list of three positive integers (H, W, C)",
+    ),
+    "state_dim": (lambda v: _is_int(v, 0), "an integer >= 0"),
+    "fingerprint": (lambda v: isinstance(v, str) and v.startswith("sha256:"), "a sha256: digest"),
+}
+
+
+def attribute_problem(attrs: Mapping[str, Any]) -> str | None:
+    """The first attribute of :data:`ATTR_CHECKS` that is out of its domain, described."""
+    for name, (ok, expected) in ATTR_CHECKS.items():
+        if not ok(attrs[name]):
+            return f"attribute {name!r} is {attrs[name]!r}, expected {expected}"
+    return None
+
+
+def is_dataset_store(path: Path) -> bool:
+    """True for a zarr group whose attributes carry the ``sarl.dataset`` schema marker."""
+    try:
+        meta = json.loads((Path(path) / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return False
+    if not isinstance(meta, dict) or meta.get("node_type") != "group":
+        return False
+    attrs = meta.get("attributes")
+    return isinstance(attrs, dict) and attrs.get("schema") == SCHEMA_NAME
+
+
+#: What ``sarl collect --force`` may replace.
+DATASET_STORE = ArtifactKind("a sarl dataset store", True, is_dataset_store)
 
 
 def field_layout(obs_shape: tuple[int, ...], state_dim: int) -> dict[str, tuple[str, tuple]]:
@@ -64,9 +137,11 @@ class ContentHasher:
         self._hashes[name].update(np.ascontiguousarray(rows).data)
         self._rows[name] += len(rows)
 
-    def hexdigest(self) -> str:
-        summary = {
+    def hexdigest(self, attrs: Mapping[str, Any]) -> str:
+        """The fingerprint of the arrays fed so far and of ``attrs``' fingerprinted entries."""
+        summary: dict[str, Any] = {
             name: [dtype, list(shape), self._rows[name], self._hashes[name].hexdigest()]
             for name, (dtype, shape) in self._layout.items()
         }
+        summary["attributes"] = {name: attrs[name] for name in FINGERPRINTED_ATTRS}
         return "sha256:" + hashlib.sha256(json.dumps(summary, sort_keys=True).encode()).hexdigest()

@@ -23,7 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sarl_cli.envs.maze_render import FRAME_SIZE, MazeRenderer
 from sarl_cli.errors import UsageError
+from sarl_cli.validation import finite_float, integer
 
 #: (d_row, d_col) for each action: N, E, S, W, then the diagonals NE, SE, SW, NW.
 MOVES = np.array([[-1, 0], [0, 1], [1, 0], [0, -1], [-1, 1], [1, 1], [1, -1], [-1, -1]])
@@ -31,6 +33,9 @@ ACTION_NAMES = ("N", "E", "S", "W", "NE", "SE", "SW", "NW")
 #: Distractor moves: stay, N, E, S, W.
 DISTRACTOR_MOVES = np.array([[0, 0], [-1, 0], [0, 1], [1, 0], [0, -1]])
 MAX_DISTRACTORS = 3
+#: Largest N for which every cell of an N×N maze renders as a distinct frame: cells of at
+#: least 2 px. Measured: sizes 26-29 draw some cells identically (tests/test_maze_dynamics.py).
+MAX_SIZE = FRAME_SIZE // 2
 
 
 @dataclass(frozen=True)
@@ -112,32 +117,34 @@ class MazeConfig:
         """
         walls, layout_goal = _parse_layout(layout) if layout is not None else (None, None)
         if walls is None:
-            if size is None:
-                size = 6
-            if not isinstance(size, int) or size < 2:
-                raise UsageError(f"maze size must be an integer >= 2, got {size!r}")
+            size = integer("maze size", 6 if size is None else size, minimum=2)
             walls = np.zeros((size, size), dtype=bool)
         elif size is not None and size != walls.shape[0]:
             raise UsageError(
                 f"size={size} contradicts the {walls.shape[0]}x{walls.shape[0]} layout"
             )
         n = walls.shape[0]
+        if n > MAX_SIZE:
+            raise UsageError(
+                f"maze size {n} exceeds {MAX_SIZE}: a {FRAME_SIZE}x{FRAME_SIZE} frame cannot "
+                "draw more cells as distinct images"
+            )
         if goal is None:
             goal = layout_goal if layout_goal is not None else (n - 1, n - 1)
         elif layout_goal is not None and tuple(goal) != layout_goal:
             raise UsageError(f"goal={list(goal)} contradicts the layout's G at {list(layout_goal)}")
         goal = _validate_cell(goal, walls)
-        if n_actions not in (4, 8):
+        if isinstance(n_actions, bool) or n_actions not in (4, 8):
             raise UsageError(f"n_actions must be 4 or 8, got {n_actions!r}")
-        if not isinstance(n_distractors, int) or not 0 <= n_distractors <= MAX_DISTRACTORS:
+        n_actions = int(n_actions)
+        if integer("n_distractors", n_distractors, minimum=0) > MAX_DISTRACTORS:
             raise UsageError(f"n_distractors must be 0..{MAX_DISTRACTORS}, got {n_distractors!r}")
         if target_color not in ("green", "yellow"):
             raise UsageError(f"target_color must be 'green' or 'yellow', got {target_color!r}")
         if (~walls).sum() < 2:
             raise UsageError("a maze needs at least two free cells (a start and the goal)")
-        return cls(
-            walls, goal, n_actions, n_distractors, float(r_reached), float(eta), target_color
-        )
+        r_reached, eta = finite_float("r_reached", r_reached), finite_float("eta", eta)
+        return cls(walls, goal, n_actions, n_distractors, r_reached, eta, target_color)
 
 
 def _parse_layout(layout: str | Sequence[str]) -> tuple[np.ndarray, tuple[int, int] | None]:
@@ -156,9 +163,10 @@ def _parse_layout(layout: str | Sequence[str]) -> tuple[np.ndarray, tuple[int, i
 
 def _validate_cell(cell: Sequence[int], walls: np.ndarray) -> tuple[int, int]:
     try:
-        row, col = (int(v) for v in cell)
-    except (TypeError, ValueError):
-        raise UsageError(f"goal must be a (row, col) pair, got {cell!r}") from None
+        row, col = cell
+        row, col = integer("goal row", row), integer("goal col", col)
+    except (TypeError, ValueError, UsageError):
+        raise UsageError(f"goal must be a (row, col) pair of integers, got {cell!r}") from None
     n = walls.shape[0]
     if not (0 <= row < n and 0 <= col < n) or walls[row, col]:
         raise UsageError(f"goal {[row, col]} is outside the maze or on a wall")
@@ -178,8 +186,6 @@ class BatchedMaze:
     """
 
     def __init__(self, config: MazeConfig, n_envs: int, rng: np.random.Generator) -> None:
-        from sarl_cli.envs.maze_render import MazeRenderer
-
         self.config = config
         self.n_envs = n_envs
         self.rng = rng

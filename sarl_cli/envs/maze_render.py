@@ -9,9 +9,12 @@ agent, target and walls.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from sarl_cli.envs.maze import MazeConfig
+if TYPE_CHECKING:  # the maze module imports this one; only the annotation needs the config
+    from sarl_cli.envs.maze import MazeConfig
 
 FRAME_SIZE = 50
 FLOOR = (0, 0, 0)

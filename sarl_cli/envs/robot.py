@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sarl_cli.errors import UsageError
+from sarl_cli.validation import finite_float
 
 ROOM_HALF = 2.5  # the room is 5 m x 5 m, centred on the origin
 WALL_HEIGHT = 0.5
@@ -115,31 +116,40 @@ class RobotConfig:
             r_crashed: reward on touching a wall or obstacle.
             eta: scale of the distance penalty.
         """
-        if n_actions not in ACTION_SETS:
+        if isinstance(n_actions, bool) or n_actions not in ACTION_SETS:
             raise UsageError(f"n_actions must be 3 or 8, got {n_actions!r}")
         target = _point(target, "target")
         if max(abs(v) for v in target) > ROOM_HALF - TARGET_RADIUS:
             raise UsageError(f"target {list(target)} is outside the {2 * ROOM_HALF:g} m room")
         boxes = tuple(_box(b) for b in obstacles)
-        if not d_min > 0:
+        if not finite_float("d_min", d_min) > 0:
             raise UsageError(f"d_min must be positive, got {d_min!r}")
-        return cls(
-            n_actions, target, boxes, float(d_min), float(r_reached), float(r_crashed), float(eta)
+        rewards = (
+            finite_float(name, value)
+            for name, value in (("r_reached", r_reached), ("r_crashed", r_crashed), ("eta", eta))
         )
+        return cls(int(n_actions), target, boxes, float(d_min), *rewards)
+
+
+def _numbers(value: Sequence[float], count: int) -> tuple[float, ...]:
+    """``count`` finite numbers, or a UsageError (the caller names what they describe)."""
+    if isinstance(value, str | bytes) or len(value) != count:
+        raise ValueError(value)
+    return tuple(finite_float("coordinate", v) for v in value)
 
 
 def _point(value: Sequence[float], name: str) -> tuple[float, float]:
     try:
-        x, y = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise UsageError(f"{name} must be an (x, y) pair, got {value!r}") from None
+        x, y = _numbers(value, 2)
+    except (TypeError, ValueError, UsageError):
+        raise UsageError(f"{name} must be an (x, y) pair of numbers, got {value!r}") from None
     return x, y
 
 
 def _box(value: Sequence[float]) -> tuple[float, float, float, float]:
     try:
-        x, y, hx, hy = (float(v) for v in value)
-    except (TypeError, ValueError):
+        x, y, hx, hy = _numbers(value, 4)
+    except (TypeError, ValueError, UsageError):
         raise UsageError(f"an obstacle is (x, y, half_x, half_y), got {value!r}") from None
     if hx <= 0 or hy <= 0:
         raise UsageError(f"obstacle half sizes must be positive, got {value!r}")

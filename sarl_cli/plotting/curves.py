@@ -4,19 +4,26 @@ For mazes the curve is the average number of steps per training episode, for oth
 success ratio, binned over env steps. Two panels: the paper's statistic (mean ± one standard
 deviation of the best 3 of N seeds) and the honest one (the mean of all seeds with a 95%
 bootstrap interval over seeds).
+
+Each seed's env and step budget come from its checkpoint (not the editable JSON sidecar), and
+only the episode lines the checkpoint covers are drawn. A seed without a readable checkpoint
+(killed before its first one) is left out with a note, never a traceback.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 
+from sarl_cli.checkpoint import load_checkpoint
 from sarl_cli.envs.registry import is_grid_maze
 from sarl_cli.errors import SarlError
+from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, seed_folders
 
 N_BINS = 40
 BEST_OF = 3
@@ -32,17 +39,30 @@ class RunGroup:
     curves: np.ndarray  # (seeds, bins)
     lower_is_better: bool
     ylabel: str
+    notes: list[str] = field(default_factory=list)  # seeds left out, and why
 
 
-def _read_jsonl(path: Path) -> list[dict]:
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+def read_episodes(seed: Path, count: int) -> list[dict]:
+    """The first ``count`` records of a seed's episode log (those its checkpoint covers)."""
+    path = seed / EPISODES
+    lines = path.read_text().splitlines()[:count] if path.exists() else []
+    if len(lines) < count:
+        raise SarlError(f"{path} has {len(lines)} records, its checkpoint expects {count}")
+    records = []
+    for number, line in enumerate(lines, 1):
+        try:
+            records.append(json.loads(line))
+        except ValueError:
+            raise SarlError(f"{path} line {number} is not JSON") from None
+    return records
 
 
-def seed_folders(folder: Path) -> list[Path]:
-    seeds = sorted(p for p in Path(folder).glob("seed-*") if (p / "episodes.jsonl").exists())
-    if not seeds:
-        raise SarlError(f"{folder} holds no seed-*/episodes.jsonl (run `sarl fit-policy` first)")
-    return seeds
+def seed_metadata(seed: Path) -> tuple[dict[str, Any] | None, str | None]:
+    """A seed's checkpoint metadata, or None and the reason it cannot be read."""
+    try:
+        return load_checkpoint(seed / CHECKPOINT, "policy")[0], None
+    except SarlError as exc:
+        return None, str(exc)
 
 
 def binned(end_steps: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -59,22 +79,38 @@ def binned(end_steps: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.n
 
 
 def load_group(folder: Path) -> RunGroup:
-    seeds = seed_folders(folder)
-    meta = json.loads((seeds[0] / "checkpoint.pt.json").read_text())
-    grid = is_grid_maze(meta["env_id"])
-    total = int(meta["config"]["steps"])
-    edges = np.linspace(0, total, N_BINS + 1)
+    """Every seed of a run folder with a readable checkpoint, binned on the run's step grid."""
+    metas, notes = {}, []
+    for seed in seed_folders(folder):
+        meta, problem = seed_metadata(seed)
+        if meta is None:
+            notes.append(f"{seed.name} left out: {problem}")
+        else:
+            metas[seed] = meta
+    if not metas:
+        raise SarlError(
+            f"{folder} holds no seed with a readable checkpoint (run `sarl fit-policy` first)"
+        )
+    first = next(iter(metas.values()))
+    if len({(m["env_id"], m["config"]["steps"]) for m in metas.values()}) > 1:
+        raise SarlError(f"{folder} mixes seeds of different envs or step budgets")
+    grid = is_grid_maze(first["env_id"])
+    edges = np.linspace(0, int(first["config"]["steps"]), N_BINS + 1)
     curves = []
-    for seed in seeds:
-        episodes = _read_jsonl(seed / "episodes.jsonl")
+    for seed, meta in metas.items():
+        episodes = read_episodes(seed, meta["progress"]["episode_lines"])
         if not episodes:
-            raise SarlError(f"{seed} has no finished episode yet")
+            notes.append(f"{seed.name} left out: no finished episode yet")
+            continue
         end = np.array([e["env_step"] for e in episodes])
         value = np.array([e["length"] if grid else float(e["success"]) for e in episodes])
         curves.append(binned(end, value, edges))
+    if not curves:
+        raise SarlError(f"{folder} has no seed with a finished episode yet")
     ylabel = "steps per episode" if grid else "success ratio"
     centres = (edges[:-1] + edges[1:]) / 2
-    return RunGroup(Path(folder).name, meta["env_id"], centres, np.array(curves), grid, ylabel)
+    name = Path(folder).name
+    return RunGroup(name, first["env_id"], centres, np.array(curves), grid, ylabel, notes)
 
 
 def best_of(group: RunGroup, k: int = BEST_OF) -> np.ndarray:
@@ -122,17 +158,18 @@ def curves_figure(groups: list[RunGroup]):
 
 
 def newest_env_groups(root: Path) -> list[Path]:
-    """The run folders of the env whose runs changed last."""
+    """The run folders of the env whose runs changed last (seeds with readable checkpoints)."""
     folders = [p for p in Path(root).iterdir() if p.is_dir()] if Path(root).exists() else []
-    folders = [p for p in folders if list(p.glob("seed-*/episodes.jsonl"))]
-    if not folders:
+    envs: dict[Path, str] = {}
+    changed: dict[Path, float] = {}
+    for folder in folders:
+        for seed in seed_folders(folder):
+            meta, _ = seed_metadata(seed)
+            if meta is not None:
+                envs[folder] = meta["env_id"]
+                mtime = (seed / CHECKPOINT).stat().st_mtime
+                changed[folder] = max(changed.get(folder, 0.0), mtime)
+    if not envs:
         raise SarlError(f"no policy runs in {root} (run `sarl fit-policy` first)")
-
-    def env_of(p: Path) -> str:
-        return json.loads(next(p.glob("seed-*/checkpoint.pt.json")).read_text())["env_id"]
-
-    def changed(p: Path) -> float:
-        return max(f.stat().st_mtime for f in p.glob("seed-*/episodes.jsonl"))
-
-    newest_env = env_of(max(folders, key=changed))
-    return sorted(p for p in folders if env_of(p) == newest_env)
+    newest_env = envs[max(changed, key=changed.__getitem__)]
+    return sorted(p for p in envs if envs[p] == newest_env)

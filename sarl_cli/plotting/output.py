@@ -1,8 +1,13 @@
-"""Saving figures: PNG and PDF side by side, written atomically, with a JSON note of inputs."""
+"""Saving figures: PNG and PDF side by side, written atomically, with a JSON note of inputs.
+
+Each file carries a sarl marker (the PNG's ``Software`` text, the PDF's ``Creator``, the note's
+``format``), which is what lets ``--force`` tell a sarl figure from a file of the same name.
+"""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -11,18 +16,63 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from sarl_cli.atomic import atomic_output, check_writable  # noqa: E402
+from sarl_cli.atomic import ArtifactKind, atomic_output, check_writable  # noqa: E402
+
+NOTE_FORMAT = "sarl.figure"
+#: suffix -> (the file's magic bytes, the marker sarl writes into it)
+_MARKERS = {".png": (b"\x89PNG", b"Software\x00sarl "), ".pdf": (b"%PDF", b"(sarl ")}
 
 
-def save_figure(fig, stem: Path, inputs: dict[str, Any], force: bool) -> list[Path]:
-    """Write ``stem.png``, ``stem.pdf`` and ``stem.json`` (what the figure was drawn from)."""
+def _is_sarl_image(path: Path) -> bool:
+    magic, marker = _MARKERS[path.suffix]
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return False
+    return data.startswith(magic) and marker in data
+
+
+def _is_sarl_note(path: Path) -> bool:
+    try:
+        note = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(note, dict) and note.get("format") == NOTE_FORMAT
+
+
+FIGURE_IMAGE = ArtifactKind("a sarl figure", False, _is_sarl_image)
+FIGURE_NOTE = ArtifactKind("a sarl figure's JSON note", False, _is_sarl_note)
+
+
+def save_figure(
+    fig, stem: Path, inputs: dict[str, Any], force: bool, input_paths: Iterable[Path] = ()
+) -> list[Path]:
+    """Write ``stem.png``, ``stem.pdf`` and ``stem.json`` (what the figure was drawn from).
+
+    ``input_paths`` are the artifacts the figure was drawn from, which it must never replace.
+    """
+    from sarl_cli import __version__
+
+    input_paths = list(input_paths)
     paths = [stem.with_name(stem.name + suffix) for suffix in (".png", ".pdf", ".json")]
-    for path in paths:
-        check_writable(path, force)
+    kinds = [FIGURE_IMAGE, FIGURE_IMAGE, FIGURE_NOTE]
+    for path, kind in zip(paths, kinds, strict=True):
+        check_writable(path, force, kind, input_paths)
+    marks = {
+        ".png": {"Software": f"sarl {__version__}"},
+        ".pdf": {"Creator": f"sarl {__version__}"},
+    }
     for path in paths[:2]:
-        with atomic_output(path, force) as tmp:
-            fig.savefig(tmp, format=path.suffix[1:], bbox_inches="tight", dpi=150)
-    with atomic_output(paths[2], force) as tmp:
-        tmp.write_text(json.dumps(inputs, indent=2, sort_keys=True) + "\n")
+        with atomic_output(path, force, FIGURE_IMAGE) as tmp:
+            fig.savefig(
+                tmp,
+                format=path.suffix[1:],
+                bbox_inches="tight",
+                dpi=150,
+                metadata=marks[path.suffix],
+            )
+    note = {"format": NOTE_FORMAT, "sarl_version": __version__, **inputs}
+    with atomic_output(paths[2], force, FIGURE_NOTE) as tmp:
+        tmp.write_text(json.dumps(note, indent=2, sort_keys=True) + "\n")
     plt.close(fig)
     return paths

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from sarl_cli.errors import UsageError
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
+from sarl_cli.validation import integer, non_negative
 
 ALGOS = ("td3", "dqn")
 
@@ -46,6 +47,11 @@ class PolicyConfig(Settings):
     def validate(self) -> PolicyConfig:
         if self.algo not in ALGOS:
             raise UsageError(f"unknown algo {self.algo!r}; known: {', '.join(ALGOS)}")
+        self.check_finite()
+        integer("seed", self.seed, minimum=0)
+        integer("start_steps", self.start_steps, minimum=0)
+        for name in ("exploration_noise", "target_noise", "noise_clip"):
+            non_negative(name, getattr(self, name))
         positive = (
             "steps",
             "batch_size",
@@ -57,8 +63,7 @@ class PolicyConfig(Settings):
             "checkpoint_every",
         )
         for name in positive:
-            if getattr(self, name) <= 0:
-                raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
+            integer(name, getattr(self, name), minimum=1)
         if not self.lr > 0 or not 0 < self.gamma <= 1 or not 0 < self.tau <= 1:
             raise UsageError("lr must be positive, gamma and tau in (0, 1]")
         if self.preact_penalty < 0:

@@ -20,19 +20,16 @@ import numpy as np
 import torch
 
 import sarl_cli  # noqa: F401  (registers the envs in worker processes)
-from sarl_cli.atomic import write_bytes_atomic
+from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
 from sarl_cli.checkpoint import load_checkpoint, save_checkpoint
-from sarl_cli.errors import SarlError
+from sarl_cli.errors import SarlError, WriteError
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.dqn import DQN
 from sarl_cli.policy.latent_env import LatentCache, LatentObservation
 from sarl_cli.policy.replay import ReplayBuffer
+from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS
 from sarl_cli.policy.td3 import TD3
 from sarl_cli.representation import Representation, load_representation
-
-CHECKPOINT = "checkpoint.pt"
-EPISODES = "episodes.jsonl"
-EVALS = "evals.jsonl"
 
 
 @dataclass(frozen=True)
@@ -104,8 +101,11 @@ class _Logs:
 
     def flush(self) -> None:
         for name, records in self.pending.items():
-            with open(self.folder / name, "a") as fh:
-                fh.writelines(json.dumps(r) + "\n" for r in records)
+            try:
+                with open(self.folder / name, "a") as fh:
+                    fh.writelines(json.dumps(r) + "\n" for r in records)
+            except OSError as exc:  # lines past the checkpoint's count are dropped on resume
+                raise WriteError(f"cannot write {self.folder / name}: {exc.strerror}") from None
             self.written[name] += len(records)
             records.clear()
 
@@ -118,7 +118,7 @@ class _Logs:
             if len(lines) < count:
                 raise SarlError(f"{path} has {len(lines)} records, the checkpoint expects {count}")
             if len(lines) > count:
-                write_bytes_atomic(path, "".join(lines[:count]).encode(), force=True)
+                write_bytes_atomic(path, "".join(lines[:count]).encode(), True, OWN_FILE)
             self.written[name] = count
 
 
@@ -180,6 +180,15 @@ def _run_seed(job: SeedJob, on_progress: Callable[[int], None] | None) -> dict[s
     ep_return, ep_length = 0.0, 0
 
     def save(complete: bool) -> dict[str, Any]:
+        try:
+            return _save(complete)
+        except WriteError as exc:
+            raise WriteError(
+                f"{exc}; seed {cfg.seed}'s last checkpoint, if any, is intact: `--resume` "
+                "continues from it once the disk has room"
+            ) from None
+
+    def _save(complete: bool) -> dict[str, Any]:
         logs.flush()
         state = {f"agent.{k}": v for k, v in agent.state_dict().items()}
         state.update({f"replay.{k}": v for k, v in replay.state_dict().items()})

@@ -1,31 +1,38 @@
 """Stage 3 end to end: a representation and an env in, one run folder of seeds out.
 
-Layout: ``runs/policy/<env>-<algo>-<repr method>/seed-<k>/`` with ``checkpoint.pt`` (+ JSON
-sidecar), ``episodes.jsonl`` and ``evals.jsonl``. Seeds run in this process, in local worker
-processes (``workers``), or as Ray tasks on a cluster (``backend="ray"``); every backend fills
-the same layout.
+The run folder's layout is :mod:`sarl_cli.policy.run_folder`'s. Seeds run in this process, in
+local worker processes (``workers``), or as Ray tasks on a cluster (``backend="ray"``); every
+backend fills the same layout. ``--force`` moves an existing seed folder aside and deletes it
+only once its replacement has completed (:func:`replacing`).
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import socket
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from sarl_cli.atomic import ensure_writable_folder, write_bytes_atomic
+from sarl_cli import atomic
+from sarl_cli.atomic import OWN_FILE, check_not_input, ensure_writable_folder, write_bytes_atomic
 from sarl_cli.checkpoint import CheckpointError, load_checkpoint, newest_checkpoint
 from sarl_cli.envs.registry import short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
 from sarl_cli.policy.api import file_sha256
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.loop import CHECKPOINT, SeedJob, run_seed
+from sarl_cli.policy.loop import SeedJob, run_seed
+from sarl_cli.policy.run_folder import (
+    CHECKPOINT,
+    SEED_FOLDER,
+    check_run_folder,
+    seed_folder,
+)
 
 #: The representation each algorithm takes by default (the paper's pairing).
 DEFAULT_METHOD = {"td3": "sarl", "dqn": "mdp-h"}
@@ -106,13 +113,21 @@ def plan_jobs(
     resume: bool,
     force: bool,
     device: str,
-) -> tuple[list[SeedJob], list[int]]:
-    """The seeds still to run (with resume flags) and the ones already complete."""
+) -> tuple[list[SeedJob], list[int], list[Path]]:
+    """The seeds still to run (with resume flags), the ones already complete, and the seed
+    folders ``force`` replaces (hand them to :func:`replacing` around the run).
+
+    Everything is checked before anything moves: the run folder is sarl's (or new) and
+    writable, it does not hold the representation, and every folder ``force`` would replace is
+    a seed folder.
+    """
+    check_not_input(out, [repr_path])
+    check_run_folder(out)
     ensure_writable_folder(out)  # before any seed starts, not inside a worker
     sha = file_sha256(repr_path)
-    jobs, done = [], []
+    jobs, done, to_replace = [], [], []
     for seed in seeds:
-        folder = out / f"seed-{seed}"
+        folder = seed_folder(out, seed)
         state = seed_state(folder)
         if state != "new" and not (resume or force):
             raise OutputExistsError(f"{folder} already exists; pass --resume or --force")
@@ -124,7 +139,8 @@ def plan_jobs(
             done.append(seed)
             continue
         if force and not resume and folder.exists():
-            shutil.rmtree(folder)
+            atomic.check_replaceable(folder, SEED_FOLDER)
+            to_replace.append(folder)
         job = SeedJob(
             replace(config, seed=seed),
             env_id,
@@ -136,7 +152,34 @@ def plan_jobs(
             device=device,
         )
         jobs.append(job)
-    return jobs, done
+    return jobs, done, to_replace
+
+
+@contextmanager
+def replacing(folders: list[Path]) -> Iterator[None]:
+    """Move ``folders`` aside for the run, and delete them once it succeeds; if it fails or is
+    interrupted, put back each one whose replacement did not complete."""
+    set_aside: dict[Path, Path] = {}
+    try:
+        for folder in folders:
+            set_aside[folder] = atomic.move_aside(folder)
+        yield
+    except BaseException:
+        for folder, aside in set_aside.items():
+            if _completed(folder):
+                atomic.discard(aside)
+            else:
+                atomic.restore(aside, folder)
+        raise
+    for aside in set_aside.values():
+        atomic.discard(aside)
+
+
+def _completed(folder: Path) -> bool:
+    try:
+        return seed_state(folder) == "complete"
+    except SarlError:
+        return False
 
 
 def _worker_init() -> None:
@@ -210,7 +253,7 @@ def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
         for name, data in files.items():
             target = folder / name
             if not target.exists() or target.read_bytes() != data:
-                write_bytes_atomic(target, data, force=True)
+                write_bytes_atomic(target, data, True, OWN_FILE)
         meta, _ = load_checkpoint(folder / CHECKPOINT, "policy")
         on_step(meta["config"]["steps"])
         on_seed(meta)
