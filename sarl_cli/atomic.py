@@ -208,10 +208,15 @@ def atomic_output(
         raise
 
 
+def write_durably(path: Path, data: bytes) -> None:
+    """Write ``data`` to a new file and sync it to disk (before it is renamed into place)."""
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
 def write_bytes_atomic(target: Path, data: bytes, force: bool, kind: ArtifactKind) -> None:
-    """Write ``data`` to ``target`` atomically and durably (checkpoints, sidecars, logs)."""
+    """Write ``data`` to ``target`` atomically and durably (sidecars, logs, copied files)."""
     with atomic_output(target, force, kind) as tmp:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+        write_durably(tmp, data)

@@ -20,7 +20,7 @@ from typing import Any
 
 import torch
 
-from sarl_cli.atomic import ArtifactKind, check_writable, write_bytes_atomic
+from sarl_cli.atomic import ArtifactKind, atomic_output, check_writable, write_durably
 from sarl_cli.errors import SarlError
 
 FORMAT_NAME = "sarl.checkpoint"
@@ -127,7 +127,6 @@ def save_checkpoint(
         raise ValueError(f"unknown checkpoint kind {kind!r}")
     path = Path(path)
     inputs = list(inputs)
-    check_checkpoint_writable(path, kind, force, inputs)
     meta = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
@@ -141,9 +140,12 @@ def save_checkpoint(
     buffer = io.BytesIO()
     tensors = {name: t.detach().cpu().contiguous() for name, t in state_dict.items()}
     torch.save({"metadata": meta, "state_dict": tensors}, buffer)
-    # The tensors first, then the sidecar that describes them (plots read the sidecar).
-    write_bytes_atomic(path, buffer.getvalue(), force, checkpoint_kind(kind))
-    write_bytes_atomic(sidecar_path(path), json_text.encode() + b"\n", True, SIDECAR)
+    # Both files are written in full before either is renamed into place, so a failed write
+    # (a full disk) publishes neither; the tensors are published first, then their sidecar.
+    with atomic_output(sidecar_path(path), force, SIDECAR, inputs) as json_tmp:
+        with atomic_output(path, force, checkpoint_kind(kind), inputs) as tmp:
+            write_durably(tmp, buffer.getvalue())
+            write_durably(json_tmp, json_text.encode() + b"\n")
     return meta
 
 

@@ -312,8 +312,8 @@ def fit_policy(
         env or rep.metadata["env_id"], parse_key_values(env_kwarg, "--env-kwarg")
     )
     env_kwargs = resolved.kwargs if env else {**rep.metadata["env_kwargs"], **resolved.kwargs}
+    stage.check_env_builds(resolved.env_id, env_kwargs)  # bad values first, named as such
     stage.check_env_matches(rep.metadata, resolved.env_id, env_kwargs)
-    stage.check_env_builds(resolved.env_id, env_kwargs)  # before --force deletes anything
     folder = out if out is not None else stage.run_folder(resolved.env_id, algo, rep.method)
     device_name = str(resolve_device(device))
     jobs, done, replaced = stage.plan_jobs(

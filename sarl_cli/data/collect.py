@@ -179,7 +179,6 @@ def collect(
     Returns the store's attributes. ``on_progress`` is called with the number of new rows.
     """
     config.validate()
-    check_writable(out, force, DATASET_STORE)
     from sarl_cli import __version__
 
     rng = np.random.default_rng(config.seed)
@@ -187,6 +186,7 @@ def collect(
     state_dim = batch.state().shape[1]
     layout = field_layout(batch.obs_shape, state_dim)
     check_size(out, estimate_store_bytes(layout, config.n_samples), config.max_bytes)
+    check_writable(out, force, DATASET_STORE)
     with atomic_output(out, force, DATASET_STORE) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         with _ChunkedWriter(group, layout, config.n_samples) as writer:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -55,24 +56,28 @@ def save_figure(
 
     input_paths = list(input_paths)
     paths = [stem.with_name(stem.name + suffix) for suffix in (".png", ".pdf", ".json")]
-    kinds = [FIGURE_IMAGE, FIGURE_IMAGE, FIGURE_NOTE]
-    for path, kind in zip(paths, kinds, strict=True):
+    outputs = list(zip(paths, [FIGURE_IMAGE, FIGURE_IMAGE, FIGURE_NOTE], strict=True))
+    for path, kind in outputs:
         check_writable(path, force, kind, input_paths)
     marks = {
         ".png": {"Software": f"sarl {__version__}"},
         ".pdf": {"Creator": f"sarl {__version__}"},
     }
-    for path in paths[:2]:
-        with atomic_output(path, force, FIGURE_IMAGE) as tmp:
-            fig.savefig(
-                tmp,
-                format=path.suffix[1:],
-                bbox_inches="tight",
-                dpi=150,
-                metadata=marks[path.suffix],
-            )
     note = {"format": NOTE_FORMAT, "sarl_version": __version__, **inputs}
-    with atomic_output(paths[2], force, FIGURE_NOTE) as tmp:
-        tmp.write_text(json.dumps(note, indent=2, sort_keys=True) + "\n")
-    plt.close(fig)
+    # All three are written in full before any is renamed into place: a failed write
+    # publishes none, so a figure never sits beside another run's note.
+    try:
+        with ExitStack() as stack:
+            tmps = [stack.enter_context(atomic_output(path, force, kind)) for path, kind in outputs]
+            for path, tmp in zip(paths[:2], tmps[:2], strict=True):
+                fig.savefig(
+                    tmp,
+                    format=path.suffix[1:],
+                    bbox_inches="tight",
+                    dpi=150,
+                    metadata=marks[path.suffix],
+                )
+            tmps[2].write_text(json.dumps(note, indent=2, sort_keys=True) + "\n")
+    finally:
+        plt.close(fig)  # also when saving failed: pyplot keeps figures until closed
     return paths
