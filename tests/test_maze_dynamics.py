@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sarl_cli.envs.maze import ACTION_NAMES, BatchedMaze, MazeConfig
-from sarl_cli.envs.maze_render import AGENT, DISTRACTOR_COLORS
+from sarl_cli.envs.maze import ACTION_NAMES, MAX_SIZE, BatchedMaze, MazeConfig
+from sarl_cli.envs.maze_render import AGENT, DISTRACTOR_COLORS, MazeRenderer
 from sarl_cli.errors import UsageError
 
 N, E, S, W = (ACTION_NAMES.index(a) for a in ("N", "E", "S", "W"))
@@ -138,6 +138,26 @@ def test_every_cell_is_visible(size):
     assert len({f.tobytes() for f in frames}) == len(free)
 
 
+def _distinct_agent_frames(size: int) -> tuple[int, int]:
+    """(free cells, distinct frames) when the agent visits every cell of an open room."""
+    config = MazeConfig(np.zeros((size, size), dtype=bool), (size - 1, size - 1))
+    cells = config.free_cells
+    frames = MazeRenderer(config).render(cells, np.zeros((len(cells), 0, 2), dtype=np.int64))
+    return len(cells), len({f.tobytes() for f in frames})
+
+
+def test_max_size_is_the_largest_with_a_distinct_frame_per_cell():
+    for size in range(2, MAX_SIZE + 1):
+        cells, distinct = _distinct_agent_frames(size)
+        assert distinct == cells, f"size {size}: {cells - distinct} cells drawn alike"
+    cells, distinct = _distinct_agent_frames(MAX_SIZE + 1)
+    assert distinct < cells
+    with pytest.raises(UsageError, match=f"exceeds {MAX_SIZE}"):
+        MazeConfig.from_kwargs(size=MAX_SIZE + 1)
+    with pytest.raises(UsageError, match=f"exceeds {MAX_SIZE}"):
+        MazeConfig.from_kwargs(layout=["." * (MAX_SIZE + 1)] * (MAX_SIZE + 1))
+
+
 def test_observation_is_a_function_of_the_state():
     maze = make(64, seed=2, size=5, n_distractors=2)
     maze.reset()
@@ -161,6 +181,15 @@ def test_observation_is_a_function_of_the_state():
         {"layout": ["#G", "##"]},
         {"layout": ["..", "#."], "goal": (1, 0)},
         {"target_color": "red"},
+        {"size": 2.5},
+        {"size": True},
+        {"n_actions": 4.0},
+        {"goal": (1.7, 2.2)},
+        {"goal": (True, 1)},
+        {"eta": float("nan")},
+        {"eta": "abc"},
+        {"r_reached": float("inf")},
+        {"n_distractors": 1.0},
     ],
 )
 def test_bad_maze_arguments_raise_usage_errors(kwargs):

@@ -134,9 +134,8 @@ class MazeConfig:
         elif layout_goal is not None and tuple(goal) != layout_goal:
             raise UsageError(f"goal={list(goal)} contradicts the layout's G at {list(layout_goal)}")
         goal = _validate_cell(goal, walls)
-        if isinstance(n_actions, bool) or n_actions not in (4, 8):
+        if type(n_actions) is not int or n_actions not in (4, 8):
             raise UsageError(f"n_actions must be 4 or 8, got {n_actions!r}")
-        n_actions = int(n_actions)
         if integer("n_distractors", n_distractors, minimum=0) > MAX_DISTRACTORS:
             raise UsageError(f"n_distractors must be 0..{MAX_DISTRACTORS}, got {n_distractors!r}")
         if target_color not in ("green", "yellow"):

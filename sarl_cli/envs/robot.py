@@ -116,7 +116,7 @@ class RobotConfig:
             r_crashed: reward on touching a wall or obstacle.
             eta: scale of the distance penalty.
         """
-        if isinstance(n_actions, bool) or n_actions not in ACTION_SETS:
+        if type(n_actions) is not int or n_actions not in ACTION_SETS:
             raise UsageError(f"n_actions must be 3 or 8, got {n_actions!r}")
         target = _point(target, "target")
         if max(abs(v) for v in target) > ROOM_HALF - TARGET_RADIUS:
@@ -128,7 +128,7 @@ class RobotConfig:
             finite_float(name, value)
             for name, value in (("r_reached", r_reached), ("r_crashed", r_crashed), ("eta", eta))
         )
-        return cls(int(n_actions), target, boxes, float(d_min), *rewards)
+        return cls(n_actions, target, boxes, float(d_min), *rewards)
 
 
 def _numbers(value: Sequence[float], count: int) -> tuple[float, ...]:
