@@ -14,6 +14,7 @@ line, and the temporaries are removed.
 
 from __future__ import annotations
 
+import json
 import os
 import secrets
 import shutil
@@ -42,6 +43,15 @@ class ArtifactKind:
 
 #: Files sarl rewrites inside folders it has already recognised as its own (policy logs).
 OWN_FILE = ArtifactKind("a file", False, Path.is_file)
+
+
+def json_marked(path: Path, key: str, value: str) -> bool:
+    """True for a JSON object file whose ``key`` is ``value`` (a schema marker)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and data.get(key) == value
 
 
 def describe_os_error(exc: OSError) -> str:

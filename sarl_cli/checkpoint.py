@@ -20,7 +20,13 @@ from typing import Any
 
 import torch
 
-from sarl_cli.atomic import ArtifactKind, atomic_output, check_writable, write_durably
+from sarl_cli.atomic import (
+    ArtifactKind,
+    atomic_output,
+    check_writable,
+    json_marked,
+    write_durably,
+)
 from sarl_cli.errors import SarlError
 
 FORMAT_NAME = "sarl.checkpoint"
@@ -83,14 +89,6 @@ def _reads_as_checkpoint(path: Path, kind: str) -> bool:
     return isinstance(meta, dict) and meta.get("format") == FORMAT_NAME and meta.get("kind") == kind
 
 
-def _reads_as_sidecar(path: Path) -> bool:
-    try:
-        meta = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(meta, dict) and meta.get("format") == FORMAT_NAME
-
-
 def checkpoint_kind(kind: str) -> ArtifactKind:
     """The artifact ``--force`` may replace where a ``kind`` checkpoint goes."""
     return ArtifactKind(
@@ -98,7 +96,9 @@ def checkpoint_kind(kind: str) -> ArtifactKind:
     )
 
 
-SIDECAR = ArtifactKind("a sarl checkpoint's JSON sidecar", False, _reads_as_sidecar)
+SIDECAR = ArtifactKind(
+    "a sarl checkpoint's JSON sidecar", False, lambda path: json_marked(path, "format", FORMAT_NAME)
+)
 
 
 def check_checkpoint_writable(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from sarl_cli.envs.maze import MAX_SIZE
 from sarl_cli.envs.registry import ENV_ENTRIES, PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,3 +33,24 @@ def test_readme_env_table_matches_the_registry():
     assert set(rows) == {entry.env_id for entry in ENV_ENTRIES}
     for entry in ENV_ENTRIES:
         assert int(rows[entry.env_id][2]) == entry.max_episode_steps
+
+
+def _section(text: str, title: str) -> str:
+    return text.split(f"## {title}\n", 1)[1].split("\n## ", 1)[0]
+
+
+def test_every_guarantee_names_a_test_that_exists():
+    guarantees = _section((ROOT / "README.md").read_text(), "Guarantees")
+    named = re.findall(r"`(test_\w+\.py)?(?:::(test_\w+))?`", guarantees)
+    assert len(named) >= 10
+    current = None
+    for module, test in named:
+        current = module or current
+        source = (ROOT / "tests" / current).read_text()
+        if test:
+            assert re.search(rf"^def {test}\(", source, re.M), f"{current}::{test} is gone"
+
+
+def test_readme_quotes_the_maze_size_limit():
+    assert f"sizes up to {MAX_SIZE}" in (ROOT / "README.md").read_text()
+    assert f"larger than {MAX_SIZE}×{MAX_SIZE}" in (ROOT / "README.md").read_text()

@@ -115,40 +115,20 @@ class WriteFaults:
 # --- a workspace of small artifacts, built once and copied per test -------------------------
 
 
+#: The arguments of a small policy run on the workspace's representation (+ --repr, --out).
+POLICY = "fit-policy --algo dqn --steps 300 --set eval_every=100 --set start_steps=50"
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("faults")
     steps = [
-        ["collect", *MAZE, "--samples", "300", "--out", root / "d.zarr"],
-        [
-            "fit-repr",
-            "--method",
-            "mdp-h",
-            "--data",
-            root / "d.zarr",
-            "--epochs",
-            "1",
-            "--out",
-            root / "r.pt",
-        ],
-        [
-            "fit-policy",
-            "--algo",
-            "dqn",
-            "--repr",
-            root / "r.pt",
-            "--steps",
-            "300",
-            "--set",
-            "eval_every=100",
-            "--set",
-            "start_steps=50",
-            "--out",
-            root / "pol",
-        ],
+        f"collect {' '.join(MAZE)} --samples 300 --out {root}/d.zarr",
+        f"fit-repr --method mdp-h --data {root}/d.zarr --epochs 1 --out {root}/r.pt",
+        f"{POLICY} --repr {root}/r.pt --out {root}/pol",
     ]
     for args in steps:
-        result = invoke(args)
+        result = invoke(args.split())
         assert result.exit_code == 0, result.output
     return root
 
@@ -163,60 +143,31 @@ def ws(built, tmp_path):
 
 INPUTS = ("d.zarr", "r.pt", "r.pt.json", "pol")
 
-#: command -> (arguments with {ws}, the output it writes, arguments that change that output)
+#: command -> (arguments, with {ws} for the workspace; the output it writes; arguments that
+#: change that output, None where no option does)
 COMMANDS = {
     "collect": (
-        ["collect", *MAZE, "--samples", "300", "--out", "{ws}/new.zarr"],
+        f"collect {' '.join(MAZE)} --samples 300 --out {{ws}}/new.zarr",
         "new.zarr",
         ["--seed", "1"],
     ),
     "fit-repr": (
-        [
-            "fit-repr",
-            "--method",
-            "mdp-h",
-            "--data",
-            "{ws}/d.zarr",
-            "--epochs",
-            "1",
-            "--out",
-            "{ws}/new.pt",
-        ],
+        "fit-repr --method mdp-h --data {ws}/d.zarr --epochs 1 --out {ws}/new.pt",
         "new.pt",
         ["--seed", "1"],
     ),
     "fit-policy": (
-        [
-            "fit-policy",
-            "--algo",
-            "dqn",
-            "--repr",
-            "{ws}/r.pt",
-            "--steps",
-            "300",
-            "--set",
-            "eval_every=100",
-            "--set",
-            "checkpoint_every=100",
-            "--set",
-            "start_steps=50",
-            "--out",
-            "{ws}/runs",
-        ],
+        f"{POLICY} --set checkpoint_every=100 --repr {{ws}}/r.pt --out {{ws}}/runs",
         "runs",
         ["--set", "lr=0.001"],
     ),
-    "plot-pca": (
-        ["plot", "pca", "{ws}/r.pt", "--out", "{ws}/figs"],
-        "figs",
-        ["--max-points", "100"],
-    ),
-    "plot-curves": (["plot", "curves", "{ws}/pol", "--out", "{ws}/figs"], "figs", None),
+    "plot-pca": ("plot pca {ws}/r.pt --out {ws}/figs", "figs", ["--max-points", "100"]),
+    "plot-curves": ("plot curves {ws}/pol --out {ws}/figs", "figs", None),
 }
 
 
 def command_args(name: str, ws: Path, extra: list[str] = ()) -> list[str]:
-    return [a.replace("{ws}", str(ws)) for a in COMMANDS[name][0]] + list(extra)
+    return COMMANDS[name][0].format(ws=ws).split() + list(extra)
 
 
 def snapshot(ws: Path) -> dict[str, str]:
@@ -326,24 +277,7 @@ def _refuse_nowhere(mkdir):
 
 def test_a_forced_policy_run_that_fails_restores_the_old_seeds(ws, monkeypatch):
     before = digest(ws / "pol")
-    args = [
-        "fit-policy",
-        "--algo",
-        "dqn",
-        "--repr",
-        ws / "r.pt",
-        "--steps",
-        "300",
-        "--set",
-        "eval_every=100",
-        "--set",
-        "start_steps=50",
-        "--out",
-        ws / "pol",
-        "--force",
-        "--set",
-        "lr=0.001",
-    ]
+    args = f"{POLICY} --repr {ws}/r.pt --out {ws}/pol --force --set lr=0.001".split()
     with monkeypatch.context() as patch:
         WriteFaults(errno.ENOSPC, matches=lambda p: p.endswith("episodes.jsonl")).install(patch)
         result = invoke(args)
@@ -472,23 +406,11 @@ def test_killed_collect_never_leaves_a_store_that_reads_as_complete(ws):
 
 
 def test_killed_fit_repr_leaves_no_or_a_complete_checkpoint(ws):
-    args = [
-        "fit-repr",
-        "--method",
-        "mdp-h",
-        "--data",
-        ws / "d.zarr",
-        "--epochs",
-        "3",
-        "--out",
-        ws / "k.pt",
-    ]
+    args = f"fit-repr --method mdp-h --data {ws}/d.zarr --epochs 2 --out {ws}/k.pt".split()
     inputs = snapshot(ws)
-
-    run_cli(args)
-    work = work_seconds([*args, "--force"], lambda: True)  # no marker: the whole run
-    for delay in kill_delays(work, seed=1, count=2):
-        kill_during([*args, "--force", "--seed", "1"], lambda: True, delay)
+    work = work_seconds(args, lambda: True)  # no marker before the save: the whole run
+    for k, delay in enumerate(kill_delays(work, seed=1, count=2)):
+        kill_during([*args, "--force", "--seed", str(k + 1)], lambda: True, delay)
         load_representation(ws / "k.pt")  # the old or the new one, never a partial one
     assert snapshot(ws) == inputs
 

@@ -17,7 +17,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from sarl_cli.atomic import ArtifactKind, atomic_output, check_writable  # noqa: E402
+from sarl_cli.atomic import (  # noqa: E402
+    ArtifactKind,
+    atomic_output,
+    check_writable,
+    json_marked,
+)
 
 NOTE_FORMAT = "sarl.figure"
 #: suffix -> (the file's magic bytes, the marker sarl writes into it)
@@ -33,16 +38,10 @@ def _is_sarl_image(path: Path) -> bool:
     return data.startswith(magic) and marker in data
 
 
-def _is_sarl_note(path: Path) -> bool:
-    try:
-        note = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(note, dict) and note.get("format") == NOTE_FORMAT
-
-
 FIGURE_IMAGE = ArtifactKind("a sarl figure", False, _is_sarl_image)
-FIGURE_NOTE = ArtifactKind("a sarl figure's JSON note", False, _is_sarl_note)
+FIGURE_NOTE = ArtifactKind(
+    "a sarl figure's JSON note", False, lambda path: json_marked(path, "format", NOTE_FORMAT)
+)
 
 
 def save_figure(
