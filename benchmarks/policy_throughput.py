@@ -25,15 +25,16 @@ import numpy as np
 import torch
 
 import sarl_cli
+from sarl_cli.checkpoint import file_sha256
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.agents import NumpyMLP
-from sarl_cli.policy.api import file_sha256
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.latent_env import LatentCache, LatentObservation
 from sarl_cli.policy.loop import SeedJob, evaluate, run_seed
-from sarl_cli.repr_stage import fit_representation
+from sarl_cli.policy.run_folder import CHECKPOINT
+from sarl_cli.repr.stage import fit_representation
 
 
 class DecodedActions(gym.ActionWrapper):
@@ -201,7 +202,7 @@ def main() -> None:
                 model, seconds = sb3_run(algo, rep, cfg, args.seed)
                 rates["sb3"].append(args.steps / seconds)
             # The last repeat's policies, evaluated with one protocol from the same starts.
-            ours = sarl_cli.load_policy(folder / "checkpoint.pt").agent
+            ours = sarl_cli.load_policy(folder / CHECKPOINT).agent
             results = {
                 "sarl": evaluate(ours, eval_env, cfg, args.steps),
                 "sb3": evaluate(SB3Agent(model, rep, algo), eval_env, cfg, args.steps),

@@ -31,7 +31,8 @@ from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
-from sarl_cli.repr_train import TrainingData, build_model, make_batch
+from sarl_cli.repr.batching import TrainingData, make_batch
+from sarl_cli.repr.train import build_model
 from sarl_cli.torch_utils import autocast
 
 

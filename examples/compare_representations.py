@@ -18,7 +18,7 @@ from sarl_cli.checkpoint import load_checkpoint
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import METHODS, ReprConfig
-from sarl_cli.repr_stage import fit_representation
+from sarl_cli.repr.stage import fit_representation
 from sarl_cli.torch_utils import resolve_device
 
 COLUMNS = (

@@ -33,13 +33,14 @@ from pathlib import Path
 
 import typer
 
+from sarl_cli.checkpoint import file_sha256, sidecar_path
 from sarl_cli.cli import app
 from sarl_cli.data import read_metadata
 from sarl_cli.envs import resolve_env
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import METHODS, ReprConfig
-from sarl_cli.policy.api import file_sha256
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
@@ -133,7 +134,7 @@ def policy_state(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) 
     on other settings or another representation; else ``resume``."""
     finished = 0
     for seed in range(seeds):
-        sidecar = folder / f"seed-{seed}" / "checkpoint.pt.json"
+        sidecar = sidecar_path(seed_folder(folder, seed) / CHECKPOINT)
         if not sidecar.exists():
             continue
         meta = json.loads(sidecar.read_text())

@@ -21,6 +21,7 @@ from reproduce import POLICY_ENVS, REPR_ENVS, SCALES, Reproduction
 from sarl_cli import __version__
 from sarl_cli.methods import METHODS
 from sarl_cli.plotting.curves import best_of, load_group
+from sarl_cli.policy.run_folder import EVALS, seed_folders
 from sarl_cli.torch_utils import resolve_device
 
 BOOTSTRAP = 4000
@@ -36,8 +37,8 @@ def _curve_stats(folder: Path) -> tuple[np.ndarray, float, bool]:
 
 def _final_evals(folder: Path) -> list[dict]:
     finals = []
-    for seed in sorted(folder.glob("seed-*")):
-        lines = (seed / "evals.jsonl").read_text().splitlines()
+    for seed in seed_folders(folder):
+        lines = (seed / EVALS).read_text().splitlines()
         if lines:
             finals.append(json.loads(lines[-1]))
     return finals

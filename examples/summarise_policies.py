@@ -16,12 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+from sarl_cli.policy.run_folder import EVALS, seed_folders
+
 
 def seed_evals(folder: Path) -> list[list[dict]]:
     return [
-        [json.loads(line) for line in (seed / "evals.jsonl").read_text().splitlines()]
-        for seed in sorted(folder.glob("seed-*"))
-        if (seed / "evals.jsonl").exists()
+        [json.loads(line) for line in (seed / EVALS).read_text().splitlines()]
+        for seed in seed_folders(folder)
+        if (seed / EVALS).exists()
     ]
 
 

@@ -16,7 +16,7 @@ from sarl_cli import envs  # noqa: E402,F401  (registers the environments)
 def __getattr__(name: str):
     """Lazy public API, so ``import sarl_cli`` (env registration) does not import torch."""
     if name == "load_representation":
-        from sarl_cli.representation import load_representation
+        from sarl_cli.repr.api import load_representation
 
         return load_representation
     if name == "load_policy":

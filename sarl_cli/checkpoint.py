@@ -10,6 +10,7 @@ replaces only a file that is itself a sarl checkpoint of the same kind.
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 import io
 import json
 import pickle
@@ -76,6 +77,26 @@ class CheckpointError(SarlError):
 
 def sidecar_path(path: Path) -> Path:
     return path.with_suffix(path.suffix + ".json")
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes: how a policy names the representation it was trained on."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def with_prefix(prefix: str, state: dict[str, Any]) -> dict[str, Any]:
+    """``{"w": t}`` -> ``{"prefix.w": t}``: several parts' states in one flat checkpoint map."""
+    return {f"{prefix}.{key}": value for key, value in state.items()}
+
+
+def under_prefix(prefix: str, state: dict[str, Any]) -> dict[str, Any]:
+    """The inverse of :func:`with_prefix`: the entries under ``prefix.``, without it."""
+    start = f"{prefix}."
+    return {key[len(start) :]: value for key, value in state.items() if key.startswith(start)}
 
 
 def _reads_as_checkpoint(path: Path, kind: str) -> bool:

@@ -14,11 +14,11 @@ from typing import Annotated, Any
 
 import typer
 
-from sarl_cli.console import console, err_console, progress_bar
+from sarl_cli.console import console, err_console, progress_callbacks
 from sarl_cli.errors import SarlError, UsageError
-from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, POLICY_DIR, REPR_DIR
+from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.repr_config import ReprConfig
+from sarl_cli.repr.config import ReprConfig
 from sarl_cli.settings import setting_help
 
 app = typer.Typer(
@@ -130,9 +130,8 @@ def collect(
     limit = parse_bytes("--max-bytes", max_bytes) if max_bytes is not None else None
     config = CollectConfig(n_samples=samples, seed=seed, n_envs=n_envs, max_bytes=limit)
     config.validate()
-    with progress_bar() as bar:
-        task = bar.add_task(f"collect {resolved.env_id}", total=samples)
-        attrs = run_collect(resolved, config, out, force, lambda k: bar.advance(task, k))
+    with progress_callbacks() as (on_start, on_progress):
+        attrs = run_collect(resolved, config, out, force, on_progress, on_start)
     console.print(
         f"wrote {attrs['n_transitions']} transitions ({attrs['n_episodes']} episodes) "
         f"of {attrs['env_id']} to {out}",
@@ -198,7 +197,7 @@ def fit_repr(
     import torch
 
     from sarl_cli.methods import get_method
-    from sarl_cli.repr_stage import fit_representation
+    from sarl_cli.repr.stage import fit_representation
     from sarl_cli.torch_utils import resolve_device
 
     get_method(method)
@@ -286,11 +285,7 @@ def fit_policy(
     ] = None,
 ) -> None:
     """Learn TD3 (latent actions) or DQN policies on a frozen representation, over seeds."""
-    from sarl_cli.checkpoint import load_checkpoint
-    from sarl_cli.envs import resolve_env
     from sarl_cli.policy import stage
-    from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
-    from sarl_cli.representation import load_representation
     from sarl_cli.torch_utils import resolve_device
     from sarl_cli.validation import integer
 
@@ -300,43 +295,27 @@ def fit_policy(
         raise UsageError("give --seeds K or --seed S, not both")
     if seed is not None:
         integer("--seed", seed, minimum=0)
-    if (seeds is not None and seeds <= 0) or workers <= 0:
-        raise UsageError("--seeds and --workers must be positive")
-    if backend not in ("local", "ray"):
-        raise UsageError(f"--backend must be local or ray, got {backend!r}")
     seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
-    algo = config.algo  # --set algo=... included
-    repr_path = repr_ if repr_ is not None else stage.default_representation(algo, env)
-    rep = load_representation(repr_path)
-    resolved = resolve_env(
-        env or rep.metadata["env_id"], parse_key_values(env_kwarg, "--env-kwarg")
-    )
-    env_kwargs = resolved.kwargs if env else {**rep.metadata["env_kwargs"], **resolved.kwargs}
-    stage.check_env_builds(resolved.env_id, env_kwargs)  # bad values first, named as such
-    stage.check_env_matches(rep.metadata, resolved.env_id, env_kwargs)
-    folder = out if out is not None else stage.run_folder(resolved.env_id, algo, rep.method)
-    device_name = str(resolve_device(device))
-    jobs, done, replaced = stage.plan_jobs(
-        config,
-        seed_list,
-        resolved.env_id,
-        env_kwargs,
-        Path(repr_path),
-        folder,
-        resume,
-        force,
-        device_name,
-    )
-    metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
-    with progress_bar() as bar, stage.replacing(replaced):
-        task = bar.add_task(f"{algo} on {resolved.env_id}", total=len(jobs) * config.steps)
-        advance = lambda k: bar.advance(task, k)  # noqa: E731
-        if backend == "ray":
-            stage.run_ray(jobs, address, advance, metas.append)
-        else:
-            stage.run_local(jobs, workers, advance, metas.append)
-    _print_rows(stage.summarise(metas), f"{algo} on {resolved.env_id}: last greedy evaluation")
-    console.print(f"wrote {folder}", highlight=False)
+    with progress_callbacks() as (on_start, on_progress):
+        run = stage.fit_policies(
+            config,
+            seed_list,
+            repr_,
+            env,
+            parse_key_values(env_kwarg, "--env-kwarg"),
+            out,
+            workers=workers,
+            backend=backend,
+            address=address,
+            device=str(resolve_device(device)),
+            resume=resume,
+            force=force,
+            on_start=on_start,
+            on_progress=on_progress,
+        )
+    title = f"{config.algo} on {run.env_id}: last greedy evaluation"
+    _print_rows(stage.summarise(run.metas), title)
+    console.print(f"wrote {run.folder}", highlight=False)
 
 
 def _print_rows(rows: list[dict], title: str) -> None:
@@ -376,43 +355,10 @@ NameOption = Annotated[
 ]
 
 
-def _latent_figure(
-    kind: str,
-    checkpoints: list[Path],
-    data: Path | None,
-    components: int | None,
-    max_points: int,
-    out: Path,
-    force: bool,
-    stem: str | None,
-) -> None:
-    """Draw one panel per checkpoint; ``stem`` None names it compare-<kind>-<env>-<methods>."""
-    from sarl_cli.envs.registry import is_grid_maze, short_name
-    from sarl_cli.plotting.latent import dataset_of, figure_for
-    from sarl_cli.plotting.output import save_figure
-    from sarl_cli.representation import load_representation
+def _latent_figure(kind: str, checkpoints: list[Path], *options) -> None:
+    from sarl_cli.plotting.latent import latent_figure_files
 
-    if max_points <= 0:
-        raise UsageError(f"--max-points must be positive, got {max_points}")
-    reps = [load_representation(path) for path in checkpoints]
-    if stem is None:
-        env = short_name(reps[0].metadata["env_id"])
-        stem = f"compare-{kind}-{env}-" + "-".join(dict.fromkeys(rep.method for rep in reps))
-    datasets = [dataset_of(rep, data) for rep in reps]
-    if components is None:
-        components = 2 if is_grid_maze(reps[0].metadata["env_id"]) else 3
-    if components not in (2, 3):
-        raise UsageError(f"--components must be 2 or 3, got {components}")
-    fig = figure_for(reps, datasets, kind, components, max_points)
-    inputs = {
-        "figure": kind,
-        "checkpoints": [str(p.resolve()) for p in checkpoints],
-        "datasets": [{"path": str(d.path), "fingerprint": d.meta["fingerprint"]} for d in datasets],
-        "components": components,
-        "max_points": max_points,
-    }
-    sources = [*checkpoints, *(d.path for d in datasets)]
-    paths = save_figure(fig, out / stem, inputs, force, sources)
+    paths = latent_figure_files(kind, checkpoints, *options)
     console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
 
 
@@ -481,31 +427,24 @@ def plot_curves(
             "newest env's run folders."
         ),
     ] = None,
+    metric: Annotated[
+        str,
+        typer.Option(
+            help="episode: steps per training episode (mazes) or success ratio (the paper's); "
+            "else a field of the greedy evaluations: success_rate, mean_length, mean_return, "
+            "or an update metric (critic_loss, actor_loss, q_loss, q_mean)."
+        ),
+    ] = "episode",
     out: OutOption = FIGURE_DIR,
     force: ForceOption = False,
     name: NameOption = None,
 ) -> None:
-    """Learning curves: steps per episode (mazes) or success ratio, best 3 seeds and all seeds."""
-    from sarl_cli.plotting.curves import curves_figure, load_group, newest_env_groups
-    from sarl_cli.plotting.output import save_figure
+    """Learning curves: best 3 seeds (the paper's statistic) and all seeds with a 95% CI."""
+    from sarl_cli.plotting.curves import curves_figure_files
 
-    folders = runs or newest_env_groups(POLICY_DIR)
-    groups = [load_group(folder) for folder in folders]
-    envs = {g.env_id for g in groups}
-    if len(envs) > 1:
-        raise UsageError(f"run folders of different envs: {', '.join(sorted(envs))}")
-    from sarl_cli.envs.registry import short_name
-
-    inputs = {
-        "figure": "curves",
-        "y": groups[0].ylabel,
-        "runs": [str(Path(f).resolve()) for f in folders],
-    }
-    for group in groups:
-        for note in group.notes:
-            err_console.print(f"note: {group.name}/{note}", highlight=False, soft_wrap=True)
-    stem = out / (name or f"curves-{short_name(groups[0].env_id)}")
-    paths = save_figure(curves_figure(groups), stem, inputs, force, folders)
+    paths, notes = curves_figure_files(runs or None, metric, out, force, name)
+    for note in notes:
+        err_console.print(f"note: {note}", highlight=False, soft_wrap=True)
     console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
 
 

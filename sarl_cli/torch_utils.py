@@ -1,4 +1,4 @@
-"""Small torch helpers shared by the training stages: device choice, seeding, autocast."""
+"""Small torch helpers shared by the training stages: device choice, seeding, autocast, MLPs."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import random
 
 import numpy as np
 import torch
+from torch import nn
 
 from sarl_cli.errors import UsageError
 
@@ -37,3 +38,13 @@ def autocast(device: torch.device, enabled: bool):
     if not enabled:
         return contextlib.nullcontext()
     return torch.autocast(device.type, dtype=torch.bfloat16)
+
+
+def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (64, 32)) -> nn.Sequential:
+    """ReLU MLP with a linear output layer (representation heads and policy networks alike)."""
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        in_dim = width
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)

@@ -31,7 +31,7 @@ def tiny_policy_setup(tmp_path_factory):
     import torch
 
     from sarl_cli.methods import ReprConfig
-    from sarl_cli.repr_stage import fit_representation
+    from sarl_cli.repr.stage import fit_representation
 
     folder = tmp_path_factory.mktemp("policy-setup")
     env = resolve_env("sarl/Maze-v0", {"size": 3})

@@ -8,7 +8,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import sarl_cli  # noqa: F401
-from sarl_cli.envs.registry import ENV_ENTRIES, PRESETS
+from sarl_cli.envs import resolve_env
+from sarl_cli.envs.batched import BatchedEnv
+from sarl_cli.envs.registry import BATCHED_FACTORIES, ENV_ENTRIES, PRESETS
 
 SARL_IDS = sorted(env_id for env_id in gym.registry if env_id.startswith("sarl/"))
 
@@ -74,3 +76,20 @@ def test_distractor_preset_takes_distractors_and_stays_deterministic():
     assert states.shape[1] == 2 + 2 * 3
     again = _rollout("sarl/Maze5Distractors-v0", seed=1, n_distractors=3)
     np.testing.assert_array_equal(frames, again[0])
+
+
+@pytest.mark.parametrize("env_id", SARL_IDS)
+def test_every_batched_core_satisfies_the_batched_env_protocol(env_id):
+    resolved = resolve_env(env_id)
+    assert resolved.entry_point in BATCHED_FACTORIES
+    batch = resolved.make_batched(3, np.random.default_rng(0))
+    assert isinstance(batch, BatchedEnv)
+    batch.reset()
+    frames, states = batch.observe(), batch.state()
+    assert frames.shape == (3, *batch.obs_shape) and frames.dtype == np.uint8
+    assert states.ndim == 2 and len(states) == 3 and states.dtype == np.float32
+    reward, terminated = batch.step(np.arange(3) % batch.n_actions)
+    assert reward.shape == terminated.shape == batch.reached.shape == (3,)
+    assert reward.dtype == np.float32 and terminated.dtype == bool
+    batch.reset(np.array([True, False, True]))
+    assert batch.observe().shape == frames.shape

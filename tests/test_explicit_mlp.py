@@ -6,13 +6,12 @@ import copy
 
 import pytest
 import torch
-import torch.nn.functional as F
 
-from sarl_cli.methods.nets import mlp
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.dqn import DQN
 from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
 from sarl_cli.policy.td3 import TD3
+from sarl_cli.torch_utils import mlp
 
 CPU = torch.device("cpu")
 
@@ -89,71 +88,26 @@ def random_batch(latent_dim: int, action, size: int = 64) -> dict[str, torch.Ten
     }
 
 
-def autograd_td3_update(agent: TD3, batch: dict[str, torch.Tensor]) -> None:
-    """The textbook TD3 update (Fujimoto et al.), with autograd and torch's Adam.step()."""
-    cfg = agent.config
-    s, a, r, s2 = batch["latent"], batch["action"], batch["reward"], batch["next_latent"]
-    with torch.no_grad():
-        noise = (torch.randn_like(a) * cfg.target_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
-        a2 = (agent.actor_target(s2) + noise).clamp(-1.0, 1.0)
-        q_next = agent.critic_target(s2, a2).min(dim=0).values
-        target = r + cfg.gamma * (1.0 - batch["terminal"]) * q_next
-    q1, q2 = agent.critic(s, a)
-    agent.critic_opt.zero_grad()
-    (F.mse_loss(q1, target) + F.mse_loss(q2, target)).backward()
-    agent.critic_opt.step()
-    agent.updates += 1
-    if agent.updates % cfg.policy_delay == 0:
-        pre_tanh = agent.actor[0](s)
-        loss = -agent.critic(s, torch.tanh(pre_tanh))[0].mean()
-        loss = loss + cfg.preact_penalty * pre_tanh.square().mean()
-        agent.actor_opt.zero_grad()
-        agent.critic_opt.zero_grad()
-        loss.backward()
-        agent.actor_opt.step()
-        soft_update(agent.critic_target, agent.critic, cfg.tau)
-        soft_update(agent.actor_target, agent.actor, cfg.tau)
-
-
-@torch.no_grad()
-def soft_update(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:
-    for p_target, p in zip(target.parameters(), source.parameters(), strict=True):
-        p_target.lerp_(p, tau)
-
-
-def autograd_dqn_update(agent: DQN, batch: dict[str, torch.Tensor]) -> None:
-    cfg = agent.config
-    with torch.no_grad():
-        best_next = agent.q_target(batch["next_latent"]).max(-1).values
-        target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
-    q = agent.q(batch["latent"]).gather(1, batch["action"][:, None]).squeeze(1)
-    agent.q_opt.zero_grad()
-    F.smooth_l1_loss(q, target).backward()
-    agent.q_opt.step()
-    soft_update(agent.q_target, agent.q, cfg.tau)
-
-
 def make_td3(preact_penalty: float) -> TD3:
     config = PolicyConfig(hidden=32, lr=1e-2, preact_penalty=preact_penalty)
     return TD3(config, 6, 3, torch.nn.Linear(3, 4), CPU)
 
 
 @pytest.mark.parametrize(
-    "make, reference, action",
+    "make, action",
     [
-        (lambda: make_td3(0.0), autograd_td3_update, lambda: torch.rand(64, 3) * 2 - 1),
-        (lambda: make_td3(0.3), autograd_td3_update, lambda: torch.rand(64, 3) * 2 - 1),
+        (lambda: make_td3(0.0), lambda: torch.rand(64, 3) * 2 - 1),
+        (lambda: make_td3(0.3), lambda: torch.rand(64, 3) * 2 - 1),
         (
             lambda: DQN(PolicyConfig(algo="dqn", hidden=32, lr=1e-2), 6, 4, CPU),
-            autograd_dqn_update,
             lambda: torch.randint(4, (64,)),
         ),
     ],
     ids=["td3", "td3-preact-penalty", "dqn"],
 )
-def test_agent_updates_follow_the_autograd_reference(make, reference, action):
+def test_agent_updates_follow_the_autograd_reference(make, action):
     """Ten updates through the explicit gradients move every network, targets included, as
-    the autograd formulation of the same losses does."""
+    the agent's textbook ``reference_update`` does, and report the same metrics."""
     torch.manual_seed(0)
     agent = make()
     twin = copy.deepcopy(agent)
@@ -161,9 +115,12 @@ def test_agent_updates_follow_the_autograd_reference(make, reference, action):
     for step in range(10):
         batch = random_batch(6, action())
         torch.manual_seed(step)  # the same target-smoothing noise for both
-        agent.update(batch)
+        fast = agent.update(batch)
         torch.manual_seed(step)
-        reference(twin, batch)
+        textbook = twin.reference_update(batch)
+        assert fast.keys() == textbook.keys()
+        for name in fast:
+            torch.testing.assert_close(fast[name], textbook[name], rtol=1e-4, atol=1e-5)
     mine, theirs = agent.state_dict(), twin.state_dict()
     for name, value in before.items():
         if name.endswith((".step", "updates")):

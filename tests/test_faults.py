@@ -34,13 +34,13 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
-from sarl_cli import repr_stage
 from sarl_cli.checkpoint import REQUIRED_METADATA, CheckpointError, load_checkpoint
 from sarl_cli.cli import app
 from sarl_cli.data import load_dataset, read_metadata
 from sarl_cli.data.schema import ATTR_CHECKS, field_layout
 from sarl_cli.errors import DatasetError
-from sarl_cli.representation import load_representation
+from sarl_cli.repr import stage as repr_stage
+from sarl_cli.repr.api import load_representation
 
 runner = CliRunner()
 MAZE = ["--env", "sarl/Maze-v0", "--env-kwarg", "size=3"]

@@ -9,7 +9,8 @@ import torch
 from sarl_cli.data import load_dataset
 from sarl_cli.methods import METHODS, ReprConfig
 from sarl_cli.methods.losses import contrastive_loss, distance, transition_loss
-from sarl_cli.repr_train import TrainingData, build_model, make_batch
+from sarl_cli.repr.batching import TrainingData, make_batch
+from sarl_cli.repr.train import build_model
 
 ALL_METHODS = sorted(METHODS)
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from sarl_cli.cli import app
 from sarl_cli.methods import ReprConfig
-from sarl_cli.repr_stage import fit_representation
+from sarl_cli.repr.stage import fit_representation
 
 runner = CliRunner()
 

@@ -10,11 +10,12 @@ import torch
 from typer.testing import CliRunner
 
 import sarl_cli
+from sarl_cli.checkpoint import file_sha256
 from sarl_cli.cli import app
 from sarl_cli.errors import SarlError, UsageError
-from sarl_cli.policy.api import file_sha256
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.loop import SeedJob, run_seed
+from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.replay import ReplayBuffer
 from sarl_cli.policy.stage import check_env_matches
 
@@ -23,8 +24,9 @@ ENV = ("sarl/Maze-v0", {"size": 3})
 
 
 def job(paths, tmp_path, algo="td3", steps=1500, resume=False, **settings):
-    repr_path = paths["sarl" if algo == "td3" else "mdp-h"]
-    config = PolicyConfig(algo=algo, steps=steps, start_steps=300, eval_every=500, **settings)
+    repr_path = paths[ALGORITHMS[algo].default_method]
+    settings = {"start_steps": 300, "eval_every": 500, **settings}
+    config = PolicyConfig(algo=algo, steps=steps, **settings)
     return SeedJob(config, *ENV, str(repr_path), file_sha256(repr_path), str(tmp_path), resume)
 
 
@@ -64,7 +66,7 @@ def test_td3_best_of_four_seeds_learns_a_tiny_maze(tiny_policy_setup, tmp_path):
     assert best["success_rate"] == 1.0 and best["mean_excess_steps"] <= 1.0, finals
 
 
-@pytest.mark.parametrize("algo", ["dqn", "td3"])
+@pytest.mark.parametrize("algo", list(ALGORITHMS))
 def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy_setup, tmp_path):
     full = tmp_path / "full"
     run_seed(job(tiny_policy_setup, full, algo, steps=1200, checkpoint_every=300))
@@ -86,6 +88,27 @@ def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy
     assert meta["progress"]["complete"]
     assert read_jsonl(cut / "episodes.jsonl") == read_jsonl(full / "episodes.jsonl")
     assert read_jsonl(cut / "evals.jsonl") == read_jsonl(full / "evals.jsonl")
+
+
+@pytest.mark.parametrize("algo", list(ALGORITHMS))
+def test_evaluations_log_the_mean_update_metrics(algo, tiny_policy_setup, tmp_path):
+    seed_dir = tmp_path / "run" / "seed-0"
+    run_seed(job(tiny_policy_setup, seed_dir, algo, steps=750, eval_every=250))
+    evals = read_jsonl(seed_dir / "evals.jsonl")
+    assert [e["env_step"] for e in evals] == [250, 500, 750]
+    assert "q_mean" not in evals[0]  # no update before start_steps (300) have passed
+    losses = {"td3": ("critic_loss", "actor_loss"), "dqn": ("q_loss",)}[algo]
+    for record in evals[1:]:
+        assert all(np.isfinite(record[k]) and record[k] >= 0 for k in losses)
+        assert np.isfinite(record["q_mean"])
+    figures = tmp_path / "figs"
+    args = ["plot", "curves", str(tmp_path / "run"), "--out", str(figures), "--metric"]
+    result = runner.invoke(app, [*args, losses[0]])
+    assert result.exit_code == 0, result.output
+    note = json.loads((figures / f"curves-Maze-v0-{losses[0]}.json").read_text())
+    assert note["metric"] == losses[0] and note["y"] == losses[0].replace("_", " ")
+    missing = runner.invoke(app, [*args, "no_such_metric"])
+    assert missing.exit_code != 0 and "no_such_metric" in missing.output
 
 
 def test_a_fresh_start_discards_stale_logs(tiny_policy_setup, tmp_path):
@@ -297,8 +320,8 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
 
 
 def test_numpy_acting_matches_torch_and_follows_weight_updates():
-    from sarl_cli.methods.nets import mlp
     from sarl_cli.policy.agents import NumpyMLP
+    from sarl_cli.torch_utils import mlp
 
     torch.manual_seed(0)
     net = torch.nn.Sequential(mlp(10, 5, (256, 256)), torch.nn.Tanh())

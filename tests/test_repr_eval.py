@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from sarl_cli.errors import SarlError
-from sarl_cli.repr_eval import ranking_metrics, uniform_decoding_shares
-from sarl_cli.repr_train import split_by_episode
+from sarl_cli.repr.batching import split_by_episode
+from sarl_cli.repr.evaluate import ranking_metrics, uniform_decoding_shares
 
 
 def test_perfect_predictions_rank_first():

@@ -16,7 +16,7 @@ from sarl_cli.cli import app
 from sarl_cli.data import load_dataset
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import METHODS, ReprConfig
-from sarl_cli.repr_stage import fit_representation
+from sarl_cli.repr.stage import fit_representation
 
 runner = CliRunner()
 

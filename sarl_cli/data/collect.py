@@ -173,10 +173,12 @@ def collect(
     out: Path,
     force: bool = False,
     on_progress: Callable[[int], None] | None = None,
+    on_start: Callable[[str, int], None] | None = None,
 ) -> dict:
     """Collect ``config.n_samples`` random transitions of ``env`` into a new store at ``out``.
 
-    Returns the store's attributes. ``on_progress`` is called with the number of new rows.
+    Returns the store's attributes. ``on_start(description, total)`` is called once the
+    checks pass, ``on_progress`` with the number of new rows (see :mod:`sarl_cli.console`).
     """
     config.validate()
     from sarl_cli import __version__
@@ -187,6 +189,8 @@ def collect(
     layout = field_layout(batch.obs_shape, state_dim)
     check_size(out, estimate_store_bytes(layout, config.n_samples), config.max_bytes)
     check_writable(out, force, DATASET_STORE)
+    if on_start:
+        on_start(f"collect {env.env_id}", config.n_samples)
     with atomic_output(out, force, DATASET_STORE) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         with _ChunkedWriter(group, layout, config.n_samples) as writer:

@@ -14,11 +14,11 @@ import numpy as np
 
 @dataclass(frozen=True)
 class FrameTable:
-    """``frames[obs[i]]`` and ``frames[next_obs[i]]`` are transition i's two frames."""
+    """``frames[obs_id[i]]`` and ``frames[next_obs_id[i]]`` are transition i's two frames."""
 
     frames: np.ndarray  # (U, H, W, C) uint8, distinct
-    obs: np.ndarray  # (N,) int64
-    next_obs: np.ndarray  # (N,) int64
+    obs_id: np.ndarray  # (N,) int64 frame ids into frames
+    next_obs_id: np.ndarray  # (N,) int64 frame ids into frames
 
     @classmethod
     def from_arrays(cls, obs: np.ndarray, next_obs: np.ndarray) -> FrameTable:

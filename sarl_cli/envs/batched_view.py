@@ -1,9 +1,8 @@
 """The gymnasium face of a batched env core: one member of a batch of size one.
 
-Each env family is written once, batched (``BatchedMaze``, ``BatchedRobot``: ``reset(mask)``,
-``step(actions) -> (reward, terminated)``, ``observe()``, ``state()``, ``reached``,
-``obs_shape``, ``n_actions``, ``rng``); its gymnasium class only adds the docstring, the
-arguments and any extras, so the two can never disagree about dynamics or rewards.
+Each env family is written once, batched (a :class:`~sarl_cli.envs.batched.BatchedEnv`:
+``BatchedMaze``, ``BatchedRobot``); its gymnasium class only adds the docstring, the arguments
+and any extras, so the two can never disagree about dynamics or rewards.
 """
 
 from __future__ import annotations
@@ -12,6 +11,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from sarl_cli.envs.batched import BatchedEnv
 
 
 class BatchedEnvView(gym.Env):
@@ -23,7 +24,7 @@ class BatchedEnvView(gym.Env):
         render_mode: ``None`` or ``"rgb_array"``.
     """
 
-    def __init__(self, batch, goal: tuple[float, ...], render_mode: str | None) -> None:
+    def __init__(self, batch: BatchedEnv, goal: tuple[float, ...], render_mode: str | None) -> None:
         self._batch = batch
         self._goal = np.array(goal, np.float32)
         self.render_mode = render_mode

@@ -14,6 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sarl_cli.envs.batched import BatchedEnv
 from sarl_cli.errors import UsageError
 
 MAZE_ENTRY_POINT = "sarl_cli.envs.maze_env:MazeEnv"
@@ -83,7 +84,7 @@ def _make_batched_robot(kwargs: dict[str, Any], n_envs: int, rng: np.random.Gene
     return BatchedRobot(RobotConfig.from_kwargs(**kwargs), n_envs, rng)
 
 
-#: entry point -> factory(kwargs, n_envs, rng) returning a batched env (see ``BatchedMaze``).
+#: entry point -> factory(kwargs, n_envs, rng) returning a :class:`BatchedEnv`.
 BATCHED_FACTORIES: dict[str, Callable[..., Any]] = {
     MAZE_ENTRY_POINT: _make_batched_maze,
     ROBOT_ENTRY_POINT: _make_batched_robot,
@@ -113,7 +114,7 @@ class ResolvedEnv:
     entry_point: str
     preset: Preset | None = field(default=None)
 
-    def make_batched(self, n_envs: int, rng: np.random.Generator):
+    def make_batched(self, n_envs: int, rng: np.random.Generator) -> BatchedEnv:
         """The batched form of this env, validating its kwargs."""
         factory = BATCHED_FACTORIES.get(self.entry_point)
         if factory is None:

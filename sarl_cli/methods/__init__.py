@@ -6,6 +6,6 @@ Importing this package registers every method; tests iterate over :data:`METHODS
 from sarl_cli.methods import d_mdp, jsae, jsae_c, mdp_h, sarl  # noqa: F401  (registers them)
 from sarl_cli.methods.base import Batch, RepresentationMethod
 from sarl_cli.methods.registry import METHODS, get_method
-from sarl_cli.repr_config import ReprConfig
+from sarl_cli.repr.config import ReprConfig
 
 __all__ = ["METHODS", "Batch", "ReprConfig", "RepresentationMethod", "get_method"]

@@ -16,22 +16,22 @@ import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.methods.nets import StateEncoder
-from sarl_cli.repr_config import ReprConfig
+from sarl_cli.repr.config import ReprConfig
 
 
 @dataclass
 class Batch:
     """A minibatch as indices into a small table of distinct frames.
 
-    ``frames`` holds each frame the batch needs once; ``obs``, ``next_obs`` and ``negative``
-    index it per transition, so a method encodes ``frames`` once and gathers latents (exactly
-    the same losses and gradients as encoding every transition's frames).
+    ``frames`` holds each frame the batch needs once; ``obs_id``, ``next_obs_id`` and
+    ``negative_id`` index it per transition, so a method encodes ``frames`` once and gathers
+    latents (exactly the same losses and gradients as encoding every transition's frames).
     """
 
     frames: torch.Tensor  # (U, H, W, C) uint8
-    obs: torch.Tensor  # (B,) long, index into frames
-    next_obs: torch.Tensor  # (B,) long
-    negative: torch.Tensor  # (B,) long: next frames of other transitions (a permutation)
+    obs_id: torch.Tensor  # (B,) long, index into frames
+    next_obs_id: torch.Tensor  # (B,) long, index into frames
+    negative_id: torch.Tensor  # (B,) long: next frames of other transitions (a permutation)
     action: torch.Tensor  # (B,) long
     reward: torch.Tensor  # (B,) float
 
@@ -104,7 +104,7 @@ class RepresentationMethod(nn.Module):
     def encode_batch(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Latents of the batch's observations, next observations and negatives."""
         latents = self.encode(batch.frames)
-        return latents[batch.obs], latents[batch.next_obs], latents[batch.negative]
+        return latents[batch.obs_id], latents[batch.next_obs_id], latents[batch.negative_id]
 
 
 def total(terms: dict[str, tuple[float, torch.Tensor]]) -> dict[str, torch.Tensor]:

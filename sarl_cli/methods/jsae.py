@@ -45,13 +45,13 @@ class JointStateActionEmbedding(RepresentationMethod):
         latents = self.encode(batch.frames)
         # One prediction per distinct (frame, action) pair, gathered back per transition.
         pairs, inverse = torch.unique(
-            batch.obs * self.n_actions + batch.action, return_inverse=True
+            batch.obs_id * self.n_actions + batch.action, return_inverse=True
         )
         pair_obs, pair_action = pairs // self.n_actions, pairs % self.n_actions
         x = self.latent_action(latents[pair_obs], pair_action)
         predicted = self.transition(latents[pair_obs], x)
         logits = self.pixel_decoder(predicted)[inverse]
-        target = to_input(batch.frames[batch.next_obs])
+        target = to_input(batch.frames[batch.next_obs_id])
         terms = {
             "reconstruction": (
                 cfg.w_reconstruction,
@@ -61,7 +61,7 @@ class JointStateActionEmbedding(RepresentationMethod):
         }
         if self.contrastive:
             hinge = contrastive_loss(
-                latents[batch.negative], predicted[inverse], cfg.hinge, cfg.squared
+                latents[batch.negative_id], predicted[inverse], cfg.hinge, cfg.squared
             )
             terms["contrastive"] = (cfg.w_contrastive, hinge)
         return total(terms)

@@ -9,20 +9,12 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from sarl_cli.torch_utils import mlp
+
 
 def to_input(frames: torch.Tensor) -> torch.Tensor:
     """uint8 (B, H, W, C) -> float (B, C, H, W) in [0, 1], channels_last in memory."""
     return frames.permute(0, 3, 1, 2).float().div_(255.0)
-
-
-def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (64, 32)) -> nn.Sequential:
-    """ReLU MLP with a linear output layer."""
-    layers: list[nn.Module] = []
-    for width in hidden:
-        layers += [nn.Linear(in_dim, width), nn.ReLU()]
-        in_dim = width
-    layers.append(nn.Linear(in_dim, out_dim))
-    return nn.Sequential(*layers)
 
 
 class StateEncoder(nn.Module):

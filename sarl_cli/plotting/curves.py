@@ -1,9 +1,11 @@
 """Learning curves of policy runs (the paper's Fig. 7 and 10).
 
-For mazes the curve is the average number of steps per training episode, for other envs the
-success ratio, binned over env steps. Two panels: the paper's statistic (mean ± one standard
-deviation of the best 3 of N seeds) and the honest one (the mean of all seeds with a 95%
-bootstrap interval over seeds).
+By default (``metric="episode"``) the curve is, for mazes, the average number of steps per
+training episode, for other envs the success ratio, binned over env steps. Any other metric is a
+field of the greedy evaluations in ``evals.jsonl``: ``success_rate``, ``mean_length``, or an
+update metric such as ``critic_loss``, ``actor_loss``, ``q_loss`` and ``q_mean``. Two panels:
+the paper's statistic (mean ± one standard deviation of the best 3 of N seeds) and the honest
+one (the mean of all seeds with a 95% bootstrap interval over seeds).
 
 Each seed's env and step budget come from its checkpoint (not the editable JSON sidecar), and
 only the episode lines the checkpoint covers are drawn. A seed without a readable checkpoint
@@ -21,12 +23,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from sarl_cli.checkpoint import load_checkpoint
-from sarl_cli.envs.registry import is_grid_maze
-from sarl_cli.errors import SarlError
-from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, seed_folders
+from sarl_cli.envs.registry import is_grid_maze, short_name
+from sarl_cli.errors import SarlError, UsageError
+from sarl_cli.paths import POLICY_DIR
+from sarl_cli.plotting.output import save_figure
+from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS, seed_folders
 
 N_BINS = 40
 BEST_OF = 3
+#: The paper's quantity, from the training episodes (steps per episode or success ratio).
+EPISODE_METRIC = "episode"
+#: Evaluation fields where lower is better (for the best-of-3 selection); others: higher.
+LOWER_IS_BETTER = {"mean_length", "mean_excess_steps", "critic_loss", "actor_loss", "q_loss"}
 
 
 @dataclass(frozen=True)
@@ -42,9 +50,9 @@ class RunGroup:
     notes: list[str] = field(default_factory=list)  # seeds left out, and why
 
 
-def read_episodes(seed: Path, count: int) -> list[dict]:
-    """The first ``count`` records of a seed's episode log (those its checkpoint covers)."""
-    path = seed / EPISODES
+def read_log(seed: Path, name: str, count: int) -> list[dict]:
+    """The first ``count`` records of a seed's log ``name`` (those its checkpoint covers)."""
+    path = seed / name
     lines = path.read_text().splitlines()[:count] if path.exists() else []
     if len(lines) < count:
         raise SarlError(f"{path} has {len(lines)} records, its checkpoint expects {count}")
@@ -78,7 +86,7 @@ def binned(end_steps: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.n
     return out
 
 
-def load_group(folder: Path) -> RunGroup:
+def load_group(folder: Path, metric: str = EPISODE_METRIC) -> RunGroup:
     """Every seed of a run folder with a readable checkpoint, binned on the run's step grid."""
     metas, notes = {}, []
     for seed in seed_folders(folder):
@@ -98,19 +106,38 @@ def load_group(folder: Path) -> RunGroup:
     edges = np.linspace(0, int(first["config"]["steps"]), N_BINS + 1)
     curves = []
     for seed, meta in metas.items():
-        episodes = read_episodes(seed, meta["progress"]["episode_lines"])
-        if not episodes:
-            notes.append(f"{seed.name} left out: no finished episode yet")
+        points = _points(seed, meta, metric, grid)
+        if points is None:
+            notes.append(f"{seed.name} left out: no {_what(metric)} logged yet")
             continue
-        end = np.array([e["env_step"] for e in episodes])
-        value = np.array([e["length"] if grid else float(e["success"]) for e in episodes])
-        curves.append(binned(end, value, edges))
+        curves.append(binned(*points, edges))
     if not curves:
-        raise SarlError(f"{folder} has no seed with a finished episode yet")
-    ylabel = "steps per episode" if grid else "success ratio"
+        raise SarlError(f"{folder} has no seed with {_what(metric)} logged yet")
+    if metric == EPISODE_METRIC:
+        lower, ylabel = grid, "steps per episode" if grid else "success ratio"
+    else:
+        lower, ylabel = metric in LOWER_IS_BETTER, metric.replace("_", " ")
     centres = (edges[:-1] + edges[1:]) / 2
     name = Path(folder).name
-    return RunGroup(name, first["env_id"], centres, np.array(curves), grid, ylabel, notes)
+    return RunGroup(name, first["env_id"], centres, np.array(curves), lower, ylabel, notes)
+
+
+def _what(metric: str) -> str:
+    return "finished episode" if metric == EPISODE_METRIC else f"evaluation with {metric!r}"
+
+
+def _points(seed: Path, meta: dict, metric: str, grid: bool):
+    """(env steps, values) of one seed's curve, or None when it has none yet."""
+    if metric == EPISODE_METRIC:
+        records = read_log(seed, EPISODES, meta["progress"]["episode_lines"])
+        values = [r["length"] if grid else float(r["success"]) for r in records]
+    else:
+        records = read_log(seed, EVALS, meta["progress"]["eval_lines"])
+        records = [r for r in records if metric in r]
+        values = [float(r[metric]) for r in records]
+    if not records:
+        return None
+    return np.array([r["env_step"] for r in records]), np.array(values)
 
 
 def best_of(group: RunGroup, k: int = BEST_OF) -> np.ndarray:
@@ -173,3 +200,26 @@ def newest_env_groups(root: Path) -> list[Path]:
         raise SarlError(f"no policy runs in {root} (run `sarl fit-policy` first)")
     newest_env = envs[max(changed, key=changed.__getitem__)]
     return sorted(p for p in envs if envs[p] == newest_env)
+
+
+def curves_figure_files(
+    folders: list[Path] | None, metric: str, out: Path, force: bool, name: str | None
+) -> tuple[list[Path], list[str]]:
+    """``sarl plot curves``: the figure of ``folders`` (default: the newest env's run folders
+    in runs/policy), saved with a note of its inputs. Returns the files and the notes on
+    seeds left out."""
+    folders = folders or newest_env_groups(POLICY_DIR)
+    groups = [load_group(folder, metric) for folder in folders]
+    envs = {g.env_id for g in groups}
+    if len(envs) > 1:
+        raise UsageError(f"run folders of different envs: {', '.join(sorted(envs))}")
+    inputs = {
+        "figure": "curves",
+        "metric": metric,
+        "y": groups[0].ylabel,
+        "runs": [str(Path(f).resolve()) for f in folders],
+    }
+    suffix = "" if metric == EPISODE_METRIC else f"-{metric}"
+    stem = Path(out) / (name or f"curves-{short_name(groups[0].env_id)}{suffix}")
+    notes = [f"{group.name}/{note}" for group in groups for note in group.notes]
+    return save_figure(curves_figure(groups), stem, inputs, force, folders), notes

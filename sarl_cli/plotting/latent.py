@@ -18,9 +18,10 @@ from sklearn.decomposition import PCA
 
 from sarl_cli.data import Dataset, load_dataset
 from sarl_cli.data.frames import distinct_frames
-from sarl_cli.envs.registry import action_names
-from sarl_cli.errors import SarlError
-from sarl_cli.representation import Representation
+from sarl_cli.envs.registry import action_names, is_grid_maze, short_name
+from sarl_cli.errors import SarlError, UsageError
+from sarl_cli.plotting.output import save_figure
+from sarl_cli.repr.api import Representation, load_representation
 
 KINDS = ("pca", "actions", "transitions")
 
@@ -127,3 +128,43 @@ def figure_for(
         colourbar(fig, scatter, ax, latent, names)
     fig.tight_layout()
     return fig
+
+
+def latent_figure_files(
+    kind: str,
+    checkpoints: list[Path],
+    data: Path | None,
+    components: int | None,
+    max_points: int,
+    out: Path,
+    force: bool,
+    stem: str | None,
+) -> list[Path]:
+    """``sarl plot pca|actions|transitions|compare``: one panel per checkpoint, saved with a
+    note of its inputs (checkpoints, datasets and their fingerprints).
+
+    ``data`` overrides each checkpoint's own dataset; ``components`` defaults to 2 on grid
+    mazes and 3 elsewhere; ``stem`` None names the files compare-<kind>-<env>-<methods>.
+    """
+    if max_points <= 0:
+        raise UsageError(f"--max-points must be positive, got {max_points}")
+    if components is not None and components not in (2, 3):
+        raise UsageError(f"--components must be 2 or 3, got {components}")
+    reps = [load_representation(path) for path in checkpoints]
+    env_id = reps[0].metadata["env_id"]
+    if stem is None:
+        methods = "-".join(dict.fromkeys(rep.method for rep in reps))
+        stem = f"compare-{kind}-{short_name(env_id)}-{methods}"
+    datasets = [dataset_of(rep, data) for rep in reps]
+    if components is None:
+        components = 2 if is_grid_maze(env_id) else 3
+    fig = figure_for(reps, datasets, kind, components, max_points)
+    inputs = {
+        "figure": kind,
+        "checkpoints": [str(Path(p).resolve()) for p in checkpoints],
+        "datasets": [{"path": str(d.path), "fingerprint": d.meta["fingerprint"]} for d in datasets],
+        "components": components,
+        "max_points": max_points,
+    }
+    sources = [*checkpoints, *(d.path for d in datasets)]
+    return save_figure(fig, Path(out) / stem, inputs, force, sources)

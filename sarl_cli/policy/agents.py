@@ -8,9 +8,30 @@ import numpy as np
 import torch
 from torch import nn
 
+from sarl_cli.checkpoint import under_prefix, with_prefix
+
 
 class Agent(Protocol):
-    """A learner on latent states: acts, updates from replay batches, saves its state."""
+    """A learner on latent states: acts, updates from replay batches, saves its state.
+
+    Registered in :data:`sarl_cli.policy.registry.ALGORITHMS`; the training loop, the policy
+    API and the tests use nothing else of an agent.
+    """
+
+    #: Latent-action size (None for agents acting on env actions) and the replay action's
+    #: (shape, dtype).
+    action_dim: int | None
+    replay_action: tuple[tuple[int, ...], type]
+
+    @classmethod
+    def build(cls, config, rep, n_actions: int, device) -> Agent:
+        """The agent for ``config`` on representation ``rep`` (refusing one it cannot use)."""
+
+    def greedy(self, latents: torch.Tensor) -> torch.Tensor:
+        """The greedy outputs for a batch of latent states (in the agent's action space)."""
+
+    def env_actions(self, greedy: torch.Tensor) -> torch.Tensor:
+        """Env action indices of :meth:`greedy`'s outputs."""
 
     def random_action(self, rng: np.random.Generator):
         """``(stored_action, env_action)`` of the random start-steps phase."""
@@ -19,7 +40,10 @@ class Agent(Protocol):
         """``(stored_action, env_action)`` for one latent state, exploring or greedy."""
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """One gradient update; returns its losses (tensors, read only when logged)."""
+        """One gradient update; returns its metrics (tensors, read only when logged)."""
+
+    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The textbook form of :meth:`update` (autograd), its documentation and test oracle."""
 
     def state_dict(self) -> dict[str, torch.Tensor]: ...
 
@@ -39,6 +63,13 @@ class SoftUpdate:
     def __call__(self, tau: float) -> None:
         with torch.no_grad():
             torch._foreach_lerp_(self.targets, self.sources, tau)
+
+
+@torch.no_grad()
+def soft_update_params(source: nn.Module, target: nn.Module, tau: float) -> None:
+    """θ⁻ ← τ θ + (1 − τ) θ⁻, parameter by parameter (the readable form of SoftUpdate)."""
+    for param, target_param in zip(source.parameters(), target.parameters(), strict=True):
+        target_param.lerp_(param, tau)
 
 
 class NumpyMLP:
@@ -69,31 +100,29 @@ def _relu(x: np.ndarray) -> np.ndarray:
     return np.maximum(x, 0.0)
 
 
-def flatten_state(prefix: str, state: dict) -> dict[str, torch.Tensor]:
-    """Optimizer and module states as flat name -> tensor maps (weights-only checkpoints)."""
+def flatten_state(state: dict) -> dict[str, torch.Tensor]:
+    """Nested optimizer or module state as a flat name -> tensor map (weights-only files)."""
     flat = {}
     for key, value in state.items():
-        name = f"{prefix}.{key}"
         if isinstance(value, dict):
-            flat.update(flatten_state(name, value))
+            flat.update(with_prefix(str(key), flatten_state(value)))
         elif isinstance(value, torch.Tensor):
-            flat[name] = value
+            flat[str(key)] = value
         else:
-            flat[name] = torch.tensor(value)
+            flat[str(key)] = torch.tensor(value)
     return flat
 
 
 def optimizer_state(optimizer: torch.optim.Optimizer) -> dict[str, torch.Tensor]:
     """Adam's per-parameter moments and steps, flattened (hyperparameters come from config)."""
-    state = optimizer.state_dict()["state"]
-    return flatten_state("", {str(k): v for k, v in state.items()})
+    return flatten_state(optimizer.state_dict()["state"])
 
 
 def load_optimizer_state(optimizer: torch.optim.Optimizer, flat: dict[str, torch.Tensor]) -> None:
     full = optimizer.state_dict()
     state: dict[int, dict[str, torch.Tensor]] = {}
     for name, value in flat.items():
-        index, key = name.strip(".").split(".", 1)
+        index, key = name.split(".", 1)
         state.setdefault(int(index), {})[key] = value
     full["state"] = state
     optimizer.load_state_dict(full)
@@ -103,9 +132,9 @@ def save_parts(modules: dict[str, nn.Module], optimizers: dict, updates: int) ->
     """One flat tensor map of several modules, their optimizers and the update count."""
     state = {}
     for name, module in modules.items():
-        state.update({f"{name}.{k}": v for k, v in module.state_dict().items()})
+        state.update(with_prefix(name, module.state_dict()))
     for name, optimizer in optimizers.items():
-        state.update({f"{name}{k}": v for k, v in optimizer_state(optimizer).items()})
+        state.update(with_prefix(name, optimizer_state(optimizer)))
     state["updates"] = torch.tensor(updates)
     return state
 
@@ -113,12 +142,9 @@ def save_parts(modules: dict[str, nn.Module], optimizers: dict, updates: int) ->
 def load_parts(state: dict, modules: dict[str, nn.Module], optimizers: dict) -> int:
     """Inverse of :func:`save_parts`; returns the update count. Optimizers are optional."""
     for name, module in modules.items():
-        prefix = f"{name}."
-        module.load_state_dict(
-            {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
-        )
+        module.load_state_dict(under_prefix(name, state))
     for name, optimizer in optimizers.items():
-        sub = {k[len(name) :]: v for k, v in state.items() if k.startswith(f"{name}.")}
+        sub = under_prefix(name, state)
         if sub:
             load_optimizer_state(optimizer, sub)
     return int(state["updates"])

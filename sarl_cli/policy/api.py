@@ -2,25 +2,16 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from sarl_cli.checkpoint import CheckpointError, load_checkpoint
+from sarl_cli.checkpoint import CheckpointError, file_sha256, load_checkpoint, under_prefix
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.loop import make_agent
-from sarl_cli.representation import Representation, load_representation
-
-
-def file_sha256(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+from sarl_cli.repr.api import Representation, load_representation
 
 
 class Policy:
@@ -39,15 +30,13 @@ class Policy:
     def act(self, obs: np.ndarray) -> np.ndarray:
         """uint8 observations (B, H, W, C) -> greedy env actions (B,) int64."""
         greedy = self.agent.greedy(self.representation.encode_tensor(obs))
-        if self.metadata["algo"] == "td3":
-            greedy = self.agent.decode(greedy)
-        return greedy.cpu().numpy().astype(np.int64)
+        return self.agent.env_actions(greedy).cpu().numpy().astype(np.int64)
 
 
 def restore_agent(meta: dict, state: dict, rep: Representation, device):
     """The agent a policy checkpoint holds, with its weights."""
     agent = make_agent(PolicyConfig(**meta["config"]), rep, int(meta["n_actions"]), device)
-    agent.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("agent.")})
+    agent.load_state_dict(under_prefix("agent", state))
     return agent
 
 

@@ -8,18 +8,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sarl_cli.errors import UsageError
+from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 from sarl_cli.validation import integer, non_negative
-
-ALGOS = ("td3", "dqn")
 
 
 @dataclass(frozen=True)
 class PolicyConfig(Settings):
     """Everything that determines one seed's policy run, apart from env and representation."""
 
-    algo: str = _help("td3 (latent actions, the paper's) or dqn (env actions, the baseline)", "td3")
+    algo: str = _help("; ".join(f"{e.name}: {e.summary}" for e in ALGORITHMS.values()), "td3")
     steps: int = _help("env steps of training per seed", 20_000)
     seed: int = _help("seed of the env, exploration and initialisation", 0)
     gamma: float = _help("discount factor", 0.99)
@@ -45,8 +44,8 @@ class PolicyConfig(Settings):
     checkpoint_every: int = _help("env steps between resumable checkpoints", 5_000)
 
     def validate(self) -> PolicyConfig:
-        if self.algo not in ALGOS:
-            raise UsageError(f"unknown algo {self.algo!r}; known: {', '.join(ALGOS)}")
+        if self.algo not in ALGORITHMS:
+            raise UsageError(f"unknown algo {self.algo!r}; known: {', '.join(ALGORITHMS)}")
         self.check_finite()
         integer("seed", self.seed, minimum=0)
         integer("start_steps", self.start_steps, minimum=0)

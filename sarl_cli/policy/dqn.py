@@ -1,25 +1,42 @@
 """DQN on latent states (the paper's baseline): Q(s̄) over the K env actions.
 
 ε-greedy exploration with a constant ε (Table 2), a Polyak-averaged target network, the Huber
-loss, and one update per env step.
+loss, and one update per env step. :meth:`DQN.reference_update` is the textbook update with
+autograd; :meth:`DQN.update`, the one training runs, computes the same gradient by hand, and a
+test holds the two to the same numbers.
 """
 
 from __future__ import annotations
 
 import copy
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from sarl_cli.methods.nets import mlp
-from sarl_cli.policy.agents import FusedAdamStep, NumpyMLP, SoftUpdate, load_parts, save_parts
+from sarl_cli.policy.agents import (
+    FusedAdamStep,
+    NumpyMLP,
+    SoftUpdate,
+    load_parts,
+    save_parts,
+    soft_update_params,
+)
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.explicit_mlp import ExplicitMLP
+from sarl_cli.torch_utils import mlp
+
+if TYPE_CHECKING:
+    from sarl_cli.repr.api import Representation
 
 
 class DQN:
     """Args: config, latent_dim, n_actions, device."""
+
+    #: DQN acts on env actions: it has no latent action, and replay stores action indices.
+    action_dim = None
+    replay_action = ((), np.int64)
 
     def __init__(self, config: PolicyConfig, latent_dim: int, n_actions: int, device):
         self.config, self.n_actions, self.device = config, n_actions, device
@@ -31,6 +48,15 @@ class DQN:
         self.q_net, self.q_target_net = ExplicitMLP(self.q), ExplicitMLP(self.q_target)
         self.q_numpy = NumpyMLP(self.q) if torch.device(device).type == "cpu" else None
         self.updates = 0
+
+    @classmethod
+    def build(cls, config: PolicyConfig, rep: Representation, n_actions: int, device) -> DQN:
+        """A Q-network on ``rep``'s latent states (any representation will do)."""
+        return cls(config, rep.latent_dim, n_actions, device)
+
+    def env_actions(self, greedy: torch.Tensor) -> torch.Tensor:
+        """:meth:`greedy` already returns env actions."""
+        return greedy
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
@@ -49,7 +75,23 @@ class DQN:
             action = int(self.greedy(torch.from_numpy(latent[None]).to(self.device))[0])
         return action, action
 
+    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The textbook DQN update (Mnih et al. 2015) with autograd and Adam."""
+        cfg = self.config
+        with torch.no_grad():  # y = r + γ (1 − d) max_a' Q⁻(s̄', a')
+            best_next = self.q_target(batch["next_latent"]).max(-1).values
+            target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
+        q = self.q(batch["latent"]).gather(1, batch["action"][:, None]).squeeze(1)
+        loss = F.smooth_l1_loss(q, target)
+        self.q_opt.zero_grad()
+        loss.backward()
+        self.q_opt.step()
+        soft_update_params(self.q, self.q_target, cfg.tau)
+        self.updates += 1
+        return {"q_loss": loss.detach(), "q_mean": q.detach().mean()}
+
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """:meth:`reference_update`, with the gradient written out by hand (same numbers)."""
         cfg = self.config
         action = batch["action"][:, None]
         best_next = self.q_target_net.forward(batch["next_latent"])[0].amax(-1)
@@ -62,7 +104,7 @@ class DQN:
         self.q_step.step()
         self.sync_target(cfg.tau)
         self.updates += 1
-        return {"q_loss": F.smooth_l1_loss(q, target)}
+        return {"q_loss": F.smooth_l1_loss(q, target), "q_mean": q.mean()}
 
     def _parts(self):
         return {"q": self.q, "q_target": self.q_target}, {"q_opt": self.q_opt}

@@ -12,7 +12,7 @@ from collections import OrderedDict
 import gymnasium as gym
 import numpy as np
 
-from sarl_cli.representation import Representation
+from sarl_cli.repr.api import Representation
 
 
 class LatentCache:

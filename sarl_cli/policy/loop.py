@@ -1,10 +1,11 @@
 """One seed of latent policy learning: act, store, update, evaluate, log, checkpoint.
 
-Logs are JSON lines in the seed's folder: ``episodes.jsonl`` (episode, env_step, length,
-return, success) and ``evals.jsonl`` (greedy evaluations from fixed start seeds). Both are
-appended only when a resumable checkpoint is written, at an episode boundary, so
-``--resume`` restarts from exactly the logged state: the RNG states in the checkpoint replay
-the same future, and no logged episode is lost or repeated.
+Logs are JSON lines in the seed's folder (:mod:`~sarl_cli.policy.run_folder`):
+``episodes.jsonl`` (episode, env_step, length, return, success) and ``evals.jsonl`` (greedy
+evaluations from fixed start seeds, with the mean update metrics since the previous one, such
+as ``critic_loss``). Both are appended only when a resumable checkpoint is written, at an
+episode boundary, so ``--resume`` restarts from exactly the logged state: the RNG states and
+metric sums in the checkpoint replay the same future, and no logged line is lost or repeated.
 """
 
 from __future__ import annotations
@@ -21,15 +22,14 @@ import torch
 
 import sarl_cli  # noqa: F401  (registers the envs in worker processes)
 from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
-from sarl_cli.checkpoint import load_checkpoint, save_checkpoint
+from sarl_cli.checkpoint import load_checkpoint, save_checkpoint, under_prefix, with_prefix
 from sarl_cli.errors import SarlError, WriteError
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.dqn import DQN
 from sarl_cli.policy.latent_env import LatentCache, LatentObservation
+from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.replay import ReplayBuffer
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS
-from sarl_cli.policy.td3 import TD3
-from sarl_cli.representation import Representation, load_representation
+from sarl_cli.repr.api import Representation, load_representation
 
 
 @dataclass(frozen=True)
@@ -47,15 +47,8 @@ class SeedJob:
 
 
 def make_agent(config: PolicyConfig, rep: Representation, n_actions: int, device):
-    if config.algo == "dqn":
-        return DQN(config, rep.latent_dim, n_actions, device)
-    if not rep.has_action_encoder:
-        raise SarlError(
-            f"td3 acts in a latent action space; the {rep.method} representation has none "
-            "(use sarl, jsae or jsae-c, or --algo dqn)"
-        )
-    action_dim = rep.model.config.action_dim
-    return TD3(config, rep.latent_dim, action_dim, rep.model.action_decoder, device)
+    """The registered agent of ``config.algo``, built on ``rep``."""
+    return ALGORITHMS[config.algo].load().build(config, rep, n_actions, device)
 
 
 def evaluate(agent, env: gym.Env, config: PolicyConfig, step: int) -> dict[str, float]:
@@ -86,6 +79,40 @@ def evaluate(agent, env: gym.Env, config: PolicyConfig, step: int) -> dict[str, 
     if excess:
         result["mean_excess_steps"] = float(np.mean(excess))
     return result
+
+
+class MetricMeans:
+    """Sums of the agents' update metrics since the last evaluation.
+
+    Kept as tensors and added in place, so no update waits for a device sync; the means are
+    read once per evaluation. The sums are part of a resumable checkpoint.
+    """
+
+    def __init__(self) -> None:
+        self.sums: dict[str, torch.Tensor] = {}
+        self.counts: dict[str, int] = {}
+
+    def add(self, metrics: dict[str, torch.Tensor]) -> None:
+        for name, value in metrics.items():
+            if name in self.sums:
+                self.sums[name].add_(value.detach())
+            else:
+                self.sums[name] = value.detach().float().clone()
+            self.counts[name] = self.counts.get(name, 0) + 1
+
+    def pop(self) -> dict[str, float]:
+        """The means since the last call, then start afresh."""
+        means = {name: float(total) / self.counts[name] for name, total in self.sums.items()}
+        self.sums, self.counts = {}, {}
+        return means
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        state = with_prefix("sum", {k: v.cpu() for k, v in self.sums.items()})
+        return state | with_prefix("count", {k: torch.tensor(n) for k, n in self.counts.items()})
+
+    def load_state_dict(self, state: dict[str, torch.Tensor], device) -> None:
+        self.sums = {k: v.to(device) for k, v in under_prefix("sum", state).items()}
+        self.counts = {k: int(v) for k, v in under_prefix("count", state).items()}
 
 
 class _Logs:
@@ -131,137 +158,166 @@ def run_seed(job: SeedJob, on_progress: Callable[[int], None] | None = None) -> 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return _run_seed(job, on_progress)
+        run = SeedRun(job)
+        if job.resume and (run.folder / CHECKPOINT).exists():
+            run.resume()
+        else:
+            run.logs.truncate_to({EPISODES: 0, EVALS: 0})
+        return run.train(on_progress)
     finally:
         torch.set_num_threads(threads)
 
 
-def _run_seed(job: SeedJob, on_progress: Callable[[int], None] | None) -> dict[str, Any]:
-    cfg = job.config
-    folder = Path(job.out_dir)
-    folder.mkdir(parents=True, exist_ok=True)
-    device = torch.device(job.device)
-    rep = load_representation(job.repr_path, device)
-    cache = LatentCache(rep)
-    env = LatentObservation(gym.make(job.env_id, **job.env_kwargs), cache)
-    eval_env = LatentObservation(gym.make(job.env_id, **job.env_kwargs), cache)
-    n_actions = int(env.action_space.n)
-    torch.manual_seed(cfg.seed)  # before the agent, so its initial weights follow the seed
-    agent = make_agent(cfg, rep, n_actions, device)
-    continuous = isinstance(agent, TD3)
-    replay = ReplayBuffer(
-        min(cfg.buffer_size, cfg.steps),
-        rep.latent_dim,
-        (agent.action_dim,) if continuous else (),
-        np.float32 if continuous else np.int64,
-    )
-    logs = _Logs(folder)
-    rng = np.random.default_rng(cfg.seed)
-    step, episode, last_eval = 0, 0, None
-    latent, _ = env.reset(seed=cfg.seed)
-    if job.resume and (folder / CHECKPOINT).exists():
-        meta, state = load_checkpoint(folder / CHECKPOINT, "policy")
-        if meta["config"] != cfg.to_dict():
-            raise SarlError(f"{folder / CHECKPOINT} was written with other settings; use --force")
+class SeedRun:
+    """One seed's training state: built from a job, optionally resumed, then trained."""
+
+    def __init__(self, job: SeedJob) -> None:
+        cfg = self.config = job.config
+        self.job = job
+        self.folder = Path(job.out_dir)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.device = torch.device(job.device)
+        self.rep = load_representation(job.repr_path, self.device)
+        cache = LatentCache(self.rep)
+        self.env = LatentObservation(gym.make(job.env_id, **job.env_kwargs), cache)
+        self.eval_env = LatentObservation(gym.make(job.env_id, **job.env_kwargs), cache)
+        self.n_actions = int(self.env.action_space.n)
+        torch.manual_seed(cfg.seed)  # before the agent, so its initial weights follow the seed
+        self.agent = make_agent(cfg, self.rep, self.n_actions, self.device)
+        action_shape, action_dtype = self.agent.replay_action
+        capacity = min(cfg.buffer_size, cfg.steps)
+        self.replay = ReplayBuffer(capacity, self.rep.latent_dim, action_shape, action_dtype)
+        self.metrics = MetricMeans()
+        self.logs = _Logs(self.folder)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.step, self.episode, self.last_eval = 0, 0, None
+        self.latent, _ = self.env.reset(seed=cfg.seed)
+
+    def resume(self) -> None:
+        """Continue from the seed's checkpoint: weights, replay, RNGs, metric sums and logs."""
+        path = self.folder / CHECKPOINT
+        meta, state = load_checkpoint(path, "policy")
+        if meta["config"] != self.config.to_dict():
+            raise SarlError(f"{path} was written with other settings; use --force")
         progress = meta["progress"]
-        step, episode, last_eval = progress["env_step"], progress["episodes"], meta.get("last_eval")
-        agent.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("agent.")})
-        replay.load_state_dict({k[7:]: v for k, v in state.items() if k.startswith("replay.")})
-        rng.bit_generator.state = meta["rng"]["numpy"]
-        env.unwrapped.np_random.bit_generator.state = meta["rng"]["env"]
+        self.step, self.episode = progress["env_step"], progress["episodes"]
+        self.last_eval = meta.get("last_eval")
+        self.agent.load_state_dict(under_prefix("agent", state))
+        self.replay.load_state_dict(under_prefix("replay", state))
+        self.metrics.load_state_dict(under_prefix("metrics", state), self.device)
+        self.rng.bit_generator.state = meta["rng"]["numpy"]
+        self.env.unwrapped.np_random.bit_generator.state = meta["rng"]["env"]
         torch.set_rng_state(state["torch_rng"])
         if "cuda_rng" in state:
-            torch.cuda.set_rng_state(state["cuda_rng"], device)
-        logs.truncate_to({EPISODES: progress["episode_lines"], EVALS: progress["eval_lines"]})
-        latent, _ = env.reset()
-    else:
-        logs.truncate_to({EPISODES: 0, EVALS: 0})
-    next_checkpoint = (step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
-    ep_return, ep_length = 0.0, 0
+            torch.cuda.set_rng_state(state["cuda_rng"], self.device)
+        lines = {EPISODES: progress["episode_lines"], EVALS: progress["eval_lines"]}
+        self.logs.truncate_to(lines)
+        self.latent, _ = self.env.reset()
 
-    def save(complete: bool) -> dict[str, Any]:
+    def train(self, on_progress: Callable[[int], None] | None) -> dict[str, Any]:
+        """Step the env to ``config.steps``; returns the final checkpoint's metadata."""
+        cfg = self.config
+        next_checkpoint = (self.step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+        ep_return, ep_length = 0.0, 0
+        while self.step < cfg.steps:
+            reward, done, info = self._env_step()
+            ep_return += reward
+            ep_length += 1
+            if on_progress and self.step % 100 == 0:
+                on_progress(100)
+            if done:
+                self.logs.add(EPISODES, self._episode_record(ep_length, ep_return, info))
+                self.episode += 1
+                ep_return, ep_length = 0.0, 0
+                if self.step >= next_checkpoint and self.step < cfg.steps:
+                    self.save(complete=False)  # before the reset: a resume redraws this start
+                    next_checkpoint += cfg.checkpoint_every
+                self.latent, _ = self.env.reset()
+        if on_progress and self.step % 100:
+            on_progress(self.step % 100)
+        return self.save(complete=True)
+
+    def _env_step(self) -> tuple[float, bool, dict]:
+        """Act, store, update, and evaluate when due; returns (reward, episode over, info)."""
+        cfg = self.config
+        if self.step < cfg.start_steps:
+            stored, action = self.agent.random_action(self.rng)
+        else:
+            stored, action = self.agent.act(self.latent, explore=True, rng=self.rng)
+        next_latent, reward, terminated, truncated, info = self.env.step(action)
+        self.replay.add(self.latent, stored, reward, next_latent, terminated)
+        self.latent = next_latent
+        self.step += 1
+        if self.step >= cfg.start_steps and self.replay.size >= cfg.batch_size:
+            self.metrics.add(
+                self.agent.update(self.replay.sample(cfg.batch_size, self.rng, self.device))
+            )
+        if self.step % cfg.eval_every == 0:
+            self.last_eval = evaluate(self.agent, self.eval_env, cfg, self.step)
+            self.last_eval.update(self.metrics.pop())
+            self.logs.add(EVALS, self.last_eval)
+        return float(reward), terminated or truncated, info
+
+    def _episode_record(self, length: int, total: float, info: dict) -> dict[str, Any]:
+        return {
+            "episode": self.episode,
+            "env_step": self.step,
+            "length": length,
+            "return": total,
+            "success": info["is_success"],  # a crash terminates, unsuccessfully
+        }
+
+    def save(self, complete: bool) -> dict[str, Any]:
+        """Flush the logs and write the resumable checkpoint (one line on a write failure)."""
         try:
-            return _save(complete)
+            self.logs.flush()
+            return save_checkpoint(
+                self.folder / CHECKPOINT, "policy", self._state(), self._metadata(complete), True
+            )
         except WriteError as exc:
             raise WriteError(
-                f"{exc}; seed {cfg.seed}'s last checkpoint, if any, is intact: `--resume` "
-                "continues from it once the disk has room"
+                f"{exc}; seed {self.config.seed}'s last checkpoint, if any, is intact: "
+                "`--resume` continues from it once the disk has room"
             ) from None
 
-    def _save(complete: bool) -> dict[str, Any]:
-        logs.flush()
-        state = {f"agent.{k}": v for k, v in agent.state_dict().items()}
-        state.update({f"replay.{k}": v for k, v in replay.state_dict().items()})
+    def _state(self) -> dict[str, torch.Tensor]:
+        state = with_prefix("agent", self.agent.state_dict())
+        state |= with_prefix("replay", self.replay.state_dict())
+        state |= with_prefix("metrics", self.metrics.state_dict())
         state["torch_rng"] = torch.get_rng_state()
-        if device.type == "cuda":  # TD3's target noise draws from the device's generator
-            state["cuda_rng"] = torch.cuda.get_rng_state(device)
-        meta = {
+        if self.device.type == "cuda":  # TD3's target noise draws from the device's generator
+            state["cuda_rng"] = torch.cuda.get_rng_state(self.device)
+        return state
+
+    def _metadata(self, complete: bool) -> dict[str, Any]:
+        cfg, job = self.config, self.job
+        return {
             "algo": cfg.algo,
             "config": cfg.to_dict(),
             "env_id": job.env_id,
             "env_kwargs": job.env_kwargs,
             "seed": cfg.seed,
-            "n_actions": n_actions,
-            "latent_dim": rep.latent_dim,
-            "action_dim": agent.action_dim if continuous else None,
+            "n_actions": self.n_actions,
+            "latent_dim": self.rep.latent_dim,
+            "action_dim": self.agent.action_dim,
             "inputs": {
                 "representation": {
                     "path": job.repr_path,
                     "sha256": job.repr_sha256,
-                    "method": rep.method,
-                    "dataset_fingerprint": rep.metadata["inputs"]["dataset"]["fingerprint"],
+                    "method": self.rep.method,
+                    "dataset_fingerprint": self.rep.metadata["inputs"]["dataset"]["fingerprint"],
                 }
             },
             "progress": {
-                "env_step": step,
-                "episodes": episode,
-                "episode_lines": logs.written[EPISODES],
-                "eval_lines": logs.written[EVALS],
+                "env_step": self.step,
+                "episodes": self.episode,
+                "episode_lines": self.logs.written[EPISODES],
+                "eval_lines": self.logs.written[EVALS],
                 "complete": complete,
             },
-            "last_eval": last_eval,
+            "last_eval": self.last_eval,
             "rng": {
-                "numpy": rng.bit_generator.state,
-                "env": env.unwrapped.np_random.bit_generator.state,
+                "numpy": self.rng.bit_generator.state,
+                "env": self.env.unwrapped.np_random.bit_generator.state,
             },
         }
-        return save_checkpoint(folder / CHECKPOINT, "policy", state, meta, force=True)
-
-    while step < cfg.steps:
-        if step < cfg.start_steps:
-            stored, action = agent.random_action(rng)
-        else:
-            stored, action = agent.act(latent, explore=True, rng=rng)
-        next_latent, reward, terminated, truncated, info = env.step(action)
-        replay.add(latent, stored, reward, next_latent, terminated)
-        latent = next_latent
-        step += 1
-        ep_return += float(reward)
-        ep_length += 1
-        if step >= cfg.start_steps and replay.size >= cfg.batch_size:
-            agent.update(replay.sample(cfg.batch_size, rng, device))
-        if step % cfg.eval_every == 0:
-            last_eval = evaluate(agent, eval_env, cfg, step)
-            logs.add(EVALS, last_eval)
-        if on_progress and step % 100 == 0:
-            on_progress(100)
-        if terminated or truncated:
-            logs.add(
-                EPISODES,
-                {
-                    "episode": episode,
-                    "env_step": step,
-                    "length": ep_length,
-                    "return": ep_return,
-                    "success": info["is_success"],  # a crash terminates, unsuccessfully
-                },
-            )
-            episode += 1
-            ep_return, ep_length = 0.0, 0
-            if step >= next_checkpoint and step < cfg.steps:
-                save(complete=False)  # before the reset, so a resume redraws the same start
-                next_checkpoint += cfg.checkpoint_every
-            latent, _ = env.reset()
-    if on_progress and step % 100:
-        on_progress(step % 100)
-    return save(complete=True)

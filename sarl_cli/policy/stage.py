@@ -13,20 +13,21 @@ import socket
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 from sarl_cli import atomic
 from sarl_cli.atomic import OWN_FILE, check_not_input, ensure_writable_folder, write_bytes_atomic
-from sarl_cli.checkpoint import CheckpointError, load_checkpoint, newest_checkpoint
+from sarl_cli.checkpoint import CheckpointError, file_sha256, load_checkpoint, newest_checkpoint
+from sarl_cli.console import ProgressCallback, StartCallback
 from sarl_cli.envs.registry import short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
-from sarl_cli.policy.api import file_sha256
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.loop import SeedJob, run_seed
+from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.run_folder import (
     CHECKPOINT,
     SEED_FOLDER,
@@ -34,8 +35,6 @@ from sarl_cli.policy.run_folder import (
     seed_folder,
 )
 
-#: The representation each algorithm takes by default (the paper's pairing).
-DEFAULT_METHOD = {"td3": "sarl", "dqn": "mdp-h"}
 #: Fraction of a GPU each Ray task asks for with --device cuda.
 GPU_SHARE_PER_SEED = 0.25
 #: Env kwargs a policy may change from those its representation was trained with.
@@ -43,8 +42,8 @@ FREE_KWARGS = {"n_distractors"}
 
 
 def default_representation(algo: str, env: str | None) -> Path:
-    """The newest ``sarl`` (td3) or ``mdp-h`` (dqn) checkpoint in runs/repr, for ``env``."""
-    method = DEFAULT_METHOD[algo]
+    """The newest checkpoint in runs/repr of ``algo``'s default method, for ``env``."""
+    method = ALGORITHMS[algo].default_method
     prefix = short_name(env) if env else "*"
     try:
         return newest_checkpoint(REPR_DIR, f"{prefix}-{method}-s*.pt")
@@ -261,6 +260,79 @@ def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
 
 def default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 8))
+
+
+@dataclass(frozen=True)
+class PolicyRun:
+    """What :func:`fit_policies` produced: the run folder and each seed's final metadata."""
+
+    folder: Path
+    env_id: str
+    metas: list[dict[str, Any]]
+
+
+def fit_policies(
+    config: PolicyConfig,
+    seeds: list[int],
+    repr_path: Path | None = None,
+    env: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    out: Path | None = None,
+    *,
+    workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    device: str = "cpu",
+    resume: bool = False,
+    force: bool = False,
+    on_start: StartCallback | None = None,
+    on_progress: ProgressCallback | None = None,
+) -> PolicyRun:
+    """Stage 3 end to end: train ``config.algo`` on a frozen representation, one job per seed.
+
+    Args:
+        config: the policy settings (``seed`` is replaced by each of ``seeds``).
+        seeds: the seeds to run.
+        repr_path: the representation; default the newest of the algorithm's default method
+            in runs/repr for ``env``.
+        env: preset or gymnasium id; default the representation's env.
+        env_kwargs: env arguments over the representation's (only ``n_distractors`` may
+            differ from them).
+        out: the run folder; default ``runs/policy/<env>-<algo>-<method>``.
+        workers, backend, address: local worker processes, or ``backend="ray"`` on the Ray
+            cluster at ``address``.
+        device: ``cpu`` or ``cuda``.
+        resume: continue interrupted seeds, and keep finished ones.
+        force: replace existing seed folders (moved aside until the run succeeds).
+        on_start, on_progress: progress callbacks (see :mod:`sarl_cli.console`).
+    """
+    from sarl_cli.envs import resolve_env
+    from sarl_cli.repr.api import load_representation
+
+    if not seeds or workers <= 0:
+        raise UsageError("--seeds and --workers must be positive")
+    if backend not in ("local", "ray"):
+        raise UsageError(f"--backend must be local or ray, got {backend!r}")
+    repr_path = Path(repr_path or default_representation(config.algo, env))
+    rep = load_representation(repr_path)
+    resolved = resolve_env(env or rep.metadata["env_id"], env_kwargs)
+    kwargs = resolved.kwargs if env else {**rep.metadata["env_kwargs"], **resolved.kwargs}
+    check_env_builds(resolved.env_id, kwargs)  # bad values first, named as such
+    check_env_matches(rep.metadata, resolved.env_id, kwargs)
+    folder = out if out is not None else run_folder(resolved.env_id, config.algo, rep.method)
+    jobs, done, replaced = plan_jobs(
+        config, seeds, resolved.env_id, kwargs, repr_path, folder, resume, force, device
+    )
+    metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
+    if on_start:
+        on_start(f"{config.algo} on {resolved.env_id}", len(jobs) * config.steps)
+    advance = on_progress or (lambda count: None)
+    with replacing(replaced):
+        if backend == "ray":
+            run_ray(jobs, address, advance, metas.append)
+        else:
+            run_local(jobs, workers, advance, metas.append)
+    return PolicyRun(folder, resolved.env_id, metas)
 
 
 def summarise(metas: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -2,20 +2,38 @@
 
 The actor maps s̄ to ā ∈ [−1, 1]^dim ā; the env receives argmax δ_d(ā), with δ_d the frozen
 action decoder of the representation, so the policy is learned on latent actions only.
+
+:meth:`TD3.reference_update` is the textbook update, written with autograd as in Fujimoto's
+``TD3.py``: read it for the maths. :meth:`TD3.update`, the one training runs, is a checked
+optimisation of it: the same gradients as explicit matrix products (:mod:`explicit_mlp`), and a
+test holds the two to the same weights, targets and optimizer moments over ten updates.
 """
 
 from __future__ import annotations
 
 import copy
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
-from sarl_cli.methods.nets import mlp
-from sarl_cli.policy.agents import FusedAdamStep, NumpyMLP, SoftUpdate, load_parts, save_parts
+from sarl_cli.errors import SarlError
+from sarl_cli.policy.agents import (
+    FusedAdamStep,
+    NumpyMLP,
+    SoftUpdate,
+    load_parts,
+    save_parts,
+    soft_update_params,
+)
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
+from sarl_cli.torch_utils import mlp
+
+if TYPE_CHECKING:
+    from sarl_cli.repr.api import Representation
 
 
 class TwinCritic(nn.Module):
@@ -75,6 +93,26 @@ class TD3:
         self.numpy_actor = (NumpyMLP(self.actor), NumpyMLP(decoder)) if on_cpu else None
         self.updates = 0
 
+    @classmethod
+    def build(cls, config: PolicyConfig, rep: Representation, n_actions: int, device) -> TD3:
+        """A TD3 agent acting through ``rep``'s latent actions (refused if it has none)."""
+        if not rep.has_action_encoder:
+            raise SarlError(
+                f"td3 acts in a latent action space; the {rep.method} representation has none "
+                "(use sarl, jsae or jsae-c, or --algo dqn)"
+            )
+        action_dim = rep.model.config.action_dim
+        return cls(config, rep.latent_dim, action_dim, rep.model.action_decoder, device)
+
+    @property
+    def replay_action(self) -> tuple[tuple[int, ...], type]:
+        """Shape and dtype of the action a replay buffer stores: the latent action ā."""
+        return (self.action_dim,), np.float32
+
+    def env_actions(self, greedy: torch.Tensor) -> torch.Tensor:
+        """The env actions of :meth:`greedy`'s latent actions."""
+        return self.decode(greedy)
+
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         return self.actor(latents)
@@ -105,7 +143,44 @@ class TD3:
             action = np.clip(action + noise, -1.0, 1.0).astype(np.float32)
         return action, self._env_action(action)
 
+    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The textbook TD3 update with autograd and Adam (the paper's; :meth:`update`'s oracle).
+
+        The optional ``preact_penalty`` adds λ·mean(pre-tanh²) to the actor loss (0 = TD3).
+        """
+        cfg = self.config
+        s, a, r, s2 = batch["latent"], batch["action"], batch["reward"], batch["next_latent"]
+        with torch.no_grad():
+            # Select the target policy's action and add clipped noise (target smoothing).
+            noise = (torch.randn_like(a) * cfg.target_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            a2 = (self.actor_target(s2) + noise).clamp(-1.0, 1.0)
+            # The target Q: the smaller of the two target critics (clipped double Q).
+            target_q = self.critic_target(s2, a2).min(dim=0).values
+            target_q = r + (1.0 - batch["terminal"]) * cfg.gamma * target_q
+        # Current Q estimates, and the critic loss: both critics regress on the target.
+        current_q1, current_q2 = self.critic(s, a)
+        critic_loss = F.mse_loss(current_q1, target_q) + F.mse_loss(current_q2, target_q)
+        self.critic_opt.zero_grad()
+        critic_loss.backward()
+        self.critic_opt.step()
+        self.updates += 1
+        q_mean = (current_q1 + current_q2).detach().mean() / 2
+        metrics = {"critic_loss": critic_loss.detach(), "q_mean": q_mean}
+        # Delayed policy updates: the actor maximises Q₁, then the targets follow.
+        if self.updates % cfg.policy_delay == 0:
+            pre_tanh = self.actor[0](s)
+            actor_loss = -self.critic(s, torch.tanh(pre_tanh))[0].mean()
+            actor_loss = actor_loss + cfg.preact_penalty * pre_tanh.square().mean()
+            self.actor_opt.zero_grad()
+            actor_loss.backward()
+            self.actor_opt.step()
+            soft_update_params(self.critic, self.critic_target, cfg.tau)
+            soft_update_params(self.actor, self.actor_target, cfg.tau)
+            metrics["actor_loss"] = actor_loss.detach()
+        return metrics
+
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """:meth:`reference_update`, with the gradients written out by hand (same numbers)."""
         cfg = self.config
         s, a, r = batch["latent"], batch["action"], batch["reward"]
         s2, terminal = batch["next_latent"], batch["terminal"]
@@ -122,7 +197,7 @@ class TD3:
         self.critic_net.backward(inputs, error.mul(2.0 / len(r)))
         self.critic_step.step()
         self.updates += 1
-        metrics = {"critic_loss": error.square().mean() * 2}
+        metrics = {"critic_loss": error.square().mean() * 2, "q_mean": q.mean()}
         # Delayed policy updates: the actor and the targets move every policy_delay steps.
         if self.updates % cfg.policy_delay == 0:
             metrics["actor_loss"] = self._update_actor(s)

@@ -18,7 +18,7 @@ from sklearn.metrics import r2_score
 from sklearn.neighbors import KNeighborsClassifier
 
 from sarl_cli.methods import RepresentationMethod
-from sarl_cli.repr_train import TrainingData, make_batch
+from sarl_cli.repr.batching import TrainingData, make_batch
 
 RANK_CHUNK = 256
 
@@ -84,7 +84,7 @@ def evaluate(
     device = data.frames.device
     latents = model.encode_many(data.frames)
     test = data.test
-    obs_ids = torch.from_numpy(data.obs[test]).to(device)
+    obs_ids = torch.from_numpy(data.obs_id[test]).to(device)
     actions = torch.from_numpy(data.action[test]).to(device)
     z = latents[obs_ids]
     x = model.latent_action(z, actions)
@@ -97,7 +97,7 @@ def evaluate(
             lambda a: model.decode_actions(a.to(device)), model.config.action_dim, model.n_actions
         )
         metrics["decoder_min_share"] = float(shares.min())
-    candidate_ids, target = np.unique(data.next_obs[test], return_inverse=True)
+    candidate_ids, target = np.unique(data.next_obs_id[test], return_inverse=True)
     metrics.update(
         ranking_metrics(
             model.predict_next(z, x).float().cpu().numpy(),
@@ -106,7 +106,7 @@ def evaluate(
         )
     )
     all_latents = latents.cpu().numpy()
-    z_train, z_test = all_latents[data.obs[data.train]], all_latents[data.obs[test]]
+    z_train, z_test = all_latents[data.obs_id[data.train]], all_latents[data.obs_id[test]]
     probe = LinearRegression().fit(z_train, states[data.train])
     metrics["probe_r2"] = float(r2_score(states[test], probe.predict(z_test)))
     if grid_cells is not None:

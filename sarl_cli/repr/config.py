@@ -1,7 +1,8 @@
 """Hyperparameters of representation learning; defaults are the paper's Table 1.
 
 The dataclass is the one source of these numbers: the CLI's ``--set key=value`` overrides any
-field, and the whole config is written into every checkpoint.
+field, and the whole config is written into every checkpoint. This module imports no torch:
+the CLI imports it at start-up, and ``sarl --help`` stays fast.
 """
 
 from __future__ import annotations

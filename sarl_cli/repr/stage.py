@@ -19,8 +19,8 @@ from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
 from sarl_cli.errors import WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod
 from sarl_cli.paths import REPR_DIR
-from sarl_cli.repr_eval import evaluate
-from sarl_cli.repr_train import train_representation
+from sarl_cli.repr.evaluate import evaluate
+from sarl_cli.repr.train import train_representation
 
 
 def default_output(env_id: str, config: ReprConfig) -> Path:

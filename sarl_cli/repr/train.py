@@ -1,9 +1,7 @@
 """Stage 2, ``sarl fit-repr``: the training loop, generic over every registered method.
 
-Minibatches are drawn from RAM as indices into a :class:`FrameTable`; with ``dedup_frames`` a
-batch carries each distinct frame once (see :func:`make_batch`), which is exact: the encoder is
-applied per frame, so gathering its outputs gives the same losses and gradients as encoding
-every transition's frames, at a fraction of the cost on grid mazes.
+Minibatches come from :mod:`sarl_cli.repr.batching`; with ``dedup_frames`` a batch carries each
+distinct frame once (exact, see :func:`~sarl_cli.repr.batching.make_batch`).
 """
 
 from __future__ import annotations
@@ -16,81 +14,10 @@ import numpy as np
 import torch
 
 from sarl_cli.data import Dataset
-from sarl_cli.data.frames import FrameTable
 from sarl_cli.errors import SarlError
-from sarl_cli.methods import Batch, ReprConfig, RepresentationMethod, get_method
+from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
+from sarl_cli.repr.batching import TrainingData, make_batch
 from sarl_cli.torch_utils import autocast, seed_everything
-
-
-@dataclass
-class TrainingData:
-    """A dataset on the training device: frame table, actions, rewards and the split."""
-
-    frames: torch.Tensor  # (U, H, W, C) uint8 on the device
-    obs: np.ndarray  # (N,) frame ids
-    next_obs: np.ndarray
-    action: np.ndarray
-    reward: np.ndarray
-    train: np.ndarray  # transition ids of the training split
-    test: np.ndarray  # transition ids of the held-out split (whole episodes)
-
-    @classmethod
-    def build(cls, dataset: Dataset, eval_fraction: float, seed: int, device) -> TrainingData:
-        table = FrameTable.from_arrays(dataset["obs"], dataset["next_obs"])
-        train, test = split_by_episode(dataset["episode"], eval_fraction, seed)
-        return cls(
-            torch.from_numpy(table.frames).to(device),
-            table.obs,
-            table.next_obs,
-            dataset["action"].astype(np.int64),
-            dataset["reward"].astype(np.float32),
-            train,
-            test,
-        )
-
-
-def split_by_episode(episode: np.ndarray, fraction: float, seed: int):
-    """Hold out ``fraction`` of the episodes (at least one; at least one stays for training)."""
-    ids = np.unique(episode)
-    if len(ids) < 2:
-        raise SarlError("the dataset has a single episode; a held-out split needs two or more")
-    n_test = min(len(ids) - 1, max(1, round(fraction * len(ids))))
-    held_out = np.random.default_rng(seed).permutation(ids)[:n_test]
-    is_test = np.isin(episode, held_out)
-    return np.flatnonzero(~is_test), np.flatnonzero(is_test)
-
-
-def make_batch(
-    data: TrainingData, idx: np.ndarray, generator: torch.Generator, dedup: bool = True
-) -> Batch:
-    """The minibatch of transitions ``idx``; negatives are a random permutation of next frames.
-
-    With ``dedup`` the batch's frames are the distinct frames it uses; without, every
-    transition brings its own two frames (the naive path, for benchmarks and tests).
-    """
-    device = data.frames.device
-    n = len(idx)
-    perm = torch.randperm(n, generator=generator)
-    if dedup:
-        ids, inverse = np.unique(
-            np.concatenate([data.obs[idx], data.next_obs[idx]]), return_inverse=True
-        )
-        frames = data.frames[torch.from_numpy(ids).to(device)]
-        positions = torch.from_numpy(inverse).to(device)
-        obs, next_obs = positions[:n], positions[n:]
-    else:
-        ids = np.concatenate([data.obs[idx], data.next_obs[idx]])
-        frames = data.frames[torch.from_numpy(ids).to(device)]
-        obs = torch.arange(n, device=device)
-        next_obs = obs + n
-    return Batch(
-        frames=frames,
-        obs=obs,
-        next_obs=next_obs,
-        negative=next_obs[perm.to(device)],
-        action=torch.from_numpy(data.action[idx]).to(device),
-        reward=torch.from_numpy(data.reward[idx]).to(device),
-    )
 
 
 def build_model(config: ReprConfig, obs_shape, n_actions: int, device) -> RepresentationMethod:
