@@ -14,7 +14,7 @@ from typing import Annotated, Any
 
 import typer
 
-from sarl_cli.console import console, err_console, progress_callbacks
+from sarl_cli.console import console, err_console, terminal_progress
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig
@@ -130,8 +130,8 @@ def collect(
     limit = parse_bytes("--max-bytes", max_bytes) if max_bytes is not None else None
     config = CollectConfig(n_samples=samples, seed=seed, n_envs=n_envs, max_bytes=limit)
     config.validate()
-    with progress_callbacks() as (on_start, on_progress):
-        attrs = run_collect(resolved, config, out, force, on_progress, on_start)
+    with terminal_progress() as progress:
+        attrs = run_collect(resolved, config, out, force, progress)
     console.print(
         f"wrote {attrs['n_transitions']} transitions ({attrs['n_episodes']} episodes) "
         f"of {attrs['env_id']} to {out}",
@@ -219,7 +219,8 @@ def fit_repr(
         if threads <= 0:
             raise UsageError(f"--threads must be positive, got {threads}")
         torch.set_num_threads(threads)
-    run = fit_representation(data, config, resolve_device(device), out, force)
+    with terminal_progress() as progress:
+        run = fit_representation(data, config, resolve_device(device), out, force, progress)
     _print_metrics(run.metadata["metrics"], f"{method} on {run.metadata['env_id']} (held-out)")
     console.print(f"wrote {run.path}", highlight=False)
 
@@ -296,7 +297,7 @@ def fit_policy(
     if seed is not None:
         integer("--seed", seed, minimum=0)
     seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
-    with progress_callbacks() as (on_start, on_progress):
+    with terminal_progress() as progress:
         run = stage.fit_policies(
             config,
             seed_list,
@@ -310,8 +311,7 @@ def fit_policy(
             device=str(resolve_device(device)),
             resume=resume,
             force=force,
-            on_start=on_start,
-            on_progress=on_progress,
+            progress=progress,
         )
     title = f"{config.algo} on {run.env_id}: last greedy evaluation"
     _print_rows(stage.summarise(run.metas), title)

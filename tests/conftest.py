@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from sarl_cli.console import StageProgress
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 
@@ -44,3 +45,20 @@ def tiny_policy_setup(tmp_path_factory):
         )
         paths[method] = run.path
     return paths
+
+
+class ProgressRecorder(StageProgress):
+    """A StageProgress that remembers what a stage reported: ``calls[start|advance|log]``."""
+
+    def __init__(self) -> None:
+        self.calls: dict[str, list] = {"start": [], "advance": [], "log": []}
+        super().__init__(
+            lambda description, total: self.calls["start"].append((description, total)),
+            lambda count: self.calls["advance"].append(count),
+            lambda line: self.calls["log"].append(line),
+        )
+
+
+@pytest.fixture
+def recorder() -> ProgressRecorder:
+    return ProgressRecorder()

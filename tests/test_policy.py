@@ -111,6 +111,27 @@ def test_evaluations_log_the_mean_update_metrics(algo, tiny_policy_setup, tmp_pa
     assert missing.exit_code != 0 and "no_such_metric" in missing.output
 
 
+def test_worker_seeds_report_progress_while_they_run(tiny_policy_setup, tmp_path, recorder):
+    """Seeds in worker processes move the bar every 100 steps, not once per finished seed,
+    and each of their evaluations reaches the display as a line."""
+    from sarl_cli.policy import stage
+
+    config = PolicyConfig(algo="dqn", steps=600, start_steps=100, eval_every=300)
+    run = stage.fit_policies(
+        config,
+        [0, 1],
+        tiny_policy_setup["mdp-h"],
+        out=tmp_path / "run",
+        workers=2,
+        progress=recorder,
+    )
+    assert recorder.calls["start"] == [("dqn on Maze-v0", 1200)]
+    assert sum(recorder.calls["advance"]) == 1200 and set(recorder.calls["advance"]) == {100}
+    evals = sorted(line.split()[:4] for line in recorder.calls["log"])
+    assert evals == [["seed", s, "step", n] for s in "01" for n in ("300", "600")]
+    assert sorted(m["seed"] for m in run.metas) == [0, 1]
+
+
 def test_a_fresh_start_discards_stale_logs(tiny_policy_setup, tmp_path):
     (tmp_path / "episodes.jsonl").write_text('{"episode": 99}\n')
     run_seed(job(tiny_policy_setup, tmp_path, "dqn", steps=300))

@@ -129,6 +129,29 @@ def test_seeds_run_as_ray_tasks_into_the_run_folder(ray_address, tiny_policy_set
     )
 
 
+def test_ray_seeds_report_progress_while_they_run(
+    ray_address, tiny_policy_setup, tmp_path, recorder
+):
+    from sarl_cli.policy import stage
+    from sarl_cli.policy.config import PolicyConfig
+
+    config = PolicyConfig(algo="dqn", steps=300, start_steps=100, eval_every=150)
+    stage.fit_policies(
+        config,
+        [0],
+        tiny_policy_setup["mdp-h"],
+        out=tmp_path / "run",
+        backend="ray",
+        address=ray_address,
+        progress=recorder,
+    )
+    assert sum(recorder.calls["advance"]) == 300 and set(recorder.calls["advance"]) == {100}
+    assert [line.split()[:4] for line in recorder.calls["log"]] == [
+        ["seed", "0", "step", "150"],
+        ["seed", "0", "step", "300"],
+    ]
+
+
 def test_unreachable_cluster_is_one_line(tiny_policy_setup, tmp_path):
     if ray.is_initialized():
         ray.shutdown()

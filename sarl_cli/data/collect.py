@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import datetime as dt
 import shutil
-from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ import zarr
 from zarr.codecs import ZstdCodec
 
 from sarl_cli.atomic import atomic_output, check_writable
+from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.data.schema import (
     DATASET_STORE,
     SCHEMA_NAME,
@@ -172,13 +172,11 @@ def collect(
     config: CollectConfig,
     out: Path,
     force: bool = False,
-    on_progress: Callable[[int], None] | None = None,
-    on_start: Callable[[str, int], None] | None = None,
+    progress: StageProgress = SILENT,
 ) -> dict:
     """Collect ``config.n_samples`` random transitions of ``env`` into a new store at ``out``.
 
-    Returns the store's attributes. ``on_start(description, total)`` is called once the
-    checks pass, ``on_progress`` with the number of new rows (see :mod:`sarl_cli.console`).
+    Returns the store's attributes; ``progress`` hears of the rows as they are written.
     """
     config.validate()
     from sarl_cli import __version__
@@ -189,12 +187,12 @@ def collect(
     layout = field_layout(batch.obs_shape, state_dim)
     check_size(out, estimate_store_bytes(layout, config.n_samples), config.max_bytes)
     check_writable(out, force, DATASET_STORE)
-    if on_start:
-        on_start(f"collect {env.env_id}", config.n_samples)
+    progress.start(f"collect {env.env_id}", config.n_samples)
     with atomic_output(out, force, DATASET_STORE) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         with _ChunkedWriter(group, layout, config.n_samples) as writer:
-            n_episodes = _run_random_policy(batch, env.max_episode_steps, rng, writer, on_progress)
+            steps = env.max_episode_steps
+            n_episodes = _run_random_policy(batch, steps, rng, writer, progress.advance)
             writer.close()
         attrs = {
             "schema": SCHEMA_NAME,
@@ -250,8 +248,7 @@ def _run_random_policy(batch, max_steps: int, rng, writer: _ChunkedWriter, on_pr
         )
         taken = writer.written - before
         last_episode = max(last_episode, int(episode[:taken].max()))
-        if on_progress:
-            on_progress(taken)
+        on_progress(taken)
         done = terminated | truncated
         if done.any():
             batch.reset(done)

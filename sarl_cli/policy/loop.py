@@ -149,11 +149,17 @@ class _Logs:
             self.written[name] = count
 
 
-def run_seed(job: SeedJob, on_progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+def run_seed(
+    job: SeedJob,
+    on_progress: Callable[[int], None] | None = None,
+    on_eval: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
     """Train one seed to ``job.config.steps`` env steps; returns the final checkpoint metadata.
 
-    Runs on one torch thread (the networks are small), so a seed gives the same numbers in
-    this process, in a worker process or in a Ray task.
+    ``on_progress(count)`` hears of every 100 env steps, ``on_eval(record)`` of every greedy
+    evaluation (as logged to ``evals.jsonl``). Runs on one torch thread (the networks are
+    small), so a seed gives the same numbers in this process, in a worker process or in a Ray
+    task.
     """
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -163,7 +169,7 @@ def run_seed(job: SeedJob, on_progress: Callable[[int], None] | None = None) -> 
             run.resume()
         else:
             run.logs.truncate_to({EPISODES: 0, EVALS: 0})
-        return run.train(on_progress)
+        return run.train(on_progress, on_eval)
     finally:
         torch.set_num_threads(threads)
 
@@ -192,6 +198,7 @@ class SeedRun:
         self.rng = np.random.default_rng(cfg.seed)
         self.step, self.episode, self.last_eval = 0, 0, None
         self.latent, _ = self.env.reset(seed=cfg.seed)
+        self.on_eval: Callable[[dict[str, Any]], None] | None = None
 
     def resume(self) -> None:
         """Continue from the seed's checkpoint: weights, replay, RNGs, metric sums and logs."""
@@ -214,9 +221,10 @@ class SeedRun:
         self.logs.truncate_to(lines)
         self.latent, _ = self.env.reset()
 
-    def train(self, on_progress: Callable[[int], None] | None) -> dict[str, Any]:
+    def train(self, on_progress=None, on_eval=None) -> dict[str, Any]:
         """Step the env to ``config.steps``; returns the final checkpoint's metadata."""
         cfg = self.config
+        self.on_eval = on_eval
         next_checkpoint = (self.step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
         ep_return, ep_length = 0.0, 0
         while self.step < cfg.steps:
@@ -256,6 +264,8 @@ class SeedRun:
             self.last_eval = evaluate(self.agent, self.eval_env, cfg, self.step)
             self.last_eval.update(self.metrics.pop())
             self.logs.add(EVALS, self.last_eval)
+            if self.on_eval:
+                self.on_eval(self.last_eval)
         return float(reward), terminated or truncated, info
 
     def _episode_record(self, length: int, total: float, info: dict) -> dict[str, Any]:

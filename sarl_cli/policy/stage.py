@@ -11,17 +11,18 @@ from __future__ import annotations
 import os
 import socket
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
+from queue import Empty
 from typing import Any
 
 from sarl_cli import atomic
 from sarl_cli.atomic import OWN_FILE, check_not_input, ensure_writable_folder, write_bytes_atomic
 from sarl_cli.checkpoint import CheckpointError, file_sha256, load_checkpoint, newest_checkpoint
-from sarl_cli.console import ProgressCallback, StartCallback
+from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.envs.registry import short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
@@ -187,24 +188,76 @@ def _worker_init() -> None:
     torch.set_num_threads(1)
 
 
-def run_local(jobs: list[SeedJob], workers: int, on_step: Callable[[int], None], on_seed) -> None:
+#: How often the driver relays workers' progress to the display (seconds).
+POLL_SECONDS = 0.5
+
+
+def describe_eval(seed: int, record: dict[str, Any]) -> str:
+    """One line for the display: an evaluation of one seed, with its update metrics."""
+    fields = [f"seed {seed}", f"step {record['env_step']}"]
+    fields += [f"{k} {v:.4g}" for k, v in record.items() if k != "env_step"]
+    return "  ".join(fields)
+
+
+def _relay(item: tuple, progress: StageProgress) -> None:
+    """Show one progress message of a worker: ("steps", count) or ("eval", seed, record)."""
+    if item[0] == "steps":
+        progress.advance(item[1])
+    else:
+        progress.log(describe_eval(item[1], item[2]))
+
+
+class _Relay:
+    """A queue stand-in for seeds run in this process: messages go straight to the display."""
+
+    def __init__(self, progress: StageProgress) -> None:
+        self.progress = progress
+
+    def put(self, item: tuple) -> None:
+        _relay(item, self.progress)
+
+
+def _reporting_seed(job: SeedJob, queue) -> dict[str, Any]:
+    """A seed that reports its steps and evaluations through ``queue`` (worker processes and
+    Ray tasks), so the driver's bar moves while it runs."""
+    seed = job.config.seed
+    return run_seed(
+        job, lambda count: queue.put(("steps", count)), lambda r: queue.put(("eval", seed, r))
+    )
+
+
+def run_local(
+    jobs: list[SeedJob], workers: int, progress: StageProgress, on_seed: Callable
+) -> None:
     """Seeds in this process (``workers == 1``) or in a pool of spawned processes."""
     if workers == 1 or len(jobs) == 1:
         for job in jobs:
-            on_seed(run_seed(job, on_step))
+            on_seed(_reporting_seed(job, _Relay(progress)))
         return
     context = get_context("spawn")
-    with ProcessPoolExecutor(min(workers, len(jobs)), context, _worker_init) as pool:
-        futures = [pool.submit(run_seed, job) for job in jobs]
-        for future in as_completed(futures):
-            meta = future.result()
-            on_step(meta["config"]["steps"])
-            on_seed(meta)
+    with context.Manager() as manager:
+        queue = manager.Queue()
+        with ProcessPoolExecutor(min(workers, len(jobs)), context, _worker_init) as pool:
+            pending = {pool.submit(_reporting_seed, job, queue) for job in jobs}
+            while pending:
+                finished, pending = wait(pending, POLL_SECONDS, FIRST_COMPLETED)
+                _drain(queue, progress)
+                for future in finished:
+                    on_seed(future.result())
 
 
-def _ray_seed(job: SeedJob) -> dict[str, bytes]:
+def _drain(queue, progress: StageProgress) -> None:
+    while True:
+        try:
+            item = queue.get_nowait()
+        except Empty:
+            return
+        _relay(item, progress)
+
+
+def _ray_seed(job: SeedJob, queue) -> dict[str, bytes]:
     """A Ray task: run one seed, return its folder's files so they land on the driver."""
-    run_seed(job)
+    _reporting_seed(job, queue)
     folder = Path(job.out_dir)
     return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
 
@@ -219,7 +272,9 @@ def check_reachable(address: str, timeout: float = 5.0) -> None:
         raise SarlError(f"cannot connect to Ray at {address}: {exc}") from None
 
 
-def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
+def run_ray(
+    jobs: list[SeedJob], address: str | None, progress: StageProgress, on_seed: Callable
+) -> None:
     """Each seed as a Ray task on an existing cluster (or a local Ray when address is None)."""
     try:
         import ray
@@ -236,9 +291,16 @@ def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
     # Ray hides GPUs from tasks that ask for none; small policy nets share a GPU four ways.
     gpus = GPU_SHARE_PER_SEED if jobs and jobs[0].device.startswith("cuda") else 0
     task = ray.remote(num_cpus=1, num_gpus=gpus)(_ray_seed)
-    pending = {task.remote(job): job for job in jobs}
+    from ray.util.queue import Queue
+
+    queue = Queue(actor_options={"num_cpus": 0})
+    pending = {task.remote(job, queue): job for job in jobs}
     while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_SECONDS)
+        for item in queue.get_nowait_batch(queue.qsize()):
+            _relay(item, progress)
+        if not ready:
+            continue
         job = pending.pop(ready[0])
         try:
             files = ray.get(ready[0])
@@ -253,9 +315,7 @@ def run_ray(jobs: list[SeedJob], address: str | None, on_step, on_seed) -> None:
             target = folder / name
             if not target.exists() or target.read_bytes() != data:
                 write_bytes_atomic(target, data, True, OWN_FILE)
-        meta, _ = load_checkpoint(folder / CHECKPOINT, "policy")
-        on_step(meta["config"]["steps"])
-        on_seed(meta)
+        on_seed(load_checkpoint(folder / CHECKPOINT, "policy")[0])
 
 
 def default_workers() -> int:
@@ -285,8 +345,7 @@ def fit_policies(
     device: str = "cpu",
     resume: bool = False,
     force: bool = False,
-    on_start: StartCallback | None = None,
-    on_progress: ProgressCallback | None = None,
+    progress: StageProgress = SILENT,
 ) -> PolicyRun:
     """Stage 3 end to end: train ``config.algo`` on a frozen representation, one job per seed.
 
@@ -304,7 +363,7 @@ def fit_policies(
         device: ``cpu`` or ``cuda``.
         resume: continue interrupted seeds, and keep finished ones.
         force: replace existing seed folders (moved aside until the run succeeds).
-        on_start, on_progress: progress callbacks (see :mod:`sarl_cli.console`).
+        progress: hears of every seed's steps and evaluations, live, from every backend.
     """
     from sarl_cli.envs import resolve_env
     from sarl_cli.repr.api import load_representation
@@ -324,14 +383,12 @@ def fit_policies(
         config, seeds, resolved.env_id, kwargs, repr_path, folder, resume, force, device
     )
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
-    if on_start:
-        on_start(f"{config.algo} on {resolved.env_id}", len(jobs) * config.steps)
-    advance = on_progress or (lambda count: None)
+    progress.start(f"{config.algo} on {short_name(resolved.env_id)}", len(jobs) * config.steps)
     with replacing(replaced):
         if backend == "ray":
-            run_ray(jobs, address, advance, metas.append)
+            run_ray(jobs, address, progress, metas.append)
         else:
-            run_local(jobs, workers, advance, metas.append)
+            run_local(jobs, workers, progress, metas.append)
     return PolicyRun(folder, resolved.env_id, metas)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from sarl_cli.checkpoint import check_checkpoint_writable, save_checkpoint
-from sarl_cli.console import progress_bar
+from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.data import load_dataset
 from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
 from sarl_cli.errors import WriteError
@@ -45,13 +45,19 @@ class ReprRun:
 
 
 def fit_representation(
-    data_path: Path, config: ReprConfig, device: torch.device, out: Path | None, force: bool
+    data_path: Path,
+    config: ReprConfig,
+    device: torch.device,
+    out: Path | None,
+    force: bool,
+    progress: StageProgress = SILENT,
 ) -> ReprRun:
     """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint.
 
     The output is checked (writable, not the dataset, replaceable with ``force``) before
     training; if saving still fails afterwards, the weights go to a recovery file (see
-    :func:`save_or_recover`), so a full disk never costs the training time.
+    :func:`save_or_recover`), so a full disk never costs the training time. ``progress``
+    hears of every step and gets one line of mean losses per epoch.
     """
     config.validate()
     dataset = load_dataset(data_path)
@@ -59,24 +65,18 @@ def fit_representation(
     out = out if out is not None else default_output(meta["env_id"], config)
     check_checkpoint_writable(out, "representation", force, inputs=[data_path])
     started = time.perf_counter()
-    with progress_bar() as bar:
-        task = bar.add_task(f"{config.method} epoch 1/{config.epochs}", total=None)
 
-        def on_start(steps_per_epoch: int) -> None:
-            bar.update(task, total=steps_per_epoch)
+    def on_start(steps_per_epoch: int) -> None:
+        progress.start(f"fit-repr {config.method}", config.epochs * steps_per_epoch)
 
-        def on_step(epoch: int, losses: dict[str, float]) -> None:
-            shown = "  ".join(f"{k} {v:.3f}" for k, v in losses.items())
-            bar.update(
-                task,
-                advance=1,
-                description=f"{config.method} epoch {epoch + 1}/{config.epochs}  {shown}",
-            )
+    def on_epoch(epoch: int, means: dict[str, float]) -> None:
+        shown = "  ".join(f"{name} {value:.4f}" for name, value in means.items())
+        elapsed = time.perf_counter() - started
+        progress.log(f"epoch {epoch + 1}/{config.epochs}  {shown}  [{elapsed:.0f} s]")
 
-        def on_epoch(epoch: int, means: dict[str, float]) -> None:
-            bar.reset(task)
-
-        result = train_representation(dataset, config, device, on_step, on_epoch, on_start)
+    result = train_representation(
+        dataset, config, device, lambda epoch, losses: progress.advance(1), on_epoch, on_start
+    )
     train_seconds = time.perf_counter() - started
     metrics = evaluate(
         result.model,
