@@ -5,12 +5,20 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import torch
 from typer.testing import CliRunner
 
 from sarl_cli.checkpoint import save_checkpoint
 from sarl_cli.cli import app
-from sarl_cli.plotting.curves import RunGroup, best_of, binned, bootstrap_interval, load_group
+from sarl_cli.plotting.curves import (
+    RunGroup,
+    best_of,
+    binned,
+    bootstrap_interval,
+    curves_figure,
+    load_group,
+)
 
 
 def policy_metadata(env_id: str, steps: int, seed: int, episode_lines: int) -> dict:
@@ -109,3 +117,21 @@ def test_cli_curves_default_is_the_newest_env(tmp_path, monkeypatch):
     assert mixed.exit_code != 0 and "different envs" in mixed.output
     empty = CliRunner().invoke(app, ["plot", "curves", str(tmp_path)])
     assert empty.exit_code != 0 and "no seed with a readable checkpoint" in empty.output
+
+
+def test_figures_stay_honest_for_few_seeds(tmp_path):
+    few = load_group(make_run(tmp_path / "few", "sarl/Maze6-v0", [[20] * 30] * 2))
+    many = load_group(make_run(tmp_path / "many", "sarl/Maze6-v0", [[30] * 30] * 6))
+    # an optimal maze6 policy walks the Manhattan distance to the goal (5, 5) from each start
+    optimum = np.mean([10 - r - c for r in range(6) for c in range(6) if (r, c) != (5, 5)])
+    assert few.optimum == pytest.approx(optimum)
+    alone = curves_figure([few])
+    assert len(alone.axes) == 1  # no "best 3" panel that would repeat "all seeds"
+    both = curves_figure([few, many])
+    left, right = both.axes
+    labels = [t.get_text() for t in left.get_legend().get_texts()]
+    assert "few (all n=2 < 3)" in labels and "many (best 3 of n=6)" in labels
+    assert {t.get_text() for t in right.get_legend().get_texts()} >= {"few (n=2)", "many (n=6)"}
+    assert len(right.collections) == 1  # a bootstrap band for n=6 only
+    shortest = [line for line in right.lines if line.get_linestyle() == "--"]
+    assert len(shortest) == 1 and shortest[0].get_ydata()[0] == pytest.approx(optimum)

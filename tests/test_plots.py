@@ -88,3 +88,17 @@ def test_plot_errors_are_one_line(checkpoints, tmp_path):
         result = runner.invoke(app, args)
         assert result.exit_code != 0 and "Traceback" not in result.output
         assert fragment in result.output, result.output
+
+
+def test_pca_panels_are_equal_scaled_and_mark_the_goal(checkpoints, tiny_maze_store):
+    from sarl_cli.data import load_dataset
+    from sarl_cli.plotting.latent import figure_for
+    from sarl_cli.repr.api import load_representation
+
+    rep, data = load_representation(checkpoints["sarl"]), load_dataset(tiny_maze_store)
+    assert data["terminated"].any()
+    ax = figure_for([rep], [data], "pca", 2, 5000).axes[0]
+    assert ax.get_aspect() == 1.0  # one unit of PC 1 is as long as one of PC 2
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["goal (terminal)"]
+    colours = ax.collections[0].get_array()
+    assert colours.max() < data["reward"].max()  # the goal reward is off the colour scale

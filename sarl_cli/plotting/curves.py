@@ -31,6 +31,8 @@ from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS, seed_folders
 
 N_BINS = 40
 BEST_OF = 3
+#: Fewest seeds for which a bootstrap interval over seeds is drawn; below it, only the mean.
+MIN_SEEDS_FOR_CI = 5
 #: The paper's quantity, from the training episodes (steps per episode or success ratio).
 EPISODE_METRIC = "episode"
 #: Evaluation fields where lower is better (for the best-of-3 selection); others: higher.
@@ -48,6 +50,7 @@ class RunGroup:
     lower_is_better: bool
     ylabel: str
     notes: list[str] = field(default_factory=list)  # seeds left out, and why
+    optimum: float | None = None  # the best value possible (mazes: mean shortest path)
 
 
 def read_log(seed: Path, name: str, count: int) -> list[dict]:
@@ -113,13 +116,28 @@ def load_group(folder: Path, metric: str = EPISODE_METRIC) -> RunGroup:
         curves.append(binned(*points, edges))
     if not curves:
         raise SarlError(f"{folder} has no seed with {_what(metric)} logged yet")
+    optimum = None
     if metric == EPISODE_METRIC:
         lower, ylabel = grid, "steps per episode" if grid else "success ratio"
+        if grid:
+            optimum = mean_shortest_path(first["env_id"], first["env_kwargs"])
     else:
         lower, ylabel = metric in LOWER_IS_BETTER, metric.replace("_", " ")
     centres = (edges[:-1] + edges[1:]) / 2
     name = Path(folder).name
-    return RunGroup(name, first["env_id"], centres, np.array(curves), lower, ylabel, notes)
+    curves = np.array(curves)
+    return RunGroup(name, first["env_id"], centres, curves, lower, ylabel, notes, optimum)
+
+
+def mean_shortest_path(env_id: str, env_kwargs: dict) -> float:
+    """The mean episode length of an optimal policy on a maze: the mean shortest path over the
+    uniformly random starts (every free cell but the goal)."""
+    from sarl_cli.envs import resolve_env
+    from sarl_cli.envs.maze import MazeConfig
+
+    config = MazeConfig.from_kwargs(**resolve_env(env_id, env_kwargs).kwargs)
+    steps = config.shortest_path_lengths()
+    return float(steps[steps > 0].mean())
 
 
 def _what(metric: str) -> str:
@@ -156,29 +174,41 @@ def bootstrap_interval(curves: np.ndarray, n: int = 2000, seed: int = 0):
 
 
 def curves_figure(groups: list[RunGroup]):
-    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    for colour, group in zip(
-        plt.rcParams["axes.prop_cycle"].by_key()["color"], groups, strict=False
-    ):
-        best = best_of(group)
-        mean, std = best.mean(axis=0), best.std(axis=0)
-        left.plot(group.steps, mean, color=colour, label=group.name)
-        left.fill_between(group.steps, mean - std, mean + std, color=colour, alpha=0.25)
-        low, high = bootstrap_interval(group.curves)
+    """The paper's panel (best 3 seeds, mean ± std) beside the honest one (every seed).
+
+    With fewer than 3 seeds in every group the paper's panel would repeat the honest one, so
+    it is left out; a group with fewer seeds than that shows all it has and says so. Bootstrap
+    intervals are drawn only from :data:`MIN_SEEDS_FOR_CI` seeds on.
+    """
+    paper = any(len(g.curves) >= BEST_OF for g in groups)
+    fig, axes = plt.subplots(1, 2 if paper else 1, figsize=(10 if paper else 5.5, 4), sharey=True)
+    left, right = axes if paper else (None, axes)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for colour, group in zip(colours, groups, strict=False):
+        n = len(group.curves)
+        if left is not None:
+            best = best_of(group)
+            mean, std = best.mean(axis=0), best.std(axis=0)
+            shown = f"best {BEST_OF} of n={n}" if n >= BEST_OF else f"all n={n} < {BEST_OF}"
+            left.plot(group.steps, mean, color=colour, label=f"{group.name} ({shown})")
+            left.fill_between(group.steps, mean - std, mean + std, color=colour, alpha=0.25)
         right.plot(
-            group.steps,
-            group.curves.mean(axis=0),
-            color=colour,
-            label=f"{group.name} (n={len(group.curves)})",
+            group.steps, group.curves.mean(axis=0), color=colour, label=f"{group.name} (n={n})"
         )
-        right.fill_between(group.steps, low, high, color=colour, alpha=0.25)
-    left.set_title(f"best {BEST_OF} seeds: mean ± std (paper)", fontsize=10)
-    right.set_title("all seeds: mean, 95% bootstrap CI", fontsize=10)
-    for ax in (left, right):
+        if n >= MIN_SEEDS_FOR_CI:
+            low, high = bootstrap_interval(group.curves)
+            right.fill_between(group.steps, low, high, color=colour, alpha=0.25)
+    optimum = groups[0].optimum
+    for ax in [a for a in (left, right) if a is not None]:
+        if optimum is not None:
+            ax.axhline(optimum, color="k", ls="--", lw=1, label=f"shortest path ({optimum:.1f})")
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    left.set_ylabel(groups[0].ylabel)
+    if left is not None:
+        left.set_title(f"best {BEST_OF} seeds: mean ± std (paper)", fontsize=10)
+    right.set_title(f"all seeds: mean, 95% bootstrap CI where n ≥ {MIN_SEEDS_FOR_CI}", fontsize=10)
+    (left or right).set_ylabel(groups[0].ylabel)
     fig.suptitle(groups[0].env_id, fontsize=11)
     fig.tight_layout()
     return fig
@@ -222,4 +252,8 @@ def curves_figure_files(
     suffix = "" if metric == EPISODE_METRIC else f"-{metric}"
     stem = Path(out) / (name or f"curves-{short_name(groups[0].env_id)}{suffix}")
     notes = [f"{group.name}/{note}" for group in groups for note in group.notes]
+    if all(len(group.curves) < BEST_OF for group in groups):
+        notes.append(
+            f"fewer than {BEST_OF} seeds per group: the paper's best-{BEST_OF} panel is left out"
+        )
     return save_figure(curves_figure(groups), stem, inputs, force, folders), notes

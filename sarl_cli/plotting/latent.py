@@ -24,6 +24,17 @@ from sarl_cli.plotting.output import save_figure
 from sarl_cli.repr.api import Representation, load_representation
 
 KINDS = ("pca", "actions", "transitions")
+#: Terminal states in reward-coloured figures: outside the colour scale, marked on their own.
+GOAL_MARKER = {
+    "marker": "*",
+    "s": 60,
+    "c": "red",
+    "edgecolors": "k",
+    "linewidths": 0.4,
+    "label": "goal (terminal)",
+    "zorder": 3,
+}
+CRASH_MARKER = {"marker": "x", "s": 20, "c": "black", "label": "crash (terminal)", "zorder": 3}
 
 
 @dataclass(frozen=True)
@@ -34,6 +45,7 @@ class LatentPoints:
     colour: np.ndarray  # (N,) reward (float) or action (int)
     by_action: bool
     label: str
+    terminal: np.ndarray | None = None  # (N,) bool: o' ended its episode (goal or crash)
 
 
 def dataset_of(rep: Representation, data: Path | None) -> Dataset:
@@ -64,7 +76,8 @@ def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndar
     """The points a ``kind`` figure projects, for the transitions ``idx``."""
     if kind == "pca":
         z = encode_dataset(rep, dataset["next_obs"][idx])
-        return LatentPoints(z, dataset["reward"][idx], False, "latent states φ_e(o')")
+        terminal = dataset["terminated"][idx]
+        return LatentPoints(z, dataset["reward"][idx], False, "latent states φ_e(o')", terminal)
     z = encode_dataset(rep, dataset["obs"][idx])
     actions = dataset["action"][idx]
     if kind == "actions":
@@ -78,23 +91,52 @@ def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndar
 
 
 def draw(ax, latent: LatentPoints, components: int, n_actions: int):
-    """Scatter the first ``components`` principal components; returns (variance share, artist)."""
+    """Scatter the first ``components`` principal components on equal-scaled axes (so the
+    figure shows the latent geometry undistorted); returns (variance share, colour artist).
+
+    Reward colours cover the non-terminal states; terminal ones (the goal, a crash) are rare
+    outliers that would flatten that scale, so they get their own markers instead.
+    """
     if latent.points.shape[1] < components:
         raise SarlError(f"cannot take {components} components of {latent.points.shape[1]}-d points")
     pca = PCA(n_components=components).fit(latent.points)
-    projected = pca.transform(latent.points)
+    projected = pca.transform(latent.points)[:, :components]
     if latent.by_action:
         cmap = plt.get_cmap("tab10", n_actions)
         colour = dict(c=latent.colour, cmap=cmap, vmin=-0.5, vmax=n_actions - 0.5)
-    else:  # terminal rewards (goal, crash) are rare outliers: scale to the bulk, clip the rest
-        low, high = np.percentile(latent.colour, [1, 99])
-        colour = dict(c=latent.colour, cmap="viridis", vmin=low, vmax=max(high, low + 1e-6))
-    scatter = ax.scatter(*projected.T[:components], s=6, alpha=0.7, **colour)
+        scatter = ax.scatter(*projected.T, s=6, alpha=0.7, **colour)
+    else:
+        scatter = _draw_rewards(ax, projected, latent)
     ax.set_xlabel("PC 1")
     ax.set_ylabel("PC 2")
     if components == 3:
         ax.set_zlabel("PC 3")
+        ax.set_box_aspect(np.ptp(projected, axis=0) + 1e-9)
+    else:
+        ax.set_aspect("equal", adjustable="datalim")
     return float(pca.explained_variance_ratio_.sum()), scatter
+
+
+def _draw_rewards(ax, projected: np.ndarray, latent: LatentPoints):
+    terminal = latent.terminal if latent.terminal is not None else np.zeros(len(projected), bool)
+    bulk = ~terminal if (~terminal).any() else terminal
+    rewards = latent.colour[bulk]
+    scatter = ax.scatter(
+        *projected[bulk].T,
+        c=rewards,
+        cmap="viridis",
+        s=6,
+        alpha=0.7,
+        vmin=rewards.min(),
+        vmax=max(rewards.max(), rewards.min() + 1e-6),
+    )
+    goal, crash = terminal & (latent.colour > 0), terminal & (latent.colour <= 0)
+    for mask, style in ((goal, GOAL_MARKER), (crash, CRASH_MARKER)):
+        if mask.any():
+            ax.scatter(*projected[mask].T, **style)
+    if terminal.any():
+        ax.legend(loc="best", fontsize=7, markerscale=1.5)
+    return scatter
 
 
 def new_axes(fig, position: int, n_panels: int, components: int):
@@ -103,14 +145,14 @@ def new_axes(fig, position: int, n_panels: int, components: int):
 
 
 def colourbar(fig, scatter, ax, latent: LatentPoints, names: list[str]) -> None:
-    bar = fig.colorbar(scatter, ax=ax, shrink=0.8, extend="neither" if latent.by_action else "both")
+    bar = fig.colorbar(scatter, ax=ax, shrink=0.8)
     if latent.by_action:
         n_actions = len(names)
         bar.set_ticks(range(n_actions))
         bar.set_ticklabels([str(n) for n in names])
         bar.set_label("action")
     else:
-        bar.set_label("reward")
+        bar.set_label("reward (non-terminal states)")
 
 
 def figure_for(
