@@ -12,6 +12,12 @@ except PackageNotFoundError:  # running from a source tree that was not installe
 
 from sarl_cli import envs  # noqa: E402,F401  (registers the environments)
 
+__all__ = ["__version__", "load_policy", "load_representation"]
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
+
 
 def __getattr__(name: str):
     """Lazy public API, so ``import sarl_cli`` (env registration) does not import torch."""

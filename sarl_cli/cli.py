@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import typer
 
 from sarl_cli.console import console, err_console, terminal_progress
+from sarl_cli.envs.registry import PRESETS
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig
@@ -33,6 +34,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain click help: rich help would mark every flag (--help included) as taking <bool>.
+    rich_markup_mode=None,
 )
 
 
@@ -81,7 +84,7 @@ def default_dataset_path(env_name: str) -> Path:
 @_reports_errors
 def collect(
     env: Annotated[
-        str, typer.Option(help="Preset (maze6, maze14, maze5-distractors) or gymnasium id.")
+        str, typer.Option(help=f"Preset ({', '.join(PRESETS)}) or sarl gymnasium id.")
     ] = "maze6",
     samples: Annotated[
         int | None,
@@ -149,6 +152,8 @@ def info(path: Annotated[Path, typer.Argument(help="A dataset store (.zarr).")])
 
     attrs = read_metadata(path)
     table = Table(title=str(path), show_header=False)
+    table.add_column("attribute", no_wrap=True)
+    table.add_column("value", overflow="fold")  # a fingerprint is whole, or it is useless
     for key in sorted(attrs):
         value = attrs[key]
         table.add_row(key, json.dumps(value) if not isinstance(value, str) else value)
@@ -194,13 +199,9 @@ def fit_repr(
     ] = None,
 ) -> None:
     """Learn a state (and action) representation from a dataset; prints held-out metrics."""
-    import torch
+    from sarl_cli.data import read_metadata
+    from sarl_cli.validation import device_name
 
-    from sarl_cli.methods import get_method
-    from sarl_cli.repr.stage import fit_representation
-    from sarl_cli.torch_utils import resolve_device
-
-    get_method(method)
     config = (
         ReprConfig(
             method=method,
@@ -215,9 +216,16 @@ def fit_repr(
         .replace(**parse_key_values(set_, "--set"))
         .validate()
     )
+    if threads is not None and threads <= 0:
+        raise UsageError(f"--threads must be positive, got {threads}")
+    device_name(device)
+    read_metadata(data)  # a missing or foreign dataset fails here, before torch is imported
+    import torch
+
+    from sarl_cli.repr.stage import fit_representation
+    from sarl_cli.torch_utils import resolve_device
+
     if threads is not None:
-        if threads <= 0:
-            raise UsageError(f"--threads must be positive, got {threads}")
         torch.set_num_threads(threads)
     with terminal_progress() as progress:
         run = fit_representation(data, config, resolve_device(device), out, force, progress)
@@ -286,9 +294,7 @@ def fit_policy(
     ] = None,
 ) -> None:
     """Learn TD3 (latent actions) or DQN policies on a frozen representation, over seeds."""
-    from sarl_cli.policy import stage
-    from sarl_cli.torch_utils import resolve_device
-    from sarl_cli.validation import integer
+    from sarl_cli.validation import device_name, integer
 
     config = PolicyConfig(algo=algo, steps=steps, eval_every=eval_every)
     config = config.replace(**parse_key_values(set_, "--set")).validate()
@@ -296,6 +302,12 @@ def fit_policy(
         raise UsageError("give --seeds K or --seed S, not both")
     if seed is not None:
         integer("--seed", seed, minimum=0)
+    device_name(device)
+    if repr_ is not None and not repr_.is_file():
+        raise UsageError(f"no representation checkpoint at {repr_}")
+    from sarl_cli.policy import stage
+    from sarl_cli.torch_utils import resolve_device
+
     seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
     with terminal_progress() as progress:
         run = stage.fit_policies(
@@ -334,6 +346,7 @@ def _print_rows(rows: list[dict], title: str) -> None:
 plot_app = typer.Typer(
     help="Figures from saved artifacts: PCA of latent spaces, learning curves. PNG and PDF.",
     no_args_is_help=True,
+    rich_markup_mode=None,
 )
 app.add_typer(plot_app, name="plot")
 

@@ -40,6 +40,14 @@ def non_negative(name: str, value: Any) -> float:
     return number
 
 
+def device_name(name: str) -> str:
+    """``auto``, ``cpu``, ``cuda`` or ``cuda:N`` (whether CUDA is there is torch's to say)."""
+    index = name.removeprefix("cuda:")
+    if name not in ("auto", "cpu", "cuda") and not (name.startswith("cuda:") and index.isdigit()):
+        raise UsageError(f"--device must be auto, cpu or cuda, got {name!r}")
+    return name
+
+
 _BYTE_UNITS = {"": 1, "K": 10**3, "M": 10**6, "G": 10**9, "T": 10**12}
 
 

@@ -118,3 +118,30 @@ def test_parse_key_values():
     }
     with pytest.raises(UsageError):
         parse_key_values(["=3"], "--x")
+
+
+def test_option_errors_come_before_torch_is_imported(tmp_path):
+    """Bad options fail in about the time of --help: nothing heavy is imported first."""
+    import subprocess
+    import sys
+
+    script = f"""
+import sys
+from typer.testing import CliRunner
+from sarl_cli.cli import app
+for args in (["fit-repr", "--method", "foo"], ["fit-repr", "--epochs", "0"],
+             ["fit-repr", "--data", "{tmp_path}/missing.zarr"], ["fit-repr", "--device", "tpu"],
+             ["fit-policy", "--repr", "{tmp_path}/missing.pt"], ["fit-policy", "--seed", "-1"]):
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code != 0 and "error:" in result.output, (args, result.output)
+    assert "torch" not in sys.modules, args
+"""
+    subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, timeout=60)
+
+
+def test_info_prints_the_whole_fingerprint_at_80_columns(tmp_path, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "80")
+    out = tmp_path / "d.zarr"
+    assert invoke("collect", "--env", "maze6", "--samples", "100", "--out", str(out)).exit_code == 0
+    shown = "".join(invoke("info", str(out)).output.split())  # folded lines, joined again
+    assert read_metadata(out)["fingerprint"] in shown.replace("│", "")

@@ -103,3 +103,9 @@ def test_loss_functions_on_known_values():
     assert float(transition_loss(a, b)) == pytest.approx(2.5, abs=1e-5)
     # hinge: distance 0 costs the full margin, distance 5 costs nothing
     assert float(contrastive_loss(a, b, hinge=1.0)) == pytest.approx(0.5, abs=1e-5)
+
+
+def test_the_torch_free_method_names_match_the_registry():
+    from sarl_cli.repr.config import METHOD_NAMES
+
+    assert sorted(METHODS) == sorted(METHOD_NAMES)

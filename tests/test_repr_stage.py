@@ -173,3 +173,19 @@ def test_cli_fit_repr_bad_datasets(tiny_maze_store, tmp_path):
     shutil.copytree(tiny_maze_store, broken)
     zarr.open_group(str(broken), mode="r+").attrs["complete"] = False
     _one_line_error(runner.invoke(app, ["fit-repr", "--data", str(broken)]), "incomplete")
+
+
+def test_the_api_takes_single_frames_and_introduces_itself(tiny_maze_store, tmp_path):
+    import sarl_cli
+
+    assert {"load_representation", "load_policy"} <= set(dir(sarl_cli))
+    run = _fit(tiny_maze_store, tmp_path / "r.pt", method="sarl")
+    rep = sarl_cli.load_representation(run.path)
+    frames = load_dataset(tiny_maze_store)["obs"][:4]
+    one = rep.encode(frames[0])
+    assert one.shape == (rep.latent_dim,)
+    np.testing.assert_allclose(one, rep.encode(frames)[0], rtol=1e-5, atol=1e-6)
+    assert repr(rep) == (
+        "Representation(method='sarl', env='sarl/Maze-v0', latent_dim=10, action_dim=5, "
+        "device='cpu')"
+    )

@@ -1,8 +1,13 @@
-"""Name -> representation method class. A method registers itself with ``@register``."""
+"""Name -> representation method class. A method registers itself with ``@register``.
+
+Its name must also be in :data:`sarl_cli.repr.config.METHOD_NAMES`, the torch-free list the
+CLI validates ``--method`` against before importing anything heavy.
+"""
 
 from __future__ import annotations
 
 from sarl_cli.errors import UsageError
+from sarl_cli.repr.config import METHOD_NAMES
 
 METHODS: dict[str, type] = {}
 
@@ -10,6 +15,8 @@ METHODS: dict[str, type] = {}
 def register(cls: type) -> type:
     if cls.name in METHODS:
         raise ValueError(f"method {cls.name!r} registered twice")
+    if cls.name not in METHOD_NAMES:
+        raise ValueError(f"method {cls.name!r} is missing from repr.config.METHOD_NAMES")
     METHODS[cls.name] = cls
     return cls
 

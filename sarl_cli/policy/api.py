@@ -26,9 +26,20 @@ class Policy:
     def __init__(self, agent, representation: Representation, metadata: dict[str, Any]) -> None:
         self.agent, self.representation, self.metadata = agent, representation, metadata
 
+    def __repr__(self) -> str:
+        meta = self.metadata
+        return (
+            f"Policy(algo={meta['algo']!r}, env={meta['env_id']!r}, seed={meta['seed']}, "
+            f"env_steps={meta['progress']['env_step']}, representation={self.representation!r})"
+        )
+
     @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        """uint8 observations (B, H, W, C) -> greedy env actions (B,) int64."""
+    def act(self, obs: np.ndarray) -> np.ndarray | int:
+        """uint8 observations (B, H, W, C) -> greedy env actions (B,) int64; one frame
+        (H, W, C) -> one action (int)."""
+        obs = np.asarray(obs)
+        if obs.ndim == len(self.representation.model.obs_shape):
+            return int(self.act(obs[None])[0])
         greedy = self.agent.greedy(self.representation.encode_tensor(obs))
         return self.agent.env_actions(greedy).cpu().numpy().astype(np.int64)
 

@@ -45,8 +45,19 @@ class Representation:
     def _tensor(self, array: np.ndarray, dtype=None) -> torch.Tensor:
         return torch.as_tensor(np.asarray(array), dtype=dtype, device=self.device)
 
+    def __repr__(self) -> str:
+        action = f", action_dim={self.model.config.action_dim}" if self.has_action_encoder else ""
+        return (
+            f"Representation(method={self.method!r}, env={self.metadata['env_id']!r}, "
+            f"latent_dim={self.latent_dim}{action}, device={str(self.device)!r})"
+        )
+
     def encode(self, obs: np.ndarray) -> np.ndarray:
-        """uint8 observations (B, H, W, C) -> latent states (B, latent_dim) float32."""
+        """uint8 observations (B, H, W, C) -> latent states (B, latent_dim) float32; one frame
+        (H, W, C) -> one latent (latent_dim,)."""
+        obs = np.asarray(obs)
+        if obs.ndim == len(self.model.obs_shape):
+            return self.encode_tensor(obs[None])[0].cpu().numpy()
         return self.encode_tensor(obs).cpu().numpy()
 
     @torch.no_grad()

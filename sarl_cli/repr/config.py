@@ -14,12 +14,16 @@ from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 from sarl_cli.validation import integer, non_negative
 
+#: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
+#: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
+METHOD_NAMES = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
+
 
 @dataclass(frozen=True)
 class ReprConfig(Settings):
     """Everything that determines a representation run, apart from the dataset."""
 
-    method: str = _help("representation method: sarl, mdp-h, d-mdp, jsae, jsae-c", "sarl")
+    method: str = _help(f"representation method: {', '.join(METHOD_NAMES)}", "sarl")
     latent_dim: int = _help("dimension of the latent state s̄ (Table 1)", 10)
     action_dim: int = _help("dimension of the latent action ā (Table 1)", 5)
     lr: float = _help("Adam learning rate (Table 1)", 5e-4)
@@ -38,6 +42,9 @@ class ReprConfig(Settings):
     bf16: bool = _help("bfloat16 autocast for the networks (opt-in; faster on AMX CPUs)", False)
 
     def validate(self) -> ReprConfig:
+        if self.method not in METHOD_NAMES:
+            known = ", ".join(METHOD_NAMES)
+            raise UsageError(f"unknown method {self.method!r}; known: {known}")
         self.check_finite()
         for name in ("latent_dim", "action_dim", "batch_size", "epochs"):
             integer(name, getattr(self, name), minimum=1)
