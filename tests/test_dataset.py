@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import zarr
 
+from sarl_cli.console import StageProgress
 from sarl_cli.data import load_dataset, read_metadata
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.data.schema import SCHEMA_VERSION, field_layout
@@ -153,15 +154,16 @@ class _Interrupt(Exception):
     pass
 
 
-def _interrupt_after(rows: int):
+def _interrupt_after(rows: int) -> StageProgress:
+    """Progress that presses Ctrl-C once ``rows`` rows are written."""
     seen = [0]
 
-    def on_progress(k: int) -> None:
+    def advance(k: int) -> None:
         seen[0] += k
         if seen[0] >= rows:
             raise KeyboardInterrupt
 
-    return on_progress
+    return StageProgress(advance=advance)
 
 
 def test_interrupted_collect_leaves_no_complete_store(tmp_path):
