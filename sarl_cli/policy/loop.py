@@ -2,10 +2,11 @@
 
 Logs are JSON lines in the seed's folder (:mod:`~sarl_cli.policy.run_folder`):
 ``episodes.jsonl`` (episode, env_step, length, return, success) and ``evals.jsonl`` (greedy
-evaluations from fixed start seeds, with the mean update metrics since the previous one, such
-as ``critic_loss``). Both are appended only when a resumable checkpoint is written, at an
-episode boundary, so ``--resume`` restarts from exactly the logged state: the RNG states and
-metric sums in the checkpoint replay the same future, and no logged line is lost or repeated.
+evaluations from fixed start seeds, with the update metrics since the previous one, such as
+``critic_loss``, averaged over every :data:`METRICS_EVERY`-th update). Both are appended only
+when a resumable checkpoint is written, at an episode boundary, so ``--resume`` restarts from
+exactly the logged state: the RNG states and metric sums in the checkpoint replay the same
+future, and no logged line is lost or repeated.
 """
 
 from __future__ import annotations
@@ -30,6 +31,11 @@ from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.replay import ReplayBuffer
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS
 from sarl_cli.repr.api import Representation, load_representation
+
+#: Update metrics are averaged over every METRICS_EVERY-th update: a sample that keeps their
+#: bookkeeping off the hot path (adding them at every update cost TD3 about 4%). A prime, so
+#: the sample does not alias with TD3's delayed actor updates (unless the delay is a multiple).
+METRICS_EVERY = 7
 
 
 @dataclass(frozen=True)
@@ -257,9 +263,9 @@ class SeedRun:
         self.latent = next_latent
         self.step += 1
         if self.step >= cfg.start_steps and self.replay.size >= cfg.batch_size:
-            self.metrics.add(
-                self.agent.update(self.replay.sample(cfg.batch_size, self.rng, self.device))
-            )
+            metrics = self.agent.update(self.replay.sample(cfg.batch_size, self.rng, self.device))
+            if self.step % METRICS_EVERY == 0:
+                self.metrics.add(metrics)
         if self.step % cfg.eval_every == 0:
             self.last_eval = evaluate(self.agent, self.eval_env, cfg, self.step)
             self.last_eval.update(self.metrics.pop())
