@@ -20,6 +20,8 @@ from sarl_cli.policy.replay import ReplayBuffer
 from sarl_cli.policy.stage import check_env_matches
 
 runner = CliRunner()
+#: The algorithms that learn from env interaction (a latent plan does not: see test_plan.py).
+LEARNERS = [name for name, e in ALGORITHMS.items() if not getattr(e.load(), "plans", False)]
 ENV = ("sarl/Maze-v0", {"size": 3})
 
 
@@ -66,7 +68,7 @@ def test_td3_best_of_four_seeds_learns_a_tiny_maze(tiny_policy_setup, tmp_path):
     assert best["success_rate"] == 1.0 and best["mean_excess_steps"] <= 1.0, finals
 
 
-@pytest.mark.parametrize("algo", list(ALGORITHMS))
+@pytest.mark.parametrize("algo", LEARNERS)
 def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy_setup, tmp_path):
     full = tmp_path / "full"
     run_seed(job(tiny_policy_setup, full, algo, steps=1200, checkpoint_every=300))
@@ -90,7 +92,7 @@ def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy
     assert read_jsonl(cut / "evals.jsonl") == read_jsonl(full / "evals.jsonl")
 
 
-@pytest.mark.parametrize("algo", list(ALGORITHMS))
+@pytest.mark.parametrize("algo", LEARNERS)
 def test_evaluations_log_the_mean_update_metrics(algo, tiny_policy_setup, tmp_path):
     seed_dir = tmp_path / "run" / "seed-0"
     run_seed(job(tiny_policy_setup, seed_dir, algo, steps=750, eval_every=250))

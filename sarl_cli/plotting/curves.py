@@ -3,7 +3,8 @@
 By default (``metric="episode"``) the curve is, for mazes, the average number of steps per
 training episode, for other envs the success ratio, binned over env steps. Any other metric is a
 field of the greedy evaluations in ``evals.jsonl``: ``success_rate``, ``mean_length``, or an
-update metric such as ``critic_loss``, ``actor_loss``, ``q_loss`` and ``q_mean``. Two panels:
+update metric such as ``critic_loss``, ``actor_loss``, ``q_loss`` and ``q_mean``. A latent plan
+(``--algo plan``) learns from no env step: its one evaluation is drawn as a flat line. Two panels:
 the paper's statistic (mean ± one standard deviation of the best 3 of N seeds) and the honest
 one (the mean of all seeds with a 95% bootstrap interval over seeds).
 
@@ -146,6 +147,10 @@ def _what(metric: str) -> str:
 
 def _points(seed: Path, meta: dict, metric: str, grid: bool):
     """(env steps, values) of one seed's curve, or None when it has none yet."""
+    if meta["algo"] == "plan":  # one evaluation at 0 env steps: a flat reference line
+        (record,) = read_log(seed, EVALS, meta["progress"]["eval_lines"])
+        field = metric if metric != EPISODE_METRIC else "mean_length" if grid else "success_rate"
+        return (np.array([0]), np.array([float(record[field])])) if field in record else None
     if metric == EPISODE_METRIC:
         records = read_log(seed, EPISODES, meta["progress"]["episode_lines"])
         values = [r["length"] if grid else float(r["success"]) for r in records]

@@ -42,6 +42,16 @@ class PolicyConfig(Settings):
     eval_every: int = _help("env steps between greedy evaluations", 1_000)
     eval_episodes: int = _help("episodes per greedy evaluation", 10)
     checkpoint_every: int = _help("env steps between resumable checkpoints", 5_000)
+    n_prototypes: int = _help(
+        "plan: most prototypes of the abstract MDP (more distinct latents: k-means centres)",
+        2_000,
+    )
+    plan_temperature: float = _help(
+        "plan: softmax kernel temperature, in units of the mean squared distance between "
+        "neighbouring prototypes (→ 0: nearest neighbour)",
+        0.1,
+    )
+    plan_tolerance: float = _help("plan: value iteration stops when max |ΔV| is below this", 1e-6)
 
     def validate(self) -> PolicyConfig:
         if self.algo not in ALGORITHMS:
@@ -65,6 +75,9 @@ class PolicyConfig(Settings):
             integer(name, getattr(self, name), minimum=1)
         if not self.lr > 0 or not 0 < self.gamma <= 1 or not 0 < self.tau <= 1:
             raise UsageError("lr must be positive, gamma and tau in (0, 1]")
+        integer("n_prototypes", self.n_prototypes, minimum=1)
+        if not self.plan_temperature > 0 or not self.plan_tolerance > 0:
+            raise UsageError("plan_temperature and plan_tolerance must be positive")
         if self.preact_penalty < 0:
             raise UsageError(f"preact_penalty must be >= 0, got {self.preact_penalty}")
         if not 0 <= self.epsilon <= 1:

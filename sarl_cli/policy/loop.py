@@ -171,6 +171,8 @@ def run_seed(
     torch.set_num_threads(1)
     try:
         run = SeedRun(job)
+        if run.plans:
+            return run.plan(on_eval)
         if job.resume and (run.folder / CHECKPOINT).exists():
             run.resume()
         else:
@@ -197,7 +199,8 @@ class SeedRun:
         torch.manual_seed(cfg.seed)  # before the agent, so its initial weights follow the seed
         self.agent = make_agent(cfg, self.rep, self.n_actions, self.device)
         action_shape, action_dtype = self.agent.replay_action
-        capacity = min(cfg.buffer_size, cfg.steps)
+        self.plans = getattr(self.agent, "plans", False)  # learns from no env interaction
+        capacity = 0 if self.plans else min(cfg.buffer_size, cfg.steps)
         self.replay = ReplayBuffer(capacity, self.rep.latent_dim, action_shape, action_dtype)
         self.metrics = MetricMeans()
         self.logs = _Logs(self.folder)
@@ -226,6 +229,23 @@ class SeedRun:
         lines = {EPISODES: progress["episode_lines"], EVALS: progress["eval_lines"]}
         self.logs.truncate_to(lines)
         self.latent, _ = self.env.reset()
+
+    def plan(self, on_eval=None) -> dict[str, Any]:
+        """Solve a planning agent from the representation's dataset, evaluate it at 0 env
+        steps from the usual fixed starts, and save it."""
+        from sarl_cli.data import load_dataset
+
+        recorded = self.rep.metadata["inputs"]["dataset"]
+        dataset = load_dataset(recorded["path"])
+        if dataset.meta["fingerprint"] != recorded["fingerprint"]:
+            raise SarlError(f"{recorded['path']} is not the dataset the representation learned")
+        self.logs.truncate_to({EPISODES: 0, EVALS: 0})
+        stats = self.agent.solve(dataset)
+        self.last_eval = evaluate(self.agent, self.eval_env, self.config, 0) | stats
+        self.logs.add(EVALS, self.last_eval)
+        if on_eval:
+            on_eval(self.last_eval)
+        return self.save(complete=True)
 
     def train(self, on_progress=None, on_eval=None) -> dict[str, Any]:
         """Step the env to ``config.steps``; returns the final checkpoint's metadata."""

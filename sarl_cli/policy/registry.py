@@ -41,5 +41,11 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
             "td3", "sarl_cli.policy.td3:TD3", "sarl", "TD3 on latent actions (the paper's)"
         ),
         AlgorithmEntry("dqn", "sarl_cli.policy.dqn:DQN", "mdp-h", "DQN on env actions (baseline)"),
+        AlgorithmEntry(
+            "plan",
+            "sarl_cli.policy.plan:LatentPlanner",
+            "sarl",
+            "value iteration in the learned latent MDP, 0 env steps (beyond the paper)",
+        ),
     )
 }

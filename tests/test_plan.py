@@ -1,0 +1,131 @@
+"""Latent planning: optimal on an exact latent model, good on a learned one, refused without R̄."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from torch import nn
+from typer.testing import CliRunner
+
+import sarl_cli
+from sarl_cli.cli import app, parse_key_values
+from sarl_cli.data import load_dataset
+from sarl_cli.data.collect import CollectConfig, collect
+from sarl_cli.envs import resolve_env
+from sarl_cli.envs.maze import MOVES, MazeConfig
+from sarl_cli.envs.maze_render import AGENT, FRAME_SIZE
+from sarl_cli.errors import UsageError
+from sarl_cli.methods import ReprConfig
+from sarl_cli.policy import stage
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.plan import LatentPlanner
+from sarl_cli.repr.api import Representation
+from sarl_cli.repr.stage import fit_representation
+
+SIZE = 4
+
+
+class ExactMaze(nn.Module):
+    """A hand-built perfect representation of an open SIZE×SIZE maze: s̄ is the agent's cell
+    (read off the frame), T̄ moves it exactly, R̄ is the env's reward."""
+
+    name = "exact"
+    has_action_encoder = False
+    obs_shape = (FRAME_SIZE, FRAME_SIZE, 3)
+
+    def __init__(self, maze: MazeConfig) -> None:
+        super().__init__()
+        self.maze, self.n_actions = maze, maze.n_actions
+        self.config = SimpleNamespace(latent_dim=2)
+        self.anchor = nn.Parameter(torch.zeros(1))  # where Representation looks for the device
+        self.transition, self.reward = self._next, self._reward
+
+    def encode_many(self, frames: torch.Tensor) -> torch.Tensor:
+        red = (frames == torch.tensor(AGENT, dtype=frames.dtype)).all(-1).float()
+        grid = (torch.arange(FRAME_SIZE) + 0.5) * SIZE / FRAME_SIZE
+        rows = (red.sum(2) * grid).sum(1) / red.sum((1, 2))
+        cols = (red.sum(1) * grid).sum(1) / red.sum((1, 2))
+        return torch.stack([rows, cols], dim=1).floor()
+
+    def latent_action(self, latent: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return F.one_hot(actions, self.n_actions).float()
+
+    def _next(self, latent: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        moves = torch.as_tensor(MOVES[: self.n_actions], dtype=torch.float32)
+        return (latent + x @ moves).clamp(0, SIZE - 1)
+
+    def predict_next(self, latent: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        return self._next(latent, x)
+
+    def _reward(self, latent: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        nxt = self._next(latent, x)
+        distance = (nxt - torch.tensor(self.maze.goal, dtype=torch.float32)).abs().sum(-1)
+        reached = distance == 0
+        return torch.where(reached, 1.0, -distance / self.maze.max_distance)
+
+
+def test_a_plan_on_an_exact_latent_model_is_shortest_path_optimal(tmp_path):
+    maze = MazeConfig.from_kwargs(size=SIZE)
+    collect(
+        resolve_env("sarl/Maze-v0", {"size": SIZE}),
+        CollectConfig(n_samples=2000, n_envs=8),
+        tmp_path / "d.zarr",
+    )
+    rep = Representation(ExactMaze(maze), {"env_id": "sarl/Maze-v0"})
+    planner = LatentPlanner.build(PolicyConfig(algo="plan"), rep, 4, "cpu")
+    stats = planner.solve(load_dataset(tmp_path / "d.zarr"))
+    assert stats["plan_prototypes"] == SIZE * SIZE
+    assert int(planner.terminal.sum()) == 1  # the goal, entered by terminated transitions
+    steps = maze.shortest_path_lengths()
+    cells = np.array([(r, c) for r in range(SIZE) for c in range(SIZE) if (r, c) != maze.goal])
+    actions = planner.greedy(torch.as_tensor(cells, dtype=torch.float32)).numpy()
+    after = cells + MOVES[actions]
+    assert all(steps[tuple(b)] == steps[tuple(a)] - 1 for a, b in zip(cells, after, strict=True))
+
+
+def test_a_plan_on_a_learned_sarl_representation_reaches_the_goal(tiny_policy_setup, tmp_path):
+    config = PolicyConfig(algo="plan", eval_episodes=20)
+    run = stage.fit_policies(config, [0], tiny_policy_setup["sarl"], out=tmp_path / "plan")
+    (meta,) = run.metas
+    assert meta["progress"] == {
+        "env_step": 0,
+        "episodes": 0,
+        "episode_lines": 0,
+        "eval_lines": 1,
+        "complete": True,
+    }
+    (record,) = [json.loads(line) for line in (tmp_path / "plan/seed-0/evals.jsonl").open()]
+    assert record["env_step"] == 0 and record["success_rate"] >= 0.95
+    assert record["mean_excess_steps"] <= 0.5
+    policy = sarl_cli.load_policy(tmp_path / "plan/seed-0/checkpoint.pt")
+    frame = load_dataset(policy.representation.metadata["inputs"]["dataset"]["path"])["obs"][0]
+    assert policy.act(frame) in range(4)
+    result = CliRunner().invoke(
+        app, ["plot", "curves", str(tmp_path / "plan"), "--out", str(tmp_path / "f")]
+    )
+    assert result.exit_code == 0, result.output  # drawn as a flat reference line
+
+
+def test_a_representation_without_a_reward_model_is_refused(tiny_maze_store, tmp_path):
+    config = ReprConfig(method="jsae", epochs=1, batch_size=128)
+    jsae = fit_representation(
+        tiny_maze_store, config, torch.device("cpu"), tmp_path / "j.pt", False
+    )
+    result = CliRunner().invoke(
+        app,
+        ["fit-policy", "--algo", "plan", "--repr", str(jsae.path), "--out", str(tmp_path / "p")],
+    )
+    assert result.exit_code != 0 and "Traceback" not in result.output
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and "no R̄" in lines[0], result.output
+
+
+@pytest.mark.parametrize("value", ["n_prototypes=0", "plan_temperature=0", "plan_tolerance=-1"])
+def test_plan_settings_are_validated(value):
+    with pytest.raises(UsageError):
+        PolicyConfig().replace(**parse_key_values([value], "--set")).validate()
