@@ -88,9 +88,15 @@ def test_a_plan_on_an_exact_latent_model_is_shortest_path_optimal(tmp_path):
     assert all(steps[tuple(b)] == steps[tuple(a)] - 1 for a, b in zip(cells, after, strict=True))
 
 
-def test_a_plan_on_a_learned_sarl_representation_reaches_the_goal(tiny_policy_setup, tmp_path):
+def test_a_plan_on_a_learned_sarl_representation_reaches_the_goal(
+    tiny_policy_setup, tmp_path, recorder
+):
     config = PolicyConfig(algo="plan", eval_episodes=20)
-    run = stage.fit_policies(config, [0], tiny_policy_setup["sarl"], out=tmp_path / "plan")
+    run = stage.fit_policies(
+        config, [0], tiny_policy_setup["sarl"], out=tmp_path / "plan", progress=recorder
+    )
+    assert recorder.calls["start"] == [("plan on Maze-v0", 0)]  # it takes no env step
+    assert recorder.calls["log"][0].startswith("seed 0  step 0  ")
     (meta,) = run.metas
     assert meta["progress"] == {
         "env_step": 0,

@@ -383,7 +383,9 @@ def fit_policies(
         config, seeds, resolved.env_id, kwargs, repr_path, folder, resume, force, device
     )
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
-    progress.start(f"{config.algo} on {short_name(resolved.env_id)}", len(jobs) * config.steps)
+    plans = getattr(ALGORITHMS[config.algo].load(), "plans", False)  # no env steps to count
+    steps = 0 if plans else len(jobs) * config.steps
+    progress.start(f"{config.algo} on {short_name(resolved.env_id)}", steps)
     with replacing(replaced):
         if backend == "ray":
             run_ray(jobs, address, progress, metas.append)
