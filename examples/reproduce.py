@@ -40,12 +40,15 @@ from sarl_cli.envs import resolve_env
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import METHODS, ReprConfig
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
 DISTRACTORS = (0, 1, 2, 3)
-POLICY_METHOD = {"td3": "sarl", "dqn": "mdp-h"}  # the paper's pairing
+#: Each algorithm's representation: the paper's pairing (td3: sarl, dqn: mdp-h), and the
+#: latent plan (beyond the paper) on sarl's learned MDP.
+POLICY_METHOD = {name: entry.default_method for name, entry in ALGORITHMS.items()}
 FIGURE_METHODS = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
 
 
@@ -208,7 +211,7 @@ class Reproduction:
             (env, m, 0)
             for env in POLICY_ENVS
             if env not in REPR_ENVS
-            for m in POLICY_METHOD.values()
+            for m in dict.fromkeys(POLICY_METHOD.values())
         ]
         return jobs + extra
 
