@@ -202,7 +202,9 @@ def load_checkpoint(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[s
     try:
         with warnings.catch_warnings():  # torch warns before refusing a code-running pickle
             warnings.simplefilter("ignore")
-            payload = torch.load(path, map_location="cpu", weights_only=True)
+            # mmap: readers that want only the metadata (plot curves reads every seed's
+            # checkpoint, replay buffer included) touch just the pages they use
+            payload = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
     except pickle.UnpicklingError:
         raise CheckpointError(
             f"{path} is not a readable sarl checkpoint (not a weights-only torch file)"
