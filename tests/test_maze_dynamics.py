@@ -72,6 +72,21 @@ def test_reward_falls_with_distance_and_is_normalised():
     assert np.all(np.diff(reward[order]) <= 0)
 
 
+@pytest.mark.parametrize("size", [6, 14])
+def test_paper_eta_gives_the_same_rewards_with_the_papers_normaliser(size):
+    """The paper divides the distance by the number of cells; paper_eta is its equal eta."""
+    config = MazeConfig.from_kwargs(size=size, eta=0.5)
+    free = config.free_cells
+    maze = make(len(free), size=size, eta=0.5)
+    maze.agent[:] = free
+    maze.agent[:, 1] = 0  # stepping west from column 0: every agent stays put
+    reward, terminated = maze.step(np.full(len(free), W))
+    manhattan = np.abs(maze.agent - np.array(config.goal)).sum(axis=1)
+    paper = np.where(terminated, config.r_reached, -config.paper_eta() * manhattan / len(free))
+    np.testing.assert_allclose(reward, paper, rtol=1e-6)
+    assert config.paper_eta() == pytest.approx(0.5 * size**2 / (2 * size - 2))
+
+
 def test_starts_avoid_the_goal_and_walls():
     maze = make(2000, seed=1, layout=["..#", "#..", "..G"])
     maze.reset()

@@ -105,6 +105,65 @@ def test_loss_functions_on_known_values():
     assert float(contrastive_loss(a, b, hinge=1.0)) == pytest.approx(0.5, abs=1e-5)
 
 
+def test_contrastive_loss_leaves_out_invalid_rows():
+    negatives, anchors = torch.zeros(3, 2), torch.tensor([[0.0, 0.0], [0.5, 0.0], [2.0, 0.0]])
+    valid = torch.tensor([False, True, True])
+    # only rows 1 (hinge 0.5) and 2 (hinge 0) count
+    assert float(contrastive_loss(negatives, anchors, 1.0, False, valid)) == pytest.approx(0.25)
+    assert float(contrastive_loss(negatives, anchors, 1.0, False, valid & False)) == 0.0
+
+
+def test_negatives_are_never_the_positives_own_next_frame(tiny):
+    """The paper's negative is "not a successor of o": a negative whose frame equals the
+    positive's next frame (the permutation's fixed points included) is marked invalid."""
+    _, data = tiny
+    generator = torch.Generator().manual_seed(0)
+    seen_invalid = 0
+    for dedup in (True, False):
+        for _ in range(20):
+            batch = make_batch(data, data.train[:96], generator, dedup=dedup)
+            negative = batch.frames[batch.negative_id]
+            positive = batch.frames[batch.next_obs_id]
+            same = (negative == positive).flatten(1).all(1)
+            assert torch.equal(batch.negative_valid, ~same)
+            seen_invalid += int(same.sum())
+    assert seen_invalid > 0  # a 3x3 maze repeats frames, so the mask has work to do
+
+
+@pytest.mark.parametrize("method", ["sarl", "mdp-h", "jsae-c"])
+def test_every_contrastive_method_ignores_invalid_negatives(method, tiny):
+    """Moving an invalid negative's latent changes no contrastive loss."""
+    dataset, data = tiny
+    model = _model(method, dataset)
+    batch = make_batch(data, data.train[:96], torch.Generator().manual_seed(2))
+    assert not batch.negative_valid.all()
+    with torch.no_grad():
+        before = float(model.losses(batch)["contrastive"])
+        batch.negative_valid = torch.zeros_like(batch.negative_valid)
+        assert float(model.losses(batch)["contrastive"]) == 0.0
+    assert before > 0
+
+
+def test_jsae_c_contrastive_term_is_active_and_moves_the_encoder(tiny):
+    """jsae-c's L_c acts on φ_e: non-zero at the start, with encoder gradient, and it falls."""
+    dataset, data = tiny
+    model = _model("jsae-c", dataset, w_reconstruction=0.0, w_action=0.0)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    fixed = make_batch(data, data.train[:128], torch.Generator().manual_seed(1))
+    first = model.losses(fixed)["contrastive"]
+    first.backward()
+    assert float(first.detach()) > 0.1
+    assert any(p.grad.abs().sum() > 0 for p in model.encoder.parameters())
+    generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
+    for _ in range(30):
+        batch = make_batch(data, rng.choice(data.train, 128, replace=False), generator)
+        optimizer.zero_grad()
+        model.losses(batch)["total"].backward()
+        optimizer.step()
+    with torch.no_grad():
+        assert float(model.losses(fixed)["contrastive"]) < 0.5 * float(first)
+
+
 def test_the_torch_free_method_names_match_the_registry():
     from sarl_cli.repr.config import METHOD_NAMES
 

@@ -11,7 +11,12 @@ Conventions (SPEC §2.1):
   checks its destination cell (it may pass between two walls that touch at a corner);
 - the reward is computed after the move: ``r_reached`` on entering the goal (terminal), else
   ``-eta * d`` with ``d`` the Manhattan distance from the new cell to the goal divided by the
-  largest such distance over free cells, so ``d`` lies in [0, 1];
+  largest such distance over free cells, so ``d`` lies in [0, 1]. The paper says the distance
+  is "normalized over the number of cells"; sarl keeps the largest distance as the normaliser
+  (it puts every maze's penalty on the same [0, eta] scale, whatever its size or walls), and
+  :meth:`MazeConfig.paper_eta` gives the eta of the paper's form, ``-eta' * manhattan /
+  free cells``, that the same rewards equal (open rooms: eta' = eta * N^2 / (2N - 2), 3.6 eta
+  on maze6, 7.5 eta on maze14);
 - distractors take one uniformly random step among {stay, N, E, S, W} every env step (a blocked
   step stays) and never affect the agent or the reward.
 """
@@ -66,6 +71,11 @@ class MazeConfig:
     def max_distance(self) -> int:
         """Largest Manhattan distance from a free cell to the goal (the reward's normaliser)."""
         return int(np.abs(self.free_cells - np.array(self.goal)).sum(axis=1).max())
+
+    def paper_eta(self) -> float:
+        """The eta of the paper's normaliser (Manhattan distance over the number of free
+        cells) that gives exactly this maze's rewards: ``eta * free cells / max_distance``."""
+        return self.eta * len(self.free_cells) / self.max_distance
 
     @property
     def state_dim(self) -> int:

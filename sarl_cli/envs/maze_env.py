@@ -27,7 +27,8 @@ class MazeEnv(BatchedEnvView):
 
     ## Rewards
     After the move: ``r_reached`` on entering the goal, else ``-eta * d`` with ``d`` the
-    Manhattan distance to the goal over the largest such distance in the maze.
+    Manhattan distance to the goal over the largest such distance in the maze (the paper
+    divides by the number of cells instead; ``MazeConfig.paper_eta`` gives its equal eta).
 
     ## Starting State
     The agent starts on a uniformly random free cell other than the goal; distractors on

@@ -26,12 +26,17 @@ class Batch:
     ``frames`` holds each frame the batch needs once; ``obs_id``, ``next_obs_id`` and
     ``negative_id`` index it per transition, so a method encodes ``frames`` once and gathers
     latents (exactly the same losses and gradients as encoding every transition's frames).
+
+    A negative is the next frame of another transition; ``negative_valid`` is False where that
+    frame equals the positive's own next frame (the paper's negative is "not a successor of
+    o"), and L_c leaves those rows out.
     """
 
     frames: torch.Tensor  # (U, H, W, C) uint8
     obs_id: torch.Tensor  # (B,) long, index into frames
     next_obs_id: torch.Tensor  # (B,) long, index into frames
     negative_id: torch.Tensor  # (B,) long: next frames of other transitions (a permutation)
+    negative_valid: torch.Tensor  # (B,) bool: the negative's frame differs from the positive's
     action: torch.Tensor  # (B,) long
     reward: torch.Tensor  # (B,) float
 
@@ -132,6 +137,6 @@ def homomorphism_terms(
         "reward": (cfg.w_reward, reward_loss(batch.reward, model.reward(latent, x))),
     }
     if contrastive:
-        hinge = contrastive_loss(negative, predicted, cfg.hinge, cfg.squared)
+        hinge = contrastive_loss(negative, predicted, cfg.hinge, cfg.squared, batch.negative_valid)
         terms["contrastive"] = (cfg.w_contrastive, hinge)
     return terms

@@ -14,7 +14,7 @@ import torch
 import torch.nn.functional as F
 
 from sarl_cli.methods.base import Batch, RepresentationMethod, total
-from sarl_cli.methods.losses import action_loss, contrastive_loss
+from sarl_cli.methods.losses import action_loss
 from sarl_cli.methods.nets import (
     ActionDecoder,
     ActionEncoder,
@@ -30,8 +30,6 @@ class JointStateActionEmbedding(RepresentationMethod):
     name = "jsae"
     summary = "φ_e + ψ(a) + δ_d, next-frame decoder; reconstruction + L_δ (Pritz et al.)"
     has_action_encoder = True
-    contrastive = False
-
     def __init__(self, config, obs_shape, n_actions):
         super().__init__(config, obs_shape, n_actions)
         c = config
@@ -59,9 +57,9 @@ class JointStateActionEmbedding(RepresentationMethod):
             ),
             "action": (cfg.w_action, action_loss(self.decode_actions(x)[inverse], batch.action)),
         }
-        if self.contrastive:
-            hinge = contrastive_loss(
-                latents[batch.negative_id], predicted[inverse], cfg.hinge, cfg.squared
-            )
-            terms["contrastive"] = (cfg.w_contrastive, hinge)
+        terms.update(self.anti_collapse_terms(batch, latents))
         return total(terms)
+
+    def anti_collapse_terms(self, batch: Batch, latents: torch.Tensor) -> dict:
+        """Extra terms on the frames' latents (none in ``jsae``; ``jsae-c`` adds L_c)."""
+        return {}

@@ -27,10 +27,18 @@ def reward_loss(reward: torch.Tensor, predicted: torch.Tensor) -> torch.Tensor:
 
 
 def contrastive_loss(
-    negatives: torch.Tensor, predicted: torch.Tensor, hinge: float = 1.0, squared: bool = False
+    negatives: torch.Tensor,
+    anchors: torch.Tensor,
+    hinge: float = 1.0,
+    squared: bool = False,
+    valid: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """L_c = mean max(0, ε − ‖s̄'_n − T̄(s̄, x)‖), pushing predictions away from negatives."""
-    return F.relu(hinge - distance(negatives, predicted, squared)).mean()
+    """L_c = mean max(0, ε − ‖s̄'_n − T̄(s̄, x)‖), pushing anchors (predictions) away from
+    negatives; the mean runs over the rows where ``valid`` (all rows when None)."""
+    hinges = F.relu(hinge - distance(negatives, anchors, squared))
+    if valid is None:
+        return hinges.mean()
+    return (hinges * valid).sum() / valid.sum().clamp(min=1)
 
 
 def action_loss(logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

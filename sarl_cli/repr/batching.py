@@ -61,7 +61,9 @@ def split_by_episode(episode: np.ndarray, fraction: float, seed: int):
 def make_batch(
     data: TrainingData, idx: np.ndarray, generator: torch.Generator, dedup: bool = True
 ) -> Batch:
-    """The minibatch of transitions ``idx``; negatives are a random permutation of next frames.
+    """The minibatch of transitions ``idx``; negatives are a random permutation of next frames,
+    marked invalid where the negative's frame is the positive's own next frame (by frame id in
+    the dataset's table of distinct frames, so equal frames count as one).
 
     With ``dedup`` the batch's frames are the distinct frames it uses; without, every
     transition brings its own two frames (the naive path, for benchmarks and tests).
@@ -69,6 +71,8 @@ def make_batch(
     device = data.frames.device
     n = len(idx)
     perm = torch.randperm(n, generator=generator)
+    next_frame = data.next_obs_id[idx]
+    negative_valid = torch.from_numpy(next_frame[perm.numpy()] != next_frame).to(device)
     if dedup:
         ids, inverse = np.unique(
             np.concatenate([data.obs_id[idx], data.next_obs_id[idx]]), return_inverse=True
@@ -86,6 +90,7 @@ def make_batch(
         obs_id=obs_id,
         next_obs_id=next_obs_id,
         negative_id=next_obs_id[perm.to(device)],
+        negative_valid=negative_valid,
         action=torch.from_numpy(data.action[idx]).to(device),
         reward=torch.from_numpy(data.reward[idx]).to(device),
     )
