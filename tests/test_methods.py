@@ -10,9 +10,10 @@ from sarl_cli.data import load_dataset
 from sarl_cli.methods import METHODS, ReprConfig
 from sarl_cli.methods.losses import contrastive_loss, distance, transition_loss
 from sarl_cli.repr.batching import TrainingData, make_batch
+from sarl_cli.repr.config import LEARNED_METHODS
 from sarl_cli.repr.train import build_model
 
-ALL_METHODS = sorted(METHODS)
+ALL_METHODS = sorted(LEARNED_METHODS)  # the references (oracle, random) have no losses
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +29,8 @@ def _model(method: str, dataset, seed: int = 0, **settings):
 
 
 def test_registry_has_the_papers_five_methods():
-    assert set(METHODS) == {"sarl", "mdp-h", "d-mdp", "jsae", "jsae-c"}
+    assert set(LEARNED_METHODS) == {"sarl", "mdp-h", "d-mdp", "jsae", "jsae-c"}
+    assert all(METHODS[name].trainable for name in LEARNED_METHODS)
     for name, cls in METHODS.items():
         assert cls.name == name and cls.summary
 

@@ -15,7 +15,8 @@ from sarl_cli.checkpoint import FORMAT_VERSION, CheckpointError, load_checkpoint
 from sarl_cli.cli import app
 from sarl_cli.data import load_dataset
 from sarl_cli.errors import SarlError
-from sarl_cli.methods import METHODS, ReprConfig
+from sarl_cli.methods import ReprConfig
+from sarl_cli.repr.config import LEARNED_METHODS
 from sarl_cli.repr.stage import fit_representation
 
 runner = CliRunner()
@@ -26,7 +27,7 @@ def _fit(store, out, method="sarl", **settings):
     return fit_representation(store, config, torch.device("cpu"), out, force=False)
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", sorted(LEARNED_METHODS))
 def test_save_load_gives_identical_encodings(method, tiny_maze_store, tmp_path):
     run = _fit(tiny_maze_store, tmp_path / f"{method}.pt", method)
     rep = sarl_cli.load_representation(run.path)

@@ -69,7 +69,12 @@ def test_fit_repr_every_method(robot_run, method):
     metrics = json.loads(out.with_name(out.name + ".json").read_text())["metrics"]
     # one epoch on 320 frames learns little; these are the metrics' ranges, not their quality
     assert math.isfinite(metrics["probe_r2"]) and metrics["probe_r2"] <= 1
-    assert 0 <= metrics["hits_at_1"] <= metrics["mrr"] <= 1
+    if METHODS[method].trainable:
+        assert 0 <= metrics["hits_at_1"] <= metrics["mrr"] <= 1
+    else:  # a reference has no latent model to rank predictions with
+        assert "hits_at_1" not in metrics
+    if method == "oracle":  # x, y, cos and sin of the heading, distance: linear in itself
+        assert metrics["probe_r2"] == pytest.approx(1.0) and metrics["n_train"] > 0
     assert "knn_cell_accuracy" not in metrics  # a grid-maze metric only
     has_decoder = METHODS[method].has_action_encoder
     assert ("decoder_min_share" in metrics) == has_decoder

@@ -55,15 +55,25 @@ class RepresentationMethod(nn.Module):
 
     name: ClassVar[str]
     summary: ClassVar[str]
-    #: True when the method learns ψ_e and δ_d (latent actions the policy stage can act in).
+    #: True when the method has ψ_e and δ_d (latent actions the policy stage can act in).
     has_action_encoder: ClassVar[bool] = False
+    #: False for reference representations, which are built from the dataset, not trained.
+    trainable: ClassVar[bool] = True
+    #: True when φ_e reads the env's ground-truth state (its probe features) instead of pixels.
+    reads_state: ClassVar[bool] = False
 
     def __init__(self, config: ReprConfig, obs_shape: tuple[int, int, int], n_actions: int):
         super().__init__()
         self.config = config
         self.obs_shape = tuple(obs_shape)
         self.n_actions = n_actions
-        self.encoder = StateEncoder(self.obs_shape, config.latent_dim)
+        if not self.reads_state:
+            self.encoder = StateEncoder(self.obs_shape, config.latent_dim)
+
+    @classmethod
+    def configure(cls, config: ReprConfig, state_dim: int, n_actions: int) -> ReprConfig:
+        """The config this method runs with on a dataset (sizes fixed by the data, if any)."""
+        return config
 
     @property
     def transition_input_dim(self) -> int:

@@ -30,6 +30,7 @@ class JointStateActionEmbedding(RepresentationMethod):
     name = "jsae"
     summary = "φ_e + ψ(a) + δ_d, next-frame decoder; reconstruction + L_δ (Pritz et al.)"
     has_action_encoder = True
+
     def __init__(self, config, obs_shape, n_actions):
         super().__init__(config, obs_shape, n_actions)
         c = config

@@ -66,19 +66,23 @@ def subsample(n: int, max_points: int, seed: int = 0) -> np.ndarray:
     return np.sort(np.random.default_rng(seed).choice(n, max_points, replace=False))
 
 
-def encode_dataset(rep: Representation, frames: np.ndarray) -> np.ndarray:
-    """Encode frames through their distinct set (grid datasets repeat frames heavily)."""
-    distinct, (ids,) = distinct_frames(frames)
+def encode_dataset(rep: Representation, dataset: Dataset, side: str, idx: np.ndarray):
+    """Latents of the transitions ``idx``' observations (``side="obs"``) or next observations
+    (``"next_obs"``): frames through their distinct set (grid datasets repeat frames heavily),
+    or the recorded ground-truth states for a representation that reads the state."""
+    if rep.reads_state:
+        return rep.encode(None, state=dataset["state" if side == "obs" else "next_state"][idx])
+    distinct, (ids,) = distinct_frames(dataset[side][idx])
     return rep.encode(distinct)[ids]
 
 
 def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndarray):
     """The points a ``kind`` figure projects, for the transitions ``idx``."""
     if kind == "pca":
-        z = encode_dataset(rep, dataset["next_obs"][idx])
+        z = encode_dataset(rep, dataset, "next_obs", idx)
         terminal = dataset["terminated"][idx]
         return LatentPoints(z, dataset["reward"][idx], False, "latent states φ_e(o')", terminal)
-    z = encode_dataset(rep, dataset["obs"][idx])
+    z = encode_dataset(rep, dataset, "obs", idx)
     actions = dataset["action"][idx]
     if kind == "actions":
         points = rep.encode_actions(z, actions)

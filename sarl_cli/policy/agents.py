@@ -30,11 +30,11 @@ class Agent(Protocol):
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         """The greedy outputs for a batch of latent states (in the agent's action space)."""
 
-    def env_actions(self, greedy: torch.Tensor) -> torch.Tensor:
-        """Env action indices of :meth:`greedy`'s outputs."""
+    def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
+        """Env action indices of :meth:`greedy`'s outputs in latent states ``latents``."""
 
-    def random_action(self, rng: np.random.Generator):
-        """``(stored_action, env_action)`` of the random start-steps phase."""
+    def random_action(self, latent: np.ndarray, rng: np.random.Generator):
+        """``(stored_action, env_action)`` of the random start-steps phase in ``latent``."""
 
     def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
         """``(stored_action, env_action)`` for one latent state, exploring or greedy."""
@@ -87,6 +87,8 @@ class NumpyMLP:
                 self.layers.append((leaf.weight.detach().numpy().T, leaf.bias.detach().numpy()))
             elif isinstance(leaf, nn.ReLU | nn.Tanh):
                 self.layers.append(np.tanh if isinstance(leaf, nn.Tanh) else _relu)
+            elif isinstance(leaf, nn.Identity):
+                continue
             else:
                 raise TypeError(f"NumpyMLP cannot run {type(leaf).__name__}")
 

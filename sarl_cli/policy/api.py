@@ -34,14 +34,21 @@ class Policy:
         )
 
     @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray | int:
+    def act(self, obs: np.ndarray | None, state: np.ndarray | None = None) -> np.ndarray | int:
         """uint8 observations (B, H, W, C) -> greedy env actions (B,) int64; one frame
-        (H, W, C) -> one action (int)."""
-        obs = np.asarray(obs)
-        if obs.ndim == len(self.representation.model.obs_shape):
-            return int(self.act(obs[None])[0])
-        greedy = self.agent.greedy(self.representation.encode_tensor(obs))
-        return self.agent.env_actions(greedy).cpu().numpy().astype(np.int64)
+        (H, W, C) -> one action (int).
+
+        ``state`` (the env's ``info["state"]``) is required when the representation reads the
+        ground-truth state (the ``oracle``), and ignored otherwise; see
+        :meth:`Representation.encode`.
+        """
+        rep = self.representation
+        latents = rep.encode(obs, state)
+        single = latents.ndim == 1
+        latents = torch.as_tensor(latents[None] if single else latents, device=rep.device)
+        actions = self.agent.env_actions(latents, self.agent.greedy(latents))
+        actions = actions.cpu().numpy().astype(np.int64)
+        return int(actions[0]) if single else actions
 
 
 def restore_agent(meta: dict, state: dict, rep: Representation, device):

@@ -13,6 +13,9 @@ from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 from sarl_cli.validation import integer, non_negative
 
+#: TD3's ways from a latent action to an env action (``latent_action_decoding``).
+LATENT_ACTION_DECODINGS = ("decoder", "nearest-code")
+
 
 @dataclass(frozen=True)
 class PolicyConfig(Settings):
@@ -37,6 +40,12 @@ class PolicyConfig(Settings):
         "off the corners of [-1, 1]^dim ā, where tanh' ≈ 0 and learning stalls; 0 is the "
         "paper's TD3",
         0.0,
+    )
+    latent_action_decoding: str = _help(
+        "TD3: how ā becomes an env action: 'decoder', argmax δ_d(ā) (the paper's), or "
+        "'nearest-code', the action a whose code ψ_e(s̄, a) lies nearest ā, which splits the "
+        "box into K state-dependent cells that all exist (beyond the paper)",
+        "decoder",
     )
     epsilon: float = _help("DQN: ε of ε-greedy exploration (Table 2)", 0.25)
     eval_every: int = _help("env steps between greedy evaluations", 1_000)
@@ -80,6 +89,11 @@ class PolicyConfig(Settings):
             raise UsageError("plan_temperature and plan_tolerance must be positive")
         if self.preact_penalty < 0:
             raise UsageError(f"preact_penalty must be >= 0, got {self.preact_penalty}")
+        if self.latent_action_decoding not in LATENT_ACTION_DECODINGS:
+            known = ", ".join(LATENT_ACTION_DECODINGS)
+            raise UsageError(
+                f"unknown latent_action_decoding {self.latent_action_decoding!r}; known: {known}"
+            )
         if not 0 <= self.epsilon <= 1:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
         return self

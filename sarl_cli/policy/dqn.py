@@ -54,7 +54,7 @@ class DQN:
         """A Q-network on ``rep``'s latent states (any representation will do)."""
         return cls(config, rep.latent_dim, n_actions, device)
 
-    def env_actions(self, greedy: torch.Tensor) -> torch.Tensor:
+    def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         """:meth:`greedy` already returns env actions."""
         return greedy
 
@@ -62,13 +62,13 @@ class DQN:
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         return self.q(latents).argmax(-1)
 
-    def random_action(self, rng: np.random.Generator):
+    def random_action(self, latent: np.ndarray, rng: np.random.Generator):
         action = int(rng.integers(self.n_actions))
         return action, action
 
     def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
         if explore and rng.random() < self.config.epsilon:
-            return self.random_action(rng)
+            return self.random_action(latent, rng)
         if self.q_numpy is not None:
             action = int(self.q_numpy(latent).argmax())
         else:

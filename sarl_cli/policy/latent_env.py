@@ -16,7 +16,11 @@ from sarl_cli.repr.api import Representation
 
 
 class LatentCache:
-    """frame bytes -> latent, least-recently-used, bounded to about ``max_bytes`` of frames."""
+    """frame bytes -> latent, least-recently-used, bounded to about ``max_bytes`` of frames.
+
+    A representation that reads the ground-truth state (the ``oracle``) is not cached: its
+    encoding is one affine map of the state.
+    """
 
     def __init__(self, representation: Representation, max_bytes: int = 128 * 2**20) -> None:
         self.representation = representation
@@ -24,7 +28,9 @@ class LatentCache:
         self._latents: OrderedDict[bytes, np.ndarray] = OrderedDict()
         self.hits = self.misses = 0
 
-    def __call__(self, frame: np.ndarray) -> np.ndarray:
+    def __call__(self, frame: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
+        if self.representation.reads_state:
+            return self.representation.encode(None, state=state)
         key = frame.tobytes()
         latent = self._latents.get(key)
         if latent is None:
@@ -39,8 +45,9 @@ class LatentCache:
         return latent
 
 
-class LatentObservation(gym.ObservationWrapper):
-    """``obs`` -> φ_e(obs) as a float32 Box; ``info`` keeps the env's ground truth."""
+class LatentObservation(gym.Wrapper):
+    """``obs`` -> φ_e(obs) as a float32 Box (φ of ``info["state"]`` for the oracle); ``info``
+    keeps the env's ground truth."""
 
     def __init__(self, env: gym.Env, cache: LatentCache) -> None:
         super().__init__(env)
@@ -48,5 +55,10 @@ class LatentObservation(gym.ObservationWrapper):
         dim = cache.representation.latent_dim
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
 
-    def observation(self, observation: np.ndarray) -> np.ndarray:
-        return self.cache(observation)
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return self.cache(obs, info.get("state")), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self.cache(obs, info.get("state")), reward, terminated, truncated, info

@@ -275,7 +275,7 @@ class SeedRun:
         """Act, store, update, and evaluate when due; returns (reward, episode over, info)."""
         cfg = self.config
         if self.step < cfg.start_steps:
-            stored, action = self.agent.random_action(self.rng)
+            stored, action = self.agent.random_action(self.latent, self.rng)
         else:
             stored, action = self.agent.act(self.latent, explore=True, rng=self.rng)
         next_latent, reward, terminated, truncated, info = self.env.step(action)

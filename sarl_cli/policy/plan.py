@@ -158,7 +158,7 @@ class LatentPlanner:
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         return self.q_values(latents).argmax(-1)
 
-    def env_actions(self, greedy: torch.Tensor) -> torch.Tensor:
+    def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         return greedy
 
     def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator | None):
@@ -166,7 +166,7 @@ class LatentPlanner:
         action = int(self.greedy(torch.from_numpy(latent[None]).to(self.device))[0])
         return action, action
 
-    def random_action(self, rng: np.random.Generator):
+    def random_action(self, latent: np.ndarray, rng: np.random.Generator):
         action = int(rng.integers(self.n_actions))
         return action, action
 

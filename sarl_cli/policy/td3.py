@@ -12,6 +12,8 @@ test holds the two to the same weights, targets and optimizer moments over ten u
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,6 +36,20 @@ from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:
     from sarl_cli.repr.api import Representation
+
+
+@torch.no_grad()
+def action_codes(model, latents: torch.Tensor) -> torch.Tensor:
+    """ψ_e(s̄, a) of every env action a in each latent state: (B, dim s̄) -> (B, K, dim ā)."""
+    batch, k = len(latents), model.n_actions
+    actions = torch.arange(k, device=latents.device).repeat(batch)
+    codes = model.latent_action(latents.float().repeat_interleave(k, 0), actions)
+    return codes.float().view(batch, k, -1)
+
+
+def nearest_code(codes: torch.Tensor, latent_actions: torch.Tensor) -> torch.Tensor:
+    """(B,) the action whose code (B, K, dim ā) lies nearest each latent action (B, dim ā)."""
+    return (codes - latent_actions[:, None, :]).pow(2).sum(-1).argmin(-1)
 
 
 class TwinCritic(nn.Module):
@@ -63,12 +79,21 @@ class TD3:
         action_dim: size of ā.
         decoder: the frozen action decoder δ_d, (B, dim ā) latent actions -> (B, K) logits.
         device: where the networks live.
+        codes: with ``latent_action_decoding=nearest-code``, the frozen ψ_e as a map from
+            latent states (B, dim s̄) to every action's code (B, K, dim ā); ā then acts as the
+            action whose code is nearest, instead of argmax δ_d(ā).
     """
 
     def __init__(
-        self, config: PolicyConfig, latent_dim: int, action_dim: int, decoder: nn.Module, device
+        self,
+        config: PolicyConfig,
+        latent_dim: int,
+        action_dim: int,
+        decoder: nn.Module,
+        device,
+        codes: Callable[[torch.Tensor], torch.Tensor] | None = None,
     ):
-        self.config, self.decoder, self.device = config, decoder, device
+        self.config, self.decoder, self.device, self.codes = config, decoder, device, codes
         self.action_dim = action_dim
         self.actor = nn.Sequential(mlp(latent_dim, action_dim, (config.hidden,) * 2), nn.Tanh())
         self.critic = TwinCritic(latent_dim, action_dim, config.hidden)
@@ -99,19 +124,25 @@ class TD3:
         if not rep.has_action_encoder:
             raise SarlError(
                 f"td3 acts in a latent action space; the {rep.method} representation has none "
-                "(use sarl, jsae or jsae-c, or --algo dqn)"
+                "(use sarl, jsae, jsae-c, oracle or random, or --algo dqn)"
             )
         action_dim = rep.model.config.action_dim
-        return cls(config, rep.latent_dim, action_dim, rep.model.action_decoder, device)
+        codes = None
+        if config.latent_action_decoding == "nearest-code":
+            codes = partial(action_codes, rep.model)
+        return cls(config, rep.latent_dim, action_dim, rep.model.action_decoder, device, codes)
 
     @property
     def replay_action(self) -> tuple[tuple[int, ...], type]:
         """Shape and dtype of the action a replay buffer stores: the latent action ā."""
         return (self.action_dim,), np.float32
 
-    def env_actions(self, greedy: torch.Tensor) -> torch.Tensor:
-        """The env actions of :meth:`greedy`'s latent actions."""
-        return self.decode(greedy)
+    def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
+        """The env actions of :meth:`greedy`'s latent actions in latent states ``latents``."""
+        if self.codes is None:
+            return self.decode(greedy)
+        with torch.no_grad():
+            return nearest_code(self.codes(latents), greedy)
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
@@ -122,15 +153,16 @@ class TD3:
         """argmax δ_d(ā): env action indices."""
         return self.decoder(latent_actions).argmax(-1)
 
-    def _env_action(self, action: np.ndarray) -> int:
-        if self.numpy_actor is not None:
+    def _env_action(self, latent: np.ndarray, action: np.ndarray) -> int:
+        if self.codes is None and self.numpy_actor is not None:
             return int(self.numpy_actor[1](action).argmax())
-        return int(self.decode(torch.from_numpy(action[None]).to(self.device))[0])
+        latents = torch.from_numpy(latent[None]).to(self.device)
+        return int(self.env_actions(latents, torch.from_numpy(action[None]).to(self.device))[0])
 
-    def random_action(self, rng: np.random.Generator):
+    def random_action(self, latent: np.ndarray, rng: np.random.Generator):
         """A uniformly random latent action (the start-steps phase)."""
         action = rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
-        return action, self._env_action(action)
+        return action, self._env_action(latent, action)
 
     def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
         """π̄(s̄), plus N(0, σ) exploration noise when ``explore``, clipped to [−1, 1]."""
@@ -141,7 +173,7 @@ class TD3:
         if explore:
             noise = rng.normal(0.0, self.config.exploration_noise, self.action_dim)
             action = np.clip(action + noise, -1.0, 1.0).astype(np.float32)
-        return action, self._env_action(action)
+        return action, self._env_action(latent, action)
 
     def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """The textbook TD3 update with autograd and Adam (the paper's; :meth:`update`'s oracle).

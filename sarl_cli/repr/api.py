@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from sarl_cli.checkpoint import CheckpointError, load_checkpoint
+from sarl_cli.envs.registry import probe_targets
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 
@@ -28,7 +29,7 @@ class Representation:
     def __init__(self, model: RepresentationMethod, metadata: dict[str, Any]) -> None:
         self.model = model.eval()
         self.metadata = metadata
-        self.device = next(model.parameters()).device
+        self.device = next(iter(model.state_dict().values())).device
 
     @property
     def method(self) -> str:
@@ -52,17 +53,37 @@ class Representation:
             f"latent_dim={self.latent_dim}{action}, device={str(self.device)!r})"
         )
 
-    def encode(self, obs: np.ndarray) -> np.ndarray:
+    @property
+    def reads_state(self) -> bool:
+        """True for the ``oracle``: it encodes the env's ground-truth state, not pixels."""
+        return self.model.reads_state
+
+    def encode(self, obs: np.ndarray | None, state: np.ndarray | None = None) -> np.ndarray:
         """uint8 observations (B, H, W, C) -> latent states (B, latent_dim) float32; one frame
-        (H, W, C) -> one latent (latent_dim,)."""
-        obs = np.asarray(obs)
-        if obs.ndim == len(self.model.obs_shape):
-            return self.encode_tensor(obs[None])[0].cpu().numpy()
-        return self.encode_tensor(obs).cpu().numpy()
+        (H, W, C) -> one latent (latent_dim,).
+
+        ``state`` is the env's ground-truth state (``info["state"]``, or a dataset's ``state``
+        array), (B, state_dim) or (state_dim,): required by a representation that
+        :attr:`reads_state`, which then ignores ``obs``; ignored by every other one.
+        """
+        single = np.ndim(state if self.reads_state else obs) == self._single_ndim
+        if single:
+            obs = None if obs is None else np.asarray(obs)[None]
+            state = None if state is None else np.asarray(state)[None]
+            return self.encode_tensor(obs, state)[0].cpu().numpy()
+        return self.encode_tensor(obs, state).cpu().numpy()
+
+    @property
+    def _single_ndim(self) -> int:
+        return 1 if self.reads_state else len(self.model.obs_shape)
 
     @torch.no_grad()
-    def encode_tensor(self, obs: np.ndarray) -> torch.Tensor:
-        """As :meth:`encode`, but the latents stay a tensor on the model's device."""
+    def encode_tensor(
+        self, obs: np.ndarray | None, state: np.ndarray | None = None
+    ) -> torch.Tensor:
+        """As :meth:`encode` on a batch, but the latents stay a tensor on the model's device."""
+        if self.reads_state:
+            return self.model.encode_state(self._tensor(self._state_features(state)))
         obs = np.asarray(obs)
         if obs.dtype != np.uint8 or obs.shape[1:] != self.model.obs_shape:
             expected = ", ".join(map(str, self.model.obs_shape))
@@ -70,6 +91,26 @@ class Representation:
                 f"encode expects uint8 (B, {expected}) frames, got {obs.dtype} {obs.shape}"
             )
         return self.model.encode_many(self._tensor(obs))
+
+    def _state_features(self, state: np.ndarray | None) -> np.ndarray:
+        """The probe features the oracle was calibrated on, from raw env states."""
+        env_id = self.metadata["env_id"]
+        if state is None:
+            raise SarlError(
+                f"the {self.method} representation encodes the env's ground-truth state, not "
+                "pixels: pass state= (the env's info['state'], or the dataset's 'state' array)"
+            )
+        state = np.asarray(state, dtype=np.float32)
+        try:
+            features = probe_targets(env_id, state) if state.ndim == 2 else None
+        except IndexError:  # too few columns for the env's feature map
+            features = None
+        if features is None or features.shape[1] != self.latent_dim:
+            raise SarlError(
+                f"state= must be (B, state_dim) ground-truth states of {env_id}, got shape "
+                f"{state.shape}"
+            )
+        return features
 
     def _require_action_encoder(self) -> None:
         if not self.has_action_encoder:
@@ -92,6 +133,8 @@ class Representation:
     @torch.no_grad()
     def transition_delta(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """ΔT(s̄, x) for env actions (x = ψ_e(s̄, a), or the one-hot action)."""
+        if not hasattr(self.model, "transition"):
+            raise SarlError(f"the {self.method} representation has no latent transition model")
         z, a = self._tensor(latents, torch.float32), self._tensor(actions, torch.long)
         x = self.model.latent_action(z, a)
         return (self.model.predict_next(z, x) - z).float().cpu().numpy()

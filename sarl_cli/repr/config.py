@@ -14,9 +14,14 @@ from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 from sarl_cli.validation import integer, non_negative
 
+#: The methods that learn from the dataset: the paper's method and its four comparisons.
+LEARNED_METHODS = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
+#: Reference representations that need no training, to calibrate every policy result: the
+#: env's ground-truth state (``oracle``) and a frozen random encoder (``random``).
+REFERENCE_METHODS = ("oracle", "random")
 #: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
 #: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
-METHOD_NAMES = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
+METHOD_NAMES = LEARNED_METHODS + REFERENCE_METHODS
 
 
 @dataclass(frozen=True)
@@ -46,8 +51,9 @@ class ReprConfig(Settings):
             known = ", ".join(METHOD_NAMES)
             raise UsageError(f"unknown method {self.method!r}; known: {known}")
         self.check_finite()
-        for name in ("latent_dim", "action_dim", "batch_size", "epochs"):
+        for name in ("latent_dim", "action_dim", "batch_size"):
             integer(name, getattr(self, name), minimum=1)
+        integer("epochs", self.epochs, minimum=0 if self.method in REFERENCE_METHODS else 1)
         integer("seed", self.seed, minimum=0)
         weights = ("w_transition", "w_reward", "w_contrastive", "w_action", "w_reconstruction")
         for name in ("hinge", *weights):

@@ -6,6 +6,7 @@
 - ranking of 1-step latent predictions among the distinct held-out next frames' latents:
   Hits@1 and MRR, with ties counted against the model (a collapsed encoder scores 0);
 - a linear probe from s̄ to the ground-truth state (R² on held-out transitions);
+- reference representations (untrained) get the probe and action-space metrics only;
 - for grid mazes, k-NN accuracy of the agent's cell.
 """
 
@@ -71,25 +72,55 @@ def held_out_losses(model, data: TrainingData, seed: int, batch_size: int = 1024
     return {f"loss_{name}": value / len(data.test) for name, value in sums.items()}
 
 
+def transition_latents(
+    model: RepresentationMethod, data: TrainingData, features: np.ndarray
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """(N, d) latents of every transition's observation, and of the frame table (None for a
+    method that reads the ground-truth state, whose latents are not a function of frames)."""
+    device = data.frames.device
+    if model.reads_state:
+        return model.encode_state(torch.as_tensor(features, device=device)), None
+    frame_latents = model.encode_many(data.frames)
+    return frame_latents[torch.from_numpy(data.obs_id).to(device)], frame_latents
+
+
+def probe_metrics(
+    latents: np.ndarray, features: np.ndarray, data: TrainingData, grid_cells: np.ndarray | None
+) -> dict[str, float]:
+    """Linear-probe R² of the state features, and k-NN cell accuracy on grid mazes."""
+    train, test = data.train, data.test
+    probe = LinearRegression().fit(latents[train], features[train])
+    metrics = {"probe_r2": float(r2_score(features[test], probe.predict(latents[test])))}
+    if grid_cells is not None:
+        knn = KNeighborsClassifier(n_neighbors=5).fit(latents[train], grid_cells[train])
+        metrics["knn_cell_accuracy"] = float(knn.score(latents[test], grid_cells[test]))
+    return metrics
+
+
 @torch.no_grad()
 def evaluate(
     model: RepresentationMethod,
     data: TrainingData,
-    states: np.ndarray,
+    features: np.ndarray,
     grid_cells: np.ndarray | None,
     seed: int = 0,
 ) -> dict[str, float]:
-    """All held-out metrics of ``model``; ``grid_cells`` (N,) enables the k-NN cell accuracy."""
+    """All held-out metrics of ``model``; ``features`` (N, F) are the probe's targets (the
+    env's state features), ``grid_cells`` (N,) enables the k-NN cell accuracy.
+
+    A reference (untrained) method has no losses and no latent model, so it gets the probe
+    and action-space metrics only.
+    """
     model.eval()
     device = data.frames.device
-    latents = model.encode_many(data.frames)
     test = data.test
-    obs_ids = torch.from_numpy(data.obs_id[test]).to(device)
+    latents, frame_latents = transition_latents(model, data, features)
     actions = torch.from_numpy(data.action[test]).to(device)
-    z = latents[obs_ids]
+    z = latents[torch.from_numpy(test).to(device)]
     x = model.latent_action(z, actions)
     metrics = {"n_train": len(data.train), "n_test": len(test), "n_frames": len(data.frames)}
-    metrics.update(held_out_losses(model, data, seed))
+    if model.trainable:
+        metrics.update(held_out_losses(model, data, seed))
     if model.has_action_encoder:
         decoded = model.decode_actions(x).argmax(-1)
         metrics["action_accuracy"] = float((decoded == actions).float().mean())
@@ -97,19 +128,14 @@ def evaluate(
             lambda a: model.decode_actions(a.to(device)), model.config.action_dim, model.n_actions
         )
         metrics["decoder_min_share"] = float(shares.min())
-    candidate_ids, target = np.unique(data.next_obs_id[test], return_inverse=True)
-    metrics.update(
-        ranking_metrics(
-            model.predict_next(z, x).float().cpu().numpy(),
-            latents[torch.from_numpy(candidate_ids).to(device)].cpu().numpy(),
-            target,
+    if frame_latents is not None and hasattr(model, "transition"):
+        candidate_ids, target = np.unique(data.next_obs_id[test], return_inverse=True)
+        metrics.update(
+            ranking_metrics(
+                model.predict_next(z, x).float().cpu().numpy(),
+                frame_latents[torch.from_numpy(candidate_ids).to(device)].cpu().numpy(),
+                target,
+            )
         )
-    )
-    all_latents = latents.cpu().numpy()
-    z_train, z_test = all_latents[data.obs_id[data.train]], all_latents[data.obs_id[test]]
-    probe = LinearRegression().fit(z_train, states[data.train])
-    metrics["probe_r2"] = float(r2_score(states[test], probe.predict(z_test)))
-    if grid_cells is not None:
-        knn = KNeighborsClassifier(n_neighbors=5).fit(z_train, grid_cells[data.train])
-        metrics["knn_cell_accuracy"] = float(knn.score(z_test, grid_cells[test]))
+    metrics.update(probe_metrics(latents.float().cpu().numpy(), features, data, grid_cells))
     return metrics

@@ -14,13 +14,15 @@ import torch
 
 from sarl_cli.checkpoint import check_checkpoint_writable, save_checkpoint
 from sarl_cli.console import SILENT, StageProgress
-from sarl_cli.data import load_dataset
+from sarl_cli.data import Dataset, load_dataset
 from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
 from sarl_cli.errors import WriteError
-from sarl_cli.methods import ReprConfig, RepresentationMethod
+from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.paths import REPR_DIR
+from sarl_cli.repr.batching import TrainingData
 from sarl_cli.repr.evaluate import evaluate
-from sarl_cli.repr.train import train_representation
+from sarl_cli.repr.train import TrainResult, build_model, train_representation
+from sarl_cli.torch_utils import seed_everything
 
 
 def default_output(env_id: str, config: ReprConfig) -> Path:
@@ -62,6 +64,8 @@ def fit_representation(
     config.validate()
     dataset = load_dataset(data_path)
     meta = dataset.meta
+    features = probe_targets(meta["env_id"], dataset["state"])
+    config = get_method(config.method).configure(config, features.shape[1], meta["n_actions"])
     out = out if out is not None else default_output(meta["env_id"], config)
     check_checkpoint_writable(out, "representation", force, inputs=[data_path])
     started = time.perf_counter()
@@ -74,14 +78,18 @@ def fit_representation(
         elapsed = time.perf_counter() - started
         progress.log(f"epoch {epoch + 1}/{config.epochs}  {shown}  [{elapsed:.0f} s]")
 
-    result = train_representation(
-        dataset, config, device, lambda epoch, losses: progress.advance(1), on_epoch, on_start
-    )
+    if get_method(config.method).trainable:
+        result = train_representation(
+            dataset, config, device, lambda epoch, losses: progress.advance(1), on_epoch, on_start
+        )
+    else:
+        result = build_reference(dataset, config, features, device)
+        progress.log(f"{config.method}: a reference representation, built without training")
     train_seconds = time.perf_counter() - started
     metrics = evaluate(
         result.model,
         result.data,
-        probe_targets(meta["env_id"], dataset["state"]),
+        features,
         grid_cell_labels(meta["env_id"], dataset["state"]),
         seed=config.seed,
     )
@@ -106,6 +114,17 @@ def fit_representation(
     }
     written = save_or_recover(out, model.state_dict(), metadata, force, Path(data_path))
     return ReprRun(out, written, model)
+
+
+def build_reference(
+    dataset: Dataset, config: ReprConfig, features: np.ndarray, device: torch.device
+) -> TrainResult:
+    """An untrained reference representation, calibrated on the training split only."""
+    seed_everything(config.seed)
+    data = TrainingData.build(dataset, config.eval_fraction, config.seed, device)
+    model = build_model(config, dataset.meta["obs_shape"], int(dataset.meta["n_actions"]), device)
+    model.calibrate(torch.as_tensor(features[data.train], device=device))
+    return TrainResult(model.eval(), data)
 
 
 def recovery_folders() -> list[Path]:
