@@ -36,6 +36,7 @@ class ExactMaze(nn.Module):
 
     name = "exact"
     has_action_encoder = False
+    reads_state = False
     obs_shape = (FRAME_SIZE, FRAME_SIZE, 3)
 
     def __init__(self, maze: MazeConfig) -> None:

@@ -99,9 +99,10 @@ def test_evaluations_log_the_mean_update_metrics(algo, tiny_policy_setup, tmp_pa
     evals = read_jsonl(seed_dir / "evals.jsonl")
     assert [e["env_step"] for e in evals] == [250, 500, 750]
     assert "q_mean" not in evals[0]  # no update before start_steps (300) have passed
+    # regression losses are >= 0; TD3's actor loss is -Q, whose sign follows the rewards
     losses = {"td3": ("critic_loss", "actor_loss"), "dqn": ("q_loss",)}[algo]
     for record in evals[1:]:
-        assert all(np.isfinite(record[k]) and record[k] >= 0 for k in losses)
+        assert all(np.isfinite(record[k]) for k in losses) and record[losses[0]] >= 0
         assert np.isfinite(record["q_mean"])
     figures = tmp_path / "figs"
     args = ["plot", "curves", str(tmp_path / "run"), "--out", str(figures), "--metric"]
