@@ -13,7 +13,12 @@ What it runs (the paper's §5; sizes per scale in :data:`SCALES`):
   and robot3;
 - policies: td3 on the sarl representation against dqn on the mdp-h one, ``policy_seeds``
   seeds each, on maze6, maze14, maze5-distractors with 0, 1, 2 and 3 unseen distractors,
-  robot3 and robot8;
+  robot3 and robot8; the latent plan on sarl (beyond the paper);
+- calibration: dqn on the ``oracle`` (ground-truth state) and ``random`` (frozen random
+  encoder) references on every env, which the report uses to decide whether a step budget can
+  show a difference between representations at all;
+- beyond the paper: td3 on sarl with ``latent_action_decoding=nearest-code`` on maze14 and
+  robot8, beside the paper's decoder;
 - every result figure of the paper, and ``RESULTS.md`` beside them (``results_report.py``).
 
 Every step is a ``sarl`` command, run in this process and appended to ``<work>/commands.log``,
@@ -38,10 +43,11 @@ from sarl_cli.cli import app
 from sarl_cli.data import read_metadata
 from sarl_cli.envs import resolve_env
 from sarl_cli.errors import SarlError
-from sarl_cli.methods import METHODS, ReprConfig
+from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
+from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
@@ -49,7 +55,36 @@ DISTRACTORS = (0, 1, 2, 3)
 #: Each algorithm's representation: the paper's pairing (td3: sarl, dqn: mdp-h), and the
 #: latent plan (beyond the paper) on sarl's learned MDP.
 POLICY_METHOD = {name: entry.default_method for name, entry in ALGORITHMS.items()}
-FIGURE_METHODS = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
+FIGURE_METHODS = LEARNED_METHODS
+#: The calibration runs: DQN on each reference representation, on every env.
+REFERENCE_ALGO = "dqn"
+#: Beyond the paper: TD3 with each remedy for latent-action coverage, on these envs.
+REMEDIES = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
+REMEDY_ENVS = ("maze14", "robot8")
+
+
+@dataclass(frozen=True)
+class PolicyGroup:
+    """One run folder of policy seeds: an algorithm on a representation of an env.
+
+    ``role`` is ``paper`` (the paper's pairings, and the latent plan beside them),
+    ``reference`` (calibration on the oracle and random representations) or ``beyond`` (a
+    remedy beyond the paper, with its extra ``settings``).
+    """
+
+    env: str
+    algo: str
+    method: str
+    distractors: int | None = None
+    settings: tuple[tuple[str, str], ...] = ()
+    role: str = "paper"
+    remedy: str | None = None
+
+    @property
+    def name(self) -> str:
+        """``<env>[-d<n>]-<algo>-<method>[-<remedy>]``, the run folder's name."""
+        tag = self.env if self.distractors is None else f"{self.env}-d{self.distractors}"
+        return f"{tag}-{self.algo}-{self.method}" + (f"-{self.remedy}" if self.remedy else "")
 
 
 @dataclass(frozen=True)
@@ -97,6 +132,23 @@ SCALES = {
         eval_episodes=5,
         bf16=True,
         expected="about 45-60 minutes on 2 CPU cores",
+    ),
+    # Meant to decide the claims in at most 150 minutes of 2 CPU cores (issue #11): budget goes
+    # to maze14 (sarl's action decoder needs over a thousand steps to converge there) and to
+    # the policies, long enough for oracle DQN to learn maze14 and the robot (SB3 DQN on
+    # robot3's true state reaches 0.80 success at 20k steps). One seed per method on maze14
+    # and the robot: 3 would not fit. Sized from per-step costs measured before the
+    # throughput work; not yet run end to end, so its time is an estimate.
+    "decisive": Scale(
+        samples=per_env(5000, 8000, 3000, 6000, 6000),
+        epochs=per_env(40, 40, 30, 6, 6),
+        repr_seeds=per_env(3, 1, 1, 1, 1),
+        policy_seeds=10,
+        policy_steps=per_env(5000, 15_000, 5000, 15_000, 15_000),
+        evals_per_run=10,
+        eval_episodes=10,
+        bf16=True,
+        expected="estimated 150 minutes on 2 CPU cores (not yet run end to end)",
     ),
     "paper": Scale(
         samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),
@@ -184,9 +236,13 @@ class Reproduction:
     def representation(self, env: str, method: str, seed: int) -> Path:
         return self.work / "runs" / "repr" / f"{env}-{method}-s{seed}.pt"
 
-    def policy_folder(self, env: str, algo: str, distractors: int | None) -> Path:
-        tag = env if distractors is None else f"{env}-d{distractors}"
-        return self.work / "runs" / "policy" / f"{tag}-{algo}-{POLICY_METHOD[algo]}"
+    def policy_folder(self, group: PolicyGroup) -> Path:
+        return self.work / "runs" / "policy" / group.name
+
+    def group(self, env: str, algo: str, distractors: int | None = None, **kwargs) -> PolicyGroup:
+        """The paper's group of ``algo`` on ``env`` (its default representation), or another."""
+        kwargs.setdefault("method", POLICY_METHOD[algo])
+        return PolicyGroup(env, algo, distractors=distractors, **kwargs)
 
     # -- stages ---------------------------------------------------------------------------
     def collect(self) -> None:
@@ -204,7 +260,7 @@ class Reproduction:
         jobs = [
             (env, m, s)
             for env in REPR_ENVS
-            for m in METHODS
+            for m in LEARNED_METHODS
             for s in range(self.scale.repr_seeds[env])
         ]
         extra = [
@@ -213,7 +269,8 @@ class Reproduction:
             if env not in REPR_ENVS
             for m in dict.fromkeys(POLICY_METHOD.values())
         ]
-        return jobs + extra
+        references = [(env, m, 0) for env in POLICY_ENVS for m in REFERENCE_METHODS]
+        return jobs + extra + references
 
     def fit_representations(self) -> None:
         for env, method, seed in self.repr_jobs():
@@ -243,40 +300,53 @@ class Reproduction:
                 "--force",
             )
 
-    def policy_groups(self) -> list[tuple[str, str, int | None]]:
+    def policy_groups(self, env: str | None = None) -> list[PolicyGroup]:
+        """Every policy group (of one env if given): the paper's, the references', the
+        remedies'."""
         groups = []
-        for env in POLICY_ENVS:
-            counts = DISTRACTORS if env == "maze5-distractors" else (None,)
-            groups += [(env, algo, n) for n in counts for algo in POLICY_METHOD]
+        for name in POLICY_ENVS if env is None else (env,):
+            counts = DISTRACTORS if name == "maze5-distractors" else (None,)
+            groups += [self.group(name, algo, n) for n in counts for algo in POLICY_METHOD]
+            groups += [
+                self.group(name, REFERENCE_ALGO, counts[0], method=m, role="reference")
+                for m in REFERENCE_METHODS
+            ]
+            if name in REMEDY_ENVS:
+                groups += [
+                    self.group(name, "td3", settings=settings, role="beyond", remedy=remedy)
+                    for remedy, settings in REMEDIES.items()
+                ]
         return groups
 
-    def policy_config(self, env: str, algo: str) -> PolicyConfig:
-        steps = self.scale.policy_steps[env]
+    def policy_config(self, group: PolicyGroup) -> PolicyConfig:
+        steps = self.scale.policy_steps[group.env]
         return PolicyConfig(
-            algo=algo,
+            algo=group.algo,
             steps=steps,
             eval_every=steps // self.scale.evals_per_run,
             eval_episodes=self.scale.eval_episodes,
-        )
+        ).replace(**dict(group.settings))
 
     def fit_policies(self) -> None:
-        for env, algo, distractors in self.policy_groups():
-            folder = self.policy_folder(env, algo, distractors)
-            rep = self.representation(env, POLICY_METHOD[algo], 0)
-            config = self.policy_config(env, algo)
+        for group in self.policy_groups():
+            folder = self.policy_folder(group)
+            rep = self.representation(group.env, group.method, 0)
+            config = self.policy_config(group)
             state = policy_state(folder, self.scale.policy_seeds, config, file_sha256(rep))
             if state == "done":
                 self.skip(str(folder))
                 continue
+            distractors = group.distractors
             kwargs = [] if distractors is None else ["--env-kwarg", f"n_distractors={distractors}"]
+            kwargs += [f"--set={key}={value}" for key, value in group.settings]
             self.sarl(
                 "fit-policy",
                 "--algo",
-                algo,
+                group.algo,
                 "--repr",
                 str(rep),
                 "--env",
-                env,
+                group.env,
                 *kwargs,
                 "--steps",
                 str(config.steps),
@@ -312,10 +382,7 @@ class Reproduction:
                 *out,
             )
         for env in POLICY_ENVS:
-            counts = DISTRACTORS if env == "maze5-distractors" else (None,)
-            folders = [
-                str(self.policy_folder(env, algo, n)) for n in counts for algo in POLICY_METHOD
-            ]
+            folders = [str(self.policy_folder(g)) for g in self.policy_groups(env)]
             self.sarl("plot", "curves", *folders, "--name", f"curves-{env}", *out)
 
 

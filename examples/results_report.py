@@ -16,12 +16,25 @@ import platform
 from pathlib import Path
 
 import numpy as np
-from reproduce import POLICY_ENVS, REPR_ENVS, SCALES, Reproduction
+from report_diagnostics import (
+    gate,
+    oracle_problems,
+    representation_problems,
+    thresholds_text,
+)
+from reproduce import (
+    POLICY_ENVS,
+    REFERENCE_ALGO,
+    REMEDY_ENVS,
+    REPR_ENVS,
+    SCALES,
+    Reproduction,
+)
 
 from sarl_cli import __version__
-from sarl_cli.methods import METHODS
 from sarl_cli.plotting.curves import best_of, load_group
 from sarl_cli.policy.run_folder import EVALS, seed_folders
+from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.torch_utils import resolve_device
 
 BOOTSTRAP = 4000
@@ -35,13 +48,22 @@ def _curve_stats(folder: Path) -> tuple[np.ndarray, float, bool]:
     return per_seed, float(np.nanmean(best_of(group))), group.lower_is_better
 
 
-def _final_evals(folder: Path) -> list[dict]:
-    finals = []
+def _seed_evals(folder: Path) -> list[list[dict]]:
+    """Per seed with evaluations, its greedy evaluations in order."""
+    runs = []
     for seed in seed_folders(folder):
         lines = (seed / EVALS).read_text().splitlines()
         if lines:
-            finals.append(json.loads(lines[-1]))
-    return finals
+            runs.append([json.loads(line) for line in lines])
+    return runs
+
+
+def _final_evals(folder: Path) -> list[dict]:
+    return [evals[-1] for evals in _seed_evals(folder)]
+
+
+def _success_curves(folder: Path) -> list[list[tuple[int, float]]]:
+    return [[(e["env_step"], e["success_rate"]) for e in evals] for evals in _seed_evals(folder)]
 
 
 def _interval(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
@@ -68,19 +90,22 @@ def _mean_or_dash(values: np.ndarray) -> str:
 
 
 # -- representations ------------------------------------------------------------------------
-REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy")
+REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy", "decoder_min_share")
+
+
+def repr_metrics(run, env: str, method: str, seed: int = 0) -> dict[str, float]:
+    """The held-out metrics a representation checkpoint records."""
+    checkpoint = run.representation(env, method, seed)
+    return json.loads(checkpoint.with_name(checkpoint.name + ".json").read_text())["metrics"]
 
 
 def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
-    """Markdown rows (mean ± std over seeds) and the means, per method."""
+    """Markdown rows (mean ± std over seeds) and the means, per method; the references (one
+    seed, untrained) last."""
     rows, means = [], {}
-    for method in METHODS:
-        metrics = []
-        for seed in range(run.scale.repr_seeds[env]):
-            sidecar = run.representation(env, method, seed)
-            metrics.append(
-                json.loads(sidecar.with_name(sidecar.name + ".json").read_text())["metrics"]
-            )
+    for method in (*LEARNED_METHODS, *REFERENCE_METHODS):
+        seeds = 1 if method in REFERENCE_METHODS else run.scale.repr_seeds[env]
+        metrics = [repr_metrics(run, env, method, seed) for seed in range(seeds)]
         cells, means[method] = [], {}
         for column in REPR_COLUMNS:
             values = np.array([m[column] for m in metrics if column in m])
@@ -89,7 +114,8 @@ def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
                 continue
             means[method][column] = float(values.mean())
             cells.append(f"{values.mean():.3f} ± {values.std():.3f}")
-        rows.append(f"| {method} | " + " | ".join(cells) + " |")
+        label = f"{method} (reference)" if method in REFERENCE_METHODS else method
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
     header = "| method | " + " | ".join(REPR_COLUMNS) + " |"
     rule = "|---" * (len(REPR_COLUMNS) + 1) + "|"
     return [header, rule, *rows], means
@@ -125,14 +151,26 @@ def grid_claim(means_by_env: dict[str, dict]) -> tuple[str, str]:
         "supported" if held == len(checks) else ("partly supported" if held else "not supported")
     )
     detail = "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks)
-    return verdict, (
+    evidence = (
         f"{held} of {len(checks)} checks hold ({detail}). *Recovers* means held-out "
         "probe R² ≥ 0.95 and Hits@1 ≥ 0.9, averaged over seeds."
     )
+    # converged training is the input here (the probe is the claim's own measure)
+    problems = [
+        problem
+        for env, means in means_by_env.items()
+        if env.startswith("maze")
+        for problem in representation_problems(env, "sarl", means["sarl"])
+        if "action accuracy" in problem
+    ]
+    return gate(verdict, evidence, problems)
 
 
 # -- policies -------------------------------------------------------------------------------
-def policy_rows(run, only_env: str) -> list[str]:
+ROLE_LABELS = {"paper": "", "reference": " (calibration)", "beyond": " (beyond the paper)"}
+
+
+def policy_rows(run, env: str) -> list[str]:
     """The policy table of one env's run groups."""
     rng = np.random.default_rng(0)
     rows = [
@@ -140,10 +178,8 @@ def policy_rows(run, only_env: str) -> list[str]:
         "final excess steps | curve mean, all seeds [95% CI] | curve mean, best 3 |",
         "|---|---|---|---|---|---|---|",
     ]
-    for env, algo, distractors in run.policy_groups():
-        if env != only_env:
-            continue
-        folder = run.policy_folder(env, algo, distractors)
+    for group in run.policy_groups(env):
+        folder = run.policy_folder(group)
         finals = _final_evals(folder)
         success = np.array([f["success_rate"] for f in finals])
         excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
@@ -152,18 +188,33 @@ def policy_rows(run, only_env: str) -> list[str]:
         clow, chigh = _interval(curve, rng)
         best_success = np.sort(success)[-3:].mean()
         rows.append(
-            f"| {folder.name} | {len(finals)} | {success.mean():.2f} [{low:.2f}, {high:.2f}] | "
+            f"| {folder.name}{ROLE_LABELS[group.role]} | {len(finals)} | "
+            f"{success.mean():.2f} [{low:.2f}, {high:.2f}] | "
             f"{best_success:.2f} | {_mean_or_dash(excess)} | "
             f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {best3:.2f} |"
         )
     return rows
 
 
-def compare_claim(run, env: str, distractors=None) -> tuple[str, str]:
-    """TD3 against DQN on the mean of the learning curve, all seeds and best 3."""
+def policy_input_problems(run, env: str, distractors=None) -> list[str]:
+    """The diagnostics of a policy claim on ``env``: the seed-0 representations that the
+    policies act through, and whether oracle DQN learns the env within the budget."""
+    problems = [
+        problem
+        for method in ("sarl", "mdp-h")
+        for problem in representation_problems(env, method, repr_metrics(run, env, method))
+    ]
+    oracle = run.group(env, REFERENCE_ALGO, distractors, method="oracle", role="reference")
+    curves = _success_curves(run.policy_folder(oracle))
+    return problems + oracle_problems(env, curves, run.scale.policy_steps[env])
+
+
+def compare_claim(run, env: str) -> tuple[str, str]:
+    """TD3 against DQN on the mean of the learning curve, all seeds and best 3, if its inputs
+    pass the diagnostics."""
     rng = np.random.default_rng(1)
-    td3, td3_best3, lower = _curve_stats(run.policy_folder(env, "td3", distractors))
-    dqn, dqn_best3, _ = _curve_stats(run.policy_folder(env, "dqn", distractors))
+    td3, td3_best3, lower = _curve_stats(run.policy_folder(run.group(env, "td3")))
+    dqn, dqn_best3, _ = _curve_stats(run.policy_folder(run.group(env, "dqn")))
     diff, low, high = _difference(td3, dqn, rng)
     best = td3_best3 - dqn_best3
     better = (high < 0) if lower else (low > 0)
@@ -176,9 +227,9 @@ def compare_claim(run, env: str, distractors=None) -> tuple[str, str]:
     text = (
         f"{env}: mean {quantity} over training, TD3 − DQN = {diff:+.2f} "
         f"[95% CI {low:+.2f}, {high:+.2f}] over all seeds; {best:+.2f} on the best 3 of each "
-        f"({'TD3 ahead' if best_better else 'DQN ahead or level'} on the paper's statistic)"
+        f"({'TD3 ahead' if best_better else 'DQN ahead or level'} on the paper's statistic)."
     )
-    return verdict, text
+    return gate(verdict, text, policy_input_problems(run, env))
 
 
 def distractor_claim(run) -> tuple[str, str]:
@@ -186,7 +237,7 @@ def distractor_claim(run) -> tuple[str, str]:
     rng = np.random.default_rng(2)
     parts, successes = [], []
     for n in (0, 1, 2, 3):
-        folder = run.policy_folder("maze5-distractors", "td3", n)
+        folder = run.policy_folder(run.group("maze5-distractors", "td3", n))
         success = np.array([f["success_rate"] for f in _final_evals(folder)])
         low, high = _interval(success, rng)
         successes.append(success.mean())
@@ -199,11 +250,64 @@ def distractor_claim(run) -> tuple[str, str]:
         verdict = "supported"
     else:
         verdict = "not supported"
-    return verdict, (
+    evidence = (
         "TD3 final greedy success, all seeds: "
         + "; ".join(parts)
         + ". *Robust* means within 0.1 of the distractor-free success."
     )
+    env = "maze5-distractors"
+    problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
+    oracle = run.group(env, REFERENCE_ALGO, 0, method="oracle", role="reference")
+    problems += oracle_problems(
+        env, _success_curves(run.policy_folder(oracle)), run.scale.policy_steps[env]
+    )
+    return gate(verdict, evidence, problems)
+
+
+def remedy_rows(run) -> list[str]:
+    """Beyond the paper: TD3 with each coverage remedy against the paper's decoder."""
+    rng = np.random.default_rng(3)
+    lines = []
+    for env in REMEDY_ENVS:
+        paper = np.array(
+            [f["success_rate"] for f in _final_evals(run.policy_folder(run.group(env, "td3")))]
+        )
+        share = repr_metrics(run, env, "sarl").get("decoder_min_share", float("nan"))
+        for group in run.policy_groups(env):
+            if group.role != "beyond":
+                continue
+            remedy = np.array([f["success_rate"] for f in _final_evals(run.policy_folder(group))])
+            diff, low, high = _difference(remedy, paper, rng)
+            lines.append(
+                f"- {env}, `{group.remedy}` against the paper's argmax δ_d(ā) (sarl's "
+                f"decoder_min_share {share:.3f}): final greedy success {remedy.mean():.2f} vs "
+                f"{paper.mean():.2f} over {len(remedy)} and {len(paper)} seeds, difference "
+                f"{diff:+.2f} [95% CI {low:+.2f}, {high:+.2f}]."
+            )
+    return lines
+
+
+def planning_rows(run) -> list[str]:
+    """Beyond the paper: the latent plan's greedy evaluation at 0 env steps, per env."""
+    rows = [
+        "| env | seeds | success [min, max] | excess steps | its sarl representation |",
+        "|---|---|---|---|---|",
+    ]
+    for env in POLICY_ENVS:
+        for group in run.policy_groups(env):
+            if group.algo != "plan":
+                continue
+            finals = _final_evals(run.policy_folder(group))
+            success = np.array([f["success_rate"] for f in finals])
+            excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
+            problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
+            state = "passes the diagnostics" if not problems else "; ".join(problems)
+            tag = env if group.distractors is None else f"{env}, {group.distractors} distractors"
+            rows.append(
+                f"| {tag} | {len(finals)} | {success.mean():.2f} [{success.min():.2f}, "
+                f"{success.max():.2f}] | {_mean_or_dash(excess)} | {state} |"
+            )
+    return rows
 
 
 # -- the document ---------------------------------------------------------------------------
@@ -232,7 +336,11 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         + ", ".join(f"{scale.repr_seeds[e]} seed(s) per method on {e}" for e in REPR_ENVS)
         + f"{' (bf16 autocast)' if scale.bf16 else ''}. Policies: {scale.policy_seeds} seeds per "
         f"algorithm, {scale.evals_per_run} greedy evaluations of {scale.eval_episodes} episodes "
-        "each. All other settings are the paper's (Tables 1 and 2).",
+        "each. All other settings are the paper's (Tables 1 and 2). Calibration: DQN on the "
+        "`oracle` (the env's true state, scaled) and `random` (a frozen random φ_e) "
+        "references, on every env.",
+        "",
+        thresholds_text(),
         "",
     ]
     means = {}
@@ -290,6 +398,26 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
     for env in POLICY_ENVS:
         picture = f"![curves {env}]({figures}/curves-{env}.png)"
         lines += [f"### {env}", "", *policy_rows(run, env), "", picture, ""]
+    lines += [
+        "## Latent-action coverage (beyond the paper)",
+        "",
+        "TD3's uniform start steps and σ = 0.35 noise rarely reach an action whose share of "
+        "the box [−1, 1]^dim ā under δ_d is small (`decoder_min_share`). The remedy "
+        "`--set latent_action_decoding=nearest-code` acts with the action whose code "
+        "ψ_e(s̄, a) lies nearest ā, which gives every action a cell in every state. These rows "
+        "are not the paper's; its rows above stay as they are.",
+        "",
+        *remedy_rows(run),
+        "",
+        "## Planning (beyond the paper)",
+        "",
+        "`sarl fit-policy --algo plan`: value iteration in the abstract MDP that sarl's T̄ and "
+        "R̄ define over the dataset's latent prototypes, evaluated greedily from the same fixed "
+        "starts at 0 env steps. The paper leaves planning to future work.",
+        "",
+        *planning_rows(run),
+        "",
+    ]
     path.write_text("\n".join(lines) + "\n")
 
 

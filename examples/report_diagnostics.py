@@ -1,0 +1,100 @@
+"""When a claim's evidence counts: the diagnostics its inputs must pass before it gets a verdict.
+
+A comparison of two representations' policies means something only if both representations
+were trained far enough to be what the paper describes, and if the step budget lets a policy on
+the *true* state learn the task. Otherwise the report says "not decided at this scale" and why,
+instead of a verdict that a reader would cite. Pure functions of numbers, so the gating is
+tested on constructed inputs (``tests/test_report_gating.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+#: sarl's action decoder must recover the env action from ψ_e(s̄, a) this often (held out): a
+#: lower value means its training has not converged.
+SARL_ACTION_ACCURACY = 0.99
+#: A representation's linear probe of the ground-truth state must reach this held-out R².
+PROBE_R2 = {"maze": 0.9, "robot": 0.5}
+#: DQN on the oracle (ground-truth state) must reach this final greedy success within the
+#: budget; if it does not, the budget cannot show a difference between representations.
+ORACLE_SUCCESS = 0.8
+NOT_DECIDED = "not decided at this scale"
+
+
+def probe_threshold(env: str) -> float:
+    return PROBE_R2["robot" if env.startswith("robot") else "maze"]
+
+
+def thresholds_text() -> str:
+    """The diagnostics, as the report's header states them."""
+    return (
+        f"A claim gets a verdict only when its inputs pass these diagnostics; otherwise it reads "
+        f"*{NOT_DECIDED}*, with the reason. Representations: `sarl`'s held-out action-decoder "
+        f"accuracy ≥ {SARL_ACTION_ACCURACY}; held-out linear-probe R² of the ground-truth state "
+        f"≥ {PROBE_R2['maze']} on mazes and ≥ {PROBE_R2['robot']} on the robot. Policies: DQN "
+        f"on the `oracle` representation (the true state) reaches a mean final greedy success "
+        f"≥ {ORACLE_SUCCESS} within the same env-step budget."
+    )
+
+
+def representation_problems(env: str, method: str, metrics: dict[str, float]) -> list[str]:
+    """Why a representation is not yet what its claim needs (empty when it passes)."""
+    problems = []
+    accuracy = metrics.get("action_accuracy")
+    if method == "sarl" and (accuracy is None or accuracy < SARL_ACTION_ACCURACY):
+        shown = "missing" if accuracy is None else f"{accuracy:.2f}"
+        problems.append(f"sarl's action accuracy on {env} is {shown} (< {SARL_ACTION_ACCURACY})")
+    threshold, r2 = probe_threshold(env), metrics.get("probe_r2")
+    if r2 is None or not r2 >= threshold:
+        shown = "missing" if r2 is None else f"{r2:.2f}"
+        problems.append(f"{method}'s probe R² on {env} is {shown} (< {threshold})")
+    return problems
+
+
+def first_step_reaching(curves: Sequence[Sequence[tuple[int, float]]], level: float):
+    """The first evaluation step at which the mean over seeds of greedy success reaches
+    ``level`` (None if never), and the best mean and its step: the oracle's learning curve
+    against the budget. ``curves`` holds, per seed, its (env step, success) evaluations."""
+    by_step: dict[int, list[float]] = {}
+    for curve in curves:
+        for step, success in curve:
+            by_step.setdefault(step, []).append(success)
+    means = [(step, float(np.mean(values))) for step, values in sorted(by_step.items())]
+    reached = next((step for step, mean in means if mean >= level), None)
+    best_step, best = max(means, key=lambda item: item[1]) if means else (None, float("nan"))
+    return reached, best, best_step
+
+
+def oracle_problems(
+    env: str, curves: Sequence[Sequence[tuple[int, float]]], budget: int
+) -> list[str]:
+    """Why ``budget`` env steps cannot show a difference on ``env`` (empty when oracle DQN's
+    mean final success reaches :data:`ORACLE_SUCCESS`)."""
+    finals = [curve[-1][1] for curve in curves if curve]
+    if not finals:
+        return [f"oracle DQN has no evaluations on {env}"]
+    final = float(np.mean(finals))
+    if final >= ORACLE_SUCCESS:
+        return []
+    reached, best, best_step = first_step_reaching(curves, ORACLE_SUCCESS)
+    if reached is not None:
+        when = f"its mean success reached {ORACLE_SUCCESS} at step {reached} but did not stay"
+    else:
+        when = (
+            f"its best mean success was {best:.2f} (step {best_step}), so deciding needs more "
+            f"than {budget} env steps per seed"
+        )
+    return [
+        f"oracle DQN's final success on {env} is {final:.2f} (< {ORACLE_SUCCESS}) in {budget} "
+        f"env steps; {when}"
+    ]
+
+
+def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str]:
+    """The verdict if the inputs passed, else :data:`NOT_DECIDED` with the reasons first."""
+    if not problems:
+        return verdict, evidence
+    return NOT_DECIDED, f"Inputs fail the diagnostics: {'; '.join(problems)}. Measured: {evidence}"

@@ -1,0 +1,83 @@
+"""The results report's verdict gating (examples/report_diagnostics.py) on constructed inputs."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+from report_diagnostics import (  # noqa: E402
+    NOT_DECIDED,
+    ORACLE_SUCCESS,
+    PROBE_R2,
+    SARL_ACTION_ACCURACY,
+    first_step_reaching,
+    gate,
+    oracle_problems,
+    representation_problems,
+    thresholds_text,
+)
+
+GOOD_SARL = {"action_accuracy": 1.0, "probe_r2": 0.99}
+
+
+def test_a_good_representation_has_no_problems():
+    assert representation_problems("maze14", "sarl", GOOD_SARL) == []
+    assert representation_problems("robot8", "mdp-h", {"probe_r2": 0.6}) == []
+
+
+@pytest.mark.parametrize(
+    "env, method, metrics, fragment",
+    [
+        ("maze14", "sarl", {"action_accuracy": 0.81, "probe_r2": 0.95}, "action accuracy"),
+        ("maze14", "sarl", {"probe_r2": 0.95}, "action accuracy on maze14 is missing"),
+        ("maze14", "mdp-h", {"probe_r2": 0.85}, "probe R² on maze14 is 0.85 (< 0.9)"),
+        ("robot3", "mdp-h", {"probe_r2": 0.45}, "(< 0.5)"),  # the robot's own threshold
+        ("robot3", "sarl", {"action_accuracy": 1.0, "probe_r2": float("nan")}, "probe R²"),
+    ],
+)
+def test_each_failing_diagnostic_is_named(env, method, metrics, fragment):
+    problems = representation_problems(env, method, metrics)
+    assert len(problems) == 1 and fragment in problems[0]
+
+
+def test_the_probe_threshold_depends_on_the_env():
+    between = {"action_accuracy": 1.0, "probe_r2": (PROBE_R2["robot"] + PROBE_R2["maze"]) / 2}
+    assert representation_problems("robot8", "sarl", between) == []
+    assert representation_problems("maze6", "sarl", between) != []
+
+
+def test_oracle_that_learns_passes_and_one_that_does_not_gives_the_budget():
+    learnt = [[(1000, 0.2), (2000, 0.9)], [(1000, 0.4), (2000, 1.0)]]
+    assert oracle_problems("robot3", learnt, 2000) == []
+    slow = [[(1000, 0.1), (2000, 0.5)], [(1000, 0.3), (2000, 0.7)]]
+    (problem,) = oracle_problems("robot3", slow, 2000)
+    assert "final success on robot3 is 0.60" in problem
+    assert "best mean success was 0.60 (step 2000)" in problem
+    assert "more than 2000 env steps" in problem
+    unstable = [[(1000, 0.9), (2000, 0.5)], [(1000, 0.9), (2000, 0.6)]]
+    (problem,) = oracle_problems("robot3", unstable, 2000)
+    assert f"reached {ORACLE_SUCCESS} at step 1000 but did not stay" in problem
+    assert oracle_problems("robot3", [], 2000) == ["oracle DQN has no evaluations on robot3"]
+
+
+def test_first_step_reaching_averages_over_seeds():
+    curves = [[(10, 0.5), (20, 1.0)], [(10, 1.0), (20, 0.8)]]
+    assert first_step_reaching(curves, 0.75) == (10, 0.9, 20)
+    assert first_step_reaching(curves, 0.95)[0] is None
+
+
+def test_gate_keeps_the_verdict_only_without_problems():
+    assert gate("supported", "TD3 ahead.", []) == ("supported", "TD3 ahead.")
+    verdict, text = gate("contradicted", "DQN ahead.", ["a", "b"])
+    assert verdict == NOT_DECIDED
+    assert text.startswith("Inputs fail the diagnostics: a; b.") and text.endswith("DQN ahead.")
+
+
+def test_the_header_states_every_threshold():
+    text = thresholds_text()
+    for value in (SARL_ACTION_ACCURACY, *PROBE_R2.values(), ORACLE_SUCCESS):
+        assert str(value) in text
+    assert NOT_DECIDED in text
