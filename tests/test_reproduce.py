@@ -88,9 +88,11 @@ def test_smoke_reproduction_runs_end_to_end_and_a_rerun_reuses_everything(tmp_pa
     for name in ("pca-maze14", "pca-robot8", "curves-maze5-distractors", "curves-robot8"):
         assert (tmp_path / "figures" / f"{name}.png").exists()
     again = subprocess.run(command, check=True, capture_output=True, text=True).stdout
-    # 5 datasets, 19 representations and 24 policy groups (td3, dqn and plan on each env and
-    # distractor count): everything is reused
-    assert "48 artifacts up to date" in again
+    # 5 datasets; 29 representations (19 learned, oracle and random on each env); 36 policy
+    # groups (td3, dqn and plan on each env and distractor count, dqn on oracle and random on
+    # each env, td3 nearest-code on maze14 and robot8): everything is reused
+    assert "70 artifacts up to date" in again
+    assert "not decided at this scale" in report and "## Planning (beyond the paper)" in report
 
 
 def test_the_scales_cover_every_env():
