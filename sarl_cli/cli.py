@@ -292,6 +292,13 @@ def fit_policy(
         list[str] | None,
         typer.Option("--set", help="Any other PolicyConfig setting as key=value, repeatable."),
     ] = None,
+    data: Annotated[
+        Path | None,
+        typer.Option(
+            help="plan only: the dataset whose frames become the prototypes. Default: the "
+            "representation's own (its recorded path, checked by fingerprint)."
+        ),
+    ] = None,
 ) -> None:
     """Learn TD3 (latent actions) or DQN policies on a frozen representation, over seeds."""
     from sarl_cli.validation import device_name, integer
@@ -324,6 +331,7 @@ def fit_policy(
             resume=resume,
             force=force,
             progress=progress,
+            data=data,
         )
     title = f"{config.algo} on {run.env_id}: last greedy evaluation"
     _print_rows(stage.summarise(run.metas), title)

@@ -136,3 +136,26 @@ def test_a_representation_without_a_reward_model_is_refused(tiny_maze_store, tmp
 def test_plan_settings_are_validated(value):
     with pytest.raises(UsageError):
         PolicyConfig().replace(**parse_key_values([value], "--set")).validate()
+
+
+def test_plan_from_another_dataset_of_the_same_env(tiny_policy_setup, tmp_path):
+    """--data plans from another dataset of the env, and the checkpoint records which."""
+    other = tmp_path / "other.zarr"
+    collect(resolve_env("sarl/Maze-v0", {"size": 3}), CollectConfig(n_samples=300, seed=7), other)
+    config = PolicyConfig(algo="plan", eval_episodes=10)
+    run = stage.fit_policies(
+        config, [0], tiny_policy_setup["sarl"], out=tmp_path / "plan", data=other
+    )
+    (meta,) = run.metas
+    recorded = meta["inputs"]["plan_dataset"]
+    assert recorded["path"] == str(other.resolve())
+    assert recorded["fingerprint"] == load_dataset(other).meta["fingerprint"]
+    assert meta["last_eval"]["success_rate"] >= 0.9
+
+
+def test_plan_data_is_checked(tiny_policy_setup, maze6_store, tmp_path):
+    args = ["fit-policy", "--repr", str(tiny_policy_setup["sarl"]), "--out", str(tmp_path / "p")]
+    wrong_env = CliRunner().invoke(app, [*args, "--algo", "plan", "--data", str(maze6_store[0])])
+    assert wrong_env.exit_code != 0 and "not the policy's env sarl/Maze-v0" in wrong_env.output
+    not_a_planner = CliRunner().invoke(app, [*args, "--algo", "dqn", "--data", str(maze6_store[0])])
+    assert not_a_planner.exit_code != 0 and "learns from the env" in not_a_planner.output

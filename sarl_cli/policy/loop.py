@@ -50,6 +50,7 @@ class SeedJob:
     out_dir: str
     resume: bool = False
     device: str = "cpu"
+    data_path: str | None = None  # plan: the prototypes' dataset (default: the repr's own)
 
 
 def make_agent(config: PolicyConfig, rep: Representation, n_actions: int, device):
@@ -208,6 +209,7 @@ class SeedRun:
         self.step, self.episode, self.last_eval = 0, 0, None
         self.latent, _ = self.env.reset(seed=cfg.seed)
         self.on_eval: Callable[[dict[str, Any]], None] | None = None
+        self.plan_dataset: dict[str, str] | None = None  # set by plan()
 
     def resume(self) -> None:
         """Continue from the seed's checkpoint: weights, replay, RNGs, metric sums and logs."""
@@ -236,9 +238,14 @@ class SeedRun:
         from sarl_cli.data import load_dataset
 
         recorded = self.rep.metadata["inputs"]["dataset"]
-        dataset = load_dataset(recorded["path"])
-        if dataset.meta["fingerprint"] != recorded["fingerprint"]:
-            raise SarlError(f"{recorded['path']} is not the dataset the representation learned")
+        path = self.job.data_path or recorded["path"]
+        dataset = load_dataset(path)
+        if self.job.data_path is None and dataset.meta["fingerprint"] != recorded["fingerprint"]:
+            raise SarlError(
+                f"{path} is not the dataset the representation learned (it changed since; "
+                "pass --data to plan from another dataset of the same env)"
+            )
+        self.plan_dataset = {"path": str(path), "fingerprint": dataset.meta["fingerprint"]}
         self.logs.truncate_to({EPISODES: 0, EVALS: 0})
         stats = self.agent.solve(dataset)
         self.last_eval = evaluate(self.agent, self.eval_env, self.config, 0) | stats
@@ -342,7 +349,8 @@ class SeedRun:
                     "sha256": job.repr_sha256,
                     "method": self.rep.method,
                     "dataset_fingerprint": self.rep.metadata["inputs"]["dataset"]["fingerprint"],
-                }
+                },
+                **({"plan_dataset": self.plan_dataset} if self.plan_dataset else {}),
             },
             "progress": {
                 "env_step": self.step,

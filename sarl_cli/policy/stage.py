@@ -103,6 +103,17 @@ def check_resumable(path: Path, config: PolicyConfig, env_id: str, env_kwargs: d
         raise CheckpointError(f"{path} was trained with other settings ({', '.join(changed)})")
 
 
+def check_plan_dataset(data: Path, plans: bool, algo: str, env_id: str) -> None:
+    """``--data`` is for planning algorithms, and must be a dataset of the policy's env."""
+    from sarl_cli.data import read_metadata
+
+    if not plans:
+        raise UsageError(f"--data gives a planner its prototypes; {algo} learns from the env")
+    recorded = read_metadata(data)["env_id"]
+    if recorded != env_id:
+        raise UsageError(f"--data {data} holds {recorded}, not the policy's env {env_id}")
+
+
 def plan_jobs(
     config: PolicyConfig,
     seeds: list[int],
@@ -113,6 +124,7 @@ def plan_jobs(
     resume: bool,
     force: bool,
     device: str,
+    data_path: Path | None = None,
 ) -> tuple[list[SeedJob], list[int], list[Path]]:
     """The seeds still to run (with resume flags), the ones already complete, and the seed
     folders ``force`` replaces (hand them to :func:`replacing` around the run).
@@ -121,7 +133,7 @@ def plan_jobs(
     writable, it does not hold the representation, and every folder ``force`` would replace is
     a seed folder.
     """
-    check_not_input(out, [repr_path])
+    check_not_input(out, [repr_path] + ([data_path] if data_path else []))
     check_run_folder(out)
     ensure_writable_folder(out)  # before any seed starts, not inside a worker
     sha = file_sha256(repr_path)
@@ -150,6 +162,7 @@ def plan_jobs(
             str(folder.resolve()),
             resume=resume and state == "partial",
             device=device,
+            data_path=str(data_path.resolve()) if data_path else None,
         )
         jobs.append(job)
     return jobs, done, to_replace
@@ -346,6 +359,7 @@ def fit_policies(
     resume: bool = False,
     force: bool = False,
     progress: StageProgress = SILENT,
+    data: Path | None = None,
 ) -> PolicyRun:
     """Stage 3 end to end: train ``config.algo`` on a frozen representation, one job per seed.
 
@@ -364,6 +378,8 @@ def fit_policies(
         resume: continue interrupted seeds, and keep finished ones.
         force: replace existing seed folders (moved aside until the run succeeds).
         progress: hears of every seed's steps and evaluations, live, from every backend.
+        data: for a planning algorithm, the dataset whose frames become the prototypes
+            (default: the representation's own, checked by fingerprint); same env required.
     """
     from sarl_cli.envs import resolve_env
     from sarl_cli.repr.api import load_representation
@@ -378,12 +394,14 @@ def fit_policies(
     kwargs = resolved.kwargs if env else {**rep.metadata["env_kwargs"], **resolved.kwargs}
     check_env_builds(resolved.env_id, kwargs)  # bad values first, named as such
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
+    plans = getattr(ALGORITHMS[config.algo].load(), "plans", False)  # no env steps to count
+    if data is not None:
+        check_plan_dataset(data, plans, config.algo, resolved.env_id)
     folder = out if out is not None else run_folder(resolved.env_id, config.algo, rep.method)
     jobs, done, replaced = plan_jobs(
-        config, seeds, resolved.env_id, kwargs, repr_path, folder, resume, force, device
+        config, seeds, resolved.env_id, kwargs, repr_path, folder, resume, force, device, data
     )
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
-    plans = getattr(ALGORITHMS[config.algo].load(), "plans", False)  # no env steps to count
     steps = 0 if plans else len(jobs) * config.steps
     progress.start(f"{config.algo} on {short_name(resolved.env_id)}", steps)
     with replacing(replaced):
