@@ -371,8 +371,8 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
     lines += ["## The paper's claims", ""]
     for k, (claim, (verdict, evidence)) in enumerate(claims, start=1):
         lines += [f"{k}. **{claim}: {verdict}.** {evidence}", ""]
-    _, maze6 = compare_claim(run, "maze6")
-    lines += [f"For contrast, {maze6}.", ""]
+    verdict, maze6 = compare_claim(run, "maze6")
+    lines += [f"For contrast, TD3 against DQN on maze6 ({verdict}): {maze6}", ""]
     lines += [
         "## Representations (Fig. 5, 6 and 9)",
         "",
