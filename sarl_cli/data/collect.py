@@ -1,6 +1,7 @@
 """Stage 1, ``sarl collect``: uniformly random interaction written to a zarr v3 store.
 
-``n_envs`` mazes (or other batched envs) step together; rows are stored in step-major order
+``n_envs`` mazes (or other batched envs; any other gymnasium env through its vector env, see
+:mod:`~sarl_cli.data.gym_collect`) step together; rows are stored in step-major order
 (step t of every stream, then step t+1), and ``episode`` ids group rows into trajectories. The
 stored ``next_obs`` of a final step is the true last frame, never an auto-reset one. Same env,
 kwargs, seed, size and ``n_envs`` give identical arrays.
@@ -182,17 +183,33 @@ def collect(
     from sarl_cli import __version__
 
     rng = np.random.default_rng(config.seed)
-    batch = env.make_batched(config.n_envs, rng)
-    state_dim = batch.state().shape[1]
-    layout = field_layout(batch.obs_shape, state_dim)
+    if env.uses_batched_core:
+        batch = env.make_batched(config.n_envs, rng)
+        obs_shape, state_dim, n_actions = batch.obs_shape, batch.state().shape[1], batch.n_actions
+        state_source = "info"
+
+        def run(writer, advance) -> int:
+            return _run_random_policy(batch, env.max_episode_steps, rng, writer, advance)
+
+    else:  # any other gymnasium env, or a sarl env through a frames recipe
+        from sarl_cli.data.gym_collect import VectorSource
+
+        source = VectorSource(env, config.n_envs, config.seed)
+        facts = source.facts
+        obs_shape, state_dim, n_actions = facts.obs_shape, facts.state_dim, facts.n_actions
+        state_source = facts.state_source
+
+        def run(writer, advance) -> int:
+            return source.run(rng, writer, advance)
+
+    layout = field_layout(obs_shape, state_dim)
     check_size(out, estimate_store_bytes(layout, config.n_samples), config.max_bytes)
     check_writable(out, force, DATASET_STORE)
     progress.start(f"collect {env.env_id}", config.n_samples)
     with atomic_output(out, force, DATASET_STORE) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         with _ChunkedWriter(group, layout, config.n_samples) as writer:
-            steps = env.max_episode_steps
-            n_episodes = _run_random_policy(batch, steps, rng, writer, progress.advance)
+            n_episodes = run(writer, progress.advance)
             writer.close()
         attrs = {
             "schema": SCHEMA_NAME,
@@ -205,9 +222,11 @@ def collect(
             "policy": "uniform-random",
             "n_transitions": config.n_samples,
             "n_episodes": n_episodes,
-            "n_actions": batch.n_actions,
-            "obs_shape": list(batch.obs_shape),
+            "n_actions": n_actions,
+            "obs_shape": list(obs_shape),
             "state_dim": state_dim,
+            **env.obs.to_attrs(),
+            "state_source": state_source,
             "sarl_version": __version__,
             "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "complete": True,

@@ -14,6 +14,8 @@ import numpy as np
 import zarr
 
 from sarl_cli.data.schema import (
+    OBS_DEFAULTS,
+    OLDEST_READABLE_VERSION,
     REQUIRED_ATTRS,
     SCHEMA_NAME,
     SCHEMA_VERSION,
@@ -65,8 +67,10 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
             f"{path} uses dataset schema v{version}, newer than this sarl reads "
             f"(v{SCHEMA_VERSION}); upgrade sarl"
         )
-    if version < SCHEMA_VERSION:
+    if version < OLDEST_READABLE_VERSION:
         raise DatasetError(f"{path} uses old dataset schema v{version}; collect it again")
+    if version == 2:  # a sarl env used as it is: v3's frames recipe at its defaults
+        attrs = {**OBS_DEFAULTS, **attrs}
     if attrs.get("complete") is not True:
         raise DatasetError(f"{path} is incomplete (interrupted collect?); collect it again")
     missing = [key for key in REQUIRED_ATTRS if key not in attrs]

@@ -1,10 +1,15 @@
-"""The dataset schema (``sarl.dataset``, version 2), documented in ``datasets/README.md``.
+"""The dataset schema (``sarl.dataset``, version 3), documented in ``datasets/README.md``.
 
 A store is a zarr v3 group with one array per field below (first axis: transition) and the
 group attributes in :data:`REQUIRED_ATTRS`. The fingerprint covers the arrays and the
 attributes in :data:`FINGERPRINTED_ATTRS`, the ones later stages rely on, so an edited
 ``n_actions`` fails verification like an edited array. Bump :data:`SCHEMA_VERSION` on any
-change readers must know about (v2: attributes under the fingerprint).
+change readers must know about (v2: attributes under the fingerprint; v3: the frames recipe
+of third-party envs, :data:`OBS_ATTRS`, and optional ground truth).
+
+v3's new attributes enter the fingerprint only where they differ from :data:`OBS_DEFAULTS`
+(a sarl env used as it is), so a preset's v3 store has the fingerprint its v2 store had, and
+v2 stores read as v3 stores with those defaults. Either way an edit changes the fingerprint.
 """
 
 from __future__ import annotations
@@ -20,7 +25,9 @@ import numpy as np
 from sarl_cli.atomic import ArtifactKind
 
 SCHEMA_NAME = "sarl.dataset"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
+#: The oldest version this sarl reads (v2 stores are v3 stores of plain sarl envs).
+OLDEST_READABLE_VERSION = 2
 
 REQUIRED_ATTRS = (
     "schema",
@@ -40,7 +47,20 @@ REQUIRED_ATTRS = (
     "n_envs",
     "n_episodes",
     "policy",
+    "wrappers",
+    "pixels",
+    "obs_size",
+    "state_source",
 )
+
+#: v3's frames recipe and ground-truth source, with the values of a sarl env used as it is.
+OBS_DEFAULTS: dict[str, Any] = {
+    "wrappers": [],
+    "pixels": False,
+    "obs_size": None,
+    "state_source": "info",
+}
+OBS_ATTRS = tuple(OBS_DEFAULTS)
 
 #: Attributes the fingerprint covers besides the arrays: what later stages read the store by.
 FINGERPRINTED_ATTRS = (
@@ -66,7 +86,10 @@ def _is_int(value: Any, minimum: int) -> bool:
 ATTR_CHECKS = {
     "env_id": (lambda v: isinstance(v, str) and bool(v), "a non-empty string"),
     "env_kwargs": (lambda v: isinstance(v, dict), "an object"),
-    "max_episode_steps": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "max_episode_steps": (
+        lambda v: v is None or _is_int(v, 1),
+        "an integer >= 1, or null (the env's own episode ends)",
+    ),
     "seed": (lambda v: _is_int(v, 0), "an integer >= 0"),
     "n_envs": (lambda v: _is_int(v, 1), "an integer >= 1"),
     "policy": (lambda v: isinstance(v, str), "a string"),
@@ -78,6 +101,27 @@ ATTR_CHECKS = {
         "a list of three positive integers (H, W, C)",
     ),
     "state_dim": (lambda v: _is_int(v, 0), "an integer >= 0"),
+    "wrappers": (
+        lambda v: isinstance(v, list)
+        and all(
+            isinstance(w, dict)
+            and set(w) == {"class", "kwargs"}
+            and isinstance(w["class"], str)
+            and ":" in w["class"]
+            and isinstance(w["kwargs"], dict)
+            for w in v
+        ),
+        'a list of {"class": "module:Class", "kwargs": {...}}',
+    ),
+    "pixels": (lambda v: isinstance(v, bool), "true or false"),
+    "obs_size": (
+        lambda v: v is None or (isinstance(v, list) and len(v) == 2 and all(_is_int(d, 1) for d in v)),
+        "null or a list of two positive integers (H, W)",
+    ),
+    "state_source": (
+        lambda v: v in ("info", "observation", "none"),
+        '"info", "observation" or "none"',
+    ),
     "fingerprint": (lambda v: isinstance(v, str) and v.startswith("sha256:"), "a sha256: digest"),
 }
 
@@ -144,4 +188,7 @@ class ContentHasher:
             for name, (dtype, shape) in self._layout.items()
         }
         summary["attributes"] = {name: attrs[name] for name in FINGERPRINTED_ATTRS}
+        summary["attributes"] |= {
+            name: attrs[name] for name in OBS_ATTRS if attrs[name] != OBS_DEFAULTS[name]
+        }
         return "sha256:" + hashlib.sha256(json.dumps(summary, sort_keys=True).encode()).hexdigest()

@@ -3,6 +3,9 @@
 Every env is a gymnasium env registered under ``sarl/``; a *preset* is a short CLI name for an id
 plus the default dataset size of its recipe (``datasets/README.md``). ``sarl collect`` needs a
 batched form of the env, found through the env's entry point in :data:`BATCHED_FACTORIES`.
+Any other registered gymnasium id (``module:EnvId`` imports the module first) resolves too, and
+is collected through gymnasium's vector envs with the frames recipe of
+:mod:`sarl_cli.envs.third_party`.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from sarl_cli.envs.batched import BatchedEnv
+from sarl_cli.envs.third_party import ObsSpec, gym_spec, split_module
 from sarl_cli.errors import UsageError
 
 MAZE_ENTRY_POINT = "sarl_cli.envs.maze_env:MazeEnv"
@@ -105,14 +109,22 @@ def register_all() -> None:
 
 @dataclass(frozen=True)
 class ResolvedEnv:
-    """An env named on the command line, resolved to its id, full kwargs and time limit."""
+    """An env named on the command line, resolved to its id, full kwargs, time limit (None: the
+    env's own) and how its observations become frames."""
 
     name: str
     env_id: str
     kwargs: dict[str, Any]
-    max_episode_steps: int
+    max_episode_steps: int | None
     entry_point: str
     preset: Preset | None = field(default=None)
+    obs: ObsSpec = field(default_factory=ObsSpec)
+
+    @property
+    def uses_batched_core(self) -> bool:
+        """True for sarl's own envs used as they are: ``collect`` steps their batched core
+        (the arrays of these datasets never depend on gymnasium's vector envs)."""
+        return self.entry_point in BATCHED_FACTORIES and self.obs.is_plain
 
     def make_batched(self, n_envs: int, rng: np.random.Generator) -> BatchedEnv:
         """The batched form of this env, validating its kwargs."""
@@ -125,24 +137,44 @@ class ResolvedEnv:
             raise UsageError(f"bad env kwargs for {self.env_id}: {exc}") from None
 
 
-def resolve_env(name: str, overrides: dict[str, Any] | None = None) -> ResolvedEnv:
-    """Resolve a preset name (``maze6``) or gymnasium id (``sarl/Maze6-v0``) plus kwargs."""
+def resolve_env(
+    name: str, overrides: dict[str, Any] | None = None, obs: ObsSpec | None = None
+) -> ResolvedEnv:
+    """Resolve a preset name (``maze6``), a sarl id (``sarl/Maze6-v0``) or any registered
+    gymnasium id (``CartPole-v1``, ``minigrid:MiniGrid-Empty-8x8-v0``) plus kwargs.
+
+    A third-party env keeps its own conventions: its kwargs are the ones given (its registered
+    defaults apply beneath them) and its time limit is its spec's, or ``max_episode_steps``.
+    """
+    obs = obs or ObsSpec()
     preset = PRESETS.get(name)
     env_id = preset.env_id if preset else name
     entry = next((e for e in ENV_ENTRIES if e.env_id == env_id), None)
-    if entry is None:
+    if entry is not None:
+        kwargs = {**entry.kwargs, **(overrides or {})}
+        steps = entry.max_episode_steps
+        return ResolvedEnv(name, env_id, kwargs, steps, entry.entry_point, preset, obs)
+    module, bare = split_module(env_id)
+    if module is None and (env_id.startswith("sarl/") or bare not in gym.registry):
         known = ", ".join([*PRESETS, *(e.env_id for e in ENV_ENTRIES)])
-        raise UsageError(f"unknown env {name!r}; known: {known}")
-    kwargs = {**entry.kwargs, **(overrides or {})}
-    return ResolvedEnv(name, env_id, kwargs, entry.max_episode_steps, entry.entry_point, preset)
+        raise UsageError(
+            f"unknown env {name!r}; known: {known}, or a registered gymnasium id "
+            "(module:EnvId imports the module first, e.g. minigrid:MiniGrid-Empty-8x8-v0)"
+        )
+    spec = gym_spec(env_id)
+    kwargs = dict(overrides or {})
+    steps = kwargs.get("max_episode_steps", spec.max_episode_steps)
+    entry_point = spec.entry_point if isinstance(spec.entry_point, str) else repr(spec.entry_point)
+    return ResolvedEnv(name, env_id, kwargs, steps, entry_point, None, obs)
 
 
 def short_name(env_id: str) -> str:
-    """The preset name of ``env_id`` (``maze6``), else the id without namespace (``Maze-v0``)."""
+    """The preset name of ``env_id`` (``maze6``), else the id without module and namespace
+    (``Maze-v0``, ``MiniGrid-Empty-8x8-v0``, ``Pong-v5``)."""
     for preset in PRESETS.values():
         if preset.env_id == env_id:
             return preset.name
-    return env_id.rsplit("/", 1)[-1]
+    return split_module(env_id)[1].rsplit("/", 1)[-1]
 
 
 def _entry_point(env_id: str) -> str | None:

@@ -1,0 +1,376 @@
+"""Any registered gymnasium env as a source of frames: its id, the user's wrappers, frames.
+
+sarl learns from HWC uint8 frames and discrete actions. A third-party env gets there in up to
+three recorded steps, applied in this order on top of ``gymnasium.make(env_id, **kwargs)``:
+
+1. the user's wrappers (``--wrapper module:Class``, each with its ``--wrapper-kwarg`` values);
+2. ``--pixels``: the frame is ``render()`` in ``rgb_array`` mode, and the env's own observation,
+   when it is a vector, becomes the ground-truth ``info["state"]``;
+3. ``--obs-size``: frames resized with area averaging (antialiased) when shrinking, bilinear
+   when growing.
+
+:class:`ObsSpec` is that recipe; the dataset records it (and every later stage rebuilds the env
+from it with :func:`make_env`), so a representation and its policies see exactly the frames
+the dataset holds. ``module:EnvId`` imports the module first, as ``gymnasium.make`` does.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import re
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sarl_cli.errors import UsageError
+
+#: The smallest frame side the paper's encoder takes (its 3x3 and 5x5 convolutions, unpadded).
+MIN_FRAME_SIDE = 7
+#: State sources a dataset records: ``info["state"]``, the env's vector observation, or none.
+STATE_SOURCES = ("info", "observation", "none")
+
+
+@dataclass(frozen=True)
+class WrapperSpec:
+    """One wrapper to apply: ``module:Class`` and its keyword arguments (JSON values)."""
+
+    path: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def to_attr(self) -> dict[str, Any]:
+        return {"class": self.path, "kwargs": dict(self.kwargs)}
+
+
+@dataclass(frozen=True)
+class ObsSpec:
+    """How an env's observations become sarl's frames (recorded in every dataset)."""
+
+    wrappers: tuple[WrapperSpec, ...] = ()
+    pixels: bool = False
+    obs_size: tuple[int, int] | None = None
+
+    @property
+    def is_plain(self) -> bool:
+        """True when the env is used as ``gymnasium.make`` returns it."""
+        return not self.wrappers and not self.pixels and self.obs_size is None
+
+    def to_attrs(self) -> dict[str, Any]:
+        """The dataset attributes ``wrappers``, ``pixels`` and ``obs_size``."""
+        return {
+            "wrappers": [w.to_attr() for w in self.wrappers],
+            "pixels": self.pixels,
+            "obs_size": list(self.obs_size) if self.obs_size else None,
+        }
+
+    @classmethod
+    def from_attrs(cls, attrs: dict[str, Any]) -> ObsSpec:
+        """Read back :meth:`to_attrs` (absent keys: a plain env, as in schema v2 stores)."""
+        wrappers = tuple(
+            WrapperSpec(w["class"], dict(w.get("kwargs", {}))) for w in attrs.get("wrappers") or []
+        )
+        size = attrs.get("obs_size")
+        return cls(wrappers, bool(attrs.get("pixels", False)), tuple(size) if size else None)
+
+
+def split_module(env_id: str) -> tuple[str | None, str]:
+    """``"minigrid:MiniGrid-Empty-8x8-v0"`` -> ``("minigrid", "MiniGrid-Empty-8x8-v0")``."""
+    module, sep, name = env_id.partition(":")
+    return (module, name) if sep else (None, env_id)
+
+
+def _import(module: str, what: str):
+    try:
+        return importlib.import_module(module)
+    except Exception as exc:  # any failure of the user's module is theirs to fix
+        raise UsageError(f"cannot import module {module!r} of {what}: {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+def gym_spec(env_id: str) -> gym.envs.registration.EnvSpec:
+    """The registered spec of ``env_id`` (importing ``module:`` first), or one line saying why
+    there is none."""
+    module, name = split_module(env_id)
+    if module:
+        _import(module, f"--env {env_id}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return gym.spec(name)
+    except gym.error.Error as exc:
+        hint = "" if module else "; a third-party id needs its module first: --env module:EnvId"
+        raise UsageError(f"unknown env {env_id!r}: {_first_line(exc)}{hint}") from None
+
+
+def import_wrapper(path: str) -> type:
+    """The class ``module:Class`` names, checked to be a gymnasium wrapper (or callable)."""
+    module, sep, name = path.partition(":")
+    if not sep or not module or not name:
+        raise UsageError(f"--wrapper expects module:Class, got {path!r}")
+    obj = _import(module, f"--wrapper {path}")
+    for part in name.split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise UsageError(f"--wrapper {path}: module {module!r} has no {name!r}")
+    if not callable(obj):
+        raise UsageError(f"--wrapper {path} is not a class")
+    return obj
+
+
+def _json_or_text(raw: str) -> Any:
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError:
+        return raw
+
+
+def wrapper_specs(classes: list[str], kwarg_pairs: list[str]) -> tuple[WrapperSpec, ...]:
+    """``--wrapper`` classes with their ``--wrapper-kwarg [WRAPPER.]key=value`` arguments.
+
+    With one wrapper a plain ``key=value`` is its; with several, ``WRAPPER`` names which: its
+    class name (``RGBImgObsWrapper.tile_size=8``) or its 1-based position (``1.tile_size=8``).
+    """
+    kwargs: list[dict[str, Any]] = [{} for _ in classes]
+    names = [c.rpartition(":")[2].rpartition(".")[2] for c in classes]
+    for pair in kwarg_pairs:
+        key, sep, raw = pair.partition("=")
+        match = re.fullmatch(r"(?:([A-Za-z0-9_]+)\.)?([A-Za-z_][A-Za-z0-9_]*)", key)
+        if not sep or match is None:
+            raise UsageError(f"--wrapper-kwarg expects [WRAPPER.]key=value, got {pair!r}")
+        target, name = match.groups()
+        if not classes:
+            raise UsageError(f"--wrapper-kwarg {pair!r} given without a --wrapper")
+        if target is None:
+            if len(classes) > 1:
+                raise UsageError(
+                    f"--wrapper-kwarg {pair!r}: say which of the {len(classes)} wrappers, "
+                    f"e.g. {names[-1]}.{name}=... or {len(classes)}.{name}=..."
+                )
+            index = 0
+        elif target.isdigit() and 1 <= int(target) <= len(classes):
+            index = int(target) - 1
+        elif names.count(target) == 1:
+            index = names.index(target)
+        else:
+            raise UsageError(f"--wrapper-kwarg {pair!r}: no single --wrapper named {target!r}")
+        kwargs[index][name] = _json_or_text(raw)
+    return tuple(WrapperSpec(c, k) for c, k in zip(classes, kwargs, strict=True))
+
+
+def parse_obs_size(text: str | None) -> tuple[int, int] | None:
+    """``"48"`` -> (48, 48); ``"84x96"``, ``"84 96"`` or ``"84,96"`` -> (84, 96) as (H, W)."""
+    if text is None:
+        return None
+    parts = re.split(r"[x, ]+", text.strip().lower())
+    if not 1 <= len(parts) <= 2 or not all(p.isdigit() for p in parts):
+        raise UsageError(f"--obs-size expects N or HxW (e.g. 48 or 84x96), got {text!r}")
+    height, width = (int(parts[0]), int(parts[-1]))
+    if min(height, width) < MIN_FRAME_SIDE:
+        raise UsageError(f"--obs-size must be at least {MIN_FRAME_SIDE}, got {text!r}")
+    return height, width
+
+
+def resize_frame(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(H, W, C) uint8 -> (h, w, C) uint8: area averaging when shrinking (each output pixel is
+    the mean of the input area it covers, so thin lines fade rather than vanish or alias),
+    bilinear when growing."""
+    from PIL import Image
+
+    height, width = size
+    if frame.shape[:2] == (height, width):
+        return frame
+    shrink = frame.shape[0] >= height and frame.shape[1] >= width
+    resample = Image.Resampling.BOX if shrink else Image.Resampling.BILINEAR
+    if frame.shape[2] == 3:
+        return np.asarray(Image.fromarray(frame, "RGB").resize((width, height), resample))
+    channels = [
+        np.asarray(Image.fromarray(frame[:, :, c], "L").resize((width, height), resample))
+        for c in range(frame.shape[2])
+    ]
+    return np.stack(channels, axis=-1)
+
+
+def _vector_state(space: gym.Space) -> bool:
+    """Whether observations of ``space`` serve as a ground-truth state vector under --pixels."""
+    return isinstance(space, gym.spaces.Discrete) or (
+        isinstance(space, gym.spaces.Box) and len(space.shape) <= 1
+    )
+
+
+class RenderedFrames(gym.Wrapper):
+    """``--pixels``: observations become ``render()`` frames; a vector observation of the env
+    becomes ``info["state"]`` (float32), the ground truth the probe metrics read."""
+
+    def __init__(self, env: gym.Env, frame_shape: tuple[int, ...]) -> None:
+        super().__init__(env)
+        self.vector_state = _vector_state(env.observation_space)
+        self.observation_space = gym.spaces.Box(0, 255, tuple(frame_shape), np.uint8)
+
+    def _frame(self, obs, info: dict) -> tuple[np.ndarray, dict]:
+        if self.vector_state:
+            info = {**info, "state": np.asarray(obs, dtype=np.float32).reshape(-1)}
+        return np.asarray(self.env.render(), dtype=np.uint8), info
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return self._frame(obs, info)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        frame, info = self._frame(obs, info)
+        return frame, reward, terminated, truncated, info
+
+
+class ImageFrames(gym.ObservationWrapper):
+    """(H, W) grey frames get their channel axis; ``obs_size`` resizes every frame."""
+
+    def __init__(self, env: gym.Env, obs_size: tuple[int, int] | None) -> None:
+        super().__init__(env)
+        shape = env.observation_space.shape
+        channels = shape[2] if len(shape) == 3 else 1
+        self.obs_size = obs_size
+        self.observation_space = gym.spaces.Box(
+            0, 255, (*(obs_size or shape[:2]), channels), np.uint8
+        )
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        frame = np.asarray(observation, dtype=np.uint8)
+        if frame.ndim == 2:
+            frame = frame[:, :, None]
+        return resize_frame(frame, self.obs_size) if self.obs_size else frame
+
+
+def _is_image(space: gym.Space) -> bool:
+    return (
+        isinstance(space, gym.spaces.Box)
+        and space.dtype == np.uint8
+        and (len(space.shape) == 2 or (len(space.shape) == 3 and 1 <= space.shape[2] <= 4))
+    )
+
+
+def make_base(env_id: str, kwargs: dict[str, Any], obs: ObsSpec) -> gym.Env:
+    """``gymnasium.make`` (in ``rgb_array`` render mode under ``--pixels``) and the user's
+    wrappers; bad kwargs and failing constructors are one line."""
+    make_kwargs = dict(kwargs)
+    if obs.pixels:
+        if make_kwargs.get("render_mode", "rgb_array") != "rgb_array":
+            raise UsageError("--pixels renders in render_mode='rgb_array'; drop render_mode")
+        make_kwargs["render_mode"] = "rgb_array"
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the env checker's advice is not the user's error
+            env = gym.make(env_id, **make_kwargs)
+    except TypeError as exc:
+        raise UsageError(f"bad env kwargs for {env_id}: {_first_line(exc)}") from None
+    except gym.error.Error as exc:
+        raise UsageError(f"cannot make {env_id}: {_first_line(exc)}") from None
+    except Exception as exc:  # the env's own constructor: the user's code or data
+        raise UsageError(f"cannot make {env_id}: {_first_line(exc)}") from None
+    for spec in obs.wrappers:
+        wrapper = import_wrapper(spec.path)
+        try:
+            env = wrapper(env, **spec.kwargs)
+        except Exception as exc:
+            raise UsageError(f"--wrapper {spec.path} failed: {_first_line(exc)}") from None
+    return env
+
+
+def make_env(
+    env_id: str,
+    kwargs: dict[str, Any],
+    obs: ObsSpec,
+    frame_shape: tuple[int, ...] | None = None,
+) -> gym.Env:
+    """The env sarl collects from and trains policies on: frames (H, W, C) uint8, discrete
+    actions. ``frame_shape`` is the rendered frame's shape under ``--pixels`` (found by
+    :func:`probe` when not given)."""
+    env = make_base(env_id, kwargs, obs)
+    if obs.pixels:
+        if frame_shape is None:
+            frame_shape = _rendered_shape(env, env_id)
+        env = RenderedFrames(env, frame_shape)
+    check_spaces(env, env_id, obs)
+    if obs.obs_size is not None or len(env.observation_space.shape) == 2:
+        env = ImageFrames(env, obs.obs_size)
+    return env
+
+
+def _rendered_shape(env: gym.Env, env_id: str) -> tuple[int, ...]:
+    try:
+        env.reset(seed=0)
+        frame = env.render()
+    except Exception as exc:
+        raise UsageError(f"{env_id} fails to render for --pixels: {_first_line(exc)}") from None
+    if not isinstance(frame, np.ndarray) or frame.ndim != 3 or frame.shape[2] not in (1, 3, 4):
+        got = type(frame).__name__ if not isinstance(frame, np.ndarray) else frame.shape
+        raise UsageError(
+            f"{env_id} does not render rgb_array frames for --pixels (render() gave {got})"
+        )
+    return tuple(int(d) for d in frame.shape)
+
+
+def check_spaces(env: gym.Env, env_id: str, obs: ObsSpec) -> None:
+    """Discrete actions and image observations, or one line naming the space and the fix."""
+    actions = env.action_space
+    if not isinstance(actions, gym.spaces.Discrete):
+        raise UsageError(f"sarl needs discrete actions; {env_id} has action space {actions}")
+    if int(actions.start) != 0:
+        raise UsageError(f"sarl needs actions 0..n-1; {env_id} has {actions}")
+    space = env.observation_space
+    if not _is_image(space):
+        fix = (
+            "pass --pixels to learn from its rendered frames, or a --wrapper that makes them "
+            "images (minigrid: --wrapper minigrid.wrappers:RGBImgObsWrapper --wrapper "
+            "minigrid.wrappers:ImgObsWrapper)"
+        )
+        raise UsageError(f"observations of {env_id} are {space}, not HWC uint8 images: {fix}")
+    side = min(obs.obs_size or space.shape[:2])
+    if side < MIN_FRAME_SIDE:
+        raise UsageError(
+            f"frames of {env_id} are {space.shape[:2]}, smaller than the encoder's "
+            f"{MIN_FRAME_SIDE}x{MIN_FRAME_SIDE}; pass --obs-size"
+        )
+
+
+@dataclass(frozen=True)
+class EnvFacts:
+    """What one probe episode start tells about a wrapped env."""
+
+    obs_shape: tuple[int, int, int]
+    n_actions: int
+    state_dim: int
+    state_source: str
+    frame_shape: tuple[int, ...] | None
+
+
+def probe(env_id: str, kwargs: dict[str, Any], obs: ObsSpec, seed: int = 0) -> EnvFacts:
+    """Build the env once and reset it: its frame shape, action count and ground truth."""
+    env = make_base(env_id, kwargs, obs)
+    frame_shape = _rendered_shape(env, env_id) if obs.pixels else None
+    env.close()
+    env = make_env(env_id, kwargs, obs, frame_shape)
+    try:
+        _, info = env.reset(seed=seed)
+    except Exception as exc:
+        raise UsageError(f"{env_id} fails to reset: {_first_line(exc)}") from None
+    state = info.get("state")
+    if state is None:
+        source, dim = "none", 0
+    else:
+        vector = isinstance(env, RenderedFrames) and env.vector_state
+        wrapped = env
+        while not vector and isinstance(wrapped, gym.Wrapper):
+            vector = isinstance(wrapped, RenderedFrames) and wrapped.vector_state
+            wrapped = wrapped.env
+        source, dim = ("observation" if vector else "info"), int(np.asarray(state).size)
+    n_actions = int(env.action_space.n)
+    shape = tuple(int(d) for d in env.observation_space.shape)
+    env.close()
+    return EnvFacts(shape, n_actions, dim, source, frame_shape)
