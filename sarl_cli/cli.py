@@ -76,15 +76,21 @@ def parse_key_values(pairs: list[str] | None, option: str) -> dict[str, Any]:
 
 
 def default_dataset_path(env_name: str) -> Path:
-    """``datasets/<env>.zarr`` relative to the working folder (ids like sarl/Maze-v0 -> Maze-v0)."""
-    return DATASET_DIR / f"{env_name.rsplit('/', 1)[-1]}.zarr"
+    """``datasets/<env>.zarr`` relative to the working folder (ids like sarl/Maze-v0 -> Maze-v0,
+    minigrid:MiniGrid-Empty-8x8-v0 -> MiniGrid-Empty-8x8-v0, ale_py:ALE/Pong-v5 -> Pong-v5)."""
+    return DATASET_DIR / f"{env_name.rpartition(':')[2].rsplit('/', 1)[-1]}.zarr"
 
 
 @app.command()
 @_reports_errors
 def collect(
     env: Annotated[
-        str, typer.Option(help=f"Preset ({', '.join(PRESETS)}) or sarl gymnasium id.")
+        str,
+        typer.Option(
+            help=f"Preset ({', '.join(PRESETS)}) or any registered gymnasium id "
+            "(CartPole-v1); module:EnvId imports the module first "
+            "(minigrid:MiniGrid-Empty-8x8-v0, ale_py:ALE/Pong-v5, my_envs:MyEnv-v0)."
+        ),
     ] = "maze6",
     samples: Annotated[
         int | None,
@@ -113,18 +119,57 @@ def collect(
             "space on the output's disk."
         ),
     ] = None,
+    wrapper: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--wrapper",
+            help="Gymnasium wrapper module:Class applied to the env, repeatable, in order "
+            "(e.g. minigrid.wrappers:RGBImgObsWrapper). Recorded in the dataset; every later "
+            "stage applies the same ones.",
+        ),
+    ] = None,
+    wrapper_kwarg: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--wrapper-kwarg",
+            help="Wrapper argument as key=value (JSON values), repeatable; with several "
+            "wrappers, WRAPPER.key=value names which, by class name or 1-based position "
+            "(RGBImgObsWrapper.tile_size=8).",
+        ),
+    ] = None,
+    pixels: Annotated[
+        bool,
+        typer.Option(
+            help="Learn from render() frames (render_mode rgb_array) for envs whose "
+            "observation is not an image; a vector observation becomes the ground-truth state."
+        ),
+    ] = False,
+    obs_size: Annotated[
+        str | None,
+        typer.Option(
+            help="Resize frames to N x N, or H x W written HxW (84x96): area averaging "
+            "when shrinking, bilinear when growing. Default: the env's own size."
+        ),
+    ] = None,
 ) -> None:
     """Collect transitions of a uniformly random policy into a zarr dataset.
 
-    Grid mazes (sarl/Maze-v0) are limited to 25x25 cells: beyond that a 50x50 frame cannot
-    draw every cell as a distinct image.
+    Any gymnasium env with discrete actions works if its observations are HWC uint8 images,
+    or are made so by --wrapper, --pixels and --obs-size (applied in that order and recorded
+    in the dataset). Ground truth is info["state"] if the env gives one (or the vector
+    observation under --pixels), otherwise absent. Grid mazes (sarl/Maze-v0) are limited to
+    25x25 cells: beyond that a 50x50 frame cannot draw every cell as a distinct image.
     """
     from sarl_cli.data.collect import CollectConfig
     from sarl_cli.data.collect import collect as run_collect
     from sarl_cli.envs import resolve_env
+    from sarl_cli.envs.third_party import ObsSpec, parse_obs_size, wrapper_specs
     from sarl_cli.validation import parse_bytes
 
-    resolved = resolve_env(env, parse_key_values(env_kwarg, "--env-kwarg"))
+    obs = ObsSpec(
+        wrapper_specs(wrapper or [], wrapper_kwarg or []), pixels, parse_obs_size(obs_size)
+    )
+    resolved = resolve_env(env, parse_key_values(env_kwarg, "--env-kwarg"), obs)
     if samples is None:
         if resolved.preset is None:
             raise UsageError(f"{env} is not a preset: give --samples")
@@ -230,6 +275,9 @@ def fit_repr(
     with terminal_progress() as progress:
         run = fit_representation(data, config, resolve_device(device), out, force, progress)
     _print_metrics(run.metadata["metrics"], f"{method} on {run.metadata['env_id']} (held-out)")
+    if run.metadata["skipped_metrics"]:
+        skipped = ", ".join(run.metadata["skipped_metrics"])
+        console.print(f"note: the dataset has no ground-truth state, so {skipped} are not computed")
     console.print(f"wrote {run.path}", highlight=False)
 
 
@@ -258,7 +306,12 @@ def fit_policy(
         ),
     ] = None,
     env: Annotated[
-        str | None, typer.Option(help="Env preset or id. Default: the representation's env.")
+        str | None,
+        typer.Option(
+            help="Env preset or gymnasium id (module:EnvId imports the module). Default: the "
+            "representation's env, rebuilt with the wrappers, --pixels and --obs-size its "
+            "dataset recorded."
+        ),
     ] = None,
     env_kwarg: Annotated[
         list[str] | None,

@@ -102,20 +102,24 @@ ATTR_CHECKS = {
     ),
     "state_dim": (lambda v: _is_int(v, 0), "an integer >= 0"),
     "wrappers": (
-        lambda v: isinstance(v, list)
-        and all(
-            isinstance(w, dict)
-            and set(w) == {"class", "kwargs"}
-            and isinstance(w["class"], str)
-            and ":" in w["class"]
-            and isinstance(w["kwargs"], dict)
-            for w in v
+        lambda v: (
+            isinstance(v, list)
+            and all(
+                isinstance(w, dict)
+                and set(w) == {"class", "kwargs"}
+                and isinstance(w["class"], str)
+                and ":" in w["class"]
+                and isinstance(w["kwargs"], dict)
+                for w in v
+            )
         ),
         'a list of {"class": "module:Class", "kwargs": {...}}',
     ),
     "pixels": (lambda v: isinstance(v, bool), "true or false"),
     "obs_size": (
-        lambda v: v is None or (isinstance(v, list) and len(v) == 2 and all(_is_int(d, 1) for d in v)),
+        lambda v: (
+            v is None or (isinstance(v, list) and len(v) == 2 and all(_is_int(d, 1) for d in v))
+        ),
         "null or a list of two positive integers (H, W)",
     ),
     "state_source": (

@@ -26,7 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sarl_cli.errors import UsageError
+from sarl_cli.errors import SarlError, UsageError
 
 #: The smallest frame side the paper's encoder takes (its 3x3 and 5x5 convolutions, unpadded).
 MIN_FRAME_SIDE = 7
@@ -267,10 +267,10 @@ def make_base(env_id: str, kwargs: dict[str, Any], obs: ObsSpec) -> gym.Env:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the env checker's advice is not the user's error
             env = gym.make(env_id, **make_kwargs)
+    except SarlError:  # a sarl env's own check of its kwargs
+        raise
     except TypeError as exc:
-        raise UsageError(f"bad env kwargs for {env_id}: {_first_line(exc)}") from None
-    except gym.error.Error as exc:
-        raise UsageError(f"cannot make {env_id}: {_first_line(exc)}") from None
+        raise UsageError(f"bad env kwargs for {env_id}: {exc}") from None
     except Exception as exc:  # the env's own constructor: the user's code or data
         raise UsageError(f"cannot make {env_id}: {_first_line(exc)}") from None
     for spec in obs.wrappers:

@@ -86,23 +86,30 @@ class ActionDecoder(nn.Module):
 
 
 class PixelDecoder(nn.Module):
-    """JSAE's decoder from a latent state to a frame: FC 32-64-(32×12×12), then transposed convs.
+    """JSAE's decoder from a latent state to a frame: FC 32-64-(32×h×w), then transposed convs.
 
-    The paper does not give it; stride-2 transposed convolutions (12→24→48, then 3×3 to 50) keep
-    it at about half the encoder's cost. Outputs logits of pixels in [0, 1].
+    The paper does not give it; two stride-2 transposed convolutions grow (h, w) = (H // 4,
+    W // 4) to (4h, 4w), which keeps it at about half the encoder's cost, and a last layer
+    adds the remainder: a 3×3 same-size conv when H and W are multiples of 4 (48×48), else a
+    transposed conv of kernel (H % 4 + 1, W % 4 + 1) (3×3 on 50×50: 12→24→48→50). Any frame
+    of at least 4×4 works. Outputs logits of pixels in [0, 1].
     """
 
     def __init__(self, latent_dim: int, obs_shape: tuple[int, int, int]) -> None:
         super().__init__()
         height, width, channels = obs_shape
-        if (height, width) != (50, 50) and (height, width) != (48, 48):
-            raise ValueError(f"PixelDecoder supports 50x50 and 48x48 frames, not {obs_shape}")
+        if min(height, width) < 4:
+            raise ValueError(f"PixelDecoder needs frames of at least 4x4, not {obs_shape}")
         self.obs_shape = obs_shape
-        self.fc = nn.Sequential(mlp(latent_dim, 32 * 12 * 12, (32, 64)), nn.ReLU())
+        self.base = (height // 4, width // 4)
+        self.fc = nn.Sequential(
+            mlp(latent_dim, 32 * self.base[0] * self.base[1], (32, 64)), nn.ReLU()
+        )
+        extra = (height % 4, width % 4)
         last = (
-            nn.ConvTranspose2d(32, channels, 3)
-            if height == 50
-            else nn.Conv2d(32, channels, 3, padding=1)
+            nn.Conv2d(32, channels, 3, padding=1)
+            if extra == (0, 0)
+            else nn.ConvTranspose2d(32, channels, (extra[0] + 1, extra[1] + 1))
         )
         self.deconvs = nn.Sequential(
             nn.ConvTranspose2d(32, 32, 4, stride=2, padding=1),
@@ -114,4 +121,4 @@ class PixelDecoder(nn.Module):
 
     def forward(self, latent: torch.Tensor) -> torch.Tensor:
         """(B, latent_dim) -> (B, C, H, W) pixel logits."""
-        return self.deconvs(self.fc(latent).view(-1, 32, 12, 12))
+        return self.deconvs(self.fc(latent).view(-1, 32, *self.base))

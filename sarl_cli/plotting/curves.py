@@ -1,7 +1,8 @@
 """Learning curves of policy runs (the paper's Fig. 7 and 10).
 
 By default (``metric="episode"``) the curve is, for mazes, the average number of steps per
-training episode, for other envs the success ratio, binned over env steps. Any other metric is a
+training episode, for other envs the success ratio, or the return where the env reports no
+``info["is_success"]`` (most third-party envs), binned over env steps. Any other metric is a
 field of the greedy evaluations in ``evals.jsonl``: ``success_rate``, ``mean_length``, or an
 update metric such as ``critic_loss``, ``actor_loss``, ``q_loss`` and ``q_mean``. A latent plan
 (``--algo plan``) learns from no env step: its one evaluation is drawn as a flat line. Two panels:
@@ -107,10 +108,11 @@ def load_group(folder: Path, metric: str = EPISODE_METRIC) -> RunGroup:
     if len({(m["env_id"], m["config"]["steps"]) for m in metas.values()}) > 1:
         raise SarlError(f"{folder} mixes seeds of different envs or step budgets")
     grid = is_grid_maze(first["env_id"])
+    kind = "length" if grid else "success" if _reports_success(metas) else "return"
     edges = np.linspace(0, int(first["config"]["steps"]), N_BINS + 1)
     curves = []
     for seed, meta in metas.items():
-        points = _points(seed, meta, metric, grid)
+        points = _points(seed, meta, metric, kind)
         if points is None:
             notes.append(f"{seed.name} left out: no {_what(metric)} logged yet")
             continue
@@ -119,7 +121,7 @@ def load_group(folder: Path, metric: str = EPISODE_METRIC) -> RunGroup:
         raise SarlError(f"{folder} has no seed with {_what(metric)} logged yet")
     optimum = None
     if metric == EPISODE_METRIC:
-        lower, ylabel = grid, "steps per episode" if grid else "success ratio"
+        lower, ylabel = grid, EPISODE_LABELS[kind]
         if grid:
             optimum = mean_shortest_path(first["env_id"], first["env_kwargs"])
     else:
@@ -145,15 +147,42 @@ def _what(metric: str) -> str:
     return "finished episode" if metric == EPISODE_METRIC else f"evaluation with {metric!r}"
 
 
-def _points(seed: Path, meta: dict, metric: str, grid: bool):
+#: The default curve's quantity -> (its y label, the episode field, the evaluation field).
+EPISODE_LABELS = {
+    "length": "steps per episode",
+    "success": "success ratio",
+    "return": "return per episode",
+}
+_EPISODE_FIELDS = {
+    "length": ("length", "mean_length"),
+    "success": ("success", "success_rate"),
+    "return": ("return", "mean_return"),
+}
+
+
+def _reports_success(metas: dict[Path, dict]) -> bool:
+    """Whether the env says which episodes succeed (``info["is_success"]``): a success of
+    None in the first logged episode or evaluation means it does not."""
+    for seed, meta in metas.items():
+        episodes = read_log(seed, EPISODES, min(1, meta["progress"]["episode_lines"]))
+        if episodes:
+            return episodes[0]["success"] is not None
+        evals = read_log(seed, EVALS, min(1, meta["progress"]["eval_lines"]))
+        if evals:
+            return "success_rate" in evals[0]
+    return True
+
+
+def _points(seed: Path, meta: dict, metric: str, kind: str):
     """(env steps, values) of one seed's curve, or None when it has none yet."""
+    episode_field, eval_field = _EPISODE_FIELDS[kind]
     if meta["algo"] == "plan":  # one evaluation at 0 env steps: a flat reference line
         (record,) = read_log(seed, EVALS, meta["progress"]["eval_lines"])
-        field = metric if metric != EPISODE_METRIC else "mean_length" if grid else "success_rate"
+        field = metric if metric != EPISODE_METRIC else eval_field
         return (np.array([0]), np.array([float(record[field])])) if field in record else None
     if metric == EPISODE_METRIC:
         records = read_log(seed, EPISODES, meta["progress"]["episode_lines"])
-        values = [r["length"] if grid else float(r["success"]) for r in records]
+        values = [float(r[episode_field]) for r in records]
     else:
         records = read_log(seed, EVALS, meta["progress"]["eval_lines"])
         records = [r for r in records if metric in r]

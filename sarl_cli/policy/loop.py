@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ import torch
 import sarl_cli  # noqa: F401  (registers the envs in worker processes)
 from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
 from sarl_cli.checkpoint import load_checkpoint, save_checkpoint, under_prefix, with_prefix
+from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.errors import SarlError, WriteError
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.latent_env import LatentCache, LatentObservation
@@ -50,6 +51,8 @@ class SeedJob:
     out_dir: str
     resume: bool = False
     device: str = "cpu"
+    #: The dataset's frames recipe (wrappers, pixels, obs_size); empty for a plain env.
+    env_obs: dict[str, Any] = field(default_factory=dict)
 
 
 def make_agent(config: PolicyConfig, rep: Representation, n_actions: int, device):
@@ -70,18 +73,16 @@ def evaluate(agent, env: gym.Env, config: PolicyConfig, step: int) -> dict[str, 
             total += float(reward)
             length += 1
             done = terminated or truncated
-            success = info["is_success"]
+            success = info.get("is_success")  # None: the env does not say
         lengths.append(length)
         returns.append(total)
         successes.append(success)
         if shortest is not None:
             excess.append(length - shortest)
-    result = {
-        "env_step": step,
-        "mean_length": float(np.mean(lengths)),
-        "success_rate": float(np.mean(successes)),
-        "mean_return": float(np.mean(returns)),
-    }
+    result = {"env_step": step, "mean_length": float(np.mean(lengths))}
+    if all(s is not None for s in successes):  # envs without info["is_success"] have none
+        result["success_rate"] = float(np.mean(successes))
+    result["mean_return"] = float(np.mean(returns))
     if excess:
         result["mean_excess_steps"] = float(np.mean(excess))
     return result
@@ -193,8 +194,9 @@ class SeedRun:
         self.device = torch.device(job.device)
         self.rep = load_representation(job.repr_path, self.device)
         cache = LatentCache(self.rep)
-        self.env = LatentObservation(gym.make(job.env_id, **job.env_kwargs), cache)
-        self.eval_env = LatentObservation(gym.make(job.env_id, **job.env_kwargs), cache)
+        obs = ObsSpec.from_attrs(job.env_obs)
+        self.env = LatentObservation(make_env(job.env_id, job.env_kwargs, obs), cache)
+        self.eval_env = LatentObservation(make_env(job.env_id, job.env_kwargs, obs), cache)
         self.n_actions = int(self.env.action_space.n)
         torch.manual_seed(cfg.seed)  # before the agent, so its initial weights follow the seed
         self.agent = make_agent(cfg, self.rep, self.n_actions, self.device)
@@ -300,7 +302,8 @@ class SeedRun:
             "env_step": self.step,
             "length": length,
             "return": total,
-            "success": info["is_success"],  # a crash terminates, unsuccessfully
+            # a crash terminates, unsuccessfully; None where the env has no is_success
+            "success": info.get("is_success"),
         }
 
     def save(self, complete: bool) -> dict[str, Any]:
@@ -332,6 +335,7 @@ class SeedRun:
             "config": cfg.to_dict(),
             "env_id": job.env_id,
             "env_kwargs": job.env_kwargs,
+            "env_obs": job.env_obs,
             "seed": cfg.seed,
             "n_actions": self.n_actions,
             "latent_dim": self.rep.latent_dim,

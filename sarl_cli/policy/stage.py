@@ -23,7 +23,7 @@ from sarl_cli import atomic
 from sarl_cli.atomic import OWN_FILE, check_not_input, ensure_writable_folder, write_bytes_atomic
 from sarl_cli.checkpoint import CheckpointError, file_sha256, load_checkpoint, newest_checkpoint
 from sarl_cli.console import SILENT, StageProgress
-from sarl_cli.envs.registry import short_name
+from sarl_cli.envs.registry import BATCHED_FACTORIES, short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig
@@ -68,14 +68,12 @@ def check_env_matches(repr_meta: dict, env_id: str, env_kwargs: dict) -> None:
         raise UsageError(f"env kwargs {asked} differ from the representation's {trained}")
 
 
-def check_env_builds(env_id: str, env_kwargs: dict) -> None:
-    """Build the env once, so bad kwargs fail before any seed folder is touched."""
-    import gymnasium as gym
+def check_env_builds(env_id: str, env_kwargs: dict, env_obs: dict | None = None) -> None:
+    """Build the env once (with the dataset's frames recipe), so bad kwargs, a wrapper that is
+    gone or a space sarl cannot use fail before any seed folder is touched."""
+    from sarl_cli.envs.third_party import ObsSpec, make_env
 
-    try:
-        gym.make(env_id, **env_kwargs).close()
-    except TypeError as exc:
-        raise UsageError(f"bad env kwargs for {env_id}: {exc}") from None
+    make_env(env_id, env_kwargs, ObsSpec.from_attrs(env_obs or {})).close()
 
 
 def run_folder(env_id: str, algo: str, method: str) -> Path:
@@ -91,12 +89,15 @@ def seed_state(folder: Path) -> str:
     return "complete" if meta["progress"]["complete"] else "partial"
 
 
-def check_resumable(path: Path, config: PolicyConfig, env_id: str, env_kwargs: dict, sha: str):
+def check_resumable(
+    path: Path, config: PolicyConfig, env_id: str, env_kwargs: dict, sha: str, env_obs: dict
+):
     """Refuse to resume a seed with another representation, env or configuration."""
     meta, _ = load_checkpoint(path, "policy")
     if meta["inputs"]["representation"]["sha256"] != sha:
         raise CheckpointError(f"{path} was trained on another representation; use --force")
-    if meta["env_id"] != env_id or meta["env_kwargs"] != env_kwargs:
+    same_obs = meta.get("env_obs", {}) == env_obs
+    if meta["env_id"] != env_id or meta["env_kwargs"] != env_kwargs or not same_obs:
         raise CheckpointError(f"{path} was trained on another env or env kwargs; use --force")
     if meta["config"] != config.to_dict():
         changed = sorted(k for k, v in config.to_dict().items() if meta["config"].get(k) != v)
@@ -113,6 +114,7 @@ def plan_jobs(
     resume: bool,
     force: bool,
     device: str,
+    env_obs: dict | None = None,
 ) -> tuple[list[SeedJob], list[int], list[Path]]:
     """The seeds still to run (with resume flags), the ones already complete, and the seed
     folders ``force`` replaces (hand them to :func:`replacing` around the run).
@@ -125,6 +127,7 @@ def plan_jobs(
     check_run_folder(out)
     ensure_writable_folder(out)  # before any seed starts, not inside a worker
     sha = file_sha256(repr_path)
+    env_obs = dict(env_obs or {})
     jobs, done, to_replace = [], [], []
     for seed in seeds:
         folder = seed_folder(out, seed)
@@ -133,7 +136,7 @@ def plan_jobs(
             raise OutputExistsError(f"{folder} already exists; pass --resume or --force")
         if state != "new" and resume and (folder / CHECKPOINT).exists():
             check_resumable(
-                folder / CHECKPOINT, replace(config, seed=seed), env_id, env_kwargs, sha
+                folder / CHECKPOINT, replace(config, seed=seed), env_id, env_kwargs, sha, env_obs
             )
         if state == "complete" and resume:
             done.append(seed)
@@ -150,6 +153,7 @@ def plan_jobs(
             str(folder.resolve()),
             resume=resume and state == "partial",
             device=device,
+            env_obs=env_obs,
         )
         jobs.append(job)
     return jobs, done, to_replace
@@ -375,12 +379,15 @@ def fit_policies(
     repr_path = Path(repr_path or default_representation(config.algo, env))
     rep = load_representation(repr_path)
     resolved = resolve_env(env or rep.metadata["env_id"], env_kwargs)
-    kwargs = resolved.kwargs if env else {**rep.metadata["env_kwargs"], **resolved.kwargs}
-    check_env_builds(resolved.env_id, kwargs)  # bad values first, named as such
+    # A third-party env's kwargs are the ones given, so it inherits the representation's.
+    inherit = not env or resolved.entry_point not in BATCHED_FACTORIES
+    kwargs = {**rep.metadata["env_kwargs"], **resolved.kwargs} if inherit else resolved.kwargs
+    env_obs = rep.metadata.get("env_obs", {})  # the frames recipe of the dataset
+    check_env_builds(resolved.env_id, kwargs, env_obs)  # bad values first, named as such
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
     folder = out if out is not None else run_folder(resolved.env_id, config.algo, rep.method)
     jobs, done, replaced = plan_jobs(
-        config, seeds, resolved.env_id, kwargs, repr_path, folder, resume, force, device
+        config, seeds, resolved.env_id, kwargs, repr_path, folder, resume, force, device, env_obs
     )
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
     plans = getattr(ALGORITHMS[config.algo].load(), "plans", False)  # no env steps to count

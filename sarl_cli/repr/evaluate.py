@@ -7,6 +7,9 @@
   Hits@1 and MRR, with ties counted against the model (a collapsed encoder scores 0);
 - a linear probe from s̄ to the ground-truth state (R² on held-out transitions);
 - for grid mazes, k-NN accuracy of the agent's cell.
+
+The last two need ground truth; a dataset without it (``state_dim`` 0, a third-party env that
+reports none) gets neither, and the checkpoint records them in ``skipped_metrics``.
 """
 
 from __future__ import annotations
@@ -75,11 +78,12 @@ def held_out_losses(model, data: TrainingData, seed: int, batch_size: int = 1024
 def evaluate(
     model: RepresentationMethod,
     data: TrainingData,
-    states: np.ndarray,
+    states: np.ndarray | None,
     grid_cells: np.ndarray | None,
     seed: int = 0,
 ) -> dict[str, float]:
-    """All held-out metrics of ``model``; ``grid_cells`` (N,) enables the k-NN cell accuracy."""
+    """All held-out metrics of ``model``; ``states`` None (no ground truth) skips the probe,
+    ``grid_cells`` (N,) enables the k-NN cell accuracy."""
     model.eval()
     device = data.frames.device
     latents = model.encode_many(data.frames)
@@ -107,8 +111,9 @@ def evaluate(
     )
     all_latents = latents.cpu().numpy()
     z_train, z_test = all_latents[data.obs_id[data.train]], all_latents[data.obs_id[test]]
-    probe = LinearRegression().fit(z_train, states[data.train])
-    metrics["probe_r2"] = float(r2_score(states[test], probe.predict(z_test)))
+    if states is not None:
+        probe = LinearRegression().fit(z_train, states[data.train])
+        metrics["probe_r2"] = float(r2_score(states[test], probe.predict(z_test)))
     if grid_cells is not None:
         knn = KNeighborsClassifier(n_neighbors=5).fit(z_train, grid_cells[data.train])
         metrics["knn_cell_accuracy"] = float(knn.score(z_test, grid_cells[test]))

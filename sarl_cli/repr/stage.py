@@ -16,7 +16,7 @@ from sarl_cli.checkpoint import check_checkpoint_writable, save_checkpoint
 from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.data import load_dataset
 from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
-from sarl_cli.errors import WriteError
+from sarl_cli.errors import UsageError, WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod
 from sarl_cli.paths import REPR_DIR
 from sarl_cli.repr.evaluate import evaluate
@@ -33,6 +33,32 @@ def grid_cell_labels(env_id: str, states: np.ndarray) -> np.ndarray | None:
     if not is_grid_maze(env_id):
         return None
     return np.unique(states[:, :2], axis=0, return_inverse=True)[1].ravel()
+
+
+#: Held-out metrics that need the dataset's ground-truth state.
+NEEDS_GROUND_TRUTH = ("probe_r2", "knn_cell_accuracy")
+#: The largest first FC layer of φ_e that fit-repr builds (weights): 64 × 64·(H−6)·(W−6).
+MAX_ENCODER_FC_WEIGHTS = 100_000_000
+
+
+def env_obs(meta: dict[str, Any]) -> dict[str, Any]:
+    """The dataset's frames recipe and ground-truth source, which the policy stage rebuilds
+    the env from (empty for a sarl env used as it is)."""
+    from sarl_cli.data.schema import OBS_DEFAULTS
+
+    return {k: meta[k] for k in OBS_DEFAULTS if meta[k] != OBS_DEFAULTS[k]}
+
+
+def check_encoder_size(obs_shape: list[int], data_path: Path) -> None:
+    """Refuse frames so large that φ_e's first FC layer would not fit in memory."""
+    height, width, _ = obs_shape
+    weights = 64 * 64 * (height - 6) * (width - 6)
+    if weights > MAX_ENCODER_FC_WEIGHTS:
+        raise UsageError(
+            f"{data_path} holds {height}x{width} frames: the paper's encoder (stride 1) would "
+            f"need {weights / 1e6:.0f}M weights in its first FC layer; collect it again with "
+            "--obs-size 48 (or up to about 160)"
+        )
 
 
 @dataclass
@@ -74,15 +100,17 @@ def fit_representation(
         elapsed = time.perf_counter() - started
         progress.log(f"epoch {epoch + 1}/{config.epochs}  {shown}  [{elapsed:.0f} s]")
 
+    check_encoder_size(meta["obs_shape"], data_path)
     result = train_representation(
         dataset, config, device, lambda epoch, losses: progress.advance(1), on_epoch, on_start
     )
     train_seconds = time.perf_counter() - started
+    known = meta["state_dim"] > 0  # ground truth is optional for third-party envs
     metrics = evaluate(
         result.model,
         result.data,
-        probe_targets(meta["env_id"], dataset["state"]),
-        grid_cell_labels(meta["env_id"], dataset["state"]),
+        probe_targets(meta["env_id"], dataset["state"]) if known else None,
+        grid_cell_labels(meta["env_id"], dataset["state"]) if known else None,
         seed=config.seed,
     )
     model = result.model
@@ -91,6 +119,8 @@ def fit_representation(
         "config": config.to_dict(),
         "env_id": meta["env_id"],
         "env_kwargs": meta["env_kwargs"],
+        "env_obs": env_obs(meta),
+        "skipped_metrics": [] if known else list(NEEDS_GROUND_TRUTH),
         "obs_shape": meta["obs_shape"],
         "n_actions": meta["n_actions"],
         "latent_dim": config.latent_dim,
