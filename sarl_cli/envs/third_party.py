@@ -303,6 +303,11 @@ def make_env(
 
 
 def _rendered_shape(env: gym.Env, env_id: str) -> tuple[int, ...]:
+    modes = env.unwrapped.metadata.get("render_modes", [])
+    if "rgb_array" not in modes:
+        raise UsageError(
+            f"{env_id} does not render rgb_array frames for --pixels (its render_modes: {modes})"
+        )
     try:
         env.reset(seed=0)
         frame = env.render()

@@ -1,0 +1,41 @@
+"""Envs that misbehave on purpose, for the one-line error tests (``--env sarl_test_envs:ID``)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+
+class NoRender(gym.Env):
+    """A vector-observation env that cannot draw itself: ``render()`` gives None."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        self.render_mode = render_mode
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(2, np.float32), 0.0, False, False, {}
+
+    def render(self):
+        return None
+
+
+class BrokenRender(NoRender):
+    """An env that claims rgb_array frames, but whose renderer raises."""
+
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def render(self):
+        raise RuntimeError("no display")
+
+
+if "NoRender-v0" not in gym.registry:
+    gym.register("NoRender-v0", entry_point=NoRender, max_episode_steps=10)
+    gym.register("BrokenRender-v0", entry_point=BrokenRender, max_episode_steps=10)
