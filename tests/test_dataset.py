@@ -76,6 +76,46 @@ def test_same_seed_gives_identical_arrays(tmp_path, maze6_store):
     assert read_metadata(tmp_path / "b")["fingerprint"] != attrs["fingerprint"]
 
 
+#: Fingerprints of preset recipes written by sarl before schema v3 (same env, seed, size and
+#: n_envs): the frames recipe that v3 added leaves sarl's own datasets exactly as they were.
+V2_FINGERPRINTS = {
+    ("maze6", None, 600, 0, 8): "dd0569c1bc8f375cd39f260d20fd6c5b9529f243e13a07b8aaac9d3c67fdc02c",
+    ("maze5-distractors", (("n_distractors", 2),), 300, 1, 4): (
+        "27682cd0812071c008c4388edc426c85568ce6ce531ecbf3f98f99aac3cc57e2"
+    ),
+    ("robot3", None, 64, 0, 4): "7a8cb55ffee64b37a4c30f5f257fcb0faa3ef84899a4561652654d0958737589",
+}
+
+
+@pytest.mark.parametrize("recipe", list(V2_FINGERPRINTS), ids=lambda r: r[0] if r else "")
+def test_preset_fingerprints_are_those_of_schema_v2(recipe, tmp_path, maze6_store):
+    name, kwargs, samples, seed, n_envs = recipe
+    if name == "maze6":
+        attrs = maze6_store[1]
+    else:
+        env = resolve_env(name, dict(kwargs or ()))
+        config = CollectConfig(n_samples=samples, seed=seed, n_envs=n_envs)
+        attrs = collect(env, config, tmp_path / "p.zarr")
+    assert attrs["fingerprint"] == "sha256:" + V2_FINGERPRINTS[recipe]
+    assert attrs["wrappers"] == [] and attrs["pixels"] is False and attrs["obs_size"] is None
+    assert attrs["state_source"] == "info"
+
+
+def test_v2_stores_read_as_plain_v3_and_v1_is_refused(store_copy):
+    group = zarr.open_group(str(store_copy), mode="r+")
+    for name in ("wrappers", "pixels", "obs_size", "state_source"):
+        del group.attrs[name]
+    group.attrs["schema_version"] = 2
+    data = load_dataset(store_copy)  # the fingerprint still verifies
+    assert data.meta["wrappers"] == [] and data.meta["state_source"] == "info"
+    group.attrs["pixels"] = True  # a v3 attribute edited in: the fingerprint sees it
+    with pytest.raises(DatasetError, match="fingerprint"):
+        load_dataset(store_copy)
+    group.attrs["schema_version"] = 1
+    with pytest.raises(DatasetError, match="old dataset schema v1; collect it again"):
+        read_metadata(store_copy)
+
+
 def test_distractor_dataset_stores_distractor_state(tmp_path):
     env = resolve_env("maze5-distractors", {"n_distractors": 2})
     attrs = collect(env, CollectConfig(n_samples=100, seed=0, n_envs=4), tmp_path / "d.zarr")

@@ -468,6 +468,10 @@ BAD_ATTRS = {
     "n_actions": 1,
     "obs_shape": [50, 50],
     "state_dim": 2.5,
+    "wrappers": [{"class": "NoColon", "kwargs": {}}],
+    "pixels": "yes",
+    "obs_size": [48],
+    "state_source": "oracle",
     "fingerprint": "md5:0",
 }
 
@@ -493,6 +497,11 @@ def test_each_attribute_out_of_its_domain_is_one_line(name, ws):
         {"env_kwargs": {"size": 4}},
         {"n_transitions": 301},
         {"obs_shape": [48, 48, 3]},
+        {"wrappers": [{"class": "minigrid.wrappers:ImgObsWrapper", "kwargs": {}}]},
+        {"pixels": True},
+        {"obs_size": [48, 48]},
+        {"state_source": "none"},
+        {"max_episode_steps": None},
     ],
 )
 def test_in_domain_edits_break_the_fingerprint(changes, ws):
