@@ -46,6 +46,9 @@ class LatentPoints:
     by_action: bool
     label: str
     terminal: np.ndarray | None = None  # (N,) bool: o' ended its episode (goal or crash)
+    #: Legend names of terminal states with reward > 0 and <= 0: sarl's envs know them as the
+    #: goal and a crash; of another env only the sign of the reward is known.
+    terminal_names: tuple[str, str] = ("goal (terminal)", "crash (terminal)")
 
 
 def dataset_of(rep: Representation, data: Path | None) -> Dataset:
@@ -77,7 +80,11 @@ def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndar
     if kind == "pca":
         z = encode_dataset(rep, dataset["next_obs"][idx])
         terminal = dataset["terminated"][idx]
-        return LatentPoints(z, dataset["reward"][idx], False, "latent states φ_e(o')", terminal)
+        names = ("goal (terminal)", "crash (terminal)")
+        if not dataset.meta["env_id"].startswith("sarl/"):
+            names = ("terminal, reward > 0", "terminal, reward ≤ 0")
+        label = "latent states φ_e(o')"
+        return LatentPoints(z, dataset["reward"][idx], False, label, terminal, names)
     z = encode_dataset(rep, dataset["obs"][idx])
     actions = dataset["action"][idx]
     if kind == "actions":
@@ -131,9 +138,9 @@ def _draw_rewards(ax, projected: np.ndarray, latent: LatentPoints):
         vmax=max(rewards.max(), rewards.min() + 1e-6),
     )
     goal, crash = terminal & (latent.colour > 0), terminal & (latent.colour <= 0)
-    for mask, style in ((goal, GOAL_MARKER), (crash, CRASH_MARKER)):
+    for mask, style, name in zip((goal, crash), (GOAL_MARKER, CRASH_MARKER), latent.terminal_names):
         if mask.any():
-            ax.scatter(*projected[mask].T, **style)
+            ax.scatter(*projected[mask].T, **(style | {"label": name}))
     if terminal.any():
         ax.legend(loc="best", fontsize=7, markerscale=1.5)
     return scatter
