@@ -138,7 +138,8 @@ def _draw_rewards(ax, projected: np.ndarray, latent: LatentPoints):
         vmax=max(rewards.max(), rewards.min() + 1e-6),
     )
     goal, crash = terminal & (latent.colour > 0), terminal & (latent.colour <= 0)
-    for mask, style, name in zip((goal, crash), (GOAL_MARKER, CRASH_MARKER), latent.terminal_names):
+    markers = zip((goal, crash), (GOAL_MARKER, CRASH_MARKER), latent.terminal_names, strict=True)
+    for mask, style, name in markers:
         if mask.any():
             ax.scatter(*projected[mask].T, **(style | {"label": name}))
     if terminal.any():
