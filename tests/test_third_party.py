@@ -356,3 +356,19 @@ def test_the_readme_env_module_goes_through_collect_and_fit_repr(tmp_path, monke
     fit = invoke("fit-repr", "--data", out, "--epochs", 1, "--out", tmp_path / "c.pt")
     assert fit.exit_code == 0, fit.output
     assert "probe_r2" in load_representation(tmp_path / "c.pt").metadata["metrics"]
+
+
+def test_a_sarl_env_through_a_frames_recipe(tmp_path):
+    """A preset with --obs-size goes through its gymnasium view and keeps its ground truth."""
+    out = tmp_path / "m.zarr"
+    result = invoke("collect", "--env", "maze6", "--obs-size", 25, "--samples", 120, "--out", out)
+    assert result.exit_code == 0, result.output
+    data = load_dataset(out)
+    assert data.meta["obs_shape"] == [25, 25, 3] and data.meta["obs_size"] == [25, 25]
+    assert data.meta["state_source"] == "info" and data.meta["state_dim"] == 2
+    assert data.meta["max_episode_steps"] == 100
+    plain = env_of({**data.meta, "obs_size": None})
+    frame, info = plain.reset(seed=data.meta["seed"])
+    np.testing.assert_array_equal(resize_frame(frame, (25, 25)), data["obs"][0])
+    np.testing.assert_array_equal(info["state"], data["state"][0])
+    replay_stream(data, 5)
