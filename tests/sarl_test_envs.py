@@ -30,7 +30,7 @@ class NoRender(gym.Env):
 class BrokenRender(NoRender):
     """An env that claims rgb_array frames, but whose renderer raises."""
 
-    metadata = {"render_modes": ["rgb_array"]}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def render(self):
         raise RuntimeError("no display")

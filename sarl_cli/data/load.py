@@ -6,6 +6,7 @@ zeros, silently), so everything is read once here and checked against the finger
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -70,7 +71,7 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
     if version < OLDEST_READABLE_VERSION:
         raise DatasetError(f"{path} uses old dataset schema v{version}; collect it again")
     if version == 2:  # a sarl env used as it is: v3's frames recipe at its defaults
-        attrs = {**OBS_DEFAULTS, **attrs}
+        attrs = {**copy.deepcopy(OBS_DEFAULTS), **attrs}
     if attrs.get("complete") is not True:
         raise DatasetError(f"{path} is incomplete (interrupted collect?); collect it again")
     missing = [key for key in REQUIRED_ATTRS if key not in attrs]
