@@ -8,6 +8,9 @@
 - a linear probe from s̄ to the ground-truth state (R² on held-out transitions);
 - reference representations (untrained) get the probe and action-space metrics only;
 - for grid mazes, k-NN accuracy of the agent's cell.
+
+The last two need ground truth; a dataset without it (``state_dim`` 0, a third-party env that
+reports none) gets neither, and the checkpoint records them in ``skipped_metrics``.
 """
 
 from __future__ import annotations
@@ -85,12 +88,17 @@ def transition_latents(
 
 
 def probe_metrics(
-    latents: np.ndarray, features: np.ndarray, data: TrainingData, grid_cells: np.ndarray | None
+    latents: np.ndarray,
+    features: np.ndarray | None,
+    data: TrainingData,
+    grid_cells: np.ndarray | None,
 ) -> dict[str, float]:
-    """Linear-probe R² of the state features, and k-NN cell accuracy on grid mazes."""
+    """Linear-probe R² of the state features (if any), and k-NN cell accuracy on grid mazes."""
     train, test = data.train, data.test
-    probe = LinearRegression().fit(latents[train], features[train])
-    metrics = {"probe_r2": float(r2_score(features[test], probe.predict(latents[test])))}
+    metrics = {}
+    if features is not None:
+        probe = LinearRegression().fit(latents[train], features[train])
+        metrics["probe_r2"] = float(r2_score(features[test], probe.predict(latents[test])))
     if grid_cells is not None:
         knn = KNeighborsClassifier(n_neighbors=5).fit(latents[train], grid_cells[train])
         metrics["knn_cell_accuracy"] = float(knn.score(latents[test], grid_cells[test]))
@@ -101,12 +109,13 @@ def probe_metrics(
 def evaluate(
     model: RepresentationMethod,
     data: TrainingData,
-    features: np.ndarray,
+    features: np.ndarray | None,
     grid_cells: np.ndarray | None,
     seed: int = 0,
 ) -> dict[str, float]:
     """All held-out metrics of ``model``; ``features`` (N, F) are the probe's targets (the
-    env's state features), ``grid_cells`` (N,) enables the k-NN cell accuracy.
+    env's state features; None without ground truth skips the probe), ``grid_cells`` (N,)
+    enables the k-NN cell accuracy.
 
     A reference (untrained) method has no losses and no latent model, so it gets the probe
     and action-space metrics only.

@@ -16,7 +16,7 @@ from sarl_cli.checkpoint import check_checkpoint_writable, save_checkpoint
 from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.data import Dataset, load_dataset
 from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
-from sarl_cli.errors import WriteError
+from sarl_cli.errors import UsageError, WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.paths import REPR_DIR
 from sarl_cli.repr.batching import TrainingData
@@ -35,6 +35,32 @@ def grid_cell_labels(env_id: str, states: np.ndarray) -> np.ndarray | None:
     if not is_grid_maze(env_id):
         return None
     return np.unique(states[:, :2], axis=0, return_inverse=True)[1].ravel()
+
+
+#: Held-out metrics that need the dataset's ground-truth state.
+NEEDS_GROUND_TRUTH = ("probe_r2", "knn_cell_accuracy")
+#: The largest first FC layer of φ_e that fit-repr builds (weights): 64 × 64·(H−6)·(W−6).
+MAX_ENCODER_FC_WEIGHTS = 100_000_000
+
+
+def env_obs(meta: dict[str, Any]) -> dict[str, Any]:
+    """The dataset's frames recipe and ground-truth source, which the policy stage rebuilds
+    the env from (empty for a sarl env used as it is)."""
+    from sarl_cli.data.schema import OBS_DEFAULTS
+
+    return {k: meta[k] for k in OBS_DEFAULTS if meta[k] != OBS_DEFAULTS[k]}
+
+
+def check_encoder_size(obs_shape: list[int], data_path: Path) -> None:
+    """Refuse frames so large that φ_e's first FC layer would not fit in memory."""
+    height, width, _ = obs_shape
+    weights = 64 * 64 * (height - 6) * (width - 6)
+    if weights > MAX_ENCODER_FC_WEIGHTS:
+        raise UsageError(
+            f"{data_path} holds {height}x{width} frames: the paper's encoder (stride 1) would "
+            f"need {weights / 1e6:.0f}M weights in its first FC layer; collect it again with "
+            "--obs-size 48 (or up to about 160)"
+        )
 
 
 @dataclass
@@ -64,8 +90,13 @@ def fit_representation(
     config.validate()
     dataset = load_dataset(data_path)
     meta = dataset.meta
-    features = probe_targets(meta["env_id"], dataset["state"])
-    config = get_method(config.method).configure(config, features.shape[1], meta["n_actions"])
+    known = meta["state_dim"] > 0  # ground truth is optional for third-party envs
+    features = probe_targets(meta["env_id"], dataset["state"]) if known else None
+    method = get_method(config.method)
+    if method.reads_state and features is None:
+        raise UsageError(f"{data_path} records no ground-truth state, which the oracle encodes")
+    state_dim = 0 if features is None else features.shape[1]
+    config = method.configure(config, state_dim, meta["n_actions"])
     out = out if out is not None else default_output(meta["env_id"], config)
     check_checkpoint_writable(out, "representation", force, inputs=[data_path])
     started = time.perf_counter()
@@ -78,7 +109,9 @@ def fit_representation(
         elapsed = time.perf_counter() - started
         progress.log(f"epoch {epoch + 1}/{config.epochs}  {shown}  [{elapsed:.0f} s]")
 
-    if get_method(config.method).trainable:
+    if not method.reads_state:
+        check_encoder_size(meta["obs_shape"], data_path)
+    if method.trainable:
         result = train_representation(
             dataset, config, device, lambda epoch, losses: progress.advance(1), on_epoch, on_start
         )
@@ -90,7 +123,7 @@ def fit_representation(
         result.model,
         result.data,
         features,
-        grid_cell_labels(meta["env_id"], dataset["state"]),
+        grid_cell_labels(meta["env_id"], dataset["state"]) if known else None,
         seed=config.seed,
     )
     model = result.model
@@ -99,6 +132,8 @@ def fit_representation(
         "config": config.to_dict(),
         "env_id": meta["env_id"],
         "env_kwargs": meta["env_kwargs"],
+        "env_obs": env_obs(meta),
+        "skipped_metrics": [] if known else list(NEEDS_GROUND_TRUTH),
         "obs_shape": meta["obs_shape"],
         "n_actions": meta["n_actions"],
         "latent_dim": config.latent_dim,
@@ -117,13 +152,14 @@ def fit_representation(
 
 
 def build_reference(
-    dataset: Dataset, config: ReprConfig, features: np.ndarray, device: torch.device
+    dataset: Dataset, config: ReprConfig, features: np.ndarray | None, device: torch.device
 ) -> TrainResult:
     """An untrained reference representation, calibrated on the training split only."""
     seed_everything(config.seed)
     data = TrainingData.build(dataset, config.eval_fraction, config.seed, device)
     model = build_model(config, dataset.meta["obs_shape"], int(dataset.meta["n_actions"]), device)
-    model.calibrate(torch.as_tensor(features[data.train], device=device))
+    if features is not None:
+        model.calibrate(torch.as_tensor(features[data.train], device=device))
     return TrainResult(model.eval(), data)
 
 
