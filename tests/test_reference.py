@@ -177,3 +177,24 @@ def test_nearest_code_policy_trains_and_reloads(tiny_policy_setup, tmp_path):
     assert policy.act(np.zeros((2, 50, 50, 3), np.uint8)).shape == (2,)
     with pytest.raises(SarlError, match="latent_action_decoding"):
         PolicyConfig(latent_action_decoding="nearest").validate()
+
+
+def test_oracle_on_a_pixel_rendered_third_party_env(tmp_path):
+    """On CartPole --pixels the oracle's state is the env's own observation vector, through
+    fit-repr, fit-policy (the recorded recipe rebuilds the env) and Policy.act."""
+    runner = CliRunner()
+    data, rep_path, out = tmp_path / "cart.zarr", tmp_path / "oracle.pt", tmp_path / "pol"
+    args = ["collect", "--env", "CartPole-v1", "--pixels", "--obs-size", "30x45"]
+    result = runner.invoke(app, [*args, "--samples", "300", "--out", str(data)])
+    assert result.exit_code == 0, result.output
+    args = ["fit-repr", "--method", "oracle", "--data", str(data), "--out", str(rep_path)]
+    assert runner.invoke(app, args).exit_code == 0
+    rep = sarl_cli.load_representation(rep_path)
+    assert rep.latent_dim == 4 and rep.metadata["metrics"]["probe_r2"] == pytest.approx(1.0)
+    args = ["fit-policy", "--algo", "dqn", "--repr", str(rep_path), "--steps", "300"]
+    result = runner.invoke(app, [*args, "--eval-every", "300", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    policy = sarl_cli.load_policy(out / "seed-0" / "checkpoint.pt")
+    env = gym.make("CartPole-v1")
+    obs, _ = env.reset(seed=0)
+    assert policy.act(None, state=obs) in (0, 1)
