@@ -6,6 +6,11 @@ turns it into the next frame. Loss: next-frame reconstruction (binary cross-entr
 + L_δ. There is no reward model, and no term ties J's prediction to φ_e(o') directly.
 
 Each distinct (frame, action) pair of a batch is decoded once; as with frames, this is exact.
+The reconstruction loss is computed on the pairs too: binary cross-entropy with logits,
+softplus(l) − l·y, is linear in its target y, so the mean over a pair's transitions of
+BCE(l, y_t) is BCE(l, mean_t y_t), and the batch mean is the pairs' mean weighted by their
+transition counts (:func:`pair_reconstruction_loss`). Equal to the per-transition loss up to
+float rounding (tested), without gathering a decoded frame per transition.
 """
 
 from __future__ import annotations
@@ -20,7 +25,6 @@ from sarl_cli.methods.nets import (
     ActionEncoder,
     PixelDecoder,
     TransitionModel,
-    to_input,
 )
 from sarl_cli.methods.registry import register
 
@@ -44,18 +48,17 @@ class JointStateActionEmbedding(RepresentationMethod):
         cfg = self.config
         latents = self.encode(batch.frames)
         # One prediction per distinct (frame, action) pair, gathered back per transition.
-        pairs, inverse = torch.unique(
-            batch.obs_id * self.n_actions + batch.action, return_inverse=True
+        pairs, inverse, counts = torch.unique(
+            batch.obs_id * self.n_actions + batch.action, return_inverse=True, return_counts=True
         )
         pair_obs, pair_action = pairs // self.n_actions, pairs % self.n_actions
         x = self.latent_action(latents[pair_obs], pair_action)
         predicted = self.transition(latents[pair_obs], x)
-        logits = self.pixel_decoder(predicted)[inverse]
-        target = to_input(batch.frames[batch.next_obs_id])
+        logits = self.pixel_decoder(predicted)
         terms = {
             "reconstruction": (
                 cfg.w_reconstruction,
-                F.binary_cross_entropy_with_logits(logits, target),
+                pair_reconstruction_loss(logits, batch, inverse, counts),
             ),
             "action": (cfg.w_action, action_loss(self.decode_actions(x)[inverse], batch.action)),
         }
@@ -65,3 +68,23 @@ class JointStateActionEmbedding(RepresentationMethod):
             )
             terms["contrastive"] = (cfg.w_contrastive, hinge)
         return total(terms)
+
+
+def pair_reconstruction_loss(
+    logits: torch.Tensor, batch: Batch, inverse: torch.Tensor, counts: torch.Tensor
+) -> torch.Tensor:
+    """Mean per-pixel BCE of each transition's next frame against its pair's decoded logits.
+
+    Args:
+        logits: (P, C, H, W) decoded logits, one per distinct (frame, action) pair.
+        batch: the minibatch (its next frames are the targets).
+        inverse: (B,) each transition's pair.
+        counts: (P,) transitions per pair.
+    """
+    next_frames = batch.frames[batch.next_obs_id].float()  # (B, H, W, C), exact in fp32
+    sums = torch.zeros((len(counts), *next_frames.shape[1:]), device=logits.device)
+    mean_target = sums.index_add_(0, inverse, next_frames).div_(counts[:, None, None, None] * 255.0)
+    pixels = F.binary_cross_entropy_with_logits(
+        logits, mean_target.permute(0, 3, 1, 2), reduction="none"
+    )
+    return (pixels.mean(dim=(1, 2, 3)) * counts).sum() / len(inverse)

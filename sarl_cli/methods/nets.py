@@ -7,6 +7,7 @@ to NCHW *without* a copy, which is the channels_last layout the CPU convolutions
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.torch_utils import mlp
@@ -26,15 +27,32 @@ class StateEncoder(nn.Module):
     def __init__(self, obs_shape: tuple[int, int, int], latent_dim: int) -> None:
         super().__init__()
         height, width, channels = obs_shape
+        # In-place ReLUs: the same values and gradients without a second 50M-element map.
         self.convs = nn.Sequential(
-            nn.Conv2d(channels, 32, 3), nn.ReLU(), nn.Conv2d(32, 64, 5), nn.ReLU()
+            nn.Conv2d(channels, 32, 3), nn.ReLU(True), nn.Conv2d(32, 64, 5), nn.ReLU(True)
         )
         flat = 64 * (height - 6) * (width - 6)
         self.head = mlp(flat, latent_dim, (64, 32))
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """uint8 (B, H, W, C) frames -> (B, latent_dim) latent states."""
-        return self.head(self.convs(to_input(frames)).flatten(1))
+        features = self.convs(to_input(frames))
+        if not features.is_contiguous(memory_format=torch.channels_last):
+            return self.head(features.flatten(1))
+        return self.head[1:](channels_last_linear(features, self.head[0]))
+
+
+def channels_last_linear(features: torch.Tensor, fc: nn.Linear) -> torch.Tensor:
+    """``fc(features.flatten(1))`` for channels_last ``features``, without their NCHW copy.
+
+    The flatten of a channels_last (B, C, H, W) map copies it to C-major order (and its
+    gradient back), 57M elements per step on robot frames; the (H, W, C)-ordered flatten is a
+    free view, so the FC weight (8× smaller) is permuted to that order instead. The same sums
+    in another order: equal to the NCHW flatten up to float rounding; the weight keeps its shape.
+    """
+    _, channels, height, width = features.shape
+    weight = fc.weight.view(-1, channels, height, width).permute(0, 2, 3, 1).flatten(1)
+    return F.linear(features.permute(0, 2, 3, 1).flatten(1), weight, fc.bias)
 
 
 class TransitionModel(nn.Module):
@@ -106,12 +124,17 @@ class PixelDecoder(nn.Module):
         )
         self.deconvs = nn.Sequential(
             nn.ConvTranspose2d(32, 32, 4, stride=2, padding=1),
-            nn.ReLU(),
+            nn.ReLU(True),
             nn.ConvTranspose2d(32, 32, 4, stride=2, padding=1),
-            nn.ReLU(),
+            nn.ReLU(True),
             last,
         )
 
     def forward(self, latent: torch.Tensor) -> torch.Tensor:
-        """(B, latent_dim) -> (B, C, H, W) pixel logits."""
-        return self.deconvs(self.fc(latent).view(-1, 32, 12, 12))
+        """(B, latent_dim) -> (B, C, H, W) pixel logits.
+
+        The maps go channels_last first: on CPU that sends the transposed convolutions to
+        oneDNN (the NCHW path is col2im-based, about 1.3× slower here in fp32, 1.5× in bf16).
+        """
+        maps = self.fc(latent).view(-1, 32, 12, 12)
+        return self.deconvs(maps.contiguous(memory_format=torch.channels_last))

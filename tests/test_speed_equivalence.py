@@ -1,0 +1,103 @@
+"""The fast paths of fit-repr compute the paper's networks and losses: equivalence tests.
+
+- the encoder's channels_last FC (weight permuted instead of the activations) against the
+  NCHW flatten;
+- the pixel decoder's channels_last maps against the NCHW ones;
+- JSAE's reconstruction on distinct (frame, action) pairs against the per-transition loss;
+- bf16 autocast against fp32, within the tolerance the README states.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from sarl_cli.data import load_dataset
+from sarl_cli.methods import ReprConfig
+from sarl_cli.methods.nets import PixelDecoder, StateEncoder, to_input
+from sarl_cli.repr.batching import TrainingData, make_batch
+from sarl_cli.repr.train import build_model
+from sarl_cli.torch_utils import autocast
+
+#: bf16 autocast against fp32, per loss term on a fixed batch: |bf16 − fp32| ≤ 3% + 0.01.
+BF16_RTOL, BF16_ATOL = 0.03, 0.01
+
+
+@pytest.fixture(scope="module")
+def tiny(tiny_maze_store):
+    dataset = load_dataset(tiny_maze_store)
+    return dataset, TrainingData.build(dataset, 0.2, seed=0, device=torch.device("cpu"))
+
+
+def _grads(module, output, seed=0):
+    g = torch.randn(output.shape, generator=torch.Generator().manual_seed(seed))
+    g = g.to(output.dtype)
+    params = list(module.parameters())
+    grads = torch.autograd.grad(output, params, g, allow_unused=True)
+    return [torch.zeros_like(p) if d is None else d for p, d in zip(params, grads, strict=True)]
+
+
+def test_channels_last_encoder_equals_the_nchw_flatten():
+    torch.manual_seed(0)
+    encoder = StateEncoder((48, 48, 3), 10).to(memory_format=torch.channels_last)
+    frames = torch.randint(0, 256, (5, 48, 48, 3), dtype=torch.uint8)
+    fast = encoder(frames)
+    reference = encoder.head(encoder.convs(to_input(frames)).flatten(1))
+    torch.testing.assert_close(fast, reference, rtol=1e-5, atol=1e-6)
+    for a, b in zip(_grads(encoder, fast), _grads(encoder, reference), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("size", [48, 50])
+def test_channels_last_decoder_equals_nchw(size):
+    torch.manual_seed(0)
+    decoder = PixelDecoder(10, (size, size, 3)).double()  # float64: only the layout differs
+    latent = torch.randn(6, 10, dtype=torch.float64)
+    reference = decoder.deconvs(decoder.fc(latent).view(-1, 32, 12, 12))  # NCHW path
+    ref_grads = _grads(decoder, reference)
+    decoder = decoder.to(memory_format=torch.channels_last)
+    fast = decoder(latent)
+    assert fast.shape == (6, 3, size, size)
+    torch.testing.assert_close(fast, reference, rtol=1e-12, atol=1e-12)
+    for a, b in zip(_grads(decoder, fast), ref_grads, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-12)
+
+
+def _per_transition_reconstruction(model, batch):
+    """The reference: decode each transition's prediction, BCE against its own next frame."""
+    latents = model.encode(batch.frames)
+    z = latents[batch.obs_id]
+    predicted = model.transition(z, model.latent_action(z, batch.action))
+    target = to_input(batch.frames[batch.next_obs_id])
+    return F.binary_cross_entropy_with_logits(model.pixel_decoder(predicted), target)
+
+
+@pytest.mark.parametrize("method", ["jsae", "jsae-c"])
+def test_pair_reconstruction_equals_the_per_transition_loss(method, tiny):
+    dataset, data = tiny
+    torch.manual_seed(0)
+    config = ReprConfig(method=method)
+    model = build_model(config, dataset.meta["obs_shape"], dataset.meta["n_actions"], "cpu")
+    batch = make_batch(data, data.train[:128], torch.Generator().manual_seed(0))
+    fast = model.losses(batch)["reconstruction"]
+    reference = _per_transition_reconstruction(model, batch)
+    assert len(torch.unique(batch.obs_id * 4 + batch.action)) < len(batch.action)  # pairs repeat
+    torch.testing.assert_close(fast, reference, rtol=1e-6, atol=1e-7)
+    for a, b in zip(_grads(model, fast), _grads(model, reference), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-7)
+
+
+@pytest.mark.parametrize("method", ["sarl", "jsae-c"])
+def test_bf16_losses_match_fp32(method, tiny):
+    dataset, data = tiny
+    torch.manual_seed(0)
+    config = ReprConfig(method=method)
+    model = build_model(config, dataset.meta["obs_shape"], dataset.meta["n_actions"], "cpu")
+    batch = make_batch(data, data.train[:128], torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        fp32 = model.losses(batch)
+        with autocast(torch.device("cpu"), True):
+            bf16 = model.losses(batch)
+    for name, value in fp32.items():
+        assert float(bf16[name]) == pytest.approx(float(value), rel=BF16_RTOL, abs=BF16_ATOL), name
