@@ -174,6 +174,7 @@ def fit_repr(
     data: Annotated[Path, typer.Option(help="Dataset store from `sarl collect`.")] = DATASET_DIR
     / "maze6.zarr",
     epochs: Annotated[int, typer.Option(help=_repr_help("epochs"))] = _REPR.epochs,
+    patience: Annotated[int, typer.Option(help=_repr_help("patience"))] = _REPR.patience,
     batch_size: Annotated[int, typer.Option(help=_repr_help("batch_size"))] = _REPR.batch_size,
     lr: Annotated[float, typer.Option(help=_repr_help("lr"))] = _REPR.lr,
     latent_dim: Annotated[int, typer.Option(help=_repr_help("latent_dim"))] = _REPR.latent_dim,
@@ -206,6 +207,7 @@ def fit_repr(
         ReprConfig(
             method=method,
             epochs=epochs,
+            patience=patience,
             batch_size=batch_size,
             lr=lr,
             latent_dim=latent_dim,

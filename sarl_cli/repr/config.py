@@ -14,6 +14,10 @@ from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 from sarl_cli.validation import integer, non_negative
 
+#: Early stopping's default patience, in epochs. Chosen so the card's quickstart finishes in
+#: minutes on a small CPU (see the README's "Early stopping"); 0 gives the paper's fixed count.
+PATIENCE = 5
+
 #: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
 #: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
 METHOD_NAMES = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
@@ -29,6 +33,11 @@ class ReprConfig(Settings):
     lr: float = _help("Adam learning rate (Table 1)", 5e-4)
     batch_size: int = _help("transitions per minibatch (Table 1)", 256)
     epochs: int = _help("passes over the training split (Table 1)", 100)
+    patience: int = _help(
+        "stop once the held-out total loss has not improved for this many epochs, keeping the "
+        "best epoch's weights; 0 runs all epochs (the paper)",
+        PATIENCE,
+    )
     seed: int = _help("seed of initialisation, split, shuffling and negatives", 0)
     hinge: float = _help("ε of the contrastive hinge loss L_c", 1.0)
     squared: bool = _help("squared instead of Euclidean distances in L_T and L_c", False)
@@ -49,6 +58,7 @@ class ReprConfig(Settings):
         for name in ("latent_dim", "action_dim", "batch_size", "epochs"):
             integer(name, getattr(self, name), minimum=1)
         integer("seed", self.seed, minimum=0)
+        integer("patience", self.patience, minimum=0)
         weights = ("w_transition", "w_reward", "w_contrastive", "w_action", "w_reconstruction")
         for name in ("hinge", *weights):
             non_negative(name, getattr(self, name))

@@ -100,6 +100,8 @@ def fit_representation(
         },
         "metrics": metrics,
         "history": result.history,
+        "epochs_run": result.epochs_run,
+        "best_epoch": result.best_epoch,
         "device": str(device),
         "train_seconds": round(train_seconds, 1),
         "torch_version": torch.__version__,

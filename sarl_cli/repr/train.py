@@ -17,6 +17,7 @@ from sarl_cli.data import Dataset
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.repr.batching import TrainingData, make_batch
+from sarl_cli.repr.evaluate import held_out_losses
 from sarl_cli.torch_utils import autocast, seed_everything
 
 
@@ -27,9 +28,41 @@ def build_model(config: ReprConfig, obs_shape, n_actions: int, device) -> Repres
 
 @dataclass
 class TrainResult:
+    """The trained model (the best epoch's weights under early stopping) and its record.
+
+    ``history`` holds each epoch's mean training losses plus ``held_out_total``, the held-out
+    total loss early stopping watches; ``best_epoch`` (1-based) is the epoch whose weights
+    the model has, ``epochs_run`` how many epochs ran.
+    """
+
     model: RepresentationMethod
     data: TrainingData
     history: list[dict[str, float]] = field(default_factory=list)
+    epochs_run: int = 0
+    best_epoch: int = 0
+
+
+class EarlyStopping:
+    """Tracks the held-out total loss, keeps a copy of the best epoch's weights, and says when
+    ``patience`` epochs (0: never) have passed without a strict improvement."""
+
+    def __init__(self, model: RepresentationMethod, patience: int) -> None:
+        self.model, self.patience = model, patience
+        self.best_loss, self.best_epoch, self.best_state = math.inf, 0, None
+
+    def update(self, epoch: int, loss: float) -> bool:
+        """Record epoch ``epoch``'s (0-based) held-out loss; True when training should stop."""
+        if loss < self.best_loss:
+            self.best_loss, self.best_epoch = loss, epoch + 1
+            if self.patience:
+                state = self.model.state_dict()
+                self.best_state = {k: v.detach().clone() for k, v in state.items()}
+        return bool(self.patience) and epoch + 1 - self.best_epoch >= self.patience
+
+    def restore(self) -> None:
+        """Load the best epoch's weights (with patience 0 the model keeps its last ones)."""
+        if self.best_state is not None:
+            self.model.load_state_dict(self.best_state)
 
 
 def check_finite(losses: dict[str, torch.Tensor], epoch: int, step: int) -> None:
@@ -51,8 +84,11 @@ def train_representation(
 ) -> TrainResult:
     """Fit ``config.method`` on ``dataset``; returns the model, data and per-epoch mean losses.
 
-    ``on_start(steps_per_epoch)``, ``on_step(epoch, losses)`` and ``on_epoch(epoch,
-    mean_losses)`` report progress.
+    After every epoch the held-out total loss is measured (fp32, fixed negatives: the same
+    :func:`~sarl_cli.repr.evaluate.held_out_losses` the final evaluation reports); with
+    ``config.patience`` > 0 training stops once it has not improved for that many epochs and
+    the model gets the best epoch's weights back. ``on_start(steps_per_epoch)``,
+    ``on_step(epoch, losses)`` and ``on_epoch(epoch, mean_losses)`` report progress.
     """
     config.validate()
     generator = seed_everything(config.seed)
@@ -65,6 +101,7 @@ def train_representation(
     rng = np.random.default_rng(config.seed)
     steps_per_epoch = math.ceil(len(data.train) / config.batch_size)
     result = TrainResult(model, data)
+    stopping = EarlyStopping(model, config.patience)
     if on_start:
         on_start(steps_per_epoch)
     model.train()
@@ -86,8 +123,16 @@ def train_representation(
             if on_step:
                 on_step(epoch, values)
         means = {name: total / steps_per_epoch for name, total in sums.items()}
+        model.eval()
+        means["held_out_total"] = held_out_losses(model, data, config.seed)["loss_total"]
+        model.train()
         result.history.append(means)
+        result.epochs_run = epoch + 1
         if on_epoch:
             on_epoch(epoch, means)
+        if stopping.update(epoch, means["held_out_total"]):
+            break
+    stopping.restore()
+    result.best_epoch = stopping.best_epoch if config.patience else result.epochs_run
     model.eval()
     return result

@@ -1,0 +1,80 @@
+"""fit-repr's early stopping: it stops after ``patience`` epochs without a held-out
+improvement, keeps the best epoch's weights and records epochs run and the best epoch;
+``patience`` 0 runs every epoch."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from sarl_cli.checkpoint import load_checkpoint
+from sarl_cli.cli import app
+from sarl_cli.data import load_dataset
+from sarl_cli.methods import ReprConfig
+from sarl_cli.repr import train
+from sarl_cli.repr.stage import fit_representation
+
+
+def _scripted_run(monkeypatch, store, losses, **settings):
+    """Train with the held-out total loss replaced by ``losses`` (one per epoch); returns the
+    result and a copy of the weights at the end of every epoch."""
+    scripted = iter(losses)
+    monkeypatch.setattr(train, "held_out_losses", lambda *a, **k: {"loss_total": next(scripted)})
+    snapshots, models = [], []
+    original = train.build_model
+
+    def build(*args, **kwargs):
+        models.append(original(*args, **kwargs))
+        return models[0]
+
+    def on_epoch(epoch, means):
+        snapshots.append({k: v.clone() for k, v in models[0].state_dict().items()})
+
+    monkeypatch.setattr(train, "build_model", build)
+    config = ReprConfig(method="mdp-h", batch_size=128, **settings)
+    result = train.train_representation(
+        load_dataset(store), config, torch.device("cpu"), on_epoch=on_epoch
+    )
+    return result, snapshots
+
+
+def _same_weights(model, state):
+    return all(torch.equal(v, state[k]) for k, v in model.state_dict().items())
+
+
+def test_stops_after_patience_epochs_and_keeps_the_best_weights(monkeypatch, tiny_maze_store):
+    losses = [3.0, 2.0, 2.5, 2.0, 2.6, 1.0, 0.5]  # epoch 2 best; 3 and 4 do not beat it
+    result, snapshots = _scripted_run(monkeypatch, tiny_maze_store, losses, epochs=7, patience=2)
+    assert result.epochs_run == 4 and result.best_epoch == 2
+    assert [h["held_out_total"] for h in result.history] == losses[:4]
+    assert _same_weights(result.model, snapshots[1])
+    assert not _same_weights(result.model, snapshots[3])
+
+
+def test_patience_zero_runs_every_epoch_and_keeps_the_last_weights(monkeypatch, tiny_maze_store):
+    losses = [1.0, 2.0, 3.0, 4.0]
+    result, snapshots = _scripted_run(monkeypatch, tiny_maze_store, losses, epochs=4, patience=0)
+    assert result.epochs_run == 4 and result.best_epoch == 4
+    assert _same_weights(result.model, snapshots[-1])
+
+
+def test_the_held_out_loss_watched_is_the_reported_one(tiny_maze_store, tmp_path):
+    config = ReprConfig(method="mdp-h", epochs=3, batch_size=128, patience=1)
+    run = fit_representation(tiny_maze_store, config, torch.device("cpu"), tmp_path / "r.pt", False)
+    meta, _ = load_checkpoint(run.path, "representation")
+    assert 1 <= meta["best_epoch"] <= meta["epochs_run"] <= 3
+    assert len(meta["history"]) == meta["epochs_run"]
+    best = meta["history"][meta["best_epoch"] - 1]["held_out_total"]
+    assert best == min(h["held_out_total"] for h in meta["history"])
+    assert meta["metrics"]["loss_total"] == pytest.approx(best, rel=1e-5)
+    assert meta["config"]["patience"] == 1
+
+
+def test_a_negative_patience_is_one_clear_line(tiny_maze_store):
+    result = CliRunner().invoke(
+        app, ["fit-repr", "--data", str(tiny_maze_store), "--patience", "-1"]
+    )
+    assert result.exit_code != 0
+    assert "patience must be >= 0, got -1" in result.output
+    assert "Traceback" not in result.output
