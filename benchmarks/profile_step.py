@@ -12,6 +12,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
+import torch
 from repr_limit import ENVS, Case, load_training_data
 from torch.profiler import ProfilerActivity, profile
 
@@ -26,7 +27,7 @@ def main() -> None:
     parser.add_argument("--transitions", type=int, default=3000)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        data = load_training_data(args.env, args.transitions, Path(tmp))
+        data = load_training_data(args.env, args.transitions, Path(tmp), torch.device("cpu"))
     case = Case(data, args.method, args.bf16, 256)
     case.step()
     with profile(activities=[ProfilerActivity.CPU]) as prof:

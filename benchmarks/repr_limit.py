@@ -10,9 +10,11 @@ load change on a shared machine moves both.
 
 Cases: robot3 frames (48×48, never repeat) fp32 and bf16; maze5-distractors frames bf16;
 ``jsae-c`` on maze6 fp32 and bf16; ``sarl`` on maze6 (dedup path) for reference. Frames come
-from a small dataset each env collects into a temp folder.
+from a small dataset each env collects into a temp folder. Last, the step-time ratio of
+``jsae-c`` to ``sarl`` on maze6 over alternating steps (issue #12's target: at most 2×).
 
     python benchmarks/repr_limit.py --steps 6
+    python benchmarks/repr_limit.py --steps 6 --device cuda   # bf16 cases use CUDA autocast
 """
 
 from __future__ import annotations
@@ -36,7 +38,6 @@ from sarl_cli.repr.batching import TrainingData, make_batch
 from sarl_cli.repr.train import build_model
 from sarl_cli.torch_utils import autocast
 
-CPU = torch.device("cpu")
 #: env presets and their overrides: the distractor maze with its three moving distractors
 ENVS = {"robot3": {}, "maze5-distractors": {"n_distractors": 3}, "maze6": {}}
 #: (label, env preset, method, bf16)
@@ -50,20 +51,28 @@ CASES = (
 )
 
 
-def matmul_seconds(dtype: torch.dtype, n: int = 2048, reps: int = 6) -> float:
+def synchronize(device: torch.device) -> None:
+    """Wait for queued GPU work, so wall-clock timings cover it (a no-op on CPU)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def matmul_seconds(dtype: torch.dtype, device: torch.device, n: int = 2048, reps: int = 6):
     """Seconds of one n×n×n matmul of ``dtype`` (mean of ``reps``)."""
-    a = torch.rand(n, n).to(dtype)
+    a = torch.rand(n, n, device=device).to(dtype)
     a @ a
+    synchronize(device)
     start = time.perf_counter()
     for _ in range(reps):
         a @ a
+    synchronize(device)
     return (time.perf_counter() - start) / reps
 
 
-def load_training_data(env: str, transitions: int, tmp: Path) -> TrainingData:
+def load_training_data(env: str, transitions: int, tmp: Path, device: torch.device) -> TrainingData:
     path = tmp / f"{env}.zarr"
     collect(resolve_env(env, ENVS[env]), CollectConfig(transitions, seed=0), path)
-    return TrainingData.build(load_dataset(path), 0.1, seed=0, device=CPU)
+    return TrainingData.build(load_dataset(path), 0.1, seed=0, device=device)
 
 
 class Case:
@@ -73,9 +82,10 @@ class Case:
         torch.manual_seed(0)
         self.config = ReprConfig(method=method, bf16=bf16, batch_size=batch_size)
         self.data = data
+        self.device = data.frames.device
         shape = tuple(data.frames.shape[1:])
         n_actions = int(data.action.max()) + 1
-        self.model = build_model(self.config, shape, n_actions, CPU)
+        self.model = build_model(self.config, shape, n_actions, self.device)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.config.lr, fused=True)
         self.generator = torch.Generator().manual_seed(0)
         self.rng = np.random.default_rng(0)
@@ -84,11 +94,12 @@ class Case:
         """One training step; returns the number of frames the batch encoded."""
         idx = self.rng.choice(self.data.train, self.config.batch_size, replace=False)
         batch = make_batch(self.data, idx, self.generator, self.config.dedup_frames)
-        with autocast(CPU, self.config.bf16):
+        with autocast(self.device, self.config.bf16):
             losses = self.model.losses(batch)
         self.optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
         self.optimizer.step()
+        synchronize(self.device)
         return len(batch.frames)
 
     def flops(self, repeats: int = 3) -> float:
@@ -107,7 +118,7 @@ def measure(case: Case, steps: int) -> dict[str, float]:
     flops = case.flops()
     step_s, matmul_s, frames = [], [], []
     for _ in range(steps):
-        matmul_s.append(matmul_seconds(dtype))
+        matmul_s.append(matmul_seconds(dtype, case.device))
         start = time.perf_counter()
         frames.append(case.step())
         step_s.append(time.perf_counter() - start)
@@ -126,22 +137,43 @@ def measure(case: Case, steps: int) -> dict[str, float]:
     }
 
 
+def paired_ratio(slow: Case, fast: Case, steps: int) -> tuple[float, float, float]:
+    """Median, min and max over alternating steps of ``slow``'s step time over ``fast``'s: a
+    ratio a load change moves little, since both sides of each pair run back to back."""
+    slow.step(), fast.step()
+    ratios = []
+    for _ in range(steps):
+        start = time.perf_counter()
+        slow.step()
+        middle = time.perf_counter()
+        fast.step()
+        ratios.append((middle - start) / (time.perf_counter() - middle))
+    return statistics.median(ratios), min(ratios), max(ratios)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=6, help="timed steps per case")
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--transitions", type=int, default=3000, help="collected per env")
     parser.add_argument("--only", nargs="*", help="case labels (substrings) to run")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument(
+        "--ratio-steps", type=int, default=8, help="alternating jsae-c/sarl pairs (0: skip)"
+    )
     args = parser.parse_args()
+    device = torch.device(args.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise SystemExit("repr_limit: --device cuda, but torch sees no CUDA device")
     cases = [c for c in CASES if not args.only or any(o in c[0] for o in args.only)]
     data: dict[str, TrainingData] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for env in dict.fromkeys(env for _, env, _, _ in cases):
-            data[env] = load_training_data(env, args.transitions, Path(tmp))
+            data[env] = load_training_data(env, args.transitions, Path(tmp), device)
     load = "/".join(f"{x:.2f}" for x in os.getloadavg())
     print(
-        f"batch {args.batch_size}, {torch.get_num_threads()} threads, torch {torch.__version__}, "
-        f"load {load} (1/5/15 min)"
+        f"{device}, batch {args.batch_size}, {torch.get_num_threads()} threads, "
+        f"torch {torch.__version__}, load {load} (1/5/15 min)"
     )
     print(
         f"{'case':22s} {'frames':>6s} {'frames/s':>8s} {'trans/s':>8s} {'ms/step':>8s} "
@@ -159,6 +191,16 @@ def main() -> None:
         "frames: distinct frames encoded per step; GFLOP/step: conv + matmul FLOPs of forward "
         "and backward (FlopCounterMode); matmul: 2048² GFLOP/s of the same precision, same run"
     )
+    if "maze6" in data and args.ratio_steps:
+        for bf16 in (False, True):
+            jsae, sarl = (Case(data["maze6"], m, bf16, args.batch_size) for m in ("jsae-c", "sarl"))
+            median, low, high = paired_ratio(jsae, sarl, args.ratio_steps)
+            print(
+                f"maze6 jsae-c / sarl step time, {'bf16' if bf16 else 'fp32'}, "
+                f"{args.ratio_steps} alternating pairs: median {median:.2f}x "
+                f"[{low:.2f}-{high:.2f}]",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -220,7 +220,7 @@ class Reproduction:
             out = self.representation(env, method, seed)
             config = ReprConfig(
                 method=method, epochs=self.scale.epochs[env], seed=seed, bf16=self.scale.bf16
-            )
+            ).replace(patience=0)
             fingerprint = read_metadata(self.dataset(env))["fingerprint"]
             if representation_up_to_date(out, config, fingerprint):
                 self.skip(str(out))
@@ -233,6 +233,8 @@ class Reproduction:
                 str(self.dataset(env)),
                 "--epochs",
                 str(config.epochs),
+                "--patience",  # 0: every scale runs its fixed epoch count, the paper's included
+                str(config.patience),
                 "--seed",
                 str(seed),
                 "--bf16" if config.bf16 else "--no-bf16",
