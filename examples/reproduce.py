@@ -135,16 +135,17 @@ SCALES = {
     ),
     # Meant to decide the claims in at most 150 minutes of 2 CPU cores (issue #11): budget goes
     # to maze14 (sarl's action decoder needs over a thousand steps to converge there) and to
-    # the policies, long enough for oracle DQN to learn maze14 and the robot (SB3 DQN on
-    # robot3's true state reaches 0.80 success at 20k steps). One seed per method on maze14
-    # and the robot: 3 would not fit. Sized from per-step costs measured before the
-    # throughput work; not yet run end to end, so its time is an estimate.
+    # the policies, long enough for oracle DQN to learn maze14 and the robot. Measured on 2
+    # cores, 10 seeds, greedy success by env step: oracle DQN on maze14 reaches 1.00 by 3k
+    # steps; on robot3 it is 0.53 at 6k, 0.67 at 15k and still rising (SB3's DQN on the same
+    # state reached 0.80 at 20k), hence 20k on the robot. One seed per method on maze14 and
+    # the robot: 3 would not fit. Not yet run end to end, so its time is an estimate.
     "decisive": Scale(
         samples=per_env(5000, 8000, 3000, 6000, 6000),
         epochs=per_env(40, 40, 30, 6, 6),
         repr_seeds=per_env(3, 1, 1, 1, 1),
         policy_seeds=10,
-        policy_steps=per_env(5000, 15_000, 5000, 15_000, 15_000),
+        policy_steps=per_env(5000, 10_000, 5000, 20_000, 20_000),
         evals_per_run=10,
         eval_episodes=10,
         bf16=True,
