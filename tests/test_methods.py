@@ -28,6 +28,17 @@ def _model(method: str, dataset, seed: int = 0, **settings):
     return build_model(config, dataset.meta["obs_shape"], dataset.meta["n_actions"], "cpu")
 
 
+def _train(model, data, steps: int) -> None:
+    """``steps`` Adam steps (lr 1e-3) on random 128-transition batches, seeded."""
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
+    for _ in range(steps):
+        batch = make_batch(data, rng.choice(data.train, 128, replace=False), generator)
+        optimizer.zero_grad()
+        model.losses(batch)["total"].backward()
+        optimizer.step()
+
+
 def test_registry_has_the_papers_five_methods():
     assert set(LEARNED_METHODS) == {"sarl", "mdp-h", "d-mdp", "jsae", "jsae-c"}
     assert all(METHODS[name].trainable for name in LEARNED_METHODS)
@@ -60,17 +71,10 @@ def test_one_finite_loss_step(method, tiny):
 def test_loss_falls_on_a_tiny_maze(method, tiny):
     dataset, data = tiny
     model = _model(method, dataset)
-    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
-    generator = torch.Generator().manual_seed(0)
     fixed = make_batch(data, data.train[:128], torch.Generator().manual_seed(1))
     with torch.no_grad():
         before = float(model.losses(fixed)["total"])
-    rng = np.random.default_rng(0)
-    for _ in range(25):
-        batch = make_batch(data, rng.choice(data.train, 128, replace=False), generator)
-        optimizer.zero_grad()
-        model.losses(batch)["total"].backward()
-        optimizer.step()
+    _train(model, data, steps=25)
     with torch.no_grad():
         after = float(model.losses(fixed)["total"])
     assert after < 0.8 * before, (before, after)
@@ -150,18 +154,12 @@ def test_jsae_c_contrastive_term_is_active_and_moves_the_encoder(tiny):
     """jsae-c's L_c acts on φ_e: non-zero at the start, with encoder gradient, and it falls."""
     dataset, data = tiny
     model = _model("jsae-c", dataset, w_reconstruction=0.0, w_action=0.0)
-    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     fixed = make_batch(data, data.train[:128], torch.Generator().manual_seed(1))
     first = model.losses(fixed)["contrastive"]
     first.backward()
     assert float(first.detach()) > 0.1
     assert any(p.grad.abs().sum() > 0 for p in model.encoder.parameters())
-    generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
-    for _ in range(30):
-        batch = make_batch(data, rng.choice(data.train, 128, replace=False), generator)
-        optimizer.zero_grad()
-        model.losses(batch)["total"].backward()
-        optimizer.step()
+    _train(model, data, steps=30)
     with torch.no_grad():
         assert float(model.losses(fixed)["contrastive"]) < 0.5 * float(first)
 

@@ -73,13 +73,18 @@ def _per_transition_reconstruction(model, batch):
     return F.binary_cross_entropy_with_logits(model.pixel_decoder(predicted), target)
 
 
-@pytest.mark.parametrize("method", ["jsae", "jsae-c"])
-def test_pair_reconstruction_equals_the_per_transition_loss(method, tiny):
+def _model_and_batch(method: str, tiny):
+    """A seeded ``method`` model on the tiny maze and a fixed 128-transition batch."""
     dataset, data = tiny
     torch.manual_seed(0)
     config = ReprConfig(method=method)
     model = build_model(config, dataset.meta["obs_shape"], dataset.meta["n_actions"], "cpu")
-    batch = make_batch(data, data.train[:128], torch.Generator().manual_seed(0))
+    return model, make_batch(data, data.train[:128], torch.Generator().manual_seed(0))
+
+
+@pytest.mark.parametrize("method", ["jsae", "jsae-c"])
+def test_pair_reconstruction_equals_the_per_transition_loss(method, tiny):
+    model, batch = _model_and_batch(method, tiny)
     fast = model.losses(batch)["reconstruction"]
     reference = _per_transition_reconstruction(model, batch)
     assert len(torch.unique(batch.obs_id * 4 + batch.action)) < len(batch.action)  # pairs repeat
@@ -90,11 +95,7 @@ def test_pair_reconstruction_equals_the_per_transition_loss(method, tiny):
 
 @pytest.mark.parametrize("method", ["sarl", "jsae-c"])
 def test_bf16_losses_match_fp32(method, tiny):
-    dataset, data = tiny
-    torch.manual_seed(0)
-    config = ReprConfig(method=method)
-    model = build_model(config, dataset.meta["obs_shape"], dataset.meta["n_actions"], "cpu")
-    batch = make_batch(data, data.train[:128], torch.Generator().manual_seed(0))
+    model, batch = _model_and_batch(method, tiny)
     with torch.no_grad():
         fp32 = model.losses(batch)
         with autocast(torch.device("cpu"), True):

@@ -195,11 +195,15 @@ def minigrid_run(tmp_path_factory):
     steps.append(["plot", "pca", root / "s.pt", "--out", root / "figs", "--max-points", 300])
     steps.append(["plot", "curves", root / "td3", root / "dqn", "--out", root / "figs"])
     outputs = []
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    for args in steps:
-        result = invoke(*args)
-        assert result.exit_code == 0, (args, result.output)
-        outputs.append(result.output)
+    try:
+        for args in steps:
+            result = invoke(*args)
+            assert result.exit_code == 0, (args, result.output)
+            outputs.append(result.output)
+    finally:  # later tests (float-rounding equivalences) run at the default thread count
+        torch.set_num_threads(threads)
     return root, outputs
 
 

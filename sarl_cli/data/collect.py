@@ -21,6 +21,7 @@ from zarr.codecs import ZstdCodec
 
 from sarl_cli.atomic import atomic_output, check_writable
 from sarl_cli.console import SILENT, StageProgress
+from sarl_cli.data.episode_ids import EpisodeIds
 from sarl_cli.data.schema import (
     DATASET_STORE,
     SCHEMA_NAME,
@@ -242,38 +243,30 @@ def _run_random_policy(batch, max_steps: int, rng, writer: _ChunkedWriter, on_pr
     batch.reset()
     obs, state = batch.observe(), batch.state()
     elapsed = np.zeros(n, dtype=np.int64)
-    episode = np.arange(n, dtype=np.int64)
-    next_episode = n
-    last_episode = -1  # ids grow with time, so the largest written id counts the episodes
+    episodes = EpisodeIds(n)
     while writer.written < writer.n_rows:
         action = rng.integers(batch.n_actions, size=n)
         reward, terminated = batch.step(action)
         elapsed += 1
         truncated = (elapsed >= max_steps) & ~terminated
         next_obs, next_state = batch.observe(), batch.state()
-        before = writer.written
-        writer.add(
-            {
-                "obs": obs,
-                "action": action,
-                "reward": reward,
-                "next_obs": next_obs,
-                "terminated": terminated,
-                "truncated": truncated,
-                "episode": episode,
-                "state": state,
-                "next_state": next_state,
-            }
-        )
-        taken = writer.written - before
-        last_episode = max(last_episode, int(episode[:taken].max()))
-        on_progress(taken)
+        rows = {
+            "obs": obs,
+            "action": action,
+            "reward": reward,
+            "next_obs": next_obs,
+            "terminated": terminated,
+            "truncated": truncated,
+            "episode": episodes.current,
+            "state": state,
+            "next_state": next_state,
+        }
+        episodes.write(writer, rows, on_progress)
         done = terminated | truncated
         if done.any():
             batch.reset(done)
             elapsed[done] = 0
-            episode[done] = next_episode + np.arange(done.sum())
-            next_episode += int(done.sum())
+            episodes.restart(done)
             next_obs, next_state = batch.observe(), batch.state()
         obs, state = next_obs, next_state
-    return last_episode + 1
+    return episodes.count

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
+from sarl_cli.data.episode_ids import EpisodeIds
 from sarl_cli.envs.registry import ResolvedEnv
 from sarl_cli.envs.third_party import EnvFacts, make_env, probe
 from sarl_cli.errors import UsageError
@@ -67,8 +68,7 @@ class VectorSource:
         try:
             obs, info = vec.reset(seed=self.seed)
             state = self._states(info)
-            episode = np.arange(n, dtype=np.int64)
-            next_episode, last_episode = n, -1
+            episodes = EpisodeIds(n)
             while writer.written < writer.n_rows:
                 action = rng.integers(self.facts.n_actions, size=n)
                 next_obs, reward, terminated, truncated, info = vec.step(action)
@@ -77,28 +77,21 @@ class VectorSource:
                 if done.any():  # the true last frames; next_obs holds the reset ones
                     final_obs[done] = np.stack(list(info["final_obs"][done]))
                     final_state[done] = self._states(info["final_info"], done)
-                before = writer.written
-                writer.add(
-                    {
-                        "obs": obs,
-                        "action": action,
-                        "reward": np.asarray(reward, np.float32),
-                        "next_obs": final_obs,
-                        "terminated": terminated,
-                        "truncated": truncated & ~terminated,
-                        "episode": episode,
-                        "state": state,
-                        "next_state": final_state,
-                    }
-                )
-                taken = writer.written - before
-                last_episode = max(last_episode, int(episode[:taken].max()))
-                on_progress(taken)
+                rows = {
+                    "obs": obs,
+                    "action": action,
+                    "reward": np.asarray(reward, np.float32),
+                    "next_obs": final_obs,
+                    "terminated": terminated,
+                    "truncated": truncated & ~terminated,
+                    "episode": episodes.current,
+                    "state": state,
+                    "next_state": final_state,
+                }
+                episodes.write(writer, rows, on_progress)
                 if done.any():
-                    episode = episode.copy()
-                    episode[done] = next_episode + np.arange(done.sum())
-                    next_episode += int(done.sum())
+                    episodes.restart(done)
                 obs, state = next_obs, self._states(info)
         finally:
             vec.close()
-        return last_episode + 1
+        return episodes.count
