@@ -133,23 +133,25 @@ SCALES = {
         bf16=True,
         expected="about 45-60 minutes on 2 CPU cores",
     ),
-    # Meant to decide the claims in at most 150 minutes of 2 CPU cores (issue #11): budget goes
-    # to maze14 (sarl's action decoder needs over a thousand steps to converge there) and to
-    # the policies, long enough for oracle DQN to learn maze14 and the robot. Measured on 2
-    # cores, 10 seeds, greedy success by env step: oracle DQN on maze14 reaches 1.00 by 3k
-    # steps; on robot3 it is 0.53 at 6k, 0.67 at 15k and still rising (SB3's DQN on the same
-    # state reached 0.80 at 20k), hence 20k on the robot. One seed per method on maze14 and
-    # the robot: 3 would not fit. Not yet run end to end, so its time is an estimate.
+    # Meant to decide the claims in at most 150 minutes of 2 CPU cores (issue #11), sized from
+    # measured step costs (2 cores, bf16): a robot fit-repr epoch of 6000 frames takes about
+    # 35 s; a robot policy step, training or evaluation, about 5 ms per worker, because its
+    # frames never repeat; a maze14 sarl run of 8000 x 40 epochs 403 s, which is what its action
+    # decoder needs to pass the diagnostics. So the budget goes to maze14's representations
+    # and to policies long enough for oracle DQN to learn maze14 (1.00 by 3k steps, 10 seeds).
+    # The robot gets what is left: oracle DQN on robot3 reaches 0.53 at 6k steps and 0.67 at
+    # 15k (SB3's DQN 0.80 at 20k), so at 6k the report calls the robot claims undecided and
+    # names the budget that would decide them. One seed per method beyond maze6.
     "decisive": Scale(
-        samples=per_env(5000, 8000, 3000, 6000, 6000),
-        epochs=per_env(40, 40, 30, 6, 6),
+        samples=per_env(2000, 8000, 2000, 3000, 3000),
+        epochs=per_env(30, 40, 20, 6, 6),
         repr_seeds=per_env(3, 1, 1, 1, 1),
         policy_seeds=10,
-        policy_steps=per_env(5000, 10_000, 5000, 20_000, 20_000),
-        evals_per_run=10,
-        eval_episodes=10,
+        policy_steps=per_env(3000, 10_000, 3000, 6000, 6000),
+        evals_per_run=6,
+        eval_episodes=8,
         bf16=True,
-        expected="estimated 150 minutes on 2 CPU cores (not yet run end to end)",
+        expected="estimated 120-150 minutes on 2 CPU cores",
     ),
     "paper": Scale(
         samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),
