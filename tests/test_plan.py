@@ -70,23 +70,53 @@ class ExactMaze(nn.Module):
         return torch.where(reached, 1.0, -distance / self.maze.max_distance)
 
 
-def test_a_plan_on_an_exact_latent_model_is_shortest_path_optimal(tmp_path):
-    maze = MazeConfig.from_kwargs(size=SIZE)
-    collect(
-        resolve_env("sarl/Maze-v0", {"size": SIZE}),
-        CollectConfig(n_samples=2000, n_envs=8),
-        tmp_path / "d.zarr",
-    )
+def plan_on(maze: MazeConfig, env_kwargs: dict, tmp_path, plan_model: str) -> LatentPlanner:
+    """A planner on :class:`ExactMaze`'s open-room model, solved from random data of the env."""
+    store = tmp_path / "d.zarr"
+    if not store.exists():
+        collect(resolve_env("sarl/Maze-v0", env_kwargs), CollectConfig(2000, n_envs=8), store)
     rep = Representation(ExactMaze(maze), {"env_id": "sarl/Maze-v0"})
-    planner = LatentPlanner.build(PolicyConfig(algo="plan"), rep, 4, "cpu")
-    stats = planner.solve(load_dataset(tmp_path / "d.zarr"))
-    assert stats["plan_prototypes"] == SIZE * SIZE
-    assert int(planner.terminal.sum()) == 1  # the goal, entered by terminated transitions
+    planner = LatentPlanner.build(PolicyConfig(algo="plan", plan_model=plan_model), rep, 4, "cpu")
+    planner.stats = planner.solve(load_dataset(store))
+    return planner
+
+
+def shortest_path_optimal(planner: LatentPlanner, maze: MazeConfig) -> bool:
+    """Whether the plan's greedy move from every free cell shortens the true path to the goal by
+    one (a move into a wall or off the grid stays put, as in the env)."""
     steps = maze.shortest_path_lengths()
-    cells = np.array([(r, c) for r in range(SIZE) for c in range(SIZE) if (r, c) != maze.goal])
+    cells = np.argwhere(steps > 0)
     actions = planner.greedy(torch.as_tensor(cells, dtype=torch.float32)).numpy()
-    after = cells + MOVES[actions]
-    assert all(steps[tuple(b)] == steps[tuple(a)] - 1 for a, b in zip(cells, after, strict=True))
+    for cell, action in zip(cells, actions, strict=True):
+        row, col = cell + MOVES[action]
+        inside = 0 <= row < maze.size and 0 <= col < maze.size and not maze.walls[row, col]
+        after = (row, col) if inside else tuple(cell)
+        if steps[after] != steps[tuple(cell)] - 1:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("plan_model", ["observed", "learned"])
+def test_a_plan_on_an_exact_latent_model_is_shortest_path_optimal(tmp_path, plan_model):
+    maze = MazeConfig.from_kwargs(size=SIZE)
+    planner = plan_on(maze, {"size": SIZE}, tmp_path, plan_model)
+    assert planner.stats["plan_prototypes"] == SIZE * SIZE
+    # every (cell, action) but the goal's was taken by 2000 random steps
+    expected_share = pytest.approx(1 - 1 / SIZE**2) if plan_model == "observed" else 0
+    assert planner.stats["plan_observed_share"] == expected_share
+    assert int(planner.terminal.sum()) == 1  # the goal, entered by terminated transitions
+    assert shortest_path_optimal(planner, maze)
+
+
+def test_observed_transitions_overrule_a_model_that_ignores_walls(tmp_path):
+    """The open-room model moves through this maze's wall; the dataset saw those moves stay
+    put, so only the observed plan goes round the wall (the maze14 failure of a learned T̄)."""
+    layout = ["....", "###.", "....", "G..."]
+    maze = MazeConfig.from_kwargs(layout=layout)
+    learned = plan_on(maze, {"layout": layout}, tmp_path, "learned")
+    observed = plan_on(maze, {"layout": layout}, tmp_path, "observed")
+    assert not shortest_path_optimal(learned, maze)
+    assert shortest_path_optimal(observed, maze)
 
 
 def test_a_plan_on_a_learned_sarl_representation_reaches_the_goal(
@@ -132,7 +162,9 @@ def test_a_representation_without_a_reward_model_is_refused(tiny_maze_store, tmp
     assert len(lines) == 1 and "no R̄" in lines[0], result.output
 
 
-@pytest.mark.parametrize("value", ["n_prototypes=0", "plan_temperature=0", "plan_tolerance=-1"])
+@pytest.mark.parametrize(
+    "value", ["n_prototypes=0", "plan_temperature=0", "plan_tolerance=-1", "plan_model=exact"]
+)
 def test_plan_settings_are_validated(value):
     with pytest.raises(UsageError):
         PolicyConfig().replace(**parse_key_values([value], "--set")).validate()

@@ -15,6 +15,8 @@ from sarl_cli.validation import integer, non_negative
 
 #: TD3's ways from a latent action to an env action (``latent_action_decoding``).
 LATENT_ACTION_DECODINGS = ("decoder", "nearest-code")
+#: Sources of the latent plan's abstract MDP (see :mod:`sarl_cli.policy.plan`).
+PLAN_MODELS = ("observed", "learned")
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,13 @@ class PolicyConfig(Settings):
         0.1,
     )
     plan_tolerance: float = _help("plan: value iteration stops when max |ΔV| is below this", 1e-6)
+    plan_model: str = _help(
+        "plan: where the abstract MDP's transitions and rewards come from: 'learned', T̄ and "
+        "R̄ for every prototype and action (PRAE's), or 'observed', the dataset's own "
+        "transitions and rewards between prototypes wherever it took that action there, "
+        "and T̄ and R̄ only where it did not",
+        "observed",
+    )
 
     def validate(self) -> PolicyConfig:
         if self.algo not in ALGORITHMS:
@@ -87,6 +96,9 @@ class PolicyConfig(Settings):
         integer("n_prototypes", self.n_prototypes, minimum=1)
         if not self.plan_temperature > 0 or not self.plan_tolerance > 0:
             raise UsageError("plan_temperature and plan_tolerance must be positive")
+        if self.plan_model not in PLAN_MODELS:
+            known = ", ".join(PLAN_MODELS)
+            raise UsageError(f"unknown plan_model {self.plan_model!r}; known: {known}")
         if self.preact_penalty < 0:
             raise UsageError(f"preact_penalty must be >= 0, got {self.preact_penalty}")
         if self.latent_action_decoding not in LATENT_ACTION_DECODINGS:

@@ -13,19 +13,29 @@ Pol et al. 2020 (PRAE), the origin of the ``mdp-h`` baseline, and uses no env st
   between prototypes (τ → 0 is nearest neighbour). τ is ``plan_temperature`` times the mean
   squared distance from each prototype to its nearest neighbour, so it does not depend on
   the latent space's scale. The reward is R̄(s̄ᵢ, x).
-- **Terminal states**: a prototype is terminal when the frames it stands for ended episodes in
-  the dataset (were the ``next_obs`` of terminated transitions; for k-means centres, most of
-  their members did). Entering one ends the episode: its value is not bootstrapped.
+- **Observed transitions** (``plan_model=observed``, the default; ``learned`` is PRAE's model
+  alone): wherever the dataset took action a from a frame of prototype i, the row (i, a) is
+  the dataset's own: the mean observed reward and the empirical distribution of next
+  prototypes. T̄ and R̄ fill only the pairs it never tried. Why: on maze14 a sarl
+  representation that passes every diagnostic (action accuracy 1.00, Hits@1 0.92) still plans
+  to success 0.00 from T̄ and R̄ alone. R̄ underfits the goal reward (9 terminal transitions
+  of 8000), and T̄'s 8% misses fall on moves into walls, which it predicts to succeed, so the
+  plan walks into a wall forever. The dataset was collected anyway, and it already holds those
+  facts; the latent space still decides which frames are the same state.
+- **Terminal states**: a prototype is terminal when most of the frames it stands for ended
+  episodes in the dataset (were the ``next_obs`` of terminated transitions). Entering one ends
+  the episode: its value is not bootstrapped.
 - **Solve**: Q(i, a) = R̄ᵢₐ + γ Σⱼ wᵢₐⱼ (1 − terminalⱼ) Vⱼ, V = maxₐ Q, iterated from V = 0
   until max |ΔV| < ``plan_tolerance`` (γ is the policy config's ``gamma``).
-- **Act**: s̄ = φ_e(o); for each a, R̄(s̄, xₐ) + γ Σⱼ k(T̄(s̄, xₐ), s̄ⱼ)(1 − terminalⱼ) Vⱼ with
-  the same kernel; the greedy action is the argmax.
+- **Act**: s̄ = φ_e(o); the prototypes' Q(i, a), weighted by the same kernel around s̄
+  (k(s̄, s̄ᵢ) ∝ exp(−‖s̄ − s̄ᵢ‖² / τ)); the greedy action is the argmax. On a maze, whose frames
+  are the prototypes, this is the plan's own row.
 """
 
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import torch
@@ -45,6 +55,25 @@ MAX_ITERATIONS = 10_000
 ENCODE_BATCH = 512
 
 
+class Transitions(NamedTuple):
+    """The dataset's transitions between prototypes (indices), with their actions and rewards."""
+
+    source: np.ndarray
+    action: np.ndarray
+    target: np.ndarray
+    reward: np.ndarray
+
+
+def terminal_prototypes(member: np.ndarray, ended_frames: np.ndarray) -> np.ndarray:
+    """A prototype is terminal when most of its frames ended an episode in the dataset (were
+    the ``next_obs`` of a terminated transition); ``member`` maps frames to prototypes."""
+    ended = np.zeros(len(member), bool)
+    ended[ended_frames] = True
+    count = member.max(initial=-1) + 1
+    share = np.bincount(member, weights=ended, minlength=count)
+    return share > np.bincount(member, minlength=count) / 2
+
+
 class LatentPlanner:
     """A greedy policy from value iteration over prototypes of a frozen representation.
 
@@ -62,6 +91,7 @@ class LatentPlanner:
         self.device = torch.device(device)
         self.prototypes = torch.zeros(0, rep.latent_dim)
         self.values = torch.zeros(0)
+        self.q_table = torch.zeros(0, n_actions)
         self.terminal = torch.zeros(0, dtype=torch.bool)
         self.tau = torch.tensor(1.0)
 
@@ -79,21 +109,31 @@ class LatentPlanner:
 
     def solve(self, dataset: Dataset) -> dict[str, Any]:
         """Build the abstract MDP from ``dataset``'s frames and run value iteration on it;
-        returns what it took (prototypes, iterations, seconds)."""
+        returns what it took (prototypes, observed share, iterations, seconds)."""
         started = time.perf_counter()
         frames, (obs_id, next_id) = distinct_frames(dataset["obs"], dataset["next_obs"])
-        ended = np.zeros(len(frames), bool)
-        ended[next_id[dataset["terminated"]]] = True
         latents = self._encode(frames)
+        member = np.arange(len(frames))  # each frame's prototype
         if len(latents) > self.config.n_prototypes:
-            latents, ended = self._cluster(latents, ended)
+            latents, member = self._cluster(latents)
+        transitions = Transitions(
+            source=member[obs_id],
+            action=np.asarray(dataset["action"], np.int64),
+            target=member[next_id],
+            reward=np.asarray(dataset["reward"], np.float32),
+        )
+        ended = terminal_prototypes(member, next_id[np.asarray(dataset["terminated"], bool)])
         self.prototypes = torch.from_numpy(latents).to(self.device)
         self.terminal = torch.from_numpy(ended).to(self.device)
         self.tau = self._temperature(self.prototypes)
         rewards, weights = self._model(self.prototypes)  # (P, A), (P, A, P)
+        observed = 0.0
+        if self.config.plan_model == "observed":
+            observed = self._observe(rewards, weights, transitions)
         iterations = self._value_iteration(rewards, weights)
         return {
             "plan_prototypes": len(latents),
+            "plan_observed_share": round(observed, 4),
             "plan_iterations": iterations,
             "plan_seconds": round(time.perf_counter() - started, 2),
         }
@@ -103,15 +143,33 @@ class LatentPlanner:
         parts = [self.rep.encode(frames[i : i + ENCODE_BATCH]) for i in starts]
         return np.concatenate(parts).astype(np.float32)
 
-    def _cluster(self, latents: np.ndarray, ended: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``n_prototypes`` k-means centres; a centre is terminal if most of its members are."""
+    def _cluster(self, latents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``n_prototypes`` k-means centres, and each latent's centre."""
         from sklearn.cluster import KMeans
 
         kmeans = KMeans(self.config.n_prototypes, n_init=1, random_state=self.config.seed)
         members = kmeans.fit_predict(latents)
-        share = np.bincount(members, weights=ended, minlength=self.config.n_prototypes)
-        size = np.bincount(members, minlength=self.config.n_prototypes)
-        return kmeans.cluster_centers_.astype(np.float32), share > size / 2
+        return kmeans.cluster_centers_.astype(np.float32), members
+
+    def _observe(self, rewards: torch.Tensor, weights: torch.Tensor, seen: Transitions) -> float:
+        """Replace, in place, the model's rewards and next-prototype weights of every
+        (prototype, action) the dataset took by the mean reward and the empirical next-prototype
+        distribution it observed there; returns the share of pairs so replaced."""
+        n, actions = weights.shape[0], self.n_actions
+        pair = torch.from_numpy(seen.source * actions + seen.action).to(self.device)
+        target = torch.from_numpy(seen.target).to(self.device)
+        counts = torch.zeros(n * actions, n, device=self.device)
+        counts.index_put_(
+            (pair, target), torch.ones(len(pair), device=self.device), accumulate=True
+        )
+        reward_sum = torch.zeros(n * actions, device=self.device)
+        reward_sum.index_add_(0, pair, torch.from_numpy(seen.reward).to(self.device))
+        visits = counts.sum(dim=1)
+        taken = visits > 0
+        flat_rewards, flat_weights = rewards.view(-1), weights.view(n * actions, n)
+        flat_rewards[taken] = reward_sum[taken] / visits[taken]
+        flat_weights[taken] = counts[taken] / visits[taken, None]
+        return float(taken.float().mean())
 
     def _temperature(self, prototypes: torch.Tensor) -> torch.Tensor:
         squared = torch.cdist(prototypes, prototypes).square_()
@@ -136,6 +194,7 @@ class LatentPlanner:
         return rewards, weights
 
     def _value_iteration(self, rewards: torch.Tensor, weights: torch.Tensor) -> int:
+        """Solve for V, and keep each prototype's Q(i, a) for acting."""
         gamma, alive = self.config.gamma, (~self.terminal).float()
         values = torch.zeros(len(self.prototypes), device=self.device)
         iterations, change = 0, float("inf")
@@ -144,16 +203,16 @@ class LatentPlanner:
             change = float((updated - values).abs().max())
             values, iterations = updated, iterations + 1
         self.values = values
+        self.q_table = rewards + gamma * weights @ (alive * values)
         return iterations
 
     # -- acting ------------------------------------------------------------------------------
 
     @torch.no_grad()
     def q_values(self, latents: torch.Tensor) -> torch.Tensor:
-        """(B, A): R̄(s̄, xₐ) + γ V(T̄(s̄, xₐ)) under the plan."""
-        rewards, weights = self._model(latents.float())
-        alive = (~self.terminal).float()
-        return rewards + self.config.gamma * weights @ (alive * self.values)
+        """(B, A): the prototypes' Q(i, a), weighted by the kernel around each latent."""
+        logits = -torch.cdist(latents.float(), self.prototypes).square_() / self.tau
+        return torch.softmax(logits, dim=-1) @ self.q_table
 
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         return self.q_values(latents).argmax(-1)
@@ -181,6 +240,7 @@ class LatentPlanner:
         return {
             "prototypes": self.prototypes.cpu(),
             "values": self.values.cpu(),
+            "q_table": self.q_table.cpu(),
             "terminal": self.terminal.cpu(),
             "tau": self.tau.cpu(),
         }
@@ -188,5 +248,6 @@ class LatentPlanner:
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         self.prototypes = state["prototypes"].to(self.device)
         self.values = state["values"].to(self.device)
+        self.q_table = state["q_table"].to(self.device)
         self.terminal = state["terminal"].to(self.device)
         self.tau = state["tau"].to(self.device)
