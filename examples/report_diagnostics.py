@@ -69,10 +69,14 @@ def first_step_reaching(curves: Sequence[Sequence[tuple[int, float]]], level: fl
 
 
 def oracle_problems(
-    env: str, curves: Sequence[Sequence[tuple[int, float]]], budget: int
+    env: str,
+    curves: Sequence[Sequence[tuple[int, float]]],
+    budget: int,
+    longer: Sequence[Sequence[tuple[int, float]]] = (),
 ) -> list[str]:
     """Why ``budget`` env steps cannot show a difference on ``env`` (empty when oracle DQN's
-    mean final success reaches :data:`ORACLE_SUCCESS`)."""
+    mean final success reaches :data:`ORACLE_SUCCESS`). ``longer``, the oracle's curves from a
+    run beyond the budget where there is one, says how many steps would decide."""
     finals = [curve[-1][1] for curve in curves if curve]
     if not finals:
         return [f"oracle DQN has no evaluations on {env}"]
@@ -87,10 +91,21 @@ def oracle_problems(
             f"its best mean success was {best:.2f} (step {best_step}), so deciding needs more "
             f"than {budget} env steps per seed"
         )
-    return [
+    problem = (
         f"oracle DQN's final success on {env} is {final:.2f} (< {ORACLE_SUCCESS}) in {budget} "
         f"env steps; {when}"
-    ]
+    )
+    if longer:
+        steps = max(step for curve in longer for step, _ in curve)
+        reached, best, best_step = first_step_reaching(longer, ORACLE_SUCCESS)
+        problem += (
+            f"; in a {steps}-step oracle run its mean success first reaches {ORACLE_SUCCESS} "
+            f"at step {reached}, the budget that would decide"
+            if reached is not None
+            else f"; a {steps}-step oracle run peaks at {best:.2f} (step {best_step}), so "
+            f"even {steps} steps per seed would not decide"
+        )
+    return [problem]
 
 
 def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str]:

@@ -33,7 +33,7 @@ import argparse
 import json
 import shlex
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import typer
@@ -68,8 +68,9 @@ class PolicyGroup:
     """One run folder of policy seeds: an algorithm on a representation of an env.
 
     ``role`` is ``paper`` (the paper's pairings, and the latent plan beside them),
-    ``reference`` (calibration on the oracle and random representations) or ``beyond`` (a
-    remedy beyond the paper, with its extra ``settings``).
+    ``reference`` (calibration on the oracle and random representations), ``curve`` (the
+    oracle again, for ``steps`` beyond the budget: how many steps would decide) or ``beyond``
+    (a remedy beyond the paper, with its extra ``settings``).
     """
 
     env: str
@@ -79,12 +80,15 @@ class PolicyGroup:
     settings: tuple[tuple[str, str], ...] = ()
     role: str = "paper"
     remedy: str | None = None
+    steps: int | None = None  # env steps per seed, where not the scale's budget for the env
 
     @property
     def name(self) -> str:
-        """``<env>[-d<n>]-<algo>-<method>[-<remedy>]``, the run folder's name."""
+        """``<env>[-d<n>]-<algo>-<method>[-<remedy>][-<steps>steps]``, the run folder's name."""
         tag = self.env if self.distractors is None else f"{self.env}-d{self.distractors}"
-        return f"{tag}-{self.algo}-{self.method}" + (f"-{self.remedy}" if self.remedy else "")
+        remedy = f"-{self.remedy}" if self.remedy else ""
+        steps = f"-{self.steps}steps" if self.steps else ""
+        return f"{tag}-{self.algo}-{self.method}{remedy}{steps}"
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,9 @@ class Scale:
     eval_episodes: int
     bf16: bool  # bf16 autocast for representation training (about 2x on CPUs with AMX)
     expected: str  # measured or estimated wall time, for --help and the report
+    #: Envs whose oracle DQN also runs this many steps per seed, beyond the budget: the measured
+    #: curve that says how many steps would decide a claim the budget leaves undecided.
+    oracle_curve_steps: dict[str, int] = field(default_factory=dict)
 
 
 def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
@@ -118,6 +125,7 @@ SCALES = {
         eval_episodes=1,
         bf16=False,
         expected="about 5 minutes on 2 CPU cores; checks the pipeline, its numbers mean nothing",
+        oracle_curve_steps={"robot3": 400},
     ),
     # Sized to about 45 minutes of 2 CPU cores: maze6 (36 distinct frames, cheap) gets 3 seeds
     # and enough epochs to converge; maze14 and robot8 frames cost far more per step, so they
@@ -140,18 +148,21 @@ SCALES = {
     # decoder needs to pass the diagnostics. So the budget goes to maze14's representations
     # and to policies long enough for oracle DQN to learn maze14 (1.00 by 3k steps, 10 seeds).
     # The robot gets what is left: oracle DQN on robot3 reaches 0.53 at 6k steps and 0.67 at
-    # 15k (SB3's DQN 0.80 at 20k), so at 6k the report calls the robot claims undecided and
-    # names the budget that would decide them. One seed per method beyond maze6.
+    # 15k (SB3's DQN 0.80 at 20k), so at 4k the report calls the robot claims undecided, and a
+    # 20k-step oracle run (cheap: no encoder) measures the budget that would decide them. Each
+    # robot evaluation episode that fails costs 200 steps, hence 5 evaluations of 5 episodes.
+    # One seed per method beyond maze6.
     "decisive": Scale(
         samples=per_env(2000, 8000, 2000, 3000, 3000),
         epochs=per_env(30, 40, 20, 6, 6),
         repr_seeds=per_env(3, 1, 1, 1, 1),
         policy_seeds=10,
-        policy_steps=per_env(3000, 10_000, 3000, 6000, 6000),
-        evals_per_run=6,
-        eval_episodes=8,
+        policy_steps=per_env(3000, 10_000, 3000, 4000, 4000),
+        evals_per_run=5,
+        eval_episodes=5,
         bf16=True,
-        expected="estimated 120-150 minutes on 2 CPU cores",
+        expected="estimated 140 minutes on 2 CPU cores",
+        oracle_curve_steps={"robot3": 20_000, "robot8": 20_000},
     ),
     "paper": Scale(
         samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),
@@ -316,6 +327,9 @@ class Reproduction:
                 self.group(name, REFERENCE_ALGO, counts[0], method=m, role="reference")
                 for m in REFERENCE_METHODS
             ]
+            if name in self.scale.oracle_curve_steps:
+                steps = self.scale.oracle_curve_steps[name]
+                groups.append(self.oracle_curve(name, counts[0], steps))
             if name in REMEDY_ENVS:
                 groups += [
                     self.group(name, "td3", settings=settings, role="beyond", remedy=remedy)
@@ -323,12 +337,18 @@ class Reproduction:
                 ]
         return groups
 
+    def oracle_curve(self, env: str, distractors: int | None, steps: int) -> PolicyGroup:
+        """The oracle's calibration run for ``steps`` beyond the budget."""
+        return self.group(
+            env, REFERENCE_ALGO, distractors, method="oracle", role="curve", steps=steps
+        )
+
     def policy_config(self, group: PolicyGroup) -> PolicyConfig:
-        steps = self.scale.policy_steps[group.env]
+        budget = self.scale.policy_steps[group.env]
         return PolicyConfig(
             algo=group.algo,
-            steps=steps,
-            eval_every=steps // self.scale.evals_per_run,
+            steps=group.steps or budget,
+            eval_every=budget // self.scale.evals_per_run,  # one grid, so curves line up
             eval_episodes=self.scale.eval_episodes,
         ).replace(**dict(group.settings))
 

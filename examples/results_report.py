@@ -167,7 +167,12 @@ def grid_claim(means_by_env: dict[str, dict]) -> tuple[str, str]:
 
 
 # -- policies -------------------------------------------------------------------------------
-ROLE_LABELS = {"paper": "", "reference": " (calibration)", "beyond": " (beyond the paper)"}
+ROLE_LABELS = {
+    "paper": "",
+    "reference": " (calibration)",
+    "curve": " (calibration, beyond the budget)",
+    "beyond": " (beyond the paper)",
+}
 
 
 def policy_rows(run, env: str) -> list[str]:
@@ -204,9 +209,21 @@ def policy_input_problems(run, env: str, distractors=None) -> list[str]:
         for method in ("sarl", "mdp-h")
         for problem in representation_problems(env, method, repr_metrics(run, env, method))
     ]
+    return problems + oracle_calibration(run, env, distractors)
+
+
+def oracle_calibration(run, env: str, distractors=None) -> list[str]:
+    """Whether oracle DQN learns ``env`` within the budget, with its longer run where the scale
+    has one (how many steps would decide)."""
     oracle = run.group(env, REFERENCE_ALGO, distractors, method="oracle", role="reference")
+    steps = run.scale.oracle_curve_steps.get(env)
+    longer = (
+        _success_curves(run.policy_folder(run.oracle_curve(env, distractors, steps)))
+        if steps
+        else ()
+    )
     curves = _success_curves(run.policy_folder(oracle))
-    return problems + oracle_problems(env, curves, run.scale.policy_steps[env])
+    return oracle_problems(env, curves, run.scale.policy_steps[env], longer)
 
 
 def compare_claim(run, env: str) -> tuple[str, str]:
@@ -257,10 +274,7 @@ def distractor_claim(run) -> tuple[str, str]:
     )
     env = "maze5-distractors"
     problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
-    oracle = run.group(env, REFERENCE_ALGO, 0, method="oracle", role="reference")
-    problems += oracle_problems(
-        env, _success_curves(run.policy_folder(oracle)), run.scale.policy_steps[env]
-    )
+    problems += oracle_calibration(run, env, 0)
     return gate(verdict, evidence, problems)
 
 

@@ -63,6 +63,21 @@ def test_oracle_that_learns_passes_and_one_that_does_not_gives_the_budget():
     assert oracle_problems("robot3", [], 2000) == ["oracle DQN has no evaluations on robot3"]
 
 
+def test_a_longer_oracle_run_names_the_budget_that_would_decide():
+    slow = [[(1000, 0.1), (2000, 0.5)], [(1000, 0.3), (2000, 0.7)]]
+    longer = [slow[0] + [(3000, 0.7), (4000, 0.9)], slow[1] + [(3000, 0.9), (4000, 0.9)]]
+    (problem,) = oracle_problems("robot3", slow, 2000, longer)
+    assert problem.endswith(
+        f"in a 4000-step oracle run its mean success first reaches {ORACLE_SUCCESS} at step "
+        "3000, the budget that would decide"
+    )
+    never = [slow[0] + [(3000, 0.6)], slow[1] + [(3000, 0.6)]]
+    (problem,) = oracle_problems("robot3", slow, 2000, never)
+    assert "a 3000-step oracle run peaks at 0.60 (step 2000)" in problem
+    assert problem.endswith("even 3000 steps per seed would not decide")
+    assert oracle_problems("robot3", [[(2000, 0.9)]], 2000, never) == []  # the budget suffices
+
+
 def test_first_step_reaching_averages_over_seeds():
     curves = [[(10, 0.5), (20, 1.0)], [(10, 1.0), (20, 0.8)]]
     assert first_step_reaching(curves, 0.75) == (10, 0.9, 20)
