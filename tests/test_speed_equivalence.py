@@ -49,6 +49,30 @@ def test_channels_last_encoder_equals_the_nchw_flatten():
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
 
 
+def test_a_frozen_encoder_keeps_its_permuted_weight_until_the_weight_changes():
+    """Without autograd the encoder reuses its permuted FC weight: the same latents as the
+    training path, bit for bit, and a new weight (an optimizer step, a load) is picked up."""
+    torch.manual_seed(0)
+    encoder = StateEncoder((48, 48, 3), 10)
+    frames = torch.randint(0, 256, (3, 48, 48, 3), dtype=torch.uint8)
+    with torch.no_grad():
+        first = encoder(frames)
+        kept = encoder._permuted[1]
+        assert torch.equal(encoder(frames), first) and encoder._permuted[1] is kept
+    training = encoder(frames)  # grad mode: permutes on the fly, keeps nothing new
+    assert training.requires_grad and torch.equal(training.detach(), first)
+    training.sum().backward()
+    torch.optim.SGD(encoder.parameters(), lr=0.1).step()
+    with torch.no_grad():
+        stepped = encoder(frames)
+    assert encoder._permuted[1] is not kept and not torch.equal(stepped, first)
+    assert torch.equal(stepped, encoder(frames).detach())
+    fresh = StateEncoder((48, 48, 3), 10)
+    encoder.load_state_dict(fresh.state_dict())
+    with torch.no_grad():
+        assert torch.equal(encoder(frames), fresh(frames))
+
+
 @pytest.mark.parametrize("size", [48, 50])
 def test_channels_last_decoder_equals_nchw(size):
     torch.manual_seed(0)

@@ -33,25 +33,50 @@ class StateEncoder(nn.Module):
         )
         flat = 64 * (height - 6) * (width - 6)
         self.head = mlp(flat, latent_dim, (64, 32))
+        self._permuted: tuple[tuple, torch.Tensor] | None = None  # see _inference_weight
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """uint8 (B, H, W, C) frames -> (B, latent_dim) latent states."""
         features = self.convs(to_input(frames))
         if not features.is_contiguous(memory_format=torch.channels_last):
             return self.head(features.flatten(1))
-        return self.head[1:](channels_last_linear(features, self.head[0]))
+        weight = self._inference_weight(features)
+        return self.head[1:](channels_last_linear(features, self.head[0], weight))
+
+    def _inference_weight(self, features: torch.Tensor) -> torch.Tensor | None:
+        """Without autograd, the first FC weight permuted to (H, W, C) order, kept between calls
+        until the weight changes (its version counter, storage or dtype); None while training.
+
+        Permuting the 7.2M-weight matrix on every call costs a frozen encoder most of its time
+        at batch 1 (one env step's frame): about 11 of 18 ms on the robot's 48×48 frames.
+        """
+        if torch.is_grad_enabled():
+            return None
+        fc = self.head[0]
+        key = (fc.weight._version, fc.weight.data_ptr(), fc.weight.dtype, features.shape[1:])
+        if self._permuted is None or self._permuted[0] != key:
+            self._permuted = (key, permuted_weight(fc, features).contiguous())
+        return self._permuted[1]
 
 
-def channels_last_linear(features: torch.Tensor, fc: nn.Linear) -> torch.Tensor:
+def permuted_weight(fc: nn.Linear, features: torch.Tensor) -> torch.Tensor:
+    """``fc``'s weight with its inputs in the (H, W, C) order of channels_last ``features``."""
+    _, channels, height, width = features.shape
+    return fc.weight.view(-1, channels, height, width).permute(0, 2, 3, 1).flatten(1)
+
+
+def channels_last_linear(
+    features: torch.Tensor, fc: nn.Linear, weight: torch.Tensor | None = None
+) -> torch.Tensor:
     """``fc(features.flatten(1))`` for channels_last ``features``, without their NCHW copy.
 
     The flatten of a channels_last (B, C, H, W) map copies it to C-major order (and its
     gradient back), 57M elements per step on robot frames; the (H, W, C)-ordered flatten is a
-    free view, so the FC weight (8× smaller) is permuted to that order instead. The same sums
-    in another order: equal to the NCHW flatten up to float rounding; the weight keeps its shape.
+    free view, so the FC weight (8× smaller) is permuted to that order instead (``weight``,
+    when the caller already holds it permuted). The same sums in another order: equal to the
+    NCHW flatten up to float rounding; the weight keeps its shape.
     """
-    _, channels, height, width = features.shape
-    weight = fc.weight.view(-1, channels, height, width).permute(0, 2, 3, 1).flatten(1)
+    weight = permuted_weight(fc, features) if weight is None else weight
     return F.linear(features.permute(0, 2, 3, 1).flatten(1), weight, fc.bias)
 
 
