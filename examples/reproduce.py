@@ -40,7 +40,7 @@ import typer
 
 from sarl_cli.checkpoint import file_sha256, sidecar_path
 from sarl_cli.cli import app
-from sarl_cli.data import read_metadata
+from sarl_cli.data import load_dataset, read_metadata
 from sarl_cli.envs import resolve_env
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig
@@ -48,6 +48,7 @@ from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
+from sarl_cli.repr.stage import configure_for
 
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
@@ -188,14 +189,18 @@ def dataset_up_to_date(path: Path, env_id: str, samples: int, seed: int = 0) -> 
     return (meta["env_id"], meta["n_transitions"], meta["seed"]) == (env_id, samples, seed)
 
 
-def representation_up_to_date(path: Path, config: ReprConfig, dataset_fingerprint: str) -> bool:
-    """A checkpoint trained with exactly ``config`` on the dataset with this fingerprint."""
+def representation_up_to_date(path: Path, config: ReprConfig, dataset: Path) -> bool:
+    """A checkpoint trained with exactly ``config`` on ``dataset`` as it is now: the same
+    fingerprint, and the config as the method configures it on that data (the references fix
+    their latent size, action size and epochs from it)."""
     sidecar = path.with_name(path.name + ".json")
     if not (path.exists() and sidecar.exists()):
         return False
     meta = json.loads(sidecar.read_text())
+    data = load_dataset(dataset)
+    configured, _ = configure_for(config, data, dataset)
     inputs = (meta["config"], meta["inputs"]["dataset"]["fingerprint"])
-    return inputs == (config.to_dict(), dataset_fingerprint)
+    return inputs == (configured.to_dict(), data.meta["fingerprint"])
 
 
 def policy_state(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) -> str:
@@ -292,8 +297,7 @@ class Reproduction:
             config = ReprConfig(
                 method=method, epochs=self.scale.epochs[env], seed=seed, bf16=self.scale.bf16
             ).replace(patience=0)
-            fingerprint = read_metadata(self.dataset(env))["fingerprint"]
-            if representation_up_to_date(out, config, fingerprint):
+            if representation_up_to_date(out, config, self.dataset(env)):
                 self.skip(str(out))
                 continue
             self.sarl(

@@ -259,7 +259,8 @@ def distractor_claim(run) -> tuple[str, str]:
         low, high = _interval(success, rng)
         successes.append(success.mean())
         parts.append(
-            f"{n} distractor{'s' * (n != 1)}: {success.mean():.2f} [{low:.2f}, {high:.2f}]"
+            f"{n} distractor{'s' * (n != 1)}: {success.mean():.2f} [{low:.2f}, {high:.2f}], "
+            f"best 3 {np.sort(success)[-3:].mean():.2f}"
         )
     if successes[0] < 0.5:
         verdict = "not testable here (TD3 did not learn the maze without distractors)"
@@ -268,7 +269,7 @@ def distractor_claim(run) -> tuple[str, str]:
     else:
         verdict = "not supported"
     evidence = (
-        "TD3 final greedy success, all seeds: "
+        "TD3 final greedy success, all seeds [95% CI] and the best 3 (the paper's statistic): "
         + "; ".join(parts)
         + ". *Robust* means within 0.1 of the distractor-free success."
     )

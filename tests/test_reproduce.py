@@ -8,7 +8,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
+from sarl_cli.cli import app
+from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
@@ -37,14 +40,42 @@ def _sidecar(path: Path, meta: dict) -> None:
     path.with_name(path.name + ".json").write_text(json.dumps(meta))
 
 
-def test_a_representation_is_refit_when_its_config_or_dataset_changes(tmp_path):
+def test_a_representation_is_refit_when_its_config_or_dataset_changes(
+    tiny_maze_store, maze6_store, tmp_path
+):
     config = ReprConfig(method="sarl", epochs=3)
+    fingerprint = load_dataset(tiny_maze_store).meta["fingerprint"]
     ckpt = tmp_path / "r.pt"
-    assert not representation_up_to_date(ckpt, config, "sha256:a")
-    _sidecar(ckpt, {"config": config.to_dict(), "inputs": {"dataset": {"fingerprint": "sha256:a"}}})
-    assert representation_up_to_date(ckpt, config, "sha256:a")
-    assert not representation_up_to_date(ckpt, config, "sha256:b")  # the dataset changed
-    assert not representation_up_to_date(ckpt, config.replace(epochs=4), "sha256:a")
+    assert not representation_up_to_date(ckpt, config, tiny_maze_store)
+    _sidecar(
+        ckpt, {"config": config.to_dict(), "inputs": {"dataset": {"fingerprint": fingerprint}}}
+    )
+    assert representation_up_to_date(ckpt, config, tiny_maze_store)
+    assert not representation_up_to_date(ckpt, config, maze6_store[0])  # another dataset
+    assert not representation_up_to_date(ckpt, config.replace(epochs=4), tiny_maze_store)
+
+
+def test_a_reference_checkpoint_is_reused(tiny_maze_store, tmp_path):
+    """A reference's checkpoint records the config its data fixed (the oracle's latent size,
+    no epochs): that is the config a rerun must compare with, or it refits every time."""
+    fit = CliRunner().invoke(
+        app,
+        [
+            "fit-repr",
+            "--method",
+            "oracle",
+            "--data",
+            str(tiny_maze_store),
+            "--out",
+            str(tmp_path / "o.pt"),
+        ],
+    )
+    assert fit.exit_code == 0, fit.output
+    recorded = json.loads((tmp_path / "o.pt.json").read_text())["config"]
+    assert recorded != ReprConfig(method="oracle").to_dict()  # the data fixed some sizes
+    config = ReprConfig(method="oracle").replace(patience=5)
+    assert representation_up_to_date(tmp_path / "o.pt", config, tiny_maze_store)
+    assert not representation_up_to_date(tmp_path / "o.pt", config.replace(seed=1), tiny_maze_store)
 
 
 def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):

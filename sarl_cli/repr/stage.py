@@ -72,6 +72,21 @@ class ReprRun:
     model: RepresentationMethod
 
 
+def configure_for(
+    config: ReprConfig, dataset: Dataset, data_path: Path
+) -> tuple[ReprConfig, np.ndarray | None]:
+    """The config ``config.method`` runs with on ``dataset`` (the sizes its data fixes, as the
+    checkpoint records it), and the dataset's probe features (None without ground truth)."""
+    meta = dataset.meta
+    known = meta["state_dim"] > 0  # ground truth is optional for third-party envs
+    features = probe_targets(meta["env_id"], dataset["state"]) if known else None
+    method = get_method(config.method)
+    if method.reads_state and features is None:
+        raise UsageError(f"{data_path} records no ground-truth state, which the oracle encodes")
+    state_dim = 0 if features is None else features.shape[1]
+    return method.configure(config, state_dim, meta["n_actions"]), features
+
+
 def fit_representation(
     data_path: Path,
     config: ReprConfig,
@@ -90,13 +105,8 @@ def fit_representation(
     config.validate()
     dataset = load_dataset(data_path)
     meta = dataset.meta
-    known = meta["state_dim"] > 0  # ground truth is optional for third-party envs
-    features = probe_targets(meta["env_id"], dataset["state"]) if known else None
+    config, features = configure_for(config, dataset, data_path)
     method = get_method(config.method)
-    if method.reads_state and features is None:
-        raise UsageError(f"{data_path} records no ground-truth state, which the oracle encodes")
-    state_dim = 0 if features is None else features.shape[1]
-    config = method.configure(config, state_dim, meta["n_actions"])
     out = out if out is not None else default_output(meta["env_id"], config)
     check_checkpoint_writable(out, "representation", force, inputs=[data_path])
     started = time.perf_counter()
@@ -123,7 +133,7 @@ def fit_representation(
         result.model,
         result.data,
         features,
-        grid_cell_labels(meta["env_id"], dataset["state"]) if known else None,
+        grid_cell_labels(meta["env_id"], dataset["state"]) if features is not None else None,
         seed=config.seed,
     )
     model = result.model
@@ -133,7 +143,7 @@ def fit_representation(
         "env_id": meta["env_id"],
         "env_kwargs": meta["env_kwargs"],
         "env_obs": env_obs(meta),
-        "skipped_metrics": [] if known else list(NEEDS_GROUND_TRUTH),
+        "skipped_metrics": [] if features is not None else list(NEEDS_GROUND_TRUTH),
         "obs_shape": meta["obs_shape"],
         "n_actions": meta["n_actions"],
         "latent_dim": config.latent_dim,
