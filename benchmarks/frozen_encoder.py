@@ -28,6 +28,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
+from robot_throughput import random_steps_per_second  # noqa: E402  (beside this script)
 
 import sarl_cli  # noqa: F401  (registers the envs)
 from sarl_cli.methods import ReprConfig
@@ -78,18 +79,9 @@ def run(way, steps: int) -> tuple[float, float]:
         return latent
 
     cache.representation.encode = timed_encode
-    latent_env = LatentObservation(env, cache)
-    latent_env.action_space.seed(0)
     with context:
-        latent_env.reset(seed=0)
-        start = time.perf_counter()
-        for _ in range(steps):
-            _, _, terminated, truncated, _ = latent_env.step(latent_env.action_space.sample())
-            if terminated or truncated:
-                latent_env.reset()
-        seconds = time.perf_counter() - start
-    latent_env.close()
-    return steps / seconds, 1e3 * encode_seconds / max(cache.misses, 1)
+        rate = random_steps_per_second(LatentObservation(env, cache), steps)
+    return rate, 1e3 * encode_seconds / max(cache.misses, 1)
 
 
 def main() -> None:

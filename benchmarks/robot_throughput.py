@@ -28,8 +28,9 @@ from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 
 
-def gym_loop(env_id: str, steps: int) -> float:
-    env = gym.make(env_id)
+def random_steps_per_second(env: gym.Env, steps: int) -> float:
+    """``steps`` uniformly random steps of ``env`` (seeded, resets included), per second; closes
+    the env."""
     env.action_space.seed(0)
     env.reset(seed=0)
     start = time.perf_counter()
@@ -40,6 +41,10 @@ def gym_loop(env_id: str, steps: int) -> float:
     seconds = time.perf_counter() - start
     env.close()
     return steps / seconds
+
+
+def gym_loop(env_id: str, steps: int) -> float:
+    return random_steps_per_second(gym.make(env_id), steps)
 
 
 def collect_stage(preset: str, steps: int) -> float:
