@@ -50,27 +50,40 @@ def test_channels_last_encoder_equals_the_nchw_flatten():
 
 
 def test_a_frozen_encoder_keeps_its_permuted_weight_until_the_weight_changes():
-    """Without autograd the encoder reuses its permuted FC weight: the same latents as the
-    training path, bit for bit, and a new weight (an optimizer step, a load) is picked up."""
+    """A frozen encoder reuses its permuted FC weight outside autograd: the same latents as
+    the training path, bit for bit, and a newly loaded weight is picked up."""
     torch.manual_seed(0)
     encoder = StateEncoder((48, 48, 3), 10)
     frames = torch.randint(0, 256, (3, 48, 48, 3), dtype=torch.uint8)
+    training_path = encoder(frames).detach()
+    encoder.freeze()
     with torch.no_grad():
         first = encoder(frames)
         kept = encoder._permuted[1]
         assert torch.equal(encoder(frames), first) and encoder._permuted[1] is kept
-    training = encoder(frames)  # grad mode: permutes on the fly, keeps nothing new
-    assert training.requires_grad and torch.equal(training.detach(), first)
-    training.sum().backward()
-    torch.optim.SGD(encoder.parameters(), lr=0.1).step()
-    with torch.no_grad():
-        stepped = encoder(frames)
-    assert encoder._permuted[1] is not kept and not torch.equal(stepped, first)
-    assert torch.equal(stepped, encoder(frames).detach())
+    assert torch.equal(first, training_path)
     fresh = StateEncoder((48, 48, 3), 10)
     encoder.load_state_dict(fresh.state_dict())
     with torch.no_grad():
         assert torch.equal(encoder(frames), fresh(frames))
+        assert encoder._permuted[1] is not kept
+
+
+def test_an_encoder_in_training_keeps_nothing_between_evaluations():
+    """Fused Adam changes weights in place without bumping their version counter, so an
+    encoder that is still being trained must permute afresh at every held-out evaluation."""
+    torch.manual_seed(0)
+    encoder = StateEncoder((48, 48, 3), 10)
+    frames = torch.randint(0, 256, (3, 48, 48, 3), dtype=torch.uint8)
+    optimizer = torch.optim.Adam(encoder.parameters(), lr=0.01, fused=True)
+    with torch.no_grad():
+        before = encoder(frames)
+    encoder(frames).square().sum().backward()
+    optimizer.step()
+    with torch.no_grad():
+        after = encoder(frames)
+    assert encoder._permuted is None and not torch.equal(after, before)
+    assert torch.equal(after, encoder(frames).detach())  # what training sees
 
 
 @pytest.mark.parametrize("size", [48, 50])

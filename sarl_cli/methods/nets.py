@@ -33,7 +33,8 @@ class StateEncoder(nn.Module):
         )
         flat = 64 * (height - 6) * (width - 6)
         self.head = mlp(flat, latent_dim, (64, 32))
-        self._permuted: tuple[tuple, torch.Tensor] | None = None  # see _inference_weight
+        self.frozen = False  # see freeze()
+        self._permuted: tuple[tuple, torch.Tensor] | None = None
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """uint8 (B, H, W, C) frames -> (B, latent_dim) latent states."""
@@ -43,14 +44,23 @@ class StateEncoder(nn.Module):
         weight = self._inference_weight(features)
         return self.head[1:](channels_last_linear(features, self.head[0], weight))
 
-    def _inference_weight(self, features: torch.Tensor) -> torch.Tensor | None:
-        """Without autograd, the first FC weight permuted to (H, W, C) order, kept between calls
-        until the weight changes (its version counter, storage or dtype); None while training.
+    def freeze(self) -> StateEncoder:
+        """Mark this encoder as used for inference only, as :class:`Representation` does: from
+        now on, calls without autograd keep the first FC weight permuted to (H, W, C) order.
 
         Permuting the 7.2M-weight matrix on every call costs a frozen encoder most of its time
-        at batch 1 (one env step's frame): about 11 of 18 ms on the robot's 48×48 frames.
+        at batch 1 (one env step's frame): about 28 of 35 ms on the robot's 48×48 frames. Only
+        an explicit freeze keeps it, because an optimizer may change the weight in place
+        without a trace: fused Adam does not bump the version counter. A new weight loaded
+        afterwards (a new storage, version or dtype) is still picked up.
         """
-        if torch.is_grad_enabled():
+        self.requires_grad_(False)
+        self.frozen, self._permuted = True, None
+        return self
+
+    def _inference_weight(self, features: torch.Tensor) -> torch.Tensor | None:
+        """The kept permuted FC weight of a frozen encoder outside autograd, else None."""
+        if not self.frozen or torch.is_grad_enabled():
             return None
         fc = self.head[0]
         key = (fc.weight._version, fc.weight.data_ptr(), fc.weight.dtype, features.shape[1:])
