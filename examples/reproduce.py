@@ -53,6 +53,9 @@ from sarl_cli.repr.stage import configure_for
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
 DISTRACTORS = (0, 1, 2, 3)
+#: What runs with unseen distractors: the paper's claim is about the latent TD3 (DQN runs
+#: without them, beside it); the plan, which costs no env step, is reported beyond the paper.
+UNSEEN_DISTRACTOR_ALGOS = ("td3", "plan")
 #: Each algorithm's representation: the paper's pairing (td3: sarl, dqn: mdp-h), and the
 #: latent plan (beyond the paper) on sarl's learned MDP.
 POLICY_METHOD = {name: entry.default_method for name, entry in ALGORITHMS.items()}
@@ -143,27 +146,25 @@ SCALES = {
         expected="about 45-60 minutes on 2 CPU cores",
     ),
     # Meant to decide the claims in at most 150 minutes of 2 CPU cores (issue #11), sized from
-    # measured step costs (2 cores, bf16): a robot fit-repr epoch of 6000 frames takes about
-    # 35 s; a robot policy step, training or evaluation, about 5 ms per worker, because its
-    # frames never repeat; a maze14 sarl run of 8000 x 40 epochs 403 s, which is what its action
-    # decoder needs to pass the diagnostics. So the budget goes to maze14's representations
-    # and to policies long enough for oracle DQN to learn maze14 (1.00 by 3k steps, 10 seeds).
-    # The robot gets what is left: oracle DQN on robot3 reaches 0.53 at 6k steps and 0.67 at
-    # 15k (SB3's DQN 0.80 at 20k), so at 4k the report calls the robot claims undecided, and a
-    # 20k-step oracle run (cheap: no encoder) measures the budget that would decide them. Each
-    # robot evaluation episode that fails costs 200 steps, hence 5 evaluations of 5 episodes.
-    # One seed per method beyond maze6.
+    # measured costs on 2 cores (bf16): a maze14 sarl run of 8000 x 40 epochs takes 413 s, and
+    # its action decoder needs that many steps to pass the diagnostics; maze14's five methods
+    # take 35-40 min together. A robot policy step costs about 6 ms per worker (its frames
+    # never repeat), and a failed robot evaluation episode 200 steps, so evaluating weighs as
+    # much as training there. So the budget goes to maze14's representations and to mazes
+    # long enough for oracle DQN (maze14: 1.00 by 3k steps); the robot gets 2k steps, which
+    # the report calls undecided, and an 8k-step oracle curve on robot3 for the budget that
+    # would decide (measured before: 0.53 at 6k, 0.67 at 15k; SB3's DQN 0.80 at 20k).
     "decisive": Scale(
         samples=per_env(2000, 8000, 2000, 3000, 3000),
         epochs=per_env(30, 40, 20, 6, 6),
         repr_seeds=per_env(3, 1, 1, 1, 1),
         policy_seeds=10,
-        policy_steps=per_env(3000, 10_000, 3000, 4000, 4000),
-        evals_per_run=5,
-        eval_episodes=5,
+        policy_steps=per_env(3000, 6000, 3000, 2000, 2000),
+        evals_per_run=4,
+        eval_episodes=3,
         bf16=True,
-        expected="estimated 140 minutes on 2 CPU cores",
-        oracle_curve_steps={"robot3": 20_000, "robot8": 20_000},
+        expected="about 150 minutes on 2 CPU cores",
+        oracle_curve_steps={"robot3": 8000},
     ),
     "paper": Scale(
         samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),
@@ -326,7 +327,12 @@ class Reproduction:
         groups = []
         for name in POLICY_ENVS if env is None else (env,):
             counts = DISTRACTORS if name == "maze5-distractors" else (None,)
-            groups += [self.group(name, algo, n) for n in counts for algo in POLICY_METHOD]
+            groups += [
+                self.group(name, algo, n)
+                for n in counts
+                for algo in POLICY_METHOD
+                if not n or algo in UNSEEN_DISTRACTOR_ALGOS
+            ]
             groups += [
                 self.group(name, REFERENCE_ALGO, counts[0], method=m, role="reference")
                 for m in REFERENCE_METHODS

@@ -119,11 +119,11 @@ def test_smoke_reproduction_runs_end_to_end_and_a_rerun_reuses_everything(tmp_pa
     for name in ("pca-maze14", "pca-robot8", "curves-maze5-distractors", "curves-robot8"):
         assert (tmp_path / "figures" / f"{name}.png").exists()
     again = subprocess.run(command, check=True, capture_output=True, text=True).stdout
-    # 5 datasets; 29 representations (19 learned, oracle and random on each env); 37 policy
-    # groups (td3, dqn and plan on each env and distractor count, dqn on oracle and random on
-    # each env, td3 nearest-code on maze14 and robot8, the longer oracle run on robot3):
-    # everything is reused
-    assert "71 artifacts up to date" in again
+    # 5 datasets; 29 representations (19 learned, oracle and random on each env); 34 policy
+    # groups (td3, dqn and plan on each env, td3 and plan with 1-3 distractors, dqn on oracle
+    # and random on each env, td3 nearest-code on maze14 and robot8, the longer oracle run on
+    # robot3): everything is reused
+    assert "68 artifacts up to date" in again
     assert "robot3-dqn-oracle-400steps (calibration, beyond the budget)" in report
     assert "not decided at this scale" in report and "## Planning (beyond the paper)" in report
 
@@ -152,9 +152,11 @@ def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
     ]
     assert run.policy_folder(longer) != run.policy_folder(budget)
     long_config, budget_config = run.policy_config(longer), run.policy_config(budget)
-    assert long_config.steps == 20_000 and budget_config.steps == 4000
+    assert long_config.steps == 8000 and budget_config.steps == 2000
     assert long_config.eval_every == budget_config.eval_every
     assert not [g for g in run.policy_groups("maze14") if g.role == "curve"]
+    with_distractors = {g.algo for g in run.policy_groups("maze5-distractors") if g.distractors}
+    assert with_distractors == {"td3", "plan"}
 
 
 def test_collect_fixture_is_the_recipe_the_check_reads(tmp_path):
