@@ -151,20 +151,21 @@ SCALES = {
     # take 35-40 min together. A robot policy step costs about 6 ms per worker (its frames
     # never repeat), and a failed robot evaluation episode 200 steps, so evaluating weighs as
     # much as training there. So the budget goes to maze14's representations and to mazes
-    # long enough for oracle DQN (maze14: 1.00 by 3k steps); the robot gets 2k steps, which
-    # the report calls undecided, and an 8k-step oracle curve on robot3 for the budget that
-    # would decide (measured before: 0.53 at 6k, 0.67 at 15k; SB3's DQN 0.80 at 20k).
+    # long enough for oracle DQN (maze14: 1.00 by 3k steps); the robot gets what is left,
+    # 2000 transitions and 1.5k policy steps, which the report calls undecided, and a 7.5k-step
+    # oracle curve on robot3 for the budget that would decide (measured before: 0.53 at 6k,
+    # 0.67 at 15k; SB3's DQN 0.80 at 20k).
     "decisive": Scale(
-        samples=per_env(2000, 8000, 2000, 3000, 3000),
+        samples=per_env(2000, 8000, 2000, 2000, 2000),
         epochs=per_env(30, 40, 20, 6, 6),
         repr_seeds=per_env(3, 1, 1, 1, 1),
         policy_seeds=10,
-        policy_steps=per_env(3000, 6000, 3000, 2000, 2000),
+        policy_steps=per_env(3000, 6000, 3000, 1500, 1500),
         evals_per_run=4,
         eval_episodes=3,
         bf16=True,
         expected="about 150 minutes on 2 CPU cores",
-        oracle_curve_steps={"robot3": 8000},
+        oracle_curve_steps={"robot3": 7500},
     ),
     "paper": Scale(
         samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),

@@ -152,7 +152,7 @@ def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
     ]
     assert run.policy_folder(longer) != run.policy_folder(budget)
     long_config, budget_config = run.policy_config(longer), run.policy_config(budget)
-    assert long_config.steps == 8000 and budget_config.steps == 2000
+    assert long_config.steps == 7500 and budget_config.steps == 1500
     assert long_config.eval_every == budget_config.eval_every
     assert not [g for g in run.policy_groups("maze14") if g.role == "curve"]
     with_distractors = {g.algo for g in run.policy_groups("maze5-distractors") if g.distractors}
