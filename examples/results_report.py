@@ -317,7 +317,8 @@ def planning_rows(run) -> list[str]:
             excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
             problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
             state = "passes the diagnostics" if not problems else "; ".join(problems)
-            tag = env if group.distractors is None else f"{env}, {group.distractors} distractors"
+            count = group.distractors
+            tag = env if count is None else f"{env}, {count} distractor{'s' * (count != 1)}"
             rows.append(
                 f"| {tag} | {len(finals)} | {success.mean():.2f} [{success.min():.2f}, "
                 f"{success.max():.2f}] | {_mean_or_dash(excess)} | {state} |"
@@ -426,9 +427,12 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         "",
         "## Planning (beyond the paper)",
         "",
-        "`sarl fit-policy --algo plan`: value iteration in the abstract MDP that sarl's T̄ and "
-        "R̄ define over the dataset's latent prototypes, evaluated greedily from the same fixed "
-        "starts at 0 env steps. The paper leaves planning to future work.",
+        "`sarl fit-policy --algo plan`: value iteration in an abstract MDP over the latent "
+        "prototypes of sarl's dataset, evaluated greedily from the same fixed starts at 0 env "
+        "steps. Its transitions and rewards are the dataset's own wherever it took an action "
+        "from a prototype (`plan_model=observed`, the default) and sarl's T̄ and R̄ elsewhere. "
+        "The unseen distractors are in no prototype: the plan acts through the prototypes "
+        "nearest their latents. The paper leaves planning to future work.",
         "",
         *planning_rows(run),
         "",
