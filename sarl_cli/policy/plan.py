@@ -90,7 +90,6 @@ class LatentPlanner:
         self.config, self.rep, self.n_actions = config, rep, n_actions
         self.device = torch.device(device)
         self.prototypes = torch.zeros(0, rep.latent_dim)
-        self.values = torch.zeros(0)
         self.q_table = torch.zeros(0, n_actions)
         self.terminal = torch.zeros(0, dtype=torch.bool)
         self.tau = torch.tensor(1.0)
@@ -202,7 +201,6 @@ class LatentPlanner:
             updated = (rewards + gamma * weights @ (alive * values)).amax(dim=1)
             change = float((updated - values).abs().max())
             values, iterations = updated, iterations + 1
-        self.values = values
         self.q_table = rewards + gamma * weights @ (alive * values)
         return iterations
 
@@ -239,7 +237,6 @@ class LatentPlanner:
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {
             "prototypes": self.prototypes.cpu(),
-            "values": self.values.cpu(),
             "q_table": self.q_table.cpu(),
             "terminal": self.terminal.cpu(),
             "tau": self.tau.cpu(),
@@ -247,7 +244,6 @@ class LatentPlanner:
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         self.prototypes = state["prototypes"].to(self.device)
-        self.values = state["values"].to(self.device)
         self.q_table = state["q_table"].to(self.device)
         self.terminal = state["terminal"].to(self.device)
         self.tau = state["tau"].to(self.device)
