@@ -4,12 +4,13 @@ Each step is a pybullet step, its 48x48 camera frame and φ_e of that frame at b
 robot's frames never repeat, so the latent cache misses every time), on one torch thread like
 a policy worker. Three ways of encoding, timed side by side in one run:
 
-- ``fp32, weight permuted per call``: the encoder before the frozen weight was kept (its
-  training path, which permutes the 7.2M-weight first FC layer to channels_last order on
-  every call);
-- ``fp32, weight kept``: today's inference path, the permuted weight kept until it changes;
-- ``bf16 autocast, weight kept``: the same under bfloat16 autocast, for issue #12's question
-  whether bf16 frozen encoders pay at batch 1.
+- ``fp32, weight permuted per call``: the encoder before issue #12, whose first FC weight
+  (7.2M weights) was stored C-major and permuted to the channels_last map's (H, W, C) order
+  on every call;
+- ``fp32, weight (H,W,C)-major``: today's encoder, which stores that weight in (H, W, C)
+  order (:class:`~sarl_cli.methods.nets.FeatureMapLinear`), so no call permutes it;
+- ``bf16 autocast``: the same under bfloat16 autocast, for issue #12's question whether
+  bf16 frozen encoders pay at batch 1.
 
 Prints, per way, the median env steps/s and ms per encoded frame over ``--repeats`` runs of
 ``--steps`` uniformly random steps, and each one's ratio to the first. The encoder is the
@@ -28,6 +29,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
+import torch.nn.functional as F
 from robot_throughput import random_steps_per_second  # noqa: E402  (beside this script)
 
 import sarl_cli  # noqa: F401  (registers the envs)
@@ -40,23 +42,27 @@ ENV_ID = "sarl/Robot3-v0"
 
 
 def permute_every_call(encoder):
-    """The encoder as it was: no weight kept between calls."""
-    encoder._inference_weight = lambda features: None
+    """The encoder as it was: the weight held C-major, permuted to (H, W, C) on every call."""
+    fc = encoder.head[0]
+    c_major = fc.columns_to_chw(fc.weight).contiguous()
+    fc.forward = lambda maps: F.linear(
+        maps.permute(0, 2, 3, 1).flatten(1), fc.columns_to_hwc(c_major), fc.bias
+    )
     return contextlib.nullcontext()
 
 
-def keep_weight(encoder):
+def hwc_weight(encoder):
     return contextlib.nullcontext()
 
 
-def keep_weight_bf16(encoder):
+def hwc_weight_bf16(encoder):
     return torch.autocast("cpu", dtype=torch.bfloat16)
 
 
 WAYS = {
     "fp32, weight permuted per call": permute_every_call,
-    "fp32, weight kept": keep_weight,
-    "bf16 autocast, weight kept": keep_weight_bf16,
+    "fp32, weight (H,W,C)-major": hwc_weight,
+    "bf16 autocast": hwc_weight_bf16,
 }
 
 

@@ -1,7 +1,7 @@
 """The fast paths of fit-repr compute the paper's networks and losses: equivalence tests.
 
-- the encoder's channels_last FC (weight permuted instead of the activations) against the
-  NCHW flatten;
+- the encoder's first FC layer (weight stored (H, W, C)-major, reading the channels_last map
+  directly) against ``nn.Linear`` on the NCHW flatten;
 - the pixel decoder's channels_last maps against the NCHW ones;
 - JSAE's reconstruction on distinct (frame, action) pairs against the per-transition loss;
 - bf16 autocast against fp32, within the tolerance the README states.
@@ -38,40 +38,55 @@ def _grads(module, output, seed=0):
     return [torch.zeros_like(p) if d is None else d for p, d in zip(params, grads, strict=True)]
 
 
+def _nchw_reference(encoder: StateEncoder) -> torch.nn.Linear:
+    """The readable first FC layer: ``nn.Linear`` on the NCHW flatten, loaded from the
+    encoder's state_dict."""
+    fc = encoder.head[0]
+    reference = torch.nn.Linear(fc.in_features, fc.out_features)
+    state = encoder.state_dict()
+    reference.load_state_dict({"weight": state["head.0.weight"], "bias": state["head.0.bias"]})
+    return reference
+
+
 def test_channels_last_encoder_equals_the_nchw_flatten():
     torch.manual_seed(0)
     encoder = StateEncoder((48, 48, 3), 10).to(memory_format=torch.channels_last)
+    reference = _nchw_reference(encoder)
     frames = torch.randint(0, 256, (5, 48, 48, 3), dtype=torch.uint8)
     fast = encoder(frames)
-    reference = encoder.head(encoder.convs(to_input(frames)).flatten(1))
-    torch.testing.assert_close(fast, reference, rtol=1e-5, atol=1e-6)
-    for a, b in zip(_grads(encoder, fast), _grads(encoder, reference), strict=True):
+    features = encoder.convs(to_input(frames))
+    slow = encoder.head[1:](reference(features.contiguous().flatten(1)))
+    torch.testing.assert_close(fast, slow, rtol=1e-5, atol=1e-6)
+    g = torch.randn(fast.shape)
+    convs = list(encoder.convs.parameters())
+    fast_grads = torch.autograd.grad(fast, [*convs, encoder.head[0].weight], g)
+    slow_grads = torch.autograd.grad(slow, [*convs, reference.weight], g)
+    fast_grads = [*fast_grads[:-1], encoder.head[0].columns_to_chw(fast_grads[-1])]
+    for a, b in zip(fast_grads, slow_grads, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
 
 
-def test_a_frozen_encoder_keeps_its_permuted_weight_until_the_weight_changes():
-    """A frozen encoder reuses its permuted FC weight outside autograd: the same latents as
-    the training path, bit for bit, and a newly loaded weight is picked up."""
+def test_the_encoder_checkpoint_holds_the_nchw_flatten_weight():
+    """The first FC layer stores its weight (H, W, C)-major, but its state_dict is that of an
+    ``nn.Linear`` on the NCHW flatten, so checkpoints are unchanged; a load round trip gives
+    the same weights and latents, bit for bit."""
     torch.manual_seed(0)
     encoder = StateEncoder((48, 48, 3), 10)
     frames = torch.randint(0, 256, (3, 48, 48, 3), dtype=torch.uint8)
-    training_path = encoder(frames).detach()
-    encoder.freeze()
+    state = encoder.state_dict()
+    assert state["head.0.weight"].shape == (64, 64 * 42 * 42)
+    assert state["head.0.weight"].is_contiguous()
     with torch.no_grad():
-        first = encoder(frames)
-        kept = encoder._permuted[1]
-        assert torch.equal(encoder(frames), first) and encoder._permuted[1] is kept
-    assert torch.equal(first, training_path)
-    fresh = StateEncoder((48, 48, 3), 10)
-    encoder.load_state_dict(fresh.state_dict())
-    with torch.no_grad():
-        assert torch.equal(encoder(frames), fresh(frames))
-        assert encoder._permuted[1] is not kept
+        restored = StateEncoder((48, 48, 3), 10)
+        restored.load_state_dict(state)
+        assert torch.equal(restored.head[0].weight, encoder.head[0].weight)
+        assert torch.equal(restored(frames), encoder(frames))
 
 
-def test_an_encoder_in_training_keeps_nothing_between_evaluations():
-    """Fused Adam changes weights in place without bumping their version counter, so an
-    encoder that is still being trained must permute afresh at every held-out evaluation."""
+def test_an_encoder_in_training_evaluates_with_its_current_weights():
+    """Fused Adam changes weights in place without bumping their version counter, so nothing
+    derived from a weight may be kept between calls: a held-out evaluation after a step sees
+    the new weights, exactly as training does."""
     torch.manual_seed(0)
     encoder = StateEncoder((48, 48, 3), 10)
     frames = torch.randint(0, 256, (3, 48, 48, 3), dtype=torch.uint8)
@@ -82,7 +97,7 @@ def test_an_encoder_in_training_keeps_nothing_between_evaluations():
     optimizer.step()
     with torch.no_grad():
         after = encoder(frames)
-    assert encoder._permuted is None and not torch.equal(after, before)
+    assert not torch.equal(after, before)
     assert torch.equal(after, encoder(frames).detach())  # what training sees
 
 

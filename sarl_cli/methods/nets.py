@@ -31,63 +31,58 @@ class StateEncoder(nn.Module):
         self.convs = nn.Sequential(
             nn.Conv2d(channels, 32, 3), nn.ReLU(True), nn.Conv2d(32, 64, 5), nn.ReLU(True)
         )
-        flat = 64 * (height - 6) * (width - 6)
-        self.head = mlp(flat, latent_dim, (64, 32))
-        self.frozen = False  # see freeze()
-        self._permuted: tuple[tuple, torch.Tensor] | None = None
+        # mlp(flat, latent_dim, (64, 32)), with the first layer reading the conv map directly.
+        first = FeatureMapLinear((64, height - 6, width - 6), 64)
+        self.head = nn.Sequential(first, nn.ReLU(), *mlp(64, latent_dim, (32,)))
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """uint8 (B, H, W, C) frames -> (B, latent_dim) latent states."""
-        features = self.convs(to_input(frames))
-        if not features.is_contiguous(memory_format=torch.channels_last):
-            return self.head(features.flatten(1))
-        weight = self._inference_weight(features)
-        return self.head[1:](channels_last_linear(features, self.head[0], weight))
-
-    def freeze(self) -> StateEncoder:
-        """Mark this encoder as used for inference only, as :class:`Representation` does: from
-        now on, calls without autograd keep the first FC weight permuted to (H, W, C) order.
-
-        Permuting the 7.2M-weight matrix on every call costs a frozen encoder most of its time
-        at batch 1 (one env step's frame): about 28 of 35 ms on the robot's 48×48 frames. Only
-        an explicit freeze keeps it, because an optimizer may change the weight in place
-        without a trace: fused Adam does not bump the version counter. A new weight loaded
-        afterwards (a new storage, version or dtype) is still picked up.
-        """
-        self.requires_grad_(False)
-        self.frozen, self._permuted = True, None
-        return self
-
-    def _inference_weight(self, features: torch.Tensor) -> torch.Tensor | None:
-        """The kept permuted FC weight of a frozen encoder outside autograd, else None."""
-        if not self.frozen or torch.is_grad_enabled():
-            return None
-        fc = self.head[0]
-        key = (fc.weight._version, fc.weight.data_ptr(), fc.weight.dtype, features.shape[1:])
-        if self._permuted is None or self._permuted[0] != key:
-            self._permuted = (key, permuted_weight(fc, features).contiguous())
-        return self._permuted[1]
+        return self.head(self.convs(to_input(frames)))
 
 
-def permuted_weight(fc: nn.Linear, features: torch.Tensor) -> torch.Tensor:
-    """``fc``'s weight with its inputs in the (H, W, C) order of channels_last ``features``."""
-    _, channels, height, width = features.shape
-    return fc.weight.view(-1, channels, height, width).permute(0, 2, 3, 1).flatten(1)
+class FeatureMapLinear(nn.Linear):
+    """``nn.Linear`` on a flattened (B, C, H, W) feature map, its weight stored (H, W, C)-major.
 
+    The flatten of a channels_last map to C-major order copies it (and its gradient back):
+    57M elements per step on robot frames. Its (H, W, C)-major flatten is a free view, so the
+    weight's columns are kept in that order instead; permuting the 7.2M-weight matrix on every
+    call cost a frozen encoder 28 of its 35 ms per robot frame, and a training step two copies.
+    The same sums as ``nn.Linear`` on ``features.flatten(1)``, in another order.
 
-def channels_last_linear(
-    features: torch.Tensor, fc: nn.Linear, weight: torch.Tensor | None = None
-) -> torch.Tensor:
-    """``fc(features.flatten(1))`` for channels_last ``features``, without their NCHW copy.
-
-    The flatten of a channels_last (B, C, H, W) map copies it to C-major order (and its
-    gradient back), 57M elements per step on robot frames; the (H, W, C)-ordered flatten is a
-    free view, so the FC weight (8× smaller) is permuted to that order instead (``weight``,
-    when the caller already holds it permuted). The same sums in another order: equal to the
-    NCHW flatten up to float rounding; the weight keeps its shape.
+    ``state_dict`` holds the weight in the usual C-major column order, so checkpoints are
+    the same as those of an ``nn.Linear`` on the NCHW flatten.
     """
-    weight = permuted_weight(fc, features) if weight is None else weight
-    return F.linear(features.permute(0, 2, 3, 1).flatten(1), weight, fc.bias)
+
+    def __init__(self, feature_shape: tuple[int, int, int], out_features: int) -> None:
+        channels, height, width = feature_shape
+        super().__init__(channels * height * width, out_features)
+        self.feature_shape = feature_shape
+        with torch.no_grad():  # the same initial values at the same (c, h, w) as nn.Linear's
+            self.weight.copy_(self.columns_to_hwc(self.weight))
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) map (free for channels_last) -> (B, out_features)."""
+        return F.linear(features.permute(0, 2, 3, 1).flatten(1), self.weight, self.bias)
+
+    def columns_to_hwc(self, weight: torch.Tensor) -> torch.Tensor:
+        return weight.view(-1, *self.feature_shape).permute(0, 2, 3, 1).flatten(1)
+
+    def columns_to_chw(self, weight: torch.Tensor) -> torch.Tensor:
+        channels, height, width = self.feature_shape
+        return weight.view(-1, height, width, channels).permute(0, 3, 1, 2).flatten(1)
+
+    def _save_to_state_dict(self, destination, prefix, keep_vars):
+        super()._save_to_state_dict(destination, prefix, keep_vars)
+        weight = destination[prefix + "weight"]
+        destination[prefix + "weight"] = self.columns_to_chw(
+            weight if keep_vars else weight.detach()
+        )
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        key = prefix + "weight"
+        if key in state_dict and state_dict[key].shape == self.weight.shape:
+            state_dict[key] = self.columns_to_hwc(state_dict[key])
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
 
 class TransitionModel(nn.Module):

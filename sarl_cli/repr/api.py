@@ -16,7 +16,6 @@ from sarl_cli.checkpoint import CheckpointError, load_checkpoint
 from sarl_cli.envs.registry import probe_targets
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
-from sarl_cli.methods.nets import StateEncoder
 
 
 class Representation:
@@ -24,15 +23,12 @@ class Representation:
 
     Attributes:
         metadata: the checkpoint's metadata (method, config, env, dataset fingerprint, metrics).
-        model: the underlying :class:`RepresentationMethod`, in eval mode, its encoders
-            frozen (:meth:`StateEncoder.freeze`): it is not to be trained further.
+        model: the underlying :class:`RepresentationMethod`, in eval mode, its parameters
+            out of autograd: it is not to be trained further.
     """
 
     def __init__(self, model: RepresentationMethod, metadata: dict[str, Any]) -> None:
-        self.model = model.eval()
-        for module in model.modules():
-            if isinstance(module, StateEncoder):
-                module.freeze()
+        self.model = model.eval().requires_grad_(False)
         self.metadata = metadata
         self.device = next(iter(model.state_dict().values())).device
 
