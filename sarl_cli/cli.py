@@ -220,6 +220,9 @@ def fit_repr(
     / "maze6.zarr",
     epochs: Annotated[int, typer.Option(help=_repr_help("epochs"))] = _REPR.epochs,
     patience: Annotated[int, typer.Option(help=_repr_help("patience"))] = _REPR.patience,
+    min_improvement: Annotated[
+        float, typer.Option(help=_repr_help("min_improvement"))
+    ] = _REPR.min_improvement,
     batch_size: Annotated[int, typer.Option(help=_repr_help("batch_size"))] = _REPR.batch_size,
     lr: Annotated[float, typer.Option(help=_repr_help("lr"))] = _REPR.lr,
     latent_dim: Annotated[int, typer.Option(help=_repr_help("latent_dim"))] = _REPR.latent_dim,
@@ -253,6 +256,7 @@ def fit_repr(
             method=method,
             epochs=epochs,
             patience=patience,
+            min_improvement=min_improvement,
             batch_size=batch_size,
             lr=lr,
             latent_dim=latent_dim,

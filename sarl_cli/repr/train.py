@@ -44,11 +44,20 @@ class TrainResult:
 
 class EarlyStopping:
     """Tracks the held-out total loss, keeps a copy of the best epoch's weights, and says when
-    ``patience`` epochs (0: never) have passed without a strict improvement."""
+    ``patience`` epochs (0: never) have passed without an improvement of at least
+    ``min_improvement`` (relative) on the loss of the last such improvement.
 
-    def __init__(self, model: RepresentationMethod, patience: int) -> None:
-        self.model, self.patience = model, patience
+    The weights kept are those of the lowest loss, whether or not that epoch improved by the
+    margin: the margin decides only when to stop. With ``min_improvement`` 0 any strict
+    improvement counts.
+    """
+
+    def __init__(
+        self, model: RepresentationMethod, patience: int, min_improvement: float = 0.0
+    ) -> None:
+        self.model, self.patience, self.min_improvement = model, patience, min_improvement
         self.best_loss, self.best_epoch, self.best_state = math.inf, 0, None
+        self.mark_loss, self.mark_epoch = math.inf, 0  # the last improvement by the margin
 
     def update(self, epoch: int, loss: float) -> bool:
         """Record epoch ``epoch``'s (0-based) held-out loss; True when training should stop."""
@@ -57,7 +66,9 @@ class EarlyStopping:
             if self.patience:
                 state = self.model.state_dict()
                 self.best_state = {k: v.detach().clone() for k, v in state.items()}
-        return bool(self.patience) and epoch + 1 - self.best_epoch >= self.patience
+        if loss < self.mark_loss * (1.0 - self.min_improvement):
+            self.mark_loss, self.mark_epoch = loss, epoch + 1
+        return bool(self.patience) and epoch + 1 - self.mark_epoch >= self.patience
 
     def restore(self) -> None:
         """Load the best epoch's weights (with patience 0 the model keeps its last ones)."""
@@ -86,9 +97,10 @@ def train_representation(
 
     After every epoch the held-out total loss is measured (fp32, fixed negatives: the same
     :func:`~sarl_cli.repr.evaluate.held_out_losses` the final evaluation reports); with
-    ``config.patience`` > 0 training stops once it has not improved for that many epochs and
-    the model gets the best epoch's weights back. ``on_start(steps_per_epoch)``,
-    ``on_step(epoch, losses)`` and ``on_epoch(epoch, mean_losses)`` report progress.
+    ``config.patience`` > 0 training stops once it has not improved by ``min_improvement``
+    for that many epochs, and the model gets the best epoch's weights back.
+    ``on_start(steps_per_epoch)``, ``on_step(epoch, losses)`` and ``on_epoch(epoch,
+    mean_losses)`` report progress.
     """
     config.validate()
     generator = seed_everything(config.seed)
@@ -101,7 +113,7 @@ def train_representation(
     rng = np.random.default_rng(config.seed)
     steps_per_epoch = math.ceil(len(data.train) / config.batch_size)
     result = TrainResult(model, data)
-    stopping = EarlyStopping(model, config.patience)
+    stopping = EarlyStopping(model, config.patience, config.min_improvement)
     if on_start:
         on_start(steps_per_epoch)
     model.train()
