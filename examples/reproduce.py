@@ -201,7 +201,11 @@ def representation_up_to_date(path: Path, config: ReprConfig, dataset: Path) -> 
     meta = json.loads(sidecar.read_text())
     data = load_dataset(dataset)
     configured, _ = configure_for(config, data, dataset)
-    inputs = (meta["config"], meta["inputs"]["dataset"]["fingerprint"])
+    try:  # a setting added since the checkpoint was written counts at its default
+        trained = ReprConfig(**meta["config"]).to_dict()
+    except TypeError:  # a setting that no longer exists
+        return False
+    inputs = (trained, meta["inputs"]["dataset"]["fingerprint"])
     return inputs == (configured.to_dict(), data.meta["fingerprint"])
 
 

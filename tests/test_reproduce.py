@@ -78,6 +78,25 @@ def test_a_reference_checkpoint_is_reused(tiny_maze_store, tmp_path):
     assert not representation_up_to_date(tmp_path / "o.pt", config.replace(seed=1), tiny_maze_store)
 
 
+def test_a_checkpoint_from_before_a_setting_existed_counts_at_its_default(
+    tiny_maze_store, tmp_path
+):
+    """Adding a setting must not make every finished representation stale; a sidecar that
+    names a setting that no longer exists is stale."""
+    path = tmp_path / "o.pt"
+    args = ["fit-repr", "--method", "oracle", "--data", str(tiny_maze_store), "--out", str(path)]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    sidecar = tmp_path / "o.pt.json"
+    meta = json.loads(sidecar.read_text())
+    config = ReprConfig(method="oracle")
+    del meta["config"]["min_improvement"]  # as written before it existed
+    sidecar.write_text(json.dumps(meta))
+    assert representation_up_to_date(path, config, tiny_maze_store)
+    meta["config"]["retired_setting"] = 1
+    sidecar.write_text(json.dumps(meta))
+    assert not representation_up_to_date(path, config, tiny_maze_store)
+
+
 def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):
     config = PolicyConfig(algo="dqn", steps=100)
 
