@@ -24,7 +24,7 @@ REFERENCE_METHODS = ("oracle", "random")
 PATIENCE = 5
 #: Early stopping's default relative margin: an epoch improves only by beating the last
 #: improvement's held-out loss by this fraction (see the README's "Early stopping").
-MIN_IMPROVEMENT = 0.0
+MIN_IMPROVEMENT = 0.01
 
 #: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
 #: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
