@@ -65,18 +65,18 @@ class FeatureMapLinear(nn.Linear):
         return F.linear(features.permute(0, 2, 3, 1).flatten(1), self.weight, self.bias)
 
     def columns_to_hwc(self, weight: torch.Tensor) -> torch.Tensor:
+        """A (out, C·H·W) weight with C-major columns -> (H, W, C)-major columns (a copy)."""
         return weight.view(-1, *self.feature_shape).permute(0, 2, 3, 1).flatten(1)
 
     def columns_to_chw(self, weight: torch.Tensor) -> torch.Tensor:
+        """The inverse of :meth:`columns_to_hwc`."""
         channels, height, width = self.feature_shape
         return weight.view(-1, height, width, channels).permute(0, 3, 1, 2).flatten(1)
 
     def _save_to_state_dict(self, destination, prefix, keep_vars):
         super()._save_to_state_dict(destination, prefix, keep_vars)
-        weight = destination[prefix + "weight"]
-        destination[prefix + "weight"] = self.columns_to_chw(
-            weight if keep_vars else weight.detach()
-        )
+        key = prefix + "weight"
+        destination[key] = self.columns_to_chw(destination[key])  # a C-major copy
 
     def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
         key = prefix + "weight"
