@@ -220,9 +220,7 @@ def fit_repr(
     / "maze6.zarr",
     epochs: Annotated[int, typer.Option(help=_repr_help("epochs"))] = _REPR.epochs,
     patience: Annotated[int, typer.Option(help=_repr_help("patience"))] = _REPR.patience,
-    min_improvement: Annotated[
-        float, typer.Option(help=_repr_help("min_improvement"))
-    ] = _REPR.min_improvement,
+    min_delta: Annotated[float, typer.Option(help=_repr_help("min_delta"))] = _REPR.min_delta,
     batch_size: Annotated[int, typer.Option(help=_repr_help("batch_size"))] = _REPR.batch_size,
     lr: Annotated[float, typer.Option(help=_repr_help("lr"))] = _REPR.lr,
     latent_dim: Annotated[int, typer.Option(help=_repr_help("latent_dim"))] = _REPR.latent_dim,
@@ -256,7 +254,7 @@ def fit_repr(
             method=method,
             epochs=epochs,
             patience=patience,
-            min_improvement=min_improvement,
+            min_delta=min_delta,
             batch_size=batch_size,
             lr=lr,
             latent_dim=latent_dim,

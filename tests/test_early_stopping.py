@@ -80,26 +80,21 @@ def test_a_negative_patience_is_one_clear_line(tiny_maze_store):
     assert "Traceback" not in result.output
 
 
-def test_a_relative_margin_stops_on_a_slow_crawl_but_keeps_the_lowest_loss(
-    monkeypatch, tiny_maze_store
-):
-    losses = [1.0, 0.9, 0.895, 0.893, 0.892, 0.5]  # after epoch 2, less than 5% per epoch
+def test_a_margin_stops_on_a_slow_crawl_but_keeps_the_lowest_loss(monkeypatch, tiny_maze_store):
+    losses = [1.0, 0.9, 0.895, 0.893, 0.892, 0.5]  # after epoch 2, less than 0.05 per epoch
     result, snapshots = _scripted_run(
-        monkeypatch, tiny_maze_store, losses, epochs=6, patience=2, min_improvement=0.05
+        monkeypatch, tiny_maze_store, losses, epochs=6, patience=2, min_delta=0.05
     )
     assert result.epochs_run == 4 and result.best_epoch == 4  # the lowest loss seen
     assert _same_weights(result.model, snapshots[3])
-    strict, _ = _scripted_run(
-        monkeypatch, tiny_maze_store, losses, epochs=6, patience=2, min_improvement=0.0
-    )
+    strict, _ = _scripted_run(monkeypatch, tiny_maze_store, losses, epochs=6, patience=2)
     assert strict.epochs_run == 6 and strict.best_epoch == 6
 
 
-@pytest.mark.parametrize("value", ["1", "-0.1"])
-def test_a_margin_outside_zero_to_one_is_one_clear_line(tiny_maze_store, value):
+def test_a_negative_margin_is_one_clear_line(tiny_maze_store):
     result = CliRunner().invoke(
-        app, ["fit-repr", "--data", str(tiny_maze_store), "--min-improvement", value]
+        app, ["fit-repr", "--data", str(tiny_maze_store), "--min-delta", "-0.1"]
     )
     assert result.exit_code != 0
-    assert f"min_improvement must lie in [0, 1), got {float(value)}" in result.output
+    assert "min_delta" in result.output and "-0.1" in result.output
     assert "Traceback" not in result.output

@@ -89,7 +89,7 @@ def test_a_checkpoint_from_before_a_setting_existed_counts_at_its_default(
     sidecar = tmp_path / "o.pt.json"
     meta = json.loads(sidecar.read_text())
     config = ReprConfig(method="oracle")
-    del meta["config"]["min_improvement"]  # as written before it existed
+    del meta["config"]["min_delta"]  # as written before it existed
     sidecar.write_text(json.dumps(meta))
     assert representation_up_to_date(path, config, tiny_maze_store)
     meta["config"]["retired_setting"] = 1

@@ -22,9 +22,6 @@ REFERENCE_METHODS = ("oracle", "random")
 #: Early stopping's default patience, in epochs. Chosen so the card's quickstart finishes in
 #: minutes on a small CPU (see the README's "Early stopping"); 0 gives the paper's fixed count.
 PATIENCE = 5
-#: Early stopping's default relative margin: an epoch improves only by beating the last
-#: improvement's held-out loss by this fraction (see the README's "Early stopping").
-MIN_IMPROVEMENT = 0.01
 
 #: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
 #: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
@@ -46,10 +43,11 @@ class ReprConfig(Settings):
         "best epoch's weights; 0 runs all epochs (the paper)",
         PATIENCE,
     )
-    min_improvement: float = _help(
-        "early stopping counts an epoch as an improvement when its held-out total loss is at "
-        "least this fraction below the last improvement's (0: any decrease)",
-        MIN_IMPROVEMENT,
+    min_delta: float = _help(
+        "early stopping counts an epoch as an improvement only when its held-out total loss is "
+        "more than this below the last improvement's (0: any decrease; a margin can stop a "
+        "run in a plateau, see the README)",
+        0.0,
     )
     seed: int = _help("seed of initialisation, split, shuffling and negatives", 0)
     hinge: float = _help("ε of the contrastive hinge loss L_c", 1.0)
@@ -73,8 +71,7 @@ class ReprConfig(Settings):
         integer("epochs", self.epochs, minimum=0 if self.method in REFERENCE_METHODS else 1)
         integer("seed", self.seed, minimum=0)
         integer("patience", self.patience, minimum=0)
-        if not 0 <= self.min_improvement < 1:
-            raise UsageError(f"min_improvement must lie in [0, 1), got {self.min_improvement}")
+        non_negative("min_delta", self.min_delta)
         weights = ("w_transition", "w_reward", "w_contrastive", "w_action", "w_reconstruction")
         for name in ("hinge", *weights):
             non_negative(name, getattr(self, name))

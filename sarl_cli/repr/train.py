@@ -44,18 +44,16 @@ class TrainResult:
 
 class EarlyStopping:
     """Tracks the held-out total loss, keeps a copy of the best epoch's weights, and says when
-    ``patience`` epochs (0: never) have passed without an improvement of at least
-    ``min_improvement`` (relative) on the loss of the last such improvement.
+    ``patience`` epochs (0: never) have passed without an improvement of more than
+    ``min_delta`` on the loss of the last such improvement (Keras' and Lightning's rule).
 
     The weights kept are those of the lowest loss, whether or not that epoch improved by the
-    margin: the margin decides only when to stop. With ``min_improvement`` 0 any strict
+    margin: the margin decides only when to stop. With ``min_delta`` 0 any strict
     improvement counts.
     """
 
-    def __init__(
-        self, model: RepresentationMethod, patience: int, min_improvement: float = 0.0
-    ) -> None:
-        self.model, self.patience, self.min_improvement = model, patience, min_improvement
+    def __init__(self, model: RepresentationMethod, patience: int, min_delta: float = 0.0) -> None:
+        self.model, self.patience, self.min_delta = model, patience, min_delta
         self.best_loss, self.best_epoch, self.best_state = math.inf, 0, None
         self.mark_loss, self.mark_epoch = math.inf, 0  # the last improvement by the margin
 
@@ -66,7 +64,7 @@ class EarlyStopping:
             if self.patience:
                 state = self.model.state_dict()
                 self.best_state = {k: v.detach().clone() for k, v in state.items()}
-        if loss < self.mark_loss * (1.0 - self.min_improvement):
+        if loss < self.mark_loss - self.min_delta:
             self.mark_loss, self.mark_epoch = loss, epoch + 1
         return bool(self.patience) and epoch + 1 - self.mark_epoch >= self.patience
 
@@ -97,7 +95,7 @@ def train_representation(
 
     After every epoch the held-out total loss is measured (fp32, fixed negatives: the same
     :func:`~sarl_cli.repr.evaluate.held_out_losses` the final evaluation reports); with
-    ``config.patience`` > 0 training stops once it has not improved by ``min_improvement``
+    ``config.patience`` > 0 training stops once it has not improved by ``min_delta``
     for that many epochs, and the model gets the best epoch's weights back.
     ``on_start(steps_per_epoch)``, ``on_step(epoch, losses)`` and ``on_epoch(epoch,
     mean_losses)`` report progress.
@@ -113,7 +111,7 @@ def train_representation(
     rng = np.random.default_rng(config.seed)
     steps_per_epoch = math.ceil(len(data.train) / config.batch_size)
     result = TrainResult(model, data)
-    stopping = EarlyStopping(model, config.patience, config.min_improvement)
+    stopping = EarlyStopping(model, config.patience, config.min_delta)
     if on_start:
         on_start(steps_per_epoch)
     model.train()
