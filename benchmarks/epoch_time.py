@@ -15,13 +15,13 @@ epoch-time ratio to ``sarl`` in the same round.
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import torch
+from machine import conditions, cpu_times  # noqa: E402  (beside this script)
 
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
@@ -58,6 +58,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--bf16", action="store_true")
     args = parser.parse_args()
+    started = cpu_times()
     with tempfile.TemporaryDirectory() as tmp:
         path = args.data
         if path is None:
@@ -72,11 +73,10 @@ def main() -> None:
             }
             for _ in range(args.rounds)
         ]
-    load = "/".join(f"{x:.2f}" for x in os.getloadavg())
     print(
         f"maze6, {dataset.meta['n_transitions']} transitions, {args.epochs} epochs x "
         f"{args.rounds} rounds, {'bf16' if args.bf16 else 'fp32'}, "
-        f"{torch.get_num_threads()} threads, load {load} (1/5/15 min)"
+        f"{torch.get_num_threads()} threads, {conditions(started)}"
     )
     print(f"{'method':8s} {'s/epoch':>8s} {'range':>13s} {'100 epochs':>11s} {'vs sarl':>8s}")
     for method in METHODS:

@@ -20,7 +20,6 @@ from a small dataset each env collects into a temp folder. Last, the step-time r
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import tempfile
 import time
@@ -28,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from machine import conditions, cpu_times  # noqa: E402  (beside this script)
 from torch.utils.flop_counter import FlopCounterMode
 
 from sarl_cli.data import load_dataset
@@ -162,6 +162,7 @@ def main() -> None:
         "--ratio-steps", type=int, default=8, help="alternating jsae-c/sarl pairs (0: skip)"
     )
     args = parser.parse_args()
+    started = cpu_times()
     device = torch.device(args.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise SystemExit("repr_limit: --device cuda, but torch sees no CUDA device")
@@ -170,10 +171,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for env in dict.fromkeys(env for _, env, _, _ in cases):
             data[env] = load_training_data(env, args.transitions, Path(tmp), device)
-    load = "/".join(f"{x:.2f}" for x in os.getloadavg())
     print(
         f"{device}, batch {args.batch_size}, {torch.get_num_threads()} threads, "
-        f"torch {torch.__version__}, load {load} (1/5/15 min)"
+        f"torch {torch.__version__}, {conditions(None)}"
     )
     print(
         f"{'case':22s} {'frames':>6s} {'frames/s':>8s} {'trans/s':>8s} {'ms/step':>8s} "
@@ -191,6 +191,7 @@ def main() -> None:
         "frames: distinct frames encoded per step; GFLOP/step: conv + matmul FLOPs of forward "
         "and backward (FlopCounterMode); matmul: 2048² GFLOP/s of the same precision, same run"
     )
+    print(f"during the run: {conditions(started)}")
     if "maze6" in data and args.ratio_steps:
         for bf16 in (False, True):
             jsae, sarl = (Case(data["maze6"], m, bf16, args.batch_size) for m in ("jsae-c", "sarl"))
