@@ -47,6 +47,7 @@ def epoch_seconds(dataset, method: str, epochs: int, bf16: bool) -> list[float]:
 
 
 def median_epoch(dataset, method: str, args: argparse.Namespace) -> float:
+    """Median seconds per epoch of one ``method`` run of ``args.epochs`` epochs."""
     return statistics.median(epoch_seconds(dataset, method, args.epochs, args.bf16))
 
 
@@ -67,11 +68,7 @@ def main() -> None:
             collect(env, CollectConfig(size, seed=0), path)
         dataset = load_dataset(path)
         per_round = [
-            {
-                m: statistics.median(epoch_seconds(dataset, m, args.epochs, args.bf16))
-                for m in METHODS
-            }
-            for _ in range(args.rounds)
+            {m: median_epoch(dataset, m, args) for m in METHODS} for _ in range(args.rounds)
         ]
     print(
         f"maze6, {dataset.meta['n_transitions']} transitions, {args.epochs} epochs x "
