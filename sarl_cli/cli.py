@@ -1,7 +1,9 @@
 """The ``sarl`` command line: thin commands that turn options into a config and call a stage.
 
 Expected failures (:class:`~sarl_cli.errors.SarlError`) become one line on stderr and a non-zero
-exit code; anything else is a bug and keeps its traceback.
+exit code; anything else is a bug and keeps its traceback. Every line shows the user's text
+(paths, ids, settings, error texts) as typed: it goes through :func:`~sarl_cli.console.say` or
+a markup-free console, never through rich markup.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
-from sarl_cli.console import console, err_console, terminal_progress
+from sarl_cli.console import console, say, terminal_progress
 from sarl_cli.envs.registry import PRESETS
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, REPR_DIR
@@ -44,18 +46,18 @@ INTERRUPTED = {"fit_policy": "finished checkpoints are kept; rerun with --resume
 
 
 def _reports_errors(command):
-    """Turn SarlError into one red line and its exit code, Ctrl-C into exit 130."""
+    """Turn SarlError into one line, ``error:`` in red, and its exit code; Ctrl-C into exit 130."""
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
         try:
             return command(*args, **kwargs)
         except SarlError as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            say(("error:", "bold red"), f" {exc}", err=True)
             raise typer.Exit(exc.exit_code) from None
         except KeyboardInterrupt:
             left = INTERRUPTED.get(command.__name__, "nothing was written")
-            err_console.print(f"[bold red]interrupted[/]; {left}")
+            say(("interrupted", "bold red"), f"; {left}", err=True)
             raise typer.Exit(130) from None
 
     return wrapper
@@ -163,12 +165,14 @@ def collect(
     from sarl_cli.data.collect import CollectConfig
     from sarl_cli.data.collect import collect as run_collect
     from sarl_cli.envs import resolve_env
-    from sarl_cli.envs.third_party import ObsSpec, parse_obs_size, wrapper_specs
+    from sarl_cli.envs.third_party import ObsSpec, import_wrapper, parse_obs_size, wrapper_specs
     from sarl_cli.validation import parse_bytes
 
     obs = ObsSpec(
         wrapper_specs(wrapper or [], wrapper_kwarg or []), pixels, parse_obs_size(obs_size)
     )
+    for spec in obs.wrappers:  # each a gymnasium.Wrapper subclass, before any env is built
+        import_wrapper(spec.path)
     resolved = resolve_env(env, parse_key_values(env_kwarg, "--env-kwarg"), obs)
     if samples is None:
         if resolved.preset is None:
@@ -180,10 +184,9 @@ def collect(
     config.validate()
     with terminal_progress() as progress:
         attrs = run_collect(resolved, config, out, force, progress)
-    console.print(
+    say(
         f"wrote {attrs['n_transitions']} transitions ({attrs['n_episodes']} episodes) "
-        f"of {attrs['env_id']} to {out}",
-        highlight=False,
+        f"of {attrs['env_id']} to {out}"
     )
 
 
@@ -196,7 +199,8 @@ def info(path: Annotated[Path, typer.Argument(help="A dataset store (.zarr).")])
     from sarl_cli.data import read_metadata
 
     attrs = read_metadata(path)
-    table = Table(title=str(path), show_header=False)
+    say(str(path))  # a line of its own: a title would wrap a long path
+    table = Table(show_header=False)
     table.add_column("attribute", no_wrap=True)
     table.add_column("value", overflow="fold")  # a fingerprint is whole, or it is useless
     for key in sorted(attrs):
@@ -281,14 +285,15 @@ def fit_repr(
     _print_metrics(run.metadata["metrics"], f"{method} on {run.metadata['env_id']} (held-out)")
     if run.metadata["skipped_metrics"]:
         skipped = ", ".join(run.metadata["skipped_metrics"])
-        console.print(f"note: the dataset has no ground-truth state, so {skipped} are not computed")
-    console.print(f"wrote {run.path}", highlight=False)
+        say(f"note: the dataset has no ground-truth state, so {skipped} are not computed")
+    say(f"wrote {run.path}")
 
 
 def _print_metrics(metrics: dict, title: str) -> None:
     from rich.table import Table
 
-    table = Table(title=title, show_header=False)
+    say(title)
+    table = Table(show_header=False)
     for key, value in metrics.items():
         table.add_row(key, f"{value:.4f}" if isinstance(value, float) else str(value))
     console.print(table)
@@ -392,7 +397,7 @@ def fit_policy(
         )
     title = f"{config.algo} on {run.env_id}: last greedy evaluation"
     _print_rows(stage.summarise(run.metas), title)
-    console.print(f"wrote {run.folder}", highlight=False)
+    say(f"wrote {run.folder}")
 
 
 def _print_rows(rows: list[dict], title: str) -> None:
@@ -400,7 +405,8 @@ def _print_rows(rows: list[dict], title: str) -> None:
 
     if not rows:
         return
-    table = Table(title=title)
+    say(title)
+    table = Table()
     for key in rows[0]:
         table.add_column(key)
     for row in rows:
@@ -437,7 +443,7 @@ def _latent_figure(kind: str, checkpoints: list[Path], *options) -> None:
     from sarl_cli.plotting.latent import latent_figure_files
 
     paths = latent_figure_files(kind, checkpoints, *options)
-    console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
+    say(f"wrote {', '.join(str(p) for p in paths)}")
 
 
 def _checkpoint_or_newest(checkpoint: Path | None) -> Path:
@@ -522,8 +528,8 @@ def plot_curves(
 
     paths, notes = curves_figure_files(runs or None, metric, out, force, name)
     for note in notes:
-        err_console.print(f"note: {note}", highlight=False, soft_wrap=True)
-    console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
+        say(f"note: {note}", err=True)
+    say(f"wrote {', '.join(str(p) for p in paths)}")
 
 
 def main() -> None:

@@ -7,6 +7,12 @@ code never touches rich; :func:`terminal_progress` renders those calls as one ba
 run (count, rate, time left; it fits 80 columns) with the logged lines scrolling above it, the
 way Lightning shows a fit. Off a terminal the bar and the lines stay quiet, so logs and pipes
 see only each command's summary.
+
+Most of what sarl prints is text the user supplied: paths, env ids, wrapper specs, settings,
+exception texts. Rich would read ``[red]`` or ``[/]`` in it as markup (or fail on it) and
+``:x:`` as an emoji code, so both consoles have markup and emoji off, progress descriptions
+and logged lines are plain text, and sarl styles its own words with :func:`line`'s
+``(text, style)`` pairs. :func:`say` prints one such line unwrapped, so a long path stays whole.
 """
 
 from __future__ import annotations
@@ -27,13 +33,28 @@ from rich.progress import (
 )
 from rich.text import Text
 
-console = Console()
-err_console = Console(stderr=True)
+#: Markup and emoji codes off: a string prints as it is, whatever brackets or colons it holds.
+console = Console(markup=False, emoji=False)
+err_console = Console(stderr=True, markup=False, emoji=False)
 
 #: Width of the bar itself; the description is cut to DESCRIPTION_WIDTH, so the whole line
 #: (description, bar, count, rate, time left) fits an 80-column terminal.
 BAR_WIDTH = 16
 DESCRIPTION_WIDTH = 24
+
+
+def line(*parts: str | tuple[str, str]) -> Text:
+    """One printed line from plain strings and ``(text, style)`` pairs; none is read as markup.
+
+    ``line(("error:", "bold red"), " no dataset at runs/[a]")`` styles sarl's own word only.
+    """
+    return Text.assemble(*parts)
+
+
+def say(*parts: str | tuple[str, str], err: bool = False) -> None:
+    """Print :func:`line` ``(*parts)`` verbatim on stdout (stderr with ``err``): no markup, no
+    emoji, no highlighting, and no line breaks inserted, so a path can be copied back whole."""
+    (err_console if err else console).print(line(*parts), soft_wrap=True)
 
 
 def _ignore(*args) -> None:
@@ -64,7 +85,8 @@ class RateColumn(ProgressColumn):
 def progress_bar(target: Console = err_console) -> Progress:
     """The run's bar: description, bar, count, rate and time left; hidden off a terminal."""
     return Progress(
-        TextColumn(f"[bold]{{task.description:.{DESCRIPTION_WIDTH}}}"),
+        # markup off: a description names the user's env (collect ale_py:ALE/Pong-v5)
+        TextColumn(f"{{task.description:.{DESCRIPTION_WIDTH}}}", style="bold", markup=False),
         BarColumn(bar_width=BAR_WIDTH),
         MofNCompleteColumn(),
         RateColumn(),
@@ -87,8 +109,8 @@ def terminal_progress(target: Console = err_console) -> Iterator[StageProgress]:
         def advance(count: int) -> None:
             bar.advance(tasks[-1], count)
 
-        def log(line: str) -> None:
+        def log(text: str) -> None:
             if target.is_terminal:
-                bar.console.print(line, highlight=False, overflow="fold")
+                bar.console.print(text, markup=False, emoji=False, highlight=False, overflow="fold")
 
         yield StageProgress(start, advance, log)

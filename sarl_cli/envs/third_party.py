@@ -17,6 +17,7 @@ the dataset holds. ``module:EnvId`` imports the module first, as ``gymnasium.mak
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import re
 import warnings
@@ -109,8 +110,9 @@ def gym_spec(env_id: str) -> gym.envs.registration.EnvSpec:
         raise UsageError(f"unknown env {env_id!r}: {_first_line(exc)}{hint}") from None
 
 
-def import_wrapper(path: str) -> type:
-    """The class ``module:Class`` names, checked to be a gymnasium wrapper (or callable)."""
+def import_wrapper(path: str) -> type[gym.Wrapper]:
+    """The class ``module:Class`` names, checked to be a ``gymnasium.Wrapper`` subclass before
+    anything calls it: ``builtins:print`` or ``os:system`` is refused in one line, never run."""
     module, sep, name = path.partition(":")
     if not sep or not module or not name:
         raise UsageError(f"--wrapper expects module:Class, got {path!r}")
@@ -119,9 +121,26 @@ def import_wrapper(path: str) -> type:
         obj = getattr(obj, part, None)
         if obj is None:
             raise UsageError(f"--wrapper {path}: module {module!r} has no {name!r}")
-    if not callable(obj):
-        raise UsageError(f"--wrapper {path} is not a class")
+    if not (inspect.isclass(obj) and issubclass(obj, gym.Wrapper)):
+        raise UsageError(f"--wrapper {path} is {_what(obj)}, not a gymnasium.Wrapper subclass")
     return obj
+
+
+def _what(obj: object) -> str:
+    """What a non-wrapper is, in a few words: ``a builtin function``, ``a class derived from
+    Exception``, ``a module``."""
+    if inspect.isclass(obj):
+        if issubclass(obj, gym.Env):
+            return "an env class (a gymnasium.Env)"
+        bases = ", ".join(base.__qualname__ for base in obj.__bases__)
+        return f"a class derived from {bases}"
+    if inspect.ismodule(obj):
+        return "a module"
+    if inspect.isbuiltin(obj):
+        return "a builtin function"
+    if inspect.isroutine(obj):
+        return "a function"
+    return f"an object of type {type(obj).__qualname__}"
 
 
 def _json_or_text(raw: str) -> Any:
@@ -136,6 +155,7 @@ def wrapper_specs(classes: list[str], kwarg_pairs: list[str]) -> tuple[WrapperSp
 
     With one wrapper a plain ``key=value`` is its; with several, ``WRAPPER`` names which: its
     class name (``RGBImgObsWrapper.tile_size=8``) or its 1-based position (``1.tile_size=8``).
+    The classes are only parsed here; :func:`import_wrapper` checks them.
     """
     kwargs: list[dict[str, Any]] = [{} for _ in classes]
     names = [c.rpartition(":")[2].rpartition(".")[2] for c in classes]
