@@ -39,3 +39,13 @@ class BrokenRender(NoRender):
 if "NoRender-v0" not in gym.registry:
     gym.register("NoRender-v0", entry_point=NoRender, max_episode_steps=10)
     gym.register("BrokenRender-v0", entry_point=BrokenRender, max_episode_steps=10)
+
+
+#: Every call of :func:`records_calls`; refusing it as a wrapper must leave this empty.
+CALLS: list = []
+
+
+def records_calls(env, **kwargs):
+    """Not a wrapper, only a callable that returns the env: sarl must refuse it uncalled."""
+    CALLS.append(env)
+    return env

@@ -238,14 +238,23 @@ def curves_figure(groups: list[RunGroup]):
             ax.axhline(optimum, color="k", ls="--", lw=1, label=f"shortest path ({optimum:.1f})")
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _verbatim_legend(ax)
     if left is not None:
         left.set_title(f"best {BEST_OF} seeds: mean ± std (paper)", fontsize=10)
     right.set_title(f"all seeds: mean, 95% bootstrap CI where n ≥ {MIN_SEEDS_FOR_CI}", fontsize=10)
     (left or right).set_ylabel(groups[0].ylabel)
-    fig.suptitle(groups[0].env_id, fontsize=11)
+    fig.suptitle(groups[0].env_id, fontsize=11, parse_math=False)
     fig.tight_layout()
     return fig
+
+
+def _verbatim_legend(ax) -> None:
+    """A legend showing each run folder's name as it is: matplotlib would read ``$...$`` in it
+    as mathtext (or fail on it) and leave out a label starting with ``_``."""
+    lines = ax.get_lines()
+    legend = ax.legend(lines, [line.get_label() for line in lines], fontsize=8)
+    for text in legend.get_texts():
+        text.set_parse_math(False)
 
 
 def newest_env_groups(root: Path) -> list[Path]:
