@@ -143,6 +143,7 @@ def save_checkpoint(
     ``inputs`` are the paths the checkpoint was made from, which it must never replace.
     """
     from sarl_cli import __version__
+    from sarl_cli.provenance import code_version
 
     if kind not in KINDS:
         raise ValueError(f"unknown checkpoint kind {kind!r}")
@@ -153,6 +154,7 @@ def save_checkpoint(
         "format_version": FORMAT_VERSION,
         "kind": kind,
         "sarl_version": __version__,
+        "code": code_version(),  # the code that made it (a caller's own "code" wins)
         "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         **metadata,
     }
@@ -194,8 +196,10 @@ def check_metadata(path: Path, meta: dict[str, Any], kind: str) -> None:
             )
 
 
-def load_checkpoint(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
-    """Read a checkpoint of ``kind``; returns ``(metadata, state_dict)``."""
+def load_checkpoint(
+    path: str | Path, kind: str | None
+) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+    """Read a checkpoint of ``kind`` (None: of either kind); returns ``(metadata, state_dict)``."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
@@ -221,8 +225,11 @@ def load_checkpoint(path: str | Path, kind: str) -> tuple[dict[str, Any], dict[s
             f"{path} has checkpoint format v{version}, newer than this sarl reads "
             f"(v{FORMAT_VERSION}); upgrade sarl"
         )
+    if kind is None and meta.get("kind") in KINDS:
+        kind = meta["kind"]
     if meta.get("kind") != kind:
-        raise CheckpointError(f"{path} is a {meta.get('kind')} checkpoint, not a {kind} one")
+        wanted = kind or " or ".join(KINDS)
+        raise CheckpointError(f"{path} is a {meta.get('kind')} checkpoint, not a {wanted} one")
     check_metadata(path, meta, kind)
     state_dict = payload.get("state_dict")
     if not isinstance(state_dict, dict):

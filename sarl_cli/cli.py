@@ -30,8 +30,8 @@ app = typer.Typer(
         "Learn low-dimensional state and action representations with MDP-homomorphism "
         "losses, then learn policies in the latent spaces.\n\n"
         "Stages: collect -> fit-repr -> fit-policy -> plot. Each reads the files the previous "
-        "one wrote; with defaults, `sarl collect --env maze6`, `sarl fit-repr --method jsae-c` "
-        "and `sarl plot pca` chain in a fresh folder."
+        "one wrote; with defaults, `sarl collect --env maze6`, `sarl fit-repr` and "
+        "`sarl plot pca` chain in a fresh folder."
     ),
     no_args_is_help=True,
     add_completion=False,
@@ -153,6 +153,9 @@ def collect(
             "when shrinking, bilinear when growing. Default: the env's own size."
         ),
     ] = None,
+    quiet: Annotated[
+        bool, typer.Option(help="Print no progress: no bar, only the summary.")
+    ] = False,
 ) -> None:
     """Collect transitions of a uniformly random policy into a zarr dataset.
 
@@ -182,7 +185,9 @@ def collect(
     limit = parse_bytes("--max-bytes", max_bytes) if max_bytes is not None else None
     config = CollectConfig(n_samples=samples, seed=seed, n_envs=n_envs, max_bytes=limit)
     config.validate()
-    with terminal_progress() as progress:
+    from sarl_cli.console import stage_progress
+
+    with stage_progress(quiet) as progress:
         attrs = run_collect(resolved, config, out, force, progress)
     say(
         f"wrote {attrs['n_transitions']} transitions ({attrs['n_episodes']} episodes) "
@@ -192,13 +197,32 @@ def collect(
 
 @app.command()
 @_reports_errors
-def info(path: Annotated[Path, typer.Argument(help="A dataset store (.zarr).")]) -> None:
-    """Print a dataset's metadata after validating it."""
+def info(
+    path: Annotated[
+        Path, typer.Argument(help="A dataset store (.zarr) or a checkpoint (.pt) of any stage.")
+    ],
+) -> None:
+    """Print a dataset's or checkpoint's metadata after validating it, with the code that
+    made it (sarl version, git commit and dirty flag, or a hash of the installed sources)."""
     from rich.table import Table
 
-    from sarl_cli.data import read_metadata
+    from sarl_cli.provenance import code_version, describe_code, same_code
 
-    attrs = read_metadata(path)
+    if path.is_file() or path.suffix == ".pt":  # a checkpoint; a dataset store is a folder
+        from sarl_cli.checkpoint import load_checkpoint
+
+        attrs = load_checkpoint(path, None)[0]
+        if "history" in attrs:  # one record per epoch: the sidecar has them
+            attrs["history"] = f"{len(attrs['history'])} epochs (in the .json sidecar)"
+        attrs.pop("rng", None)  # a policy's resumable random state
+    else:
+        from sarl_cli.data import read_metadata
+
+        attrs = read_metadata(path)
+    if "code" in attrs or "sarl_version" in attrs:
+        whose = "this sarl's code" if same_code(attrs.get("code")) else "not this sarl's code"
+        attrs["code"] = f"{describe_code(attrs.get('code'))} ({whose})"
+    attrs["code (this sarl)"] = describe_code(code_version())
     say(str(path))  # a line of its own: a title would wrap a long path
     table = Table(show_header=False)
     table.add_column("attribute", no_wrap=True)
@@ -248,8 +272,23 @@ def fit_repr(
             "w_reward, w_contrastive, w_action, w_reconstruction, eval_fraction, dedup_frames.",
         ),
     ] = None,
+    tensorboard: Annotated[
+        bool,
+        typer.Option(
+            help="Also write TensorBoard events (every loss per epoch, train and held out; "
+            "the held-out metrics; the settings) to <out folder>/tensorboard/<out name>/. "
+            'Needs pip install tensorboard (or ".[tensorboard]").'
+        ),
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option(help="Print no progress: no bar, no per-epoch lines; only the summary.")
+    ] = False,
 ) -> None:
-    """Learn a state (and action) representation from a dataset; prints held-out metrics."""
+    """Learn a state (and action) representation from a dataset; prints held-out metrics.
+
+    Off a terminal (a log file, a pipe) it prints one line per epoch to stderr: the mean
+    training losses, the held-out total, the time elapsed and left (to the epoch limit).
+    """
     from sarl_cli.data import read_metadata
     from sarl_cli.validation import device_name
 
@@ -272,6 +311,10 @@ def fit_repr(
     if threads is not None and threads <= 0:
         raise UsageError(f"--threads must be positive, got {threads}")
     device_name(device)
+    if tensorboard:
+        from sarl_cli.tensorboard import require_tensorboard
+
+        require_tensorboard()
     read_metadata(data)  # a missing or foreign dataset fails here, before torch is imported
     import torch
 
@@ -280,8 +323,12 @@ def fit_repr(
 
     if threads is not None:
         torch.set_num_threads(threads)
-    with terminal_progress() as progress:
-        run = fit_representation(data, config, resolve_device(device), out, force, progress)
+    from sarl_cli.console import stage_progress
+
+    with stage_progress(quiet) as progress:
+        run = fit_representation(
+            data, config, resolve_device(device), out, force, progress, tensorboard
+        )
     _print_metrics(run.metadata["metrics"], f"{method} on {run.metadata['env_id']} (held-out)")
     if run.metadata["skipped_metrics"]:
         skipped = ", ".join(run.metadata["skipped_metrics"])

@@ -5,8 +5,10 @@ the whole run's size (epochs × steps, seeds × steps, transitions), ``advance(c
 and ``log(line)`` for what should stay on screen (an epoch's mean losses, an evaluation). Stage
 code never touches rich; :func:`terminal_progress` renders those calls as one bar for the whole
 run (count, rate, time left; it fits 80 columns) with the logged lines scrolling above it, the
-way Lightning shows a fit. Off a terminal the bar and the lines stay quiet, so logs and pipes
-see only each command's summary.
+way Lightning shows a fit. Off a terminal (a log file, a pipe, ``nohup``) the bar is not drawn
+and each logged line is printed as one plain line; :func:`stage_progress` is what a command
+hands its stage: either display, or nothing with ``quiet``, with every logged line ending in
+the run's elapsed time and time left (:class:`RunClock`).
 
 Most of what sarl prints is text the user supplied: paths, env ids, wrapper specs, settings,
 exception texts. Rich would read ``[red]`` or ``[/]`` in it as markup (or fail on it) and
@@ -17,6 +19,7 @@ and logged lines are plain text, and sarl styles its own words with :func:`line`
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -114,3 +117,78 @@ def terminal_progress(target: Console = err_console) -> Iterator[StageProgress]:
                 bar.console.print(text, markup=False, emoji=False, highlight=False, overflow="fold")
 
         yield StageProgress(start, advance, log)
+
+
+def clock_time(seconds: float) -> str:
+    """``h:mm:ss``, as rich's bar shows time left."""
+    minutes, secs = divmod(int(round(seconds)), 60)
+    return f"{minutes // 60}:{minutes % 60:02d}:{secs:02d}"
+
+
+class RunClock:
+    """Elapsed time and time left of the run a :class:`StageProgress` reports, from its
+    ``start`` and ``advance`` calls. Time left assumes the rest goes at the mean rate so far
+    and runs to ``total`` (for ``fit-repr``, the epoch limit: early stopping may end it sooner).
+    """
+
+    def __init__(self, now: Callable[[], float] = time.monotonic) -> None:
+        self.now = now
+        self.started, self.total, self.done = now(), 0, 0
+
+    def start(self, total: int) -> None:
+        self.started, self.total, self.done = self.now(), total, 0
+
+    def advance(self, count: int) -> None:
+        self.done += count
+
+    def describe(self) -> str:
+        """``elapsed 0:01:02, left 0:03:10`` (``left ?`` before any progress)."""
+        elapsed = self.now() - self.started
+        if self.done <= 0 or self.total <= 0:
+            return f"elapsed {clock_time(elapsed)}, left ?"
+        left = elapsed / self.done * max(self.total - self.done, 0)
+        return f"elapsed {clock_time(elapsed)}, left {clock_time(left)}"
+
+    def wrap(self, shown: StageProgress) -> StageProgress:
+        """``shown`` with this clock kept up to date and appended to every logged line."""
+
+        def start(description: str, total: int) -> None:
+            self.start(total)
+            shown.start(description, total)
+
+        def advance(count: int) -> None:
+            self.advance(count)
+            shown.advance(count)
+
+        def log(text: str) -> None:
+            shown.log(f"{text}  [{self.describe()}]")
+
+        return StageProgress(start, advance, log)
+
+
+def plain_lines(target: Console = err_console) -> StageProgress:
+    """Each logged line printed whole on ``target`` (no bar, no markup, never wrapped), for
+    output that is not a terminal: a log file read with ``tail -f`` sees one line per epoch."""
+
+    def log(text: str) -> None:
+        target.print(Text(text), soft_wrap=True, highlight=False)
+        target.file.flush()
+
+    return StageProgress(log=log)
+
+
+@contextmanager
+def stage_progress(quiet: bool = False, target: Console = err_console) -> Iterator[StageProgress]:
+    """What a command hands its stage: on a terminal the bar with logged lines above it, off
+    one (a pipe, a log file) one plain line per logged line, with ``quiet`` nothing; logged
+    lines end with the run's elapsed time and time left. Everything goes to ``target``
+    (stderr), so the command's summary on stdout stays clean."""
+    if quiet:
+        yield SILENT
+        return
+    clock = RunClock()
+    if target.is_terminal:
+        with terminal_progress(target) as shown:
+            yield clock.wrap(shown)
+    else:
+        yield clock.wrap(plain_lines(target))

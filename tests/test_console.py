@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import io
 import re
+import subprocess
+import sys
 
 import torch
 from conftest import ProgressRecorder
 
-from sarl_cli.console import terminal_progress
+from sarl_cli.console import RunClock, StageProgress, terminal_progress
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
@@ -64,7 +66,7 @@ def test_stages_report_the_whole_run_and_one_line_per_epoch(tiny_maze_store, tmp
     assert description == "fit-repr mdp-h" and sum(recorder.calls["advance"]) == total
     assert total % 3 == 0 and total > 0
     assert [line.split()[1] for line in recorder.calls["log"]] == ["1/3", "2/3", "3/3"]
-    assert all("transition" in line and " s]" in line for line in recorder.calls["log"])
+    assert all("transition" in line and "held-out total" in line for line in recorder.calls["log"])
     counted = ProgressRecorder()
     collect(
         resolve_env("sarl/Maze-v0", {"size": 3}),
@@ -74,3 +76,36 @@ def test_stages_report_the_whole_run_and_one_line_per_epoch(tiny_maze_store, tmp
     )
     assert counted.calls["start"] == [("collect sarl/Maze-v0", 500)]
     assert sum(counted.calls["advance"]) == 500
+
+
+def test_logged_lines_end_with_elapsed_time_and_time_left():
+    now = [100.0]
+    lines = []
+    progress = RunClock(lambda: now[0]).wrap(StageProgress(log=lines.append))
+    progress.start("fit-repr sarl", 100)
+    progress.log("epoch 0/4")
+    progress.advance(25)
+    now[0] = 110.0
+    progress.log("epoch 1/4")
+    assert lines == [
+        "epoch 0/4  [elapsed 0:00:00, left ?]",
+        "epoch 1/4  [elapsed 0:00:10, left 0:00:30]",
+    ]
+
+
+def test_off_a_terminal_fit_repr_prints_one_line_per_epoch_and_quiet_none(
+    tiny_maze_store, tmp_path
+):
+    """Output to a pipe (as under nohup or ``| tee log``): one whole line per epoch on stderr,
+    the summary on stdout; --quiet leaves only the summary."""
+    command = [sys.executable, "-m", "sarl_cli", "fit-repr", "--method", "mdp-h"]
+    command += ["--data", str(tiny_maze_store), "--epochs", "2", "--patience", "0"]
+    command += ["--batch-size", "128", "--out", str(tmp_path / "r.pt"), "--force"]
+    run = subprocess.run(command, capture_output=True, text=True, timeout=300, check=True)
+    lines = run.stderr.splitlines()
+    assert [line.split()[1] for line in lines] == ["1/2", "2/2"], run.stderr
+    pattern = r"epoch \d/2  transition \S+ .* held-out total \S+  \[elapsed [\d:]+, left [\d:]+\]"
+    assert all(re.fullmatch(pattern, line) for line in lines), lines
+    assert "epoch" not in run.stdout and "wrote" in run.stdout
+    quiet = subprocess.run([*command, "--quiet"], capture_output=True, text=True, timeout=300)
+    assert quiet.returncode == 0 and quiet.stderr == "" and "wrote" in quiet.stdout

@@ -182,6 +182,7 @@ def collect(
     """
     config.validate()
     from sarl_cli import __version__
+    from sarl_cli.provenance import code_version
 
     rng = np.random.default_rng(config.seed)
     if env.uses_batched_core:
@@ -229,6 +230,7 @@ def collect(
             **env.obs.to_attrs(),
             "state_source": state_source,
             "sarl_version": __version__,
+            "code": code_version(),  # not fingerprinted: the same recipe gives the same data
             "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "complete": True,
         }

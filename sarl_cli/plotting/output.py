@@ -52,6 +52,7 @@ def save_figure(
     ``input_paths`` are the artifacts the figure was drawn from, which it must never replace.
     """
     from sarl_cli import __version__
+    from sarl_cli.provenance import code_version
 
     input_paths = list(input_paths)
     paths = [stem.with_name(stem.name + suffix) for suffix in (".png", ".pdf", ".json")]
@@ -62,7 +63,7 @@ def save_figure(
         ".png": {"Software": f"sarl {__version__}"},
         ".pdf": {"Creator": f"sarl {__version__}"},
     }
-    note = {"format": NOTE_FORMAT, "sarl_version": __version__, **inputs}
+    note = {"format": NOTE_FORMAT, "sarl_version": __version__, "code": code_version(), **inputs}
     # All three are written in full before any is renamed into place: a failed write
     # publishes none, so a figure never sits beside another run's note.
     try:

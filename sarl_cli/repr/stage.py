@@ -22,6 +22,7 @@ from sarl_cli.paths import REPR_DIR
 from sarl_cli.repr.batching import TrainingData
 from sarl_cli.repr.evaluate import evaluate
 from sarl_cli.repr.train import TrainResult, build_model, train_representation
+from sarl_cli.tensorboard import RunWriter, event_folder, open_writer
 from sarl_cli.torch_utils import seed_everything
 
 
@@ -37,6 +38,8 @@ def grid_cell_labels(env_id: str, states: np.ndarray) -> np.ndarray | None:
     return np.unique(states[:, :2], axis=0, return_inverse=True)[1].ravel()
 
 
+#: The prefix of the held-out loss terms in each epoch's record (``held_out_total``).
+HELD_OUT = "held_out_"
 #: Held-out metrics that need the dataset's ground-truth state.
 NEEDS_GROUND_TRUTH = ("probe_r2", "knn_cell_accuracy")
 #: The largest first FC layer of φ_e that fit-repr builds (weights): 64 × 64·(H−6)·(W−6).
@@ -94,30 +97,60 @@ def fit_representation(
     out: Path | None,
     force: bool,
     progress: StageProgress = SILENT,
+    tensorboard: bool = False,
 ) -> ReprRun:
     """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint.
 
     The output is checked (writable, not the dataset, replaceable with ``force``) before
     training; if saving still fails afterwards, the weights go to a recovery file (see
     :func:`save_or_recover`), so a full disk never costs the training time. ``progress``
-    hears of every step and gets one line of mean losses per epoch.
+    hears of every step and gets one line of mean losses per epoch. With ``tensorboard``,
+    every loss term per epoch (train and held out), the final held-out metrics and the
+    settings go to TensorBoard events in :func:`~sarl_cli.tensorboard.event_folder` ``(out)``.
     """
     config.validate()
     dataset = load_dataset(data_path)
     meta = dataset.meta
     config, features = configure_for(config, dataset, data_path)
-    method = get_method(config.method)
     out = out if out is not None else default_output(meta["env_id"], config)
     check_checkpoint_writable(out, "representation", force, inputs=[data_path])
+    hparams = {**config.to_dict(), "env_id": meta["env_id"], "data": str(data_path)}
+    writer = open_writer(event_folder(out) if tensorboard else None, hparams)
+    try:
+        return _fit(data_path, dataset, config, features, device, out, force, progress, writer)
+    finally:
+        if writer is not None:
+            writer.close()
+
+
+def _fit(
+    data_path: Path,
+    dataset: Dataset,
+    config: ReprConfig,
+    features: np.ndarray | None,
+    device: torch.device,
+    out: Path,
+    force: bool,
+    progress: StageProgress,
+    writer: RunWriter | None,
+) -> ReprRun:
+    """:func:`fit_representation` once its inputs and output are checked."""
+    meta = dataset.meta
+    method = get_method(config.method)
     started = time.perf_counter()
 
     def on_start(steps_per_epoch: int) -> None:
         progress.start(f"fit-repr {config.method}", config.epochs * steps_per_epoch)
 
     def on_epoch(epoch: int, means: dict[str, float]) -> None:
-        shown = "  ".join(f"{name} {value:.4f}" for name, value in means.items())
-        elapsed = time.perf_counter() - started
-        progress.log(f"epoch {epoch + 1}/{config.epochs}  {shown}  [{elapsed:.0f} s]")
+        train = {k: v for k, v in means.items() if not k.startswith(HELD_OUT)}
+        held_out = {k.removeprefix(HELD_OUT): v for k, v in means.items() if k.startswith(HELD_OUT)}
+        shown = "  ".join(f"{name} {value:.4f}" for name, value in train.items())
+        total = f"  held-out total {held_out['total']:.4f}" if "total" in held_out else ""
+        progress.log(f"epoch {epoch + 1}/{config.epochs}  {shown}{total}")
+        if writer is not None:
+            writer.scalars(epoch + 1, "train", train)
+            writer.scalars(epoch + 1, "held_out", held_out)
 
     if not method.reads_state:
         check_encoder_size(meta["obs_shape"], data_path)
@@ -136,6 +169,8 @@ def fit_representation(
         grid_cell_labels(meta["env_id"], dataset["state"]) if features is not None else None,
         seed=config.seed,
     )
+    if writer is not None:
+        writer.scalars(result.epochs_run, "metrics", metrics)
     model = result.model
     metadata = {
         "method": config.method,

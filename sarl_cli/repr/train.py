@@ -30,9 +30,9 @@ def build_model(config: ReprConfig, obs_shape, n_actions: int, device) -> Repres
 class TrainResult:
     """The trained model (the best epoch's weights under early stopping) and its record.
 
-    ``history`` holds each epoch's mean training losses plus ``held_out_total``, the held-out
-    total loss early stopping watches; ``best_epoch`` (1-based) is the epoch whose weights
-    the model has, ``epochs_run`` how many epochs ran.
+    ``history`` holds each epoch's mean training losses plus every held-out loss term as
+    ``held_out_<term>``; ``held_out_total`` is the one early stopping watches. ``best_epoch``
+    (1-based) is the epoch whose weights the model has, ``epochs_run`` how many epochs ran.
     """
 
     model: RepresentationMethod
@@ -134,7 +134,8 @@ def train_representation(
                 on_step(epoch, values)
         means = {name: total / steps_per_epoch for name, total in sums.items()}
         model.eval()
-        means["held_out_total"] = held_out_losses(model, data, config.seed)["loss_total"]
+        held_out = held_out_losses(model, data, config.seed)
+        means |= {f"held_out_{k.removeprefix('loss_')}": v for k, v in held_out.items()}
         model.train()
         result.history.append(means)
         result.epochs_run = epoch + 1

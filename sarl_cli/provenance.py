@@ -1,0 +1,91 @@
+"""Which code made an artifact: recorded in every dataset, checkpoint and figure note.
+
+``sarl_version`` alone never changes between commits, so it cannot tell a representation
+trained before a change to the losses from one trained after it. :func:`code_version` adds a
+SHA-256 of the ``sarl_cli`` sources that are running (the package's ``.py`` files, by path and
+content), which names the code whether sarl runs from a git checkout or from an installed
+wheel, and, from a checkout, the commit and whether ``sarl_cli/`` differs from it (``dirty``).
+Two artifacts were made by the same code when their ``sources_sha256`` agree.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import subprocess
+from pathlib import Path
+from typing import Any
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+#: How long a git call may take before provenance does without it (a stuck network mount).
+GIT_TIMEOUT_S = 5
+
+
+def sources_sha256(package: Path = PACKAGE_DIR) -> str:
+    """``sha256:`` of every ``.py`` file under ``package``, by relative path and bytes."""
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0")
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return "sha256:" + digest.hexdigest()
+
+
+def _git(root: Path, *args: str) -> str | None:
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(root), *args],
+            capture_output=True,
+            text=True,
+            timeout=GIT_TIMEOUT_S,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+def git_state(package: Path = PACKAGE_DIR) -> dict[str, Any] | None:
+    """``{"git_commit", "git_dirty"}`` when ``package`` is tracked in a git checkout, else None
+    (an installed wheel, or no git on the machine)."""
+    root = package.parent
+    if _git(root, "ls-files", "--error-unmatch", "--", f"{package.name}/__init__.py") is None:
+        return None
+    commit = _git(root, "rev-parse", "HEAD")
+    status = _git(root, "status", "--porcelain", "--", package.name)
+    if commit is None or status is None:
+        return None
+    return {"git_commit": commit, "git_dirty": bool(status)}
+
+
+@functools.cache
+def code_version() -> dict[str, Any]:
+    """The running code: ``sarl_version``, ``sources_sha256``, and from a git checkout
+    ``git_commit`` and ``git_dirty``. Computed once per process (artifacts made by one command
+    all name the code it started with)."""
+    from sarl_cli import __version__
+
+    return {
+        "sarl_version": __version__,
+        "sources_sha256": sources_sha256(),
+        **(git_state() or {}),
+    }
+
+
+def same_code(recorded: dict[str, Any] | None, current: dict[str, Any] | None = None) -> bool:
+    """Whether ``recorded`` (an artifact's ``code``; None if it records none) names the same
+    sources as ``current`` (default: the running code)."""
+    current = current or code_version()
+    return bool(recorded) and recorded.get("sources_sha256") == current["sources_sha256"]
+
+
+def describe_code(code: dict[str, Any] | None) -> str:
+    """One line, e.g. ``sarl 0.1.0, git 1a2b3c4d5e6f (dirty), sources 9f8e7d6c5b4a``."""
+    if not code:
+        return "not recorded (made before sarl recorded its code)"
+    parts = [f"sarl {code.get('sarl_version', '?')}"]
+    if "git_commit" in code:
+        dirty = " (dirty)" if code.get("git_dirty") else ""
+        parts.append(f"git {code['git_commit'][:12]}{dirty}")
+    sources = str(code.get("sources_sha256", "?")).removeprefix("sha256:")
+    parts.append(f"sources {sources[:12]}")
+    return ", ".join(parts)
