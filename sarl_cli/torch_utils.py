@@ -47,3 +47,51 @@ def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (64, 32)) -> nn.Seq
         in_dim = width
     layers.append(nn.Linear(in_dim, out_dim))
     return nn.Sequential(*layers)
+
+
+def member_baddbmm(bias: torch.Tensor, x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """``baddbmm(bias, x, weight)`` whose every member's result is independent of how many
+    members share the call, so seeds batched together compute what each computes alone.
+
+    torch sends a one-column product through another kernel, whose sums depend on the member
+    count; a repeated second column keeps it on the batched gemm, whose members do not."""
+    if weight.shape[-1] != 1:
+        return torch.baddbmm(bias, x, weight)
+    return torch.baddbmm(bias.expand(*bias.shape[:-1], 2), x, weight.expand(-1, -1, 2))[..., :1]
+
+
+def rowwise_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """``F.linear`` on (N, in) rows, each row its own matrix-vector product.
+
+    A gemm's blocking depends on its row count, so a row's sums change in the last bit with the
+    number of rows beside it: a frozen encoder evaluated this way gives a frame the same latent
+    whichever frames (of other seeds) share its batch."""
+    rows = len(x)
+    weights = weight.t().expand(rows, *weight.t().shape)
+    return member_baddbmm(bias.expand(rows, 1, -1), x[:, None, :], weights).squeeze(1)
+
+
+class _RowwiseForward:
+    """The forward of one ``nn.Linear`` (or subclass), evaluated by :func:`rowwise_linear`."""
+
+    def __init__(self, layer: nn.Linear) -> None:
+        self.layer, self.linear_forward = layer, layer.forward
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() != 2:  # the layer flattens its own input (FeatureMapLinear): let it
+            flat = getattr(self.layer, "flatten_input", None)
+            if flat is None:
+                return self.linear_forward(x)
+            x = flat(x)
+        return rowwise_linear(x, self.layer.weight, self.layer.bias)
+
+
+def make_rows_independent(module: nn.Module) -> nn.Module:
+    """Evaluate every linear layer of a frozen ``module`` row by row (:func:`rowwise_linear`),
+    so each sample's output is bit-identical whatever else shares its batch. Convolutions
+    already are, on the CPU (a test checks both). Inference only: it costs the layers their
+    weight reuse across rows, and autograd still works but is never needed there."""
+    for layer in module.modules():
+        if isinstance(layer, nn.Linear) and not isinstance(layer.forward, _RowwiseForward):
+            layer.forward = _RowwiseForward(layer)
+    return module

@@ -56,19 +56,46 @@ def test_forward_and_gradients_match_autograd(module, x):
             torch.testing.assert_close(mine.grad, theirs.grad)
 
 
-def test_one_ensemble_member_gives_input_gradients_only():
+def test_a_subset_of_members_gives_input_gradients_only():
+    """Every second member (each seed's first critic) as a strided view: its outputs and input
+    gradients are those members' own, and it refuses to write weight gradients."""
     torch.manual_seed(0)
-    module = ensemble_mlp(2, (6, 16, 1))
-    member = ExplicitMLP(module, member=1)
-    x = torch.randn(5, 6, requires_grad=True)
-    out, inputs = member.forward(x.detach())
-    expected = module(x.expand(2, 5, 6))[1]
+    module = ensemble_mlp(4, (6, 16, 1))
+    firsts = ExplicitMLP(module, members=slice(0, None, 2))
+    x = torch.randn(2, 5, 6, requires_grad=True)
+    out, inputs = firsts.forward(x.detach())
+    expected = module(x.repeat_interleave(2, dim=0))[0::2]
     torch.testing.assert_close(out, expected)
     expected.sum().backward()
-    grad_x = member.backward(inputs, torch.ones_like(out), weight_grads=False, input_grad=True)
+    grad_x = firsts.backward(inputs, torch.ones_like(out), weight_grads=False, input_grad=True)
     torch.testing.assert_close(grad_x, x.grad)
     with pytest.raises(TypeError, match="no weight gradients"):
-        member.backward(inputs, torch.ones_like(out))
+        firsts.backward(inputs, torch.ones_like(out))
+
+
+@pytest.mark.parametrize("out_features", [1, 5])
+def test_a_member_computes_the_same_bits_alone_or_among_others(out_features):
+    """Forward, weight and input gradients of member 3 of 8 equal those of the same layer
+    with that member alone: batching seeds changes no seed's numbers (one-column products
+    take torch's other kernel unless padded, see member_baddbmm)."""
+    torch.manual_seed(0)
+    group = ensemble_mlp(8, (12, 64, out_features))
+    alone = ensemble_mlp(1, (12, 64, out_features))
+    for layer, single in zip(group, alone, strict=True):
+        if isinstance(layer, EnsembleLinear):
+            with torch.no_grad():
+                single.weight.copy_(layer.weight[3:4])
+                single.bias.copy_(layer.bias[3:4])
+    x = torch.randn(8, 64, 12)
+    grad = torch.randn(8, 64, out_features)
+    results = []
+    for net, inputs, grads in ((group, x, grad), (alone, x[3:4], grad[3:4])):
+        explicit = ExplicitMLP(net)
+        out, saved = explicit.forward(inputs)
+        grad_x = explicit.backward(saved, grads, input_grad=True)
+        results.append([out, grad_x] + [p.grad for p in net.parameters()])
+    for batched, single in zip(*results, strict=True):
+        assert torch.equal(batched[3:4], single)
 
 
 def test_unsupported_stacks_are_refused():
@@ -78,52 +105,100 @@ def test_unsupported_stacks_are_refused():
         ExplicitMLP(torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.ReLU()))
 
 
+SEEDS = [3, 0, 7]
+
+
 def random_batch(latent_dim: int, action, size: int = 64) -> dict[str, torch.Tensor]:
+    """A (seeds, size, ...) batch: one row of transitions per seed."""
+    seeds = len(SEEDS)
     return {
-        "latent": torch.randn(size, latent_dim),
+        "latent": torch.randn(seeds, size, latent_dim),
         "action": action,
-        "reward": -torch.rand(size),
-        "next_latent": torch.randn(size, latent_dim),
-        "terminal": (torch.rand(size) < 0.2).float(),
+        "reward": -torch.rand(seeds, size),
+        "next_latent": torch.randn(seeds, size, latent_dim),
+        "terminal": (torch.rand(seeds, size) < 0.2).float(),
     }
 
 
-def make_td3(preact_penalty: float) -> TD3:
+def make_td3(preact_penalty: float, seeds: list[int]) -> TD3:
     config = PolicyConfig(hidden=32, lr=1e-2, preact_penalty=preact_penalty)
-    return TD3(config, 6, 3, torch.nn.Linear(3, 4), CPU)
+    return TD3(config, 6, 3, torch.nn.Linear(3, 4), CPU, seeds)
+
+
+def make_dqn(seeds: list[int]) -> DQN:
+    return DQN(PolicyConfig(algo="dqn", hidden=32, lr=1e-2), 6, 4, CPU, seeds)
 
 
 @pytest.mark.parametrize(
     "make, action",
     [
-        (lambda: make_td3(0.0), lambda: torch.rand(64, 3) * 2 - 1),
-        (lambda: make_td3(0.3), lambda: torch.rand(64, 3) * 2 - 1),
-        (
-            lambda: DQN(PolicyConfig(algo="dqn", hidden=32, lr=1e-2), 6, 4, CPU),
-            lambda: torch.randint(4, (64,)),
-        ),
+        (lambda seeds: make_td3(0.0, seeds), lambda: torch.rand(len(SEEDS), 64, 3) * 2 - 1),
+        (lambda seeds: make_td3(0.3, seeds), lambda: torch.rand(len(SEEDS), 64, 3) * 2 - 1),
+        (make_dqn, lambda: torch.randint(4, (len(SEEDS), 64))),
     ],
     ids=["td3", "td3-preact-penalty", "dqn"],
 )
 def test_agent_updates_follow_the_autograd_reference(make, action):
-    """Ten updates through the explicit gradients move every network, targets included, as
-    the agent's textbook ``reference_update`` does, and report the same metrics."""
+    """Ten batched updates of a group of seeds move every member's networks, targets
+    included, as each seed's own agent moves under the textbook ``reference_update``, with
+    the same metrics; and the group's member starts from the weights of its seed alone."""
     torch.manual_seed(0)
-    agent = make()
-    twin = copy.deepcopy(agent)
-    before = copy.deepcopy(agent.state_dict())
-    for step in range(10):
+    group = make(SEEDS)
+    alone = [make([seed]) for seed in SEEDS]
+    before = [copy.deepcopy(group.member_state_dict(i)) for i in range(len(SEEDS))]
+    for i, agent in enumerate(alone):
+        for name, value in agent.member_state_dict(0).items():
+            assert torch.equal(value, before[i][name]), name
+    for _ in range(10):
         batch = random_batch(6, action())
-        torch.manual_seed(step)  # the same target-smoothing noise for both
-        fast = agent.update(batch)
-        torch.manual_seed(step)
-        textbook = twin.reference_update(batch)
-        assert fast.keys() == textbook.keys()
-        for name in fast:
-            torch.testing.assert_close(fast[name], textbook[name], rtol=1e-4, atol=1e-5)
-    mine, theirs = agent.state_dict(), twin.state_dict()
-    for name, value in before.items():
-        if name.endswith((".step", "updates")):
-            continue
-        assert not torch.equal(mine[name], value), f"{name} did not move"
-        torch.testing.assert_close(mine[name], theirs[name], rtol=1e-4, atol=1e-5, msg=name)
+        fast = group.update(batch)
+        for i, agent in enumerate(alone):
+            textbook = agent.reference_update({k: v[i : i + 1] for k, v in batch.items()})
+            assert fast.keys() == textbook.keys()
+            for name in fast:
+                torch.testing.assert_close(
+                    fast[name][i : i + 1], textbook[name], rtol=1e-4, atol=1e-5
+                )
+    for i, agent in enumerate(alone):
+        mine, theirs = group.member_state_dict(i), agent.member_state_dict(0)
+        assert mine.keys() == theirs.keys()
+        for name, value in before[i].items():
+            if name.endswith((".step", "updates", "noise_rng")):
+                continue
+            assert not torch.equal(mine[name], value), f"{name} did not move"
+            torch.testing.assert_close(mine[name], theirs[name], rtol=1e-4, atol=1e-5, msg=name)
+        assert torch.equal(
+            mine.get("noise_rng", torch.zeros(1)), theirs.get("noise_rng", torch.zeros(1))
+        )
+
+
+@pytest.mark.parametrize("make", [lambda seeds: make_td3(0.0, seeds), make_dqn], ids=["td3", "dqn"])
+def test_member_states_round_trip_in_the_one_seed_layout(make):
+    """A member's checkpoint state has the one-seed layout (nn.Linear weights (out, in) for
+    an actor or Q-network, the twin pair (2, in, out) for critics), and loading every
+    member's state into a fresh group restores the group exactly."""
+    group = make(SEEDS)
+    batch = random_batch(
+        6,
+        torch.rand(len(SEEDS), 64, 3) * 2 - 1
+        if isinstance(group, TD3)
+        else torch.randint(4, (len(SEEDS), 64)),
+    )
+    for _ in range(4):
+        group.update(batch)
+    states = [group.member_state_dict(i) for i in range(len(SEEDS))]
+    first = "actor.0.0.weight" if isinstance(group, TD3) else "q.0.weight"
+    assert states[0][first].shape == (32, 6)
+    if isinstance(group, TD3):
+        assert states[0]["critic.net.0.weight"].shape == (2, 9, 32)
+        assert states[0]["critic_opt.0.exp_avg"].shape == (2, 9, 32)
+    fresh = make([11, 12, 13])
+    fresh.load_member_state_dicts(states)
+    for i in range(len(SEEDS)):
+        for name, value in fresh.member_state_dict(i).items():
+            assert torch.equal(value, states[i][name]), name
+    torch.manual_seed(1)
+    next_batch = random_batch(6, batch["action"])
+    one, two = group.update(next_batch), fresh.update(next_batch)
+    for name in one:
+        assert torch.equal(one[name], two[name])

@@ -185,27 +185,42 @@ def test_env_must_match_the_representation():
 
 
 def test_replay_buffer_ring_and_state():
-    buffer = ReplayBuffer(4, 2, (), np.int64)
-    for i in range(6):
-        buffer.add(np.full(2, i), i, float(i), np.full(2, i + 1), i == 5)
-    assert buffer.size == 4 and sorted(buffer.action.tolist()) == [2, 3, 4, 5]
-    batch = buffer.sample(32, np.random.default_rng(0), "cpu")
-    assert batch["latent"].shape == (32, 2) and batch["action"].dtype == torch.int64
-    # every sampled row is one stored transition, its fields kept together
+    """One ring per seed, filled together; seed i's rows come from its own store only."""
+    buffer = ReplayBuffer(2, 4, 2, (), np.int64)
+    for i in range(6):  # seed 1 stores 100 + what seed 0 stores
+        actions = np.array([i, 100 + i])
+        buffer.add(
+            np.stack([np.full(2, a) for a in actions]),
+            actions,
+            actions,
+            actions[:, None] + np.ones(2),
+            [i == 5] * 2,
+        )
+    assert buffer.size == 4 and sorted(buffer.action[0].tolist()) == [2, 3, 4, 5]
+    rngs = [np.random.default_rng(0), np.random.default_rng(1)]
+    batch = buffer.sample(32, rngs, "cpu")
+    assert batch["latent"].shape == (2, 32, 2) and batch["action"].dtype == torch.int64
+    # every sampled row is one stored transition of its own seed, its fields kept together
     i = batch["action"].float()
-    assert torch.equal(batch["latent"][:, 0], i) and torch.equal(batch["reward"], i)
-    assert torch.equal(batch["next_latent"][:, 1], i + 1)
-    assert torch.equal(batch["terminal"], (i == 5).float())
-    state = buffer.state_dict()
+    assert torch.all(i[0] < 100) and torch.all(i[1] >= 100)
+    assert torch.equal(batch["latent"][..., 0], i) and torch.equal(batch["reward"], i)
+    assert torch.equal(batch["next_latent"][..., 1], i + 1)
+    assert torch.equal(batch["terminal"], (i % 100 == 5).float())
+    # each seed's draws are its generator's alone: the same as sampling its store by itself
+    alone = ReplayBuffer(1, 4, 2, (), np.int64)
+    alone.load_seed_state_dict(0, buffer.seed_state_dict(1))
+    again = alone.sample(32, [np.random.default_rng(1)], "cpu")
+    assert torch.equal(again["action"][0], batch["action"][1])
+    state = buffer.seed_state_dict(1)
     assert state["action"].dtype == torch.int64 and state["latent"].shape == (4, 2)
-    copy = ReplayBuffer(4, 2, (), np.int64)
-    copy.load_state_dict(state)
-    np.testing.assert_array_equal(copy.action, buffer.action)
+    copy = ReplayBuffer(2, 4, 2, (), np.int64)
+    copy.load_seed_state_dict(1, state)
+    np.testing.assert_array_equal(copy.action[1], buffer.action[1])
     assert (copy.size, copy.position) == (buffer.size, buffer.position)
-    continuous = ReplayBuffer(8, 3, (2,), np.float32)
-    continuous.add(np.ones(3), np.array([0.5, -0.5]), -1.0, np.zeros(3), False)
-    batch = continuous.sample(4, np.random.default_rng(0), "cpu")
-    assert batch["action"].shape == (4, 2) and torch.all(
+    continuous = ReplayBuffer(1, 8, 3, (2,), np.float32)
+    continuous.add(np.ones((1, 3)), np.array([[0.5, -0.5]]), [-1.0], np.zeros((1, 3)), [False])
+    batch = continuous.sample(4, [np.random.default_rng(0)], "cpu")
+    assert batch["action"].shape == (1, 4, 2) and torch.all(
         batch["action"] == torch.tensor([0.5, -0.5])
     )
 

@@ -62,7 +62,11 @@ class FeatureMapLinear(nn.Linear):
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         """(B, C, H, W) map (free for channels_last) -> (B, out_features)."""
-        return F.linear(features.permute(0, 2, 3, 1).flatten(1), self.weight, self.bias)
+        return F.linear(self.flatten_input(features), self.weight, self.bias)
+
+    def flatten_input(self, features: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) -> (B, H·W·C), the column order of the weight."""
+        return features.permute(0, 2, 3, 1).flatten(1)
 
     def columns_to_hwc(self, weight: torch.Tensor) -> torch.Tensor:
         """A (out, C·H·W) weight with C-major columns -> (H, W, C)-major columns (a copy)."""

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -9,11 +12,15 @@ import torch
 from torch import nn
 
 from sarl_cli.checkpoint import under_prefix, with_prefix
+from sarl_cli.policy.explicit_mlp import EnsembleLinear
 
 
 class Agent(Protocol):
-    """A learner on latent states: acts, updates from replay batches, saves its state.
+    """A learner on latent states for a group of seeds: one member per seed, batched.
 
+    Every tensor carries a leading seed axis S: latents are (S, B, dim s̄), replay batches
+    (S, B, ...), update metrics (S,). Member i's numbers depend on ``seeds[i]`` only, never on
+    the other members (tests hold a member to the same agent built for its seed alone).
     Registered in :data:`sarl_cli.policy.registry.ALGORITHMS`; the training loop, the policy
     API and the tests use nothing else of an agent.
     """
@@ -24,30 +31,32 @@ class Agent(Protocol):
     replay_action: tuple[tuple[int, ...], type]
 
     @classmethod
-    def build(cls, config, rep, n_actions: int, device) -> Agent:
-        """The agent for ``config`` on representation ``rep`` (refusing one it cannot use)."""
+    def build(cls, config, rep, n_actions: int, device, seeds: list[int]) -> Agent:
+        """The agent for ``config`` on representation ``rep``, a member per seed, each
+        initialised from its seed (refusing a representation it cannot use)."""
 
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
-        """The greedy outputs for a batch of latent states (in the agent's action space)."""
+        """The greedy outputs (S, B, ...) for latent states (S, B, dim s̄)."""
 
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
-        """Env action indices of :meth:`greedy`'s outputs in latent states ``latents``."""
+        """Env action indices (S, B) of :meth:`greedy`'s outputs in latent states ``latents``."""
 
-    def random_action(self, latent: np.ndarray, rng: np.random.Generator):
-        """``(stored_action, env_action)`` of the random start-steps phase in ``latent``."""
-
-    def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator):
-        """``(stored_action, env_action)`` for one latent state, exploring or greedy."""
+    def act(self, latents: torch.Tensor, mode: str, rngs: list[np.random.Generator]):
+        """``(stored_actions, env_actions)`` as numpy (S, ...) and (S,) for one latent state
+        per seed (S, dim s̄); ``mode`` is ``random`` (the start steps), ``explore`` or
+        ``greedy``. Member i draws from ``rngs[i]`` only."""
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """One gradient update; returns its metrics (tensors, read only when logged)."""
+        """One gradient update of every member; returns its metrics, (S,) tensors."""
 
     def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """The textbook form of :meth:`update` (autograd), its documentation and test oracle."""
 
-    def state_dict(self) -> dict[str, torch.Tensor]: ...
+    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
+        """Member ``index``'s state in the one-seed layout of a policy checkpoint."""
 
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None: ...
+    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
+        """Every member's state at once (one per seed, as :meth:`member_state_dict` gave)."""
 
 
 class SoftUpdate:
@@ -70,36 +79,6 @@ def soft_update_params(source: nn.Module, target: nn.Module, tau: float) -> None
     """θ⁻ ← τ θ + (1 − τ) θ⁻, parameter by parameter (the readable form of SoftUpdate)."""
     for param, target_param in zip(source.parameters(), target.parameters(), strict=True):
         target_param.lerp_(param, tau)
-
-
-class NumpyMLP:
-    """Batch-of-one forward passes of a Linear/ReLU/Tanh stack in numpy, for acting.
-
-    At batch size one torch's per-op dispatch dominates; numpy views of the module's own
-    weights avoid it and see every in-place optimizer step and ``load_state_dict`` (both
-    write into the same storage). CPU modules only.
-    """
-
-    def __init__(self, module: nn.Module) -> None:
-        self.layers: list = []
-        for leaf in (m for m in module.modules() if not list(m.children())):
-            if isinstance(leaf, nn.Linear):
-                self.layers.append((leaf.weight.detach().numpy().T, leaf.bias.detach().numpy()))
-            elif isinstance(leaf, nn.ReLU | nn.Tanh):
-                self.layers.append(np.tanh if isinstance(leaf, nn.Tanh) else _relu)
-            elif isinstance(leaf, nn.Identity):
-                continue
-            else:
-                raise TypeError(f"NumpyMLP cannot run {type(leaf).__name__}")
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        for layer in self.layers:
-            x = layer(x) if callable(layer) else x @ layer[0] + layer[1]
-        return x
-
-
-def _relu(x: np.ndarray) -> np.ndarray:
-    return np.maximum(x, 0.0)
 
 
 def flatten_state(state: dict) -> dict[str, torch.Tensor]:
@@ -128,28 +107,6 @@ def load_optimizer_state(optimizer: torch.optim.Optimizer, flat: dict[str, torch
         state.setdefault(int(index), {})[key] = value
     full["state"] = state
     optimizer.load_state_dict(full)
-
-
-def save_parts(modules: dict[str, nn.Module], optimizers: dict, updates: int) -> dict:
-    """One flat tensor map of several modules, their optimizers and the update count."""
-    state = {}
-    for name, module in modules.items():
-        state.update(with_prefix(name, module.state_dict()))
-    for name, optimizer in optimizers.items():
-        state.update(with_prefix(name, optimizer_state(optimizer)))
-    state["updates"] = torch.tensor(updates)
-    return state
-
-
-def load_parts(state: dict, modules: dict[str, nn.Module], optimizers: dict) -> int:
-    """Inverse of :func:`save_parts`; returns the update count. Optimizers are optional."""
-    for name, module in modules.items():
-        module.load_state_dict(under_prefix(name, state))
-    for name, optimizer in optimizers.items():
-        sub = under_prefix(name, state)
-        if sub:
-            load_optimizer_state(optimizer, sub)
-    return int(state["updates"])
 
 
 class FusedAdamStep:
@@ -203,3 +160,120 @@ class FusedAdamStep:
             torch._foreach_sub_(steps, self._ones)
             self.fast = False
             self.optimizer.step()
+
+
+@dataclass(frozen=True)
+class SeedSlices:
+    """Where one seed's part of a module lies in the group's ensemble module, and how its
+    one-seed checkpoint lays it out.
+
+    Attributes:
+        module: the group's module (its ensemble layers hold ``per_seed`` members per seed).
+        per_seed: members per seed (1 for an actor or a Q-network, 2 for twin critics).
+        as_linear: the one-seed layout is ``nn.Linear``'s (weight (out, in), bias (out,)),
+            as for a one-member network; otherwise the ensemble's own (per_seed, in, out).
+        optimizer: the module's optimizer, whose moments are laid out like its parameters.
+    """
+
+    module: nn.Module
+    per_seed: int
+    as_linear: bool
+    optimizer: torch.optim.Optimizer | None = None
+
+    def seed_part(self, key: str, tensor: torch.Tensor, index: int) -> torch.Tensor:
+        """Seed ``index``'s part of a parameter-shaped tensor, in the one-seed layout."""
+        if tensor.dim() == 0:  # Adam's step count: the same for every seed of a group
+            return tensor.clone()
+        part = tensor[index * self.per_seed : (index + 1) * self.per_seed]
+        if self.as_linear:
+            part = part[0, 0] if key.endswith("bias") else part[0].T
+        return part.clone()
+
+    def group_tensor(self, key: str, parts: list[torch.Tensor]) -> torch.Tensor:
+        """The inverse of :meth:`seed_part` over every seed of the group, in order."""
+        if parts[0].dim() == 0:
+            return parts[0].clone()
+        if self.as_linear:
+            parts = [p[None, None] if key.endswith("bias") else p.T[None] for p in parts]
+        return torch.cat(parts).contiguous()
+
+    def param_keys(self) -> list[str]:
+        """The module's parameter names in the optimizer's order."""
+        return [name for name, _ in self.module.named_parameters()]
+
+
+def member_state(parts: dict[str, SeedSlices], index: int, updates: int) -> dict:
+    """One seed's flat state (modules and optimizers) from the group's ensembles."""
+    state: dict[str, torch.Tensor] = {}
+    for name, part in parts.items():
+        for key, value in part.module.state_dict().items():
+            state[f"{name}.{key}"] = part.seed_part(key, value, index)
+        if part.optimizer is not None:
+            keys = part.param_keys()
+            for flat, value in optimizer_state(part.optimizer).items():
+                slot, field = flat.split(".", 1)
+                state[f"{name}_opt.{flat}"] = part.seed_part(keys[int(slot)], value, index)
+    state["updates"] = torch.tensor(updates)
+    return state
+
+
+def load_member_states(parts: dict[str, SeedSlices], states: list[dict]) -> int:
+    """Inverse of :func:`member_state` for every seed at once; returns the update count."""
+    for name, part in parts.items():
+        module_state = {
+            key: part.group_tensor(key, [s[f"{name}.{key}"] for s in states])
+            for key in part.module.state_dict()
+        }
+        part.module.load_state_dict(module_state)
+        if part.optimizer is not None:
+            keys = part.param_keys()
+            flats = [under_prefix(f"{name}_opt", s) for s in states]
+            merged = {
+                flat: part.group_tensor(keys[int(flat.split(".", 1)[0])], [f[flat] for f in flats])
+                for flat in flats[0]
+            }
+            if merged:
+                load_optimizer_state(part.optimizer, merged)
+    counts = {int(s["updates"]) for s in states}
+    if len(counts) != 1:
+        raise ValueError(f"the seeds of one group have made different numbers of updates: {counts}")
+    return counts.pop()
+
+
+def stacked(build: Callable[[], nn.Module], seeds: list[int]) -> list[nn.Module]:
+    """``build()`` once per seed, each under ``torch.manual_seed(seed)`` (so a member's initial
+    weights are those of its seed alone), without disturbing the global RNG."""
+    modules = []
+    for seed in seeds:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            modules.append(build())
+    return modules
+
+
+def ensemble_of(networks: list[nn.Sequential]) -> nn.Sequential:
+    """One Sequential whose linear layers hold every network's layers as members, in order:
+    the networks (``nn.Linear`` or ``EnsembleLinear`` stacks of one shape) side by side."""
+    layers = []
+    for position, layer in enumerate(networks[0]):
+        if isinstance(layer, nn.Linear | EnsembleLinear):
+            layers.append(EnsembleLinear.stack([net[position] for net in networks]))
+        else:
+            layers.append(copy.deepcopy(layer))
+    return nn.Sequential(*layers)
+
+
+def noise_generators(seeds: list[int], device) -> list[torch.Generator]:
+    """One torch generator per seed for an agent's own noise (TD3's target smoothing), on a
+    stream apart from the one that initialised its weights."""
+    generators = []
+    for seed in seeds:
+        generator = torch.Generator(device=device)
+        stream = np.random.SeedSequence([seed, NOISE_STREAM]).generate_state(1)[0]
+        generator.manual_seed(int(stream))
+        generators.append(generator)
+    return generators
+
+
+#: The SeedSequence key that sets an agent's noise generators apart from its seed's others.
+NOISE_STREAM = 0x7D3

@@ -20,7 +20,7 @@ class Policy:
     Attributes:
         metadata: the policy checkpoint's metadata (algo, config, env, inputs, progress).
         representation: the :class:`Representation` it acts through.
-        agent: the TD3 or DQN agent (``agent.act(latent, explore, rng)``).
+        agent: the TD3, DQN or plan agent, of one member (its tensors have a seed axis of 1).
     """
 
     def __init__(self, agent, representation: Representation, metadata: dict[str, Any]) -> None:
@@ -46,15 +46,17 @@ class Policy:
         latents = rep.encode(obs, state)
         single = latents.ndim == 1
         latents = torch.as_tensor(latents[None] if single else latents, device=rep.device)
-        actions = self.agent.env_actions(latents, self.agent.greedy(latents))
+        latents = latents[None]  # the agent's seed axis: this policy is one seed
+        actions = self.agent.env_actions(latents, self.agent.greedy(latents))[0]
         actions = actions.cpu().numpy().astype(np.int64)
         return int(actions[0]) if single else actions
 
 
 def restore_agent(meta: dict, state: dict, rep: Representation, device):
     """The agent a policy checkpoint holds, with its weights."""
-    agent = make_agent(PolicyConfig(**meta["config"]), rep, int(meta["n_actions"]), device)
-    agent.load_state_dict(under_prefix("agent", state))
+    config = PolicyConfig(**meta["config"])
+    agent = make_agent(config, rep, int(meta["n_actions"]), device, [config.seed])
+    agent.load_member_state_dicts([under_prefix("agent", state)])
     return agent
 
 

@@ -13,22 +13,45 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from sarl_cli.torch_utils import member_baddbmm
+
 
 class EnsembleLinear(nn.Module):
     """``members`` independent linear layers as one batched matmul: (E, B, in) -> (E, B, out).
 
-    Each member is initialised like ``nn.Linear``; batching the twin critics halves the number
-    of small matmuls per update, which dominates on a CPU.
+    Each member is initialised like ``nn.Linear``. Batching the twin critics, and the networks
+    of every seed a group trains, turns many small matmuls into a few larger ones, which is
+    what a CPU spends most of a small network's update on.
     """
 
     def __init__(self, members: int, in_features: int, out_features: int) -> None:
         super().__init__()
-        layers = [nn.Linear(in_features, out_features) for _ in range(members)]
-        self.weight = nn.Parameter(torch.stack([layer.weight.T for layer in layers]).detach())
-        self.bias = nn.Parameter(torch.stack([layer.bias[None] for layer in layers]).detach())
+        self._set([nn.Linear(in_features, out_features) for _ in range(members)])
+
+    @classmethod
+    def stack(cls, layers: list[nn.Module]) -> EnsembleLinear:
+        """One ensemble of the members of ``layers`` (``nn.Linear`` or ``EnsembleLinear``), in
+        order, holding copies of their weights."""
+        ensemble = cls.__new__(cls)
+        nn.Module.__init__(ensemble)
+        ensemble._set(layers)
+        return ensemble
+
+    def _set(self, layers: list[nn.Module]) -> None:
+        weights = [_members(layer)[0] for layer in layers]
+        biases = [_members(layer)[1] for layer in layers]
+        self.weight = nn.Parameter(torch.cat(weights).detach().clone())
+        self.bias = nn.Parameter(torch.cat(biases).detach().clone())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.baddbmm(self.bias, x, self.weight)
+        return member_baddbmm(self.bias, x, self.weight)
+
+
+def _members(layer: nn.Module) -> tuple[torch.Tensor, torch.Tensor]:
+    """A layer's weight (E, in, out) and bias (E, 1, out), E = 1 for an ``nn.Linear``."""
+    if isinstance(layer, EnsembleLinear):
+        return layer.weight, layer.bias
+    return layer.weight.T[None], layer.bias[None, None]
 
 
 class _Layer:
@@ -60,40 +83,34 @@ class _Linear(_Layer):
 
 
 class _Ensemble(_Layer):
-    """All members of an :class:`EnsembleLinear`: weight (E, in, out), inputs (E, B, in)."""
+    """Members of an :class:`EnsembleLinear`: weight (E, in, out), inputs (E, B, in).
 
-    def __init__(self, layer: EnsembleLinear) -> None:
+    ``members`` selects some of them as a strided view, e.g. ``slice(0, None, 2)`` for the
+    first critic of every seed's twin pair; those are used for input gradients only.
+    """
+
+    def __init__(self, layer: EnsembleLinear, members: slice | None = None) -> None:
         super().__init__(layer.weight, layer.bias)
+        self.subset = members is not None
+        if self.subset:
+            self.weight, self.bias = self.weight[members], self.bias[members]
         self.weight_t = self.weight.transpose(1, 2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.baddbmm(self.bias, x, self.weight)
+        return member_baddbmm(self.bias, x, self.weight)
 
     def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
-        torch.bmm(x.transpose(1, 2), grad, out=_grad_buffer(self.weight_param))
+        if self.subset:
+            raise TypeError("a subset of ensemble members has no weight gradients of its own")
+        weight_grad = _grad_buffer(self.weight_param)
+        if grad.shape[-1] == 1:  # see member_baddbmm: keep one column on the batched gemm
+            weight_grad.copy_(torch.bmm(x.transpose(1, 2), grad.expand(-1, -1, 2))[..., :1])
+        else:
+            torch.bmm(x.transpose(1, 2), grad, out=weight_grad)
         torch.sum(grad, 1, keepdim=True, out=_grad_buffer(self.bias_param))
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
         return torch.bmm(grad, self.weight_t)
-
-
-class _Member(_Layer):
-    """One member of an :class:`EnsembleLinear` as a plain layer (inputs (B, in)); used where
-    gradients reach the inputs only, so it has no weight gradients."""
-
-    def __init__(self, layer: EnsembleLinear, member: int) -> None:
-        super().__init__(layer.weight, layer.bias)
-        self.weight, self.bias = self.weight[member], self.bias[member]
-        self.weight_t = self.weight.t()
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.addmm(self.bias, x, self.weight)
-
-    def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
-        raise TypeError("a single ensemble member has no weight gradients of its own")
-
-    def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
-        return torch.mm(grad, self.weight_t)
 
 
 class ExplicitMLP:
@@ -102,20 +119,21 @@ class ExplicitMLP:
     Args:
         module: an ``nn.Sequential`` of ``nn.Linear`` or :class:`EnsembleLinear` layers with an
             ``nn.ReLU`` between consecutive ones and a linear output.
-        member: evaluate only this member of an ensemble (inputs (B, in) instead of (E, B, in)).
+        members: evaluate only these members of every ensemble layer (a strided slice), for
+            input gradients; all of them by default.
 
     :meth:`backward` overwrites each parameter's ``.grad`` buffer in place (allocated on first
     use), so no zeroing between updates is needed.
     """
 
-    def __init__(self, module: nn.Module, member: int | None = None) -> None:
+    def __init__(self, module: nn.Module, members: slice | None = None) -> None:
         self.layers: list = []
         expect_linear = True
         for leaf in module:
-            if expect_linear and isinstance(leaf, nn.Linear) and member is None:
+            if expect_linear and isinstance(leaf, nn.Linear) and members is None:
                 self.layers.append(_Linear(leaf))
             elif expect_linear and isinstance(leaf, EnsembleLinear):
-                self.layers.append(_Ensemble(leaf) if member is None else _Member(leaf, member))
+                self.layers.append(_Ensemble(leaf, members))
             elif not expect_linear and isinstance(leaf, nn.ReLU):
                 pass
             else:

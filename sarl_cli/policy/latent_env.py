@@ -29,20 +29,33 @@ class LatentCache:
         self.hits = self.misses = 0
 
     def __call__(self, frame: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
+        """One frame (H, W, C) -> its latent (dim s̄,)."""
+        return self.encode(frame[None], None if state is None else np.asarray(state)[None])[0]
+
+    def encode(self, frames: np.ndarray, states: np.ndarray | None = None) -> np.ndarray:
+        """Frames (N, H, W, C) -> latents (N, dim s̄), the ones not cached in one encoder call.
+
+        The representation encodes each frame as it would alone, so what the cache holds does
+        not depend on which frames happened to be encoded together.
+        """
         if self.representation.reads_state:
-            return self.representation.encode(None, state=state)
-        key = frame.tobytes()
-        latent = self._latents.get(key)
-        if latent is None:
-            self.misses += 1
-            latent = self.representation.encode(frame[None])[0]
-            self._latents[key] = latent
-            if len(self._latents) * len(key) > self.max_bytes:
-                self._latents.popitem(last=False)
-        else:
-            self.hits += 1
+            return self.representation.encode(None, state=np.asarray(states))
+        if len(frames) == 0:
+            return np.zeros((0, self.representation.latent_dim), np.float32)
+        keys = [frame.tobytes() for frame in frames]
+        latents: list[np.ndarray | None] = [self._latents.get(key) for key in keys]
+        missing = [i for i, latent in enumerate(latents) if latent is None]
+        if missing:
+            encoded = self.representation.encode(np.asarray(frames)[missing])
+            for i, latent in zip(missing, encoded, strict=True):
+                latents[i] = self._latents[keys[i]] = latent
+        self.misses += len(missing)
+        self.hits += len(keys) - len(missing)
+        for key in keys:
             self._latents.move_to_end(key)
-        return latent
+        while self._latents and len(self._latents) * len(keys[0]) > self.max_bytes:
+            self._latents.popitem(last=False)
+        return np.stack(latents)
 
 
 class LatentObservation(gym.Wrapper):

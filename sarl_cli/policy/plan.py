@@ -95,8 +95,11 @@ class LatentPlanner:
         self.tau = torch.tensor(1.0)
 
     @classmethod
-    def build(cls, config: PolicyConfig, rep: Representation, n_actions: int, device):
-        """A planner on ``rep``, which must model both transitions and rewards."""
+    def build(
+        cls, config: PolicyConfig, rep: Representation, n_actions: int, device, seeds: list[int]
+    ):
+        """A planner on ``rep``, which must model both transitions and rewards; one plan
+        serves every seed (it depends on the representation and dataset alone)."""
         if not all(callable(getattr(rep.model, name, None)) for name in ("transition", "reward")):
             raise SarlError(
                 f"plan needs a latent transition and reward model; the {rep.method} "
@@ -146,7 +149,8 @@ class LatentPlanner:
         """``n_prototypes`` k-means centres, and each latent's centre."""
         from sklearn.cluster import KMeans
 
-        kmeans = KMeans(self.config.n_prototypes, n_init=1, random_state=self.config.seed)
+        # A fixed k-means seed: the abstract MDP is the run's, not a policy seed's.
+        kmeans = KMeans(self.config.n_prototypes, n_init=1, random_state=0)
         members = kmeans.fit_predict(latents)
         return kmeans.cluster_centers_.astype(np.float32), members
 
@@ -208,9 +212,11 @@ class LatentPlanner:
 
     @torch.no_grad()
     def q_values(self, latents: torch.Tensor) -> torch.Tensor:
-        """(B, A): the prototypes' Q(i, a), weighted by the kernel around each latent."""
-        logits = -torch.cdist(latents.float(), self.prototypes).square_() / self.tau
-        return torch.softmax(logits, dim=-1) @ self.q_table
+        """(..., A): the prototypes' Q(i, a), weighted by the kernel around each latent."""
+        flat = latents.reshape(-1, latents.shape[-1]).float()
+        logits = -torch.cdist(flat, self.prototypes).square_() / self.tau
+        q = torch.softmax(logits, dim=-1) @ self.q_table
+        return q.view(*latents.shape[:-1], -1)
 
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         return self.q_values(latents).argmax(-1)
@@ -218,14 +224,10 @@ class LatentPlanner:
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         return greedy
 
-    def act(self, latent: np.ndarray, explore: bool, rng: np.random.Generator | None):
+    def act(self, latents: torch.Tensor, mode: str, rngs: list[np.random.Generator]):
         """The plan's greedy action (planning does not explore)."""
-        action = int(self.greedy(torch.from_numpy(latent[None]).to(self.device))[0])
-        return action, action
-
-    def random_action(self, latent: np.ndarray, rng: np.random.Generator):
-        action = int(rng.integers(self.n_actions))
-        return action, action
+        actions = self.greedy(latents).cpu().numpy()
+        return actions, actions.copy()
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         raise SarlError("a latent plan learns from no env interaction; it has no update")
@@ -234,7 +236,8 @@ class LatentPlanner:
 
     # -- checkpoints ------------------------------------------------------------------------
 
-    def state_dict(self) -> dict[str, torch.Tensor]:
+    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
+        """The plan, the same for every seed."""
         return {
             "prototypes": self.prototypes.cpu(),
             "q_table": self.q_table.cpu(),
@@ -242,7 +245,8 @@ class LatentPlanner:
             "tau": self.tau.cpu(),
         }
 
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
+        state = states[0]
         self.prototypes = state["prototypes"].to(self.device)
         self.q_table = state["q_table"].to(self.device)
         self.terminal = state["terminal"].to(self.device)

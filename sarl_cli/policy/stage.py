@@ -1,9 +1,11 @@
 """Stage 3 end to end: a representation and an env in, one run folder of seeds out.
 
-The run folder's layout is :mod:`sarl_cli.policy.run_folder`'s. Seeds run in this process, in
-local worker processes (``workers``), or as Ray tasks on a cluster (``backend="ray"``); every
-backend fills the same layout. ``--force`` moves an existing seed folder aside and deletes it
-only once its replacement has completed (:func:`replacing`).
+The run folder's layout is :mod:`sarl_cli.policy.run_folder`'s. The seeds are split into
+batched groups (:func:`seed_groups`, one per worker), which run in this process, in local
+worker processes (``workers``), or as Ray tasks on a cluster (``backend="ray"``); every
+backend fills the same layout, and a seed's numbers do not depend on its group. ``--force``
+moves an existing seed folder aside and deletes it only once its replacement has completed
+(:func:`replacing`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from sarl_cli.envs.registry import BATCHED_FACTORIES, short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.loop import SeedJob, run_seed
+from sarl_cli.policy.loop import SeedJob, run_group
 from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.run_folder import (
     CHECKPOINT,
@@ -36,8 +38,8 @@ from sarl_cli.policy.run_folder import (
     seed_folder,
 )
 
-#: Fraction of a GPU each Ray task asks for with --device cuda.
-GPU_SHARE_PER_SEED = 0.25
+#: Fraction of a GPU each Ray task (a group of seeds) asks for with --device cuda.
+GPU_SHARE_PER_GROUP = 0.25
 #: Env kwargs a policy may change from those its representation was trained with.
 FREE_KWARGS = {"n_distractors"}
 
@@ -199,6 +201,36 @@ def _completed(folder: Path) -> bool:
         return False
 
 
+def resume_step(job: SeedJob) -> int:
+    """The env step a job starts from: its checkpoint's when it resumes, else 0."""
+    path = Path(job.out_dir) / CHECKPOINT
+    if not (job.resume and path.exists()):
+        return 0
+    return int(load_checkpoint(path, "policy")[0]["progress"]["env_step"])
+
+
+def seed_groups(jobs: list[SeedJob], workers: int) -> list[list[SeedJob]]:
+    """The jobs as batched groups: seeds that start from the same step, split into at most
+    ``workers`` groups of consecutive seeds each (as even as possible).
+
+    A group steps its seeds in lockstep, so seeds resumed from different steps (a run
+    interrupted under other ``--workers``) go to different groups.
+    """
+    by_step: dict[int, list[SeedJob]] = {}
+    for job in jobs:
+        by_step.setdefault(resume_step(job), []).append(job)
+    groups = []
+    for same_start in by_step.values():
+        count = min(workers, len(same_start))
+        size, extra = divmod(len(same_start), count)
+        start = 0
+        for index in range(count):
+            end = start + size + (index < extra)
+            groups.append(same_start[start:end])
+            start = end
+    return groups
+
+
 def _worker_init() -> None:
     import torch
 
@@ -225,7 +257,7 @@ def _relay(item: tuple, progress: StageProgress) -> None:
 
 
 class _Relay:
-    """A queue stand-in for seeds run in this process: messages go straight to the display."""
+    """A queue stand-in for groups run in this process: messages go straight to the display."""
 
     def __init__(self, progress: StageProgress) -> None:
         self.progress = progress
@@ -234,33 +266,36 @@ class _Relay:
         _relay(item, self.progress)
 
 
-def _reporting_seed(job: SeedJob, queue) -> dict[str, Any]:
-    """A seed that reports its steps and evaluations through ``queue`` (worker processes and
+def _reporting_group(jobs: list[SeedJob], queue) -> list[dict[str, Any]]:
+    """A group that reports its steps and evaluations through ``queue`` (worker processes and
     Ray tasks), so the driver's bar moves while it runs."""
-    seed = job.config.seed
-    return run_seed(
-        job, lambda count: queue.put(("steps", count)), lambda r: queue.put(("eval", seed, r))
+    return run_group(
+        jobs,
+        lambda count: queue.put(("steps", count)),
+        lambda seed, record: queue.put(("eval", seed, record)),
     )
 
 
 def run_local(
-    jobs: list[SeedJob], workers: int, progress: StageProgress, on_seed: Callable
+    groups: list[list[SeedJob]], workers: int, progress: StageProgress, on_seed: Callable
 ) -> None:
-    """Seeds in this process (``workers == 1``) or in a pool of spawned processes."""
-    if workers == 1 or len(jobs) == 1:
-        for job in jobs:
-            on_seed(_reporting_seed(job, _Relay(progress)))
+    """Groups in this process (``workers == 1``) or in a pool of spawned processes."""
+    if workers == 1 or len(groups) == 1:
+        for jobs in groups:
+            for meta in _reporting_group(jobs, _Relay(progress)):
+                on_seed(meta)
         return
     context = get_context("spawn")
     with context.Manager() as manager:
         queue = manager.Queue()
-        with ProcessPoolExecutor(min(workers, len(jobs)), context, _worker_init) as pool:
-            pending = {pool.submit(_reporting_seed, job, queue) for job in jobs}
+        with ProcessPoolExecutor(min(workers, len(groups)), context, _worker_init) as pool:
+            pending = {pool.submit(_reporting_group, jobs, queue) for jobs in groups}
             while pending:
                 finished, pending = wait(pending, POLL_SECONDS, FIRST_COMPLETED)
                 _drain(queue, progress)
                 for future in finished:
-                    on_seed(future.result())
+                    for meta in future.result():
+                        on_seed(meta)
 
 
 def _drain(queue, progress: StageProgress) -> None:
@@ -272,11 +307,14 @@ def _drain(queue, progress: StageProgress) -> None:
         _relay(item, progress)
 
 
-def _ray_seed(job: SeedJob, queue) -> dict[str, bytes]:
-    """A Ray task: run one seed, return its folder's files so they land on the driver."""
-    _reporting_seed(job, queue)
-    folder = Path(job.out_dir)
-    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+def _ray_group(jobs: list[SeedJob], queue) -> dict[str, dict[str, bytes]]:
+    """A Ray task: run one group, return its seed folders' files so they land on the driver."""
+    _reporting_group(jobs, queue)
+    files = {}
+    for job in jobs:
+        folder = Path(job.out_dir)
+        files[job.out_dir] = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+    return files
 
 
 def check_reachable(address: str, timeout: float = 5.0) -> None:
@@ -290,9 +328,9 @@ def check_reachable(address: str, timeout: float = 5.0) -> None:
 
 
 def run_ray(
-    jobs: list[SeedJob], address: str | None, progress: StageProgress, on_seed: Callable
+    groups: list[list[SeedJob]], address: str | None, progress: StageProgress, on_seed: Callable
 ) -> None:
-    """Each seed as a Ray task on an existing cluster (or a local Ray when address is None)."""
+    """Each group as a Ray task on an existing cluster (or a local Ray when address is None)."""
     try:
         import ray
     except ImportError:
@@ -305,34 +343,40 @@ def run_ray(
         )
     except (ConnectionError, RuntimeError, ValueError) as exc:
         raise SarlError(f"cannot connect to Ray at {address}: {exc}") from None
-    # Ray hides GPUs from tasks that ask for none; small policy nets share a GPU four ways.
-    gpus = GPU_SHARE_PER_SEED if jobs and jobs[0].device.startswith("cuda") else 0
-    task = ray.remote(num_cpus=1, num_gpus=gpus)(_ray_seed)
+    # Ray hides GPUs from tasks that ask for none; a group's small nets share a GPU four ways.
+    gpus = GPU_SHARE_PER_GROUP if groups and groups[0][0].device.startswith("cuda") else 0
+    task = ray.remote(num_cpus=1, num_gpus=gpus)(_ray_group)
     from ray.util.queue import Queue
 
     queue = Queue(actor_options={"num_cpus": 0})
-    pending = {task.remote(job, queue): job for job in jobs}
+    pending = {task.remote(jobs, queue): jobs for jobs in groups}
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_SECONDS)
         for item in queue.get_nowait_batch(queue.qsize()):
             _relay(item, progress)
         if not ready:
             continue
-        job = pending.pop(ready[0])
+        jobs = pending.pop(ready[0])
         try:
             files = ray.get(ready[0])
         except ray.exceptions.RayTaskError as exc:
             cause = exc.cause
             if isinstance(cause, SarlError):
                 raise type(cause)(str(cause).splitlines()[0]) from None
-            raise SarlError(f"seed {job.config.seed} failed on Ray: {cause!r}") from None
-        folder = Path(job.out_dir)
-        folder.mkdir(parents=True, exist_ok=True)
-        for name, data in files.items():
-            target = folder / name
-            if not target.exists() or target.read_bytes() != data:
-                write_bytes_atomic(target, data, True, OWN_FILE)
-        on_seed(load_checkpoint(folder / CHECKPOINT, "policy")[0])
+            seeds = ", ".join(str(job.config.seed) for job in jobs)
+            raise SarlError(f"seeds {seeds} failed on Ray: {cause!r}") from None
+        for out_dir, contents in files.items():
+            _land(Path(out_dir), contents)
+            on_seed(load_checkpoint(Path(out_dir) / CHECKPOINT, "policy")[0])
+
+
+def _land(folder: Path, files: dict[str, bytes]) -> None:
+    """Write a Ray task's seed folder on the driver, skipping files already identical."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, data in files.items():
+        target = folder / name
+        if not target.exists() or target.read_bytes() != data:
+            write_bytes_atomic(target, data, True, OWN_FILE)
 
 
 def default_workers() -> int:
@@ -421,11 +465,12 @@ def fit_policies(
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
     steps = 0 if plans else len(jobs) * config.steps
     progress.start(f"{config.algo} on {short_name(resolved.env_id)}", steps)
+    groups = seed_groups(jobs, workers)
     with replacing(replaced):
         if backend == "ray":
-            run_ray(jobs, address, progress, metas.append)
+            run_ray(groups, address, progress, metas.append)
         else:
-            run_local(jobs, workers, progress, metas.append)
+            run_local(groups, workers, progress, metas.append)
     return PolicyRun(folder, resolved.env_id, metas)
 
 

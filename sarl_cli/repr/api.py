@@ -16,6 +16,7 @@ from sarl_cli.checkpoint import CheckpointError, load_checkpoint
 from sarl_cli.envs.registry import probe_targets
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
+from sarl_cli.torch_utils import make_rows_independent
 
 
 class Representation:
@@ -24,11 +25,14 @@ class Representation:
     Attributes:
         metadata: the checkpoint's metadata (method, config, env, dataset fingerprint, metrics).
         model: the underlying :class:`RepresentationMethod`, in eval mode, its parameters
-            out of autograd: it is not to be trained further.
+            out of autograd: it is not to be trained further. Its linear layers run row by
+            row (:func:`~sarl_cli.torch_utils.make_rows_independent`), so an input's output
+            never depends on the other inputs of its batch: seeds that share encoder calls
+            stay as independent as seeds run alone.
     """
 
     def __init__(self, model: RepresentationMethod, metadata: dict[str, Any]) -> None:
-        self.model = model.eval().requires_grad_(False)
+        self.model = make_rows_independent(model.eval().requires_grad_(False))
         self.metadata = metadata
         self.device = next(iter(model.state_dict().values())).device
 

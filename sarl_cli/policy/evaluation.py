@@ -1,0 +1,135 @@
+"""Greedy evaluation of every seed of a group as one lockstep rollout.
+
+Seed ``s`` plays ``eval_episodes`` episodes from the fixed start seeds
+``1_000_003 * (s + 1) + k`` (the same starts at every evaluation, and whichever seeds share the
+group). All episodes of all seeds step together, so each env step costs one encoder call and
+one batched policy forward for the whole group. Envs are a pool of at most
+:data:`EVAL_ENVS`, reset for each episode, so a group of many robot seeds does not hold one
+pybullet client per episode; the episodes beyond the pool run in further waves.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from sarl_cli.policy.latent_env import LatentCache
+
+#: Most eval envs a group keeps (a robot env holds a pybullet client of about 30 MB).
+EVAL_ENVS = 32
+
+
+def start_seed(seed: int, episode: int) -> int:
+    """The reset seed of evaluation episode ``episode`` of policy seed ``seed``."""
+    return 1_000_003 * (seed + 1) + episode
+
+
+class GroupEvaluator:
+    """Greedy episodes of every seed of a group, from fixed starts.
+
+    Args:
+        make_env: builds one env (called at most :data:`EVAL_ENVS` times, on first use).
+        cache: the group's latent cache.
+        seeds: the group's seeds, in member order.
+        episodes: episodes per seed and evaluation.
+        device: where the agent's networks live.
+    """
+
+    def __init__(
+        self,
+        make_env: Callable[[], gym.Env],
+        cache: LatentCache,
+        seeds: list[int],
+        episodes: int,
+        device: torch.device,
+    ) -> None:
+        self.make_env, self.cache, self.seeds = make_env, cache, seeds
+        self.episodes, self.device = episodes, device
+        self.envs: list[gym.Env] = []
+
+    def __call__(self, agent, step: int) -> list[dict[str, float]]:
+        """One record per seed (``env_step``, ``mean_length``, ``success_rate`` where the env
+        reports ``is_success``, ``mean_return``, ``mean_excess_steps`` where it knows its
+        shortest paths)."""
+        shape = (len(self.seeds), self.episodes)
+        latents = np.zeros((*shape, self.cache.representation.latent_dim), np.float32)
+        outcome = _Outcome(shape)
+        episodes = [(i, k) for i in range(shape[0]) for k in range(shape[1])]
+        pool = min(EVAL_ENVS, len(episodes))
+        while len(self.envs) < pool:
+            self.envs.append(self.make_env())
+        for start in range(0, len(episodes), pool):
+            self._rollout(agent, episodes[start : start + pool], latents, outcome)
+        return [outcome.record(i, step) for i in range(shape[0])]
+
+    def _rollout(self, agent, wave: list[tuple[int, int]], latents, outcome) -> None:
+        """Play the episodes ``wave`` (seed index, episode) to their ends, in lockstep."""
+        frames, states = [], []
+        for env, (i, k) in zip(self.envs, wave, strict=False):
+            obs, info = env.reset(seed=start_seed(self.seeds[i], k))
+            frames.append(obs)
+            states.append(info.get("state"))
+            outcome.start(i, k, getattr(env.unwrapped, "shortest_path_length", lambda: None)())
+        playing = list(range(len(wave)))
+        while playing:
+            self._encode(playing, wave, frames, states, latents)
+            inputs = torch.from_numpy(latents).to(self.device)
+            # Every row of every seed, finished or not: the forward's shape stays fixed.
+            actions = agent.env_actions(inputs, agent.greedy(inputs)).cpu().numpy()
+            still = []
+            for slot in playing:
+                i, k = wave[slot]
+                obs, reward, terminated, truncated, info = self.envs[slot].step(int(actions[i, k]))
+                outcome.step(i, k, float(reward), info.get("is_success"))
+                if terminated or truncated:
+                    continue
+                frames[slot], states[slot] = obs, info.get("state")
+                still.append(slot)
+            playing = still
+
+    def _encode(self, slots, wave, frames, states, latents) -> None:
+        rows = [wave[slot] for slot in slots]
+        known = [states[slot] for slot in slots]
+        encoded = self.cache.encode(
+            np.stack([frames[slot] for slot in slots]),
+            None if any(s is None for s in known) else np.stack(known),
+        )
+        for (i, k), latent in zip(rows, encoded, strict=True):
+            latents[i, k] = latent
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+        self.envs = []
+
+
+class _Outcome:
+    """Per-episode lengths, returns, success and shortest paths of one evaluation."""
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.length = np.zeros(shape, np.int64)
+        self.returns = np.zeros(shape, np.float64)
+        self.success: list[list[Any]] = [[None] * shape[1] for _ in range(shape[0])]
+        self.shortest: list[list[Any]] = [[None] * shape[1] for _ in range(shape[0])]
+
+    def start(self, i: int, k: int, shortest: int | None) -> None:
+        self.shortest[i][k] = shortest
+
+    def step(self, i: int, k: int, reward: float, success) -> None:
+        self.returns[i, k] += reward
+        self.length[i, k] += 1
+        self.success[i][k] = success  # None: the env does not say
+
+    def record(self, i: int, step: int) -> dict[str, float]:
+        result = {"env_step": step, "mean_length": float(np.mean(self.length[i]))}
+        if all(s is not None for s in self.success[i]):  # envs without is_success have none
+            result["success_rate"] = float(np.mean(self.success[i]))
+        result["mean_return"] = float(np.mean(self.returns[i]))
+        if all(s is not None for s in self.shortest[i]):
+            excess = self.length[i] - np.asarray(self.shortest[i])
+            result["mean_excess_steps"] = float(np.mean(excess))
+        return result

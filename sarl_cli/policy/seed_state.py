@@ -1,0 +1,147 @@
+"""What each seed of a group keeps of its own: its logs, update-metric sums, generators, env
+and open episode (the parts of :mod:`~sarl_cli.policy.loop`'s engine that are per seed)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
+from sarl_cli.checkpoint import under_prefix, with_prefix
+from sarl_cli.errors import SarlError, WriteError
+from sarl_cli.policy.run_folder import EPISODES, EVALS
+
+if TYPE_CHECKING:
+    from sarl_cli.policy.loop import SeedJob
+
+
+class MetricMeans:
+    """Sums of the agents' update metrics since the last evaluation, one entry per seed.
+
+    Kept as (S,) tensors and added in place, so no update waits for a device sync; the means
+    are read once per evaluation. Each seed's sums are part of its resumable checkpoint.
+    """
+
+    def __init__(self) -> None:
+        self.sums: dict[str, torch.Tensor] = {}
+        self.counts: dict[str, int] = {}
+
+    def add(self, metrics: dict[str, torch.Tensor]) -> None:
+        for name, value in metrics.items():
+            if name in self.sums:
+                self.sums[name].add_(value.detach())
+            else:
+                self.sums[name] = value.detach().float().clone()
+            self.counts[name] = self.counts.get(name, 0) + 1
+
+    def pop(self, seeds: int) -> list[dict[str, float]]:
+        """Each seed's means since the last call, then start afresh."""
+        sums = {name: total.cpu().tolist() for name, total in self.sums.items()}
+        means = [{n: sums[n][i] / self.counts[n] for n in sums} for i in range(seeds)]
+        self.sums, self.counts = {}, {}
+        return means
+
+    def seed_state_dict(self, index: int) -> dict[str, torch.Tensor]:
+        state = with_prefix("sum", {k: v[index].cpu() for k, v in self.sums.items()})
+        return state | with_prefix("count", {k: torch.tensor(n) for k, n in self.counts.items()})
+
+    def load_seed_state_dicts(self, states: list[dict[str, torch.Tensor]], device) -> None:
+        sums = [under_prefix("sum", state) for state in states]
+        self.sums = {k: torch.stack([s[k] for s in sums]).to(device) for k in sums[0]}
+        self.counts = {k: int(v) for k, v in under_prefix("count", states[0]).items()}
+
+
+class SeedLogs:
+    """Episode and eval records, held until the next checkpoint writes them."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.pending: dict[str, list[dict]] = {EPISODES: [], EVALS: []}
+        self.written = {EPISODES: 0, EVALS: 0}
+
+    def add(self, name: str, record: dict) -> None:
+        self.pending[name].append(record)
+
+    def flush(self) -> None:
+        for name, records in self.pending.items():
+            try:
+                with open(self.folder / name, "a") as fh:
+                    fh.writelines(json.dumps(r) + "\n" for r in records)
+            except OSError as exc:  # lines past the checkpoint's count are dropped on resume
+                raise WriteError(f"cannot write {self.folder / name}: {exc.strerror}") from None
+            self.written[name] += len(records)
+            records.clear()
+
+    def truncate_to(self, counts: dict[str, int]) -> None:
+        """Drop lines written after the checkpoint being resumed (a crash between the two), or
+        every line when a seed starts afresh."""
+        for name, count in counts.items():
+            path = self.folder / name
+            lines = path.read_text().splitlines(keepends=True) if path.exists() else []
+            if len(lines) < count:
+                raise SarlError(f"{path} has {len(lines)} records, the checkpoint expects {count}")
+            if len(lines) > count:
+                write_bytes_atomic(path, "".join(lines[:count]).encode(), True, OWN_FILE)
+            self.written[name] = count
+
+
+class SeedState:
+    """One seed's own part of a group: its folder, logs, generators, env and open episode."""
+
+    def __init__(self, job: SeedJob, make: Callable[[], gym.Env]) -> None:
+        self.job, self.seed = job, job.config.seed
+        self.folder = Path(job.out_dir)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.logs = SeedLogs(self.folder)
+        self.rng = np.random.default_rng(self.seed)
+        self.env = make()
+        self.episode, self.last_eval = 0, None
+        self.ep_return, self.ep_length = 0.0, 0
+        self.started: dict[str, Any] = {}  # how the open episode began
+        self.actions: list[int] = []  # the env actions of the open episode
+
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
+        """Begin an episode, remembering how (its reset seed, or the generator state before
+        it), so a resume can replay it."""
+        if seed is None:
+            self.started = {"rng": self.env.unwrapped.np_random.bit_generator.state}
+        else:
+            self.started = {"seed": seed}
+        self.actions, self.ep_return, self.ep_length = [], 0.0, 0
+        return self.env.reset(seed=seed)
+
+    def replay(self, started: dict[str, Any], actions: list[int]) -> tuple[np.ndarray, dict]:
+        """Rebuild an open episode from a checkpoint: the same reset, then its actions."""
+        if "rng" in started:
+            self.env.unwrapped.np_random.bit_generator.state = started["rng"]
+        obs, info = self.env.reset(seed=started.get("seed"))
+        self.started = started
+        for action in actions:
+            obs, _, _, _, info = self.env.step(action)
+        self.actions = list(actions)
+        return obs, info
+
+    def step(self, action: int):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.actions.append(action)
+        self.ep_return += float(reward)
+        self.ep_length += 1
+        return obs, reward, terminated, truncated, info
+
+    def episode_record(self, step: int, info: dict) -> dict[str, Any]:
+        record = {
+            "episode": self.episode,
+            "env_step": step,
+            "length": self.ep_length,
+            "return": self.ep_return,
+            # a crash terminates, unsuccessfully; None where the env has no is_success
+            "success": info.get("is_success"),
+        }
+        self.episode += 1
+        return record
