@@ -25,6 +25,9 @@ Every step is a ``sarl`` command, run in this process and appended to ``<work>/c
 so any artifact can be rebuilt by hand. A rerun skips each artifact that is finished and whose
 inputs still match (dataset recipe; representation config and dataset fingerprint; policy
 config and representation SHA-256), resumes interrupted policy seeds, and redoes the rest.
+Reuse does not ask which code made an artifact: the report lists the code versions behind its
+artifacts and flags those made by other code than its own, and ``--refit-other-code`` redoes
+them.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
+from sarl_cli.provenance import same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.repr.stage import configure_for
 
@@ -209,6 +213,17 @@ def representation_up_to_date(path: Path, config: ReprConfig, dataset: Path) -> 
     return inputs == (configured.to_dict(), data.meta["fingerprint"])
 
 
+def artifact_code(path: Path) -> dict | None:
+    """The code an artifact records (a dataset store's attributes, a checkpoint's sidecar);
+    None where it records none (made before sarl recorded its code) or cannot be read."""
+    try:
+        if path.is_dir():
+            return read_metadata(path).get("code")
+        return json.loads(sidecar_path(path).read_text()).get("code")
+    except (SarlError, OSError, ValueError, AttributeError):
+        return None
+
+
 def policy_state(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) -> str:
     """``done`` when every seed finished on these inputs; ``restart`` when any seed was trained
     on other settings or another representation; else ``resume``."""
@@ -238,6 +253,9 @@ class Reproduction:
             )
         self.log = work / "commands.log"
         self.skipped = 0
+        #: Redo finished artifacts that other code made (default: reuse them, and say so).
+        self.refit_other_code = getattr(args, "refit_other_code", False)
+        self.refit: list[Path] = []  # what this run redid because other code had made it
 
     # -- plumbing -------------------------------------------------------------------------
     def sarl(self, *args: str) -> None:
@@ -254,6 +272,16 @@ class Reproduction:
     def skip(self, what: str) -> None:
         self.skipped += 1
         print(f"  up to date: {what}")
+
+    def redo_other_code(self, *paths: Path) -> bool:
+        """With ``--refit-other-code``: whether any of these finished artifacts was made by
+        other code than this (then it is redone, and the report says so)."""
+        other = [p for p in paths if p.exists() and not same_code(artifact_code(p))]
+        if not (self.refit_other_code and other):
+            return False
+        self.refit += other
+        print(f"  made by other code, redoing: {other[0]}")
+        return True
 
     def dataset(self, env: str) -> Path:
         return self.work / "datasets" / f"{env}.zarr"
@@ -274,7 +302,7 @@ class Reproduction:
         for env in POLICY_ENVS:
             path, samples = self.dataset(env), self.scale.samples[env]
             fresh = dataset_up_to_date(path, resolve_env(env).env_id, samples)
-            if fresh:
+            if fresh and not self.redo_other_code(path):
                 self.skip(str(path))
                 continue
             self.sarl(
@@ -303,7 +331,8 @@ class Reproduction:
             config = ReprConfig(
                 method=method, epochs=self.scale.epochs[env], seed=seed, bf16=self.scale.bf16
             ).replace(patience=0)
-            if representation_up_to_date(out, config, self.dataset(env)):
+            fresh = representation_up_to_date(out, config, self.dataset(env))
+            if fresh and not self.redo_other_code(out):
                 self.skip(str(out))
                 continue
             self.sarl(
@@ -325,6 +354,20 @@ class Reproduction:
                 str(out),
                 "--force",
             )
+
+    def seed_checkpoints(self, group: PolicyGroup) -> list[Path]:
+        return [
+            seed_folder(self.policy_folder(group), seed) / CHECKPOINT
+            for seed in range(self.scale.policy_seeds)
+        ]
+
+    def artifacts(self) -> list[Path]:
+        """Every dataset, representation and policy seed checkpoint of the scale, as paths
+        (made or not yet)."""
+        datasets = [self.dataset(env) for env in POLICY_ENVS]
+        representations = [self.representation(*job) for job in self.repr_jobs()]
+        seeds = [path for group in self.policy_groups() for path in self.seed_checkpoints(group)]
+        return datasets + representations + seeds
 
     def policy_groups(self, env: str | None = None) -> list[PolicyGroup]:
         """Every policy group (of one env if given): the paper's, the references', the
@@ -373,6 +416,8 @@ class Reproduction:
             rep = self.representation(group.env, group.method, 0)
             config = self.policy_config(group)
             state = policy_state(folder, self.scale.policy_seeds, config, file_sha256(rep))
+            if state != "restart" and self.redo_other_code(*self.seed_checkpoints(group)):
+                state = "restart"
             if state == "done":
                 self.skip(str(folder))
                 continue
@@ -448,6 +493,12 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="local processes for policy seeds")
     parser.add_argument("--backend", choices=["local", "ray"], default="local")
     parser.add_argument("--address", default=None, help="Ray cluster HOST:PORT")
+    parser.add_argument(
+        "--refit-other-code",
+        action="store_true",
+        help="redo finished artifacts made by other code than this sarl's (default: reuse "
+        "them; the report lists which code made what)",
+    )
     args = parser.parse_args()
     scale = SCALES[args.scale]
     work = args.work or Path("runs") / f"reproduce-{args.scale}"

@@ -5,6 +5,7 @@ reproduction's work folder; nothing is typed in. Called by ``reproduce.py`` at i
 alone to rewrite the report from finished runs:
 
     python examples/results_report.py --scale quick
+    python examples/results_report.py --runs runs/policy/Acrobot-v1-td3-sarl  # any run folders
 """
 
 from __future__ import annotations
@@ -29,11 +30,13 @@ from reproduce import (
     REPR_ENVS,
     SCALES,
     Reproduction,
+    artifact_code,
 )
 
 from sarl_cli import __version__
 from sarl_cli.plotting.curves import best_of, load_group
 from sarl_cli.policy.run_folder import EVALS, seed_folders
+from sarl_cli.provenance import code_version, describe_code, same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.torch_utils import resolve_device
 
@@ -60,6 +63,14 @@ def _seed_evals(folder: Path) -> list[list[dict]]:
 
 def _final_evals(folder: Path) -> list[dict]:
     return [evals[-1] for evals in _seed_evals(folder)]
+
+
+def final_outcome(finals: list[dict]) -> tuple[str, np.ndarray]:
+    """The final greedy evaluations' outcome: the success rate where the env says which
+    episodes succeed, else (most third-party envs: Acrobot, CartPole) the mean return."""
+    if finals and all("success_rate" in f for f in finals):
+        return "success", np.array([f["success_rate"] for f in finals])
+    return "return", np.array([f["mean_return"] for f in finals])
 
 
 def _success_curves(folder: Path) -> list[list[tuple[int, float]]]:
@@ -175,30 +186,48 @@ ROLE_LABELS = {
 }
 
 
+POLICY_HEADER = [
+    "| run | seeds | final success (or *return*), all seeds [95% CI] | final, best 3 | "
+    "final episode length | final excess steps | curve mean, all seeds [95% CI] | "
+    "curve mean, best 3 |",
+    "|---|---|---|---|---|---|---|---|",
+]
+
+
+def policy_row(folder: Path, label: str, rng: np.random.Generator) -> str:
+    """One run folder's row: its final greedy outcome (success, or the return where the env
+    reports none), episode length and excess steps, and its learning curve's mean."""
+    finals = _final_evals(folder)
+    kind, outcome = final_outcome(finals)
+    length = np.array([f["mean_length"] for f in finals])
+    excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
+    curve, best3, _ = _curve_stats(folder)
+    low, high = _interval(outcome, rng)
+    clow, chigh = _interval(curve, rng)
+    best = np.sort(outcome)[-3:].mean()  # higher is better for a success rate and a return
+    italic = "*" if kind == "return" else ""
+    return (
+        f"| {label} | {len(finals)} | "
+        f"{italic}{outcome.mean():.2f}{italic} [{low:.2f}, {high:.2f}] | "
+        f"{italic}{best:.2f}{italic} | {_mean_or_dash(length)} | {_mean_or_dash(excess)} | "
+        f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {best3:.2f} |"
+    )
+
+
 def policy_rows(run, env: str) -> list[str]:
     """The policy table of one env's run groups."""
     rng = np.random.default_rng(0)
-    rows = [
-        "| run | seeds | final success, all seeds [95% CI] | final success, best 3 | "
-        "final excess steps | curve mean, all seeds [95% CI] | curve mean, best 3 |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    rows = list(POLICY_HEADER)
     for group in run.policy_groups(env):
         folder = run.policy_folder(group)
-        finals = _final_evals(folder)
-        success = np.array([f["success_rate"] for f in finals])
-        excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
-        curve, best3, _ = _curve_stats(folder)
-        low, high = _interval(success, rng)
-        clow, chigh = _interval(curve, rng)
-        best_success = np.sort(success)[-3:].mean()
-        rows.append(
-            f"| {folder.name}{ROLE_LABELS[group.role]} | {len(finals)} | "
-            f"{success.mean():.2f} [{low:.2f}, {high:.2f}] | "
-            f"{best_success:.2f} | {_mean_or_dash(excess)} | "
-            f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {best3:.2f} |"
-        )
+        rows.append(policy_row(folder, f"{folder.name}{ROLE_LABELS[group.role]}", rng))
     return rows
+
+
+def run_folder_rows(folders: list[Path]) -> list[str]:
+    """The policy table of any run folders, of any env (``--runs``)."""
+    rng = np.random.default_rng(0)
+    return [*POLICY_HEADER, *(policy_row(Path(f), Path(f).name, rng) for f in folders)]
 
 
 def policy_input_problems(run, env: str, distractors=None) -> list[str]:
@@ -326,6 +355,53 @@ def planning_rows(run) -> list[str]:
     return rows
 
 
+# -- provenance ---------------------------------------------------------------------------
+#: Artifacts made by other code that the header names one by one (the rest are counted).
+LISTED_OTHER_CODE = 8
+
+
+def code_lines(run) -> list[str]:
+    """The header's account of the code behind the report: which code versions made its
+    artifacts (datasets, representations, policy seeds), those made by other code than the
+    report's own by name, and that reuse is the default."""
+    made: dict[str, list[Path]] = {}
+    codes: dict[str, dict | None] = {}
+    for path in run.artifacts():
+        if path.exists():
+            code = artifact_code(path)
+            key = (code or {}).get("sources_sha256", "none")
+            made.setdefault(key, []).append(path)
+            codes[key] = code
+    if not made:
+        return []
+    ours = code_version()
+    lines = [
+        f"Code: this report was written by `{describe_code(ours)}`. Its "
+        f"{sum(map(len, made.values()))} artifacts (datasets, representations, policy seeds) "
+        "were made by:",
+        "",
+    ]
+    other = []
+    for key, paths in sorted(made.items(), key=lambda item: -len(item[1])):
+        mine = same_code(codes[key], ours)
+        whose = "this code" if mine else "**other code**"
+        lines.append(f"- `{describe_code(codes[key])}` ({whose}): {len(paths)}")
+        other += [] if mine else paths
+    if other:
+        shown = ", ".join(f"`{p.relative_to(run.work)}`" for p in other[:LISTED_OTHER_CODE])
+        more = len(other) - LISTED_OTHER_CODE
+        lines += ["", f"Made by other code: {shown}{f', and {more} more' if more > 0 else ''}."]
+    redone = f" This run redid {len(run.refit)} made by other code." if run.refit else ""
+    lines += [
+        "",
+        "Reuse is the default: a finished artifact whose inputs still match is reused, whatever "
+        "code made it. `reproduce.py --refit-other-code` redoes those made by other code; "
+        f"`sarl info PATH` shows any artifact's code.{redone}",
+        "",
+    ]
+    return lines
+
+
 # -- the document ---------------------------------------------------------------------------
 def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
     scale = run.scale
@@ -340,6 +416,7 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         f"Every number is read from the artifacts in `{run.work}`; `commands.log` there lists "
         "each `sarl` command that made them.",
         "",
+        *code_lines(run),
         "| setting | " + " | ".join(POLICY_ENVS) + " |",
         "|---" * (len(POLICY_ENVS) + 1) + "|",
         "| dataset transitions | " + " | ".join(str(scale.samples[e]) for e in POLICY_ENVS) + " |",
@@ -404,7 +481,8 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         "",
         "## Policies (Fig. 7 and 10)",
         "",
-        "Final success is the last greedy evaluation from fixed starts; excess steps are over "
+        "Final success is the last greedy evaluation from fixed starts (its mean return, in "
+        "italics, where the env reports no success); excess steps are over "
         "the BFS shortest path (mazes). The curve mean is the mean over training of the "
         "learning curve: steps per episode on mazes (lower is better), success ratio on the "
         "robot. *Best 3* is the paper's statistic; *all seeds* with a bootstrap interval is the "
@@ -440,12 +518,22 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scale", choices=SCALES, default="quick")
     parser.add_argument("--work", type=Path, default=None)
     parser.add_argument("--report", type=Path, default=Path(__file__).parent / "RESULTS.md")
-    args = parser.parse_args()
+    parser.add_argument(
+        "--runs",
+        type=Path,
+        nargs="+",
+        help="instead of a report: print the policy table of these run folders, of any env "
+        "(the return stands in for success where the env reports none)",
+    )
+    args = parser.parse_args(argv)
+    if args.runs:
+        print("\n".join(run_folder_rows(args.runs)))
+        return
     work = args.work or Path("runs") / f"reproduce-{args.scale}"
     options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
     run = Reproduction(SCALES[args.scale], work, args.report.parent / "figures", options)

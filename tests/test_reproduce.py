@@ -183,3 +183,111 @@ def test_collect_fixture_is_the_recipe_the_check_reads(tmp_path):
     collect(resolve_env("maze6"), CollectConfig(n_samples=50, seed=3), out)
     assert dataset_up_to_date(out, "sarl/Maze6-v0", 50, seed=3)
     assert not dataset_up_to_date(out, "sarl/Maze6-v0", 50, seed=0)
+
+
+# --- code provenance ---------------------------------------------------------------------------
+def _reproduction(work: Path, **options):
+    import argparse
+
+    from reproduce import SCALES, Reproduction
+
+    args = argparse.Namespace(device="cpu", workers=1, backend="local", address=None, **options)
+    return Reproduction(SCALES["smoke"], work, work / "figures", args)
+
+
+def test_the_report_names_the_code_behind_its_artifacts_and_flags_other_code(tmp_path):
+    from results_report import code_lines
+
+    from sarl_cli.provenance import code_version, describe_code
+
+    run = _reproduction(tmp_path)
+    ours, theirs = run.representation("maze6", "sarl", 0), run.representation("maze6", "jsae", 0)
+    old = run.representation("maze6", "d-mdp", 0)
+    _sidecar(ours, {"code": code_version()})
+    _sidecar(theirs, {"code": {**code_version(), "sources_sha256": "sha256:" + "ab" * 32}})
+    _sidecar(old, {})  # from before artifacts recorded their code
+    text = "\n".join(code_lines(run))
+    assert f"`{describe_code(code_version())}` (this code): 1" in text
+    assert "sources abababababab` (**other code**): 1" in text
+    assert "not recorded (made before sarl recorded its code)` (**other code**): 1" in text
+    assert "`runs/repr/maze6-jsae-s0.pt`" in text and "`runs/repr/maze6-d-mdp-s0.pt`" in text
+    assert "`runs/repr/maze6-sarl-s0.pt`" not in text
+    assert "Reuse is the default" in text and "--refit-other-code" in text
+
+
+def test_refit_other_code_redoes_only_what_other_code_made(tmp_path):
+    from sarl_cli.provenance import code_version
+
+    ours, theirs = tmp_path / "a.pt", tmp_path / "b.pt"
+    _sidecar(ours, {"code": code_version()})
+    _sidecar(theirs, {"code": {**code_version(), "sources_sha256": "sha256:00"}})
+    reusing = _reproduction(tmp_path)
+    assert not reusing.redo_other_code(ours, theirs)  # the default reuses
+    refitting = _reproduction(tmp_path, refit_other_code=True)
+    assert not refitting.redo_other_code(ours, tmp_path / "missing.pt")
+    assert refitting.redo_other_code(ours, theirs) and refitting.refit == [theirs]
+
+
+def _acrobot_like_run(folder: Path, seeds: int = 3) -> None:
+    """A run folder as fit-policy writes it for an env with no success signal (Acrobot-v1:
+    returns of -1 per step, no info["is_success"]), so no evaluation has a success_rate."""
+    from sarl_cli.checkpoint import save_checkpoint
+    from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS, seed_folder
+
+    for seed in range(seeds):
+        path = seed_folder(folder, seed)
+        path.mkdir(parents=True)
+        episodes = [
+            {
+                "episode": k,
+                "env_step": 100 * (k + 1),
+                "length": 100,
+                "return": -100.0 + seed,
+                "success": None,
+            }
+            for k in range(4)
+        ]
+        evals = [
+            {
+                "env_step": 200 * (k + 1),
+                "mean_length": 300.0 - 100 * k - seed,
+                "mean_return": -299.0 + 100 * k + seed,
+            }
+            for k in range(2)
+        ]
+        for name, records in ((EPISODES, episodes), (EVALS, evals)):
+            (path / name).write_text("".join(json.dumps(r) + "\n" for r in records))
+        meta = {
+            "algo": "dqn",
+            "config": PolicyConfig(algo="dqn", steps=400, seed=seed).to_dict(),
+            "env_id": "Acrobot-v1",
+            "env_kwargs": {},
+            "seed": seed,
+            "n_actions": 3,
+            "latent_dim": 6,
+            "inputs": {"representation": {"path": "r.pt", "sha256": "0", "method": "oracle"}},
+            "progress": {
+                "env_step": 400,
+                "episodes": 4,
+                "episode_lines": 4,
+                "eval_lines": 2,
+                "complete": True,
+            },
+            "rng": {},
+        }
+        save_checkpoint(path / CHECKPOINT, "policy", {}, meta, False)
+
+
+def test_the_report_tables_an_env_without_success_by_return_and_length(tmp_path):
+    folder = tmp_path / "Acrobot-v1-dqn-oracle"
+    _acrobot_like_run(folder)
+    command = [sys.executable, str(EXAMPLES / "results_report.py"), "--runs", str(folder)]
+    table = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+    header, _, row = table.strip().splitlines()
+    assert "final episode length" in header and "*return*" in header
+    cells = [cell.strip() for cell in row.strip("|").split("|")]
+    assert cells[:2] == ["Acrobot-v1-dqn-oracle", "3"]
+    assert cells[2].startswith("*-198.00*")  # mean final return over the seeds (-199, -198, -197)
+    assert cells[3] == "*-198.00*"  # best 3 of 3
+    assert cells[4] == "199.00" and cells[5] == "–"  # mean final length; no shortest path
+    assert cells[6].startswith("-99.00")  # the training episodes' mean return
