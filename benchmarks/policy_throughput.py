@@ -29,37 +29,36 @@ from sarl_cli.checkpoint import file_sha256
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
-from sarl_cli.policy.agents import NumpyMLP
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.evaluation import start_seed
 from sarl_cli.policy.latent_env import LatentCache, LatentObservation
-from sarl_cli.policy.loop import SeedJob, evaluate, run_seed
+from sarl_cli.policy.loop import SeedJob, run_seed
 from sarl_cli.policy.run_folder import CHECKPOINT
 from sarl_cli.repr.stage import fit_representation
 
 
 class DecodedActions(gym.ActionWrapper):
-    """Box(−1, 1, dim ā) actions decoded to env actions by the representation's δ_d.
-
-    It decodes through the same numpy forward pass sarl's TD3 uses, so the decoding costs
-    both libraries the same.
-    """
+    """Box(−1, 1, dim ā) actions decoded to env actions by the representation's δ_d (the
+    frozen decoder sarl's TD3 uses)."""
 
     def __init__(self, env: gym.Env, rep) -> None:
         super().__init__(env)
-        self.decoder = NumpyMLP(rep.model.action_decoder)
+        self.rep = rep
         dim = rep.model.config.action_dim
         self.action_space = gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
 
     def action(self, action):
-        return int(self.decoder(np.asarray(action, np.float32)).argmax())
+        return int(self.rep.decode_actions(np.asarray(action, np.float32)[None])[0])
 
 
-def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int):
+def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int, env_id: str = "sarl/Maze6-v0"):
+    """An SB3 model trained ``cfg.steps`` steps on ``env_id`` seen through ``rep``, and the
+    seconds it took."""
     from stable_baselines3 import DQN, TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
     start = time.perf_counter()  # like sarl's run, the time includes building env and model
-    env = LatentObservation(gym.make("sarl/Maze6-v0"), LatentCache(rep))
+    env = LatentObservation(gym.make(env_id), LatentCache(rep))
     common = dict(
         learning_rate=cfg.lr,
         batch_size=cfg.batch_size,
@@ -152,17 +151,40 @@ def td3_matmul_floor_ms(cfg: PolicyConfig, latent_dim: int, action_dim: int, rep
     return (time.perf_counter() - start) / repeats * 1e3
 
 
-class SB3Agent:
-    """The ``act`` interface of sarl's agents around an SB3 model, for the same evaluation."""
+def greedy_evaluation(choose, env: gym.Env, cfg: PolicyConfig) -> dict[str, float]:
+    """Success rate and mean excess steps of ``choose(latent) -> env action`` from the fixed
+    starts of sarl's evaluations (seed ``cfg.seed``)."""
+    successes, excess = [], []
+    for k in range(cfg.eval_episodes):
+        latent, _ = env.reset(seed=start_seed(cfg.seed, k))
+        shortest, length, done, info = env.unwrapped.shortest_path_length(), 0, False, {}
+        while not done:
+            latent, _, terminated, truncated, info = env.step(choose(latent))
+            length, done = length + 1, terminated or truncated
+        successes.append(bool(info.get("is_success")))
+        excess.append(length - shortest)
+    return {"success_rate": float(np.mean(successes)), "mean_excess_steps": float(np.mean(excess))}
 
-    def __init__(self, model, rep, algo: str) -> None:
-        self.model, self.rep, self.algo = model, rep, algo
 
-    def act(self, latent, explore, rng):
-        action, _ = self.model.predict(latent, deterministic=True)
-        if self.algo == "td3":
-            return action, int(self.rep.decode_actions(action[None].astype(np.float32))[0])
-        return int(action), int(action)
+def sarl_chooser(policy):
+    """Greedy env actions of a loaded sarl policy, from latents."""
+    agent = policy.agent
+
+    def choose(latent):
+        latents = torch.from_numpy(latent[None, None])
+        return int(agent.env_actions(latents, agent.greedy(latents))[0, 0])
+
+    return choose
+
+
+def sb3_chooser(model, rep, algo: str):
+    def choose(latent):
+        action, _ = model.predict(latent, deterministic=True)
+        if algo == "td3":
+            return int(rep.decode_actions(action[None].astype(np.float32))[0])
+        return int(action)
+
+    return choose
 
 
 def main() -> None:
@@ -202,10 +224,10 @@ def main() -> None:
                 model, seconds = sb3_run(algo, rep, cfg, args.seed)
                 rates["sb3"].append(args.steps / seconds)
             # The last repeat's policies, evaluated with one protocol from the same starts.
-            ours = sarl_cli.load_policy(folder / CHECKPOINT).agent
+            ours = sarl_cli.load_policy(folder / CHECKPOINT)
             results = {
-                "sarl": evaluate(ours, eval_env, cfg, args.steps),
-                "sb3": evaluate(SB3Agent(model, rep, algo), eval_env, cfg, args.steps),
+                "sarl": greedy_evaluation(sarl_chooser(ours), eval_env, cfg),
+                "sb3": greedy_evaluation(sb3_chooser(model, rep, algo), eval_env, cfg),
             }
             median = {name: statistics.median(values) for name, values in rates.items()}
             for name, result in results.items():

@@ -334,18 +334,18 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
     def pre_tanh_size(penalty: float) -> tuple[float, float]:
         torch.manual_seed(0)
         config = PolicyConfig(policy_delay=1, preact_penalty=penalty)
-        agent = TD3(config, 4, 2, torch.nn.Linear(2, 3), device=torch.device("cpu"))
+        agent = TD3(config, 4, 2, torch.nn.Linear(2, 3), torch.device("cpu"), [0])
         with torch.no_grad():
             agent.actor[0][-1].bias.fill_(4.0)  # tanh(4) = 0.9993: a saturated corner
             for p in agent.critic.parameters():
                 p.zero_()
-        s = torch.randn(64, 4)
+        s = torch.randn(1, 64, 4)
         batch = {
             "latent": s,
-            "action": torch.rand(64, 2) * 2 - 1,
-            "reward": torch.zeros(64),
+            "action": torch.rand(1, 64, 2) * 2 - 1,
+            "reward": torch.zeros(1, 64),
             "next_latent": s,
-            "terminal": torch.zeros(64),
+            "terminal": torch.zeros(1, 64),
         }
         before = agent.actor[0](s).abs().mean().item()
         for _ in range(50):
@@ -356,20 +356,3 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
     assert after < 0.5 * before
     before, after = pre_tanh_size(0.0)
     assert after == pytest.approx(before, rel=1e-6)
-
-
-def test_numpy_acting_matches_torch_and_follows_weight_updates():
-    from sarl_cli.policy.agents import NumpyMLP
-    from sarl_cli.torch_utils import mlp
-
-    torch.manual_seed(0)
-    net = torch.nn.Sequential(mlp(10, 5, (256, 256)), torch.nn.Tanh())
-    fast = NumpyMLP(net)
-    x = torch.randn(10)
-    np.testing.assert_allclose(fast(x.numpy()), net(x).detach().numpy(), rtol=1e-5, atol=1e-6)
-    with torch.no_grad():  # an optimizer step writes into the same storage
-        for p in net.parameters():
-            p.mul_(0.5)
-    np.testing.assert_allclose(fast(x.numpy()), net(x).detach().numpy(), rtol=1e-5, atol=1e-6)
-    with pytest.raises(TypeError, match="cannot run"):
-        NumpyMLP(torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.Sigmoid()))

@@ -110,17 +110,23 @@ def load_optimizer_state(optimizer: torch.optim.Optimizer, flat: dict[str, torch
 
 
 class FusedAdamStep:
-    """``optimizer.step()`` of a fused torch Adam, without its per-call Python bookkeeping.
+    """``optimizer.step()`` of a fused torch Adam, without its per-call Python bookkeeping, and
+    with each seed's part of every parameter as a tensor of its own.
 
     On networks this small the bookkeeping (~0.2 ms) costs as much as the fused kernel itself,
     so this calls the same kernel, ``torch._fused_adam_``, on the optimizer's own state: the
-    update is bitwise identical (a test checks it) and ``state_dict`` keeps working. Should a
+    update is bitwise identical to ``optimizer.step()`` (a test checks it) and ``state_dict``
+    keeps working. The kernel treats the last elements of a tensor apart from the rest (its
+    vector loop's tail), so on a whole ensemble parameter a seed's last-layer bias would be
+    rounded differently among other seeds than alone; handing it each seed's contiguous block
+    (``blocks`` per parameter, split along the member axis) gives every seed the bits it gets
+    alone. The state is created up front so that the first step takes this path too. Should a
     torch release change that private kernel, it falls back to ``optimizer.step()``.
     """
 
-    def __init__(self, optimizer: torch.optim.Optimizer) -> None:
+    def __init__(self, optimizer: torch.optim.Optimizer, blocks: int = 1) -> None:
         (group,) = optimizer.param_groups
-        self.optimizer = optimizer
+        self.optimizer, self.blocks = optimizer, blocks
         self.params = list(group["params"])
         self.fast = (
             hasattr(torch, "_fused_adam_")
@@ -128,11 +134,37 @@ class FusedAdamStep:
             and not group["amsgrad"]
             and not group.get("decoupled_weight_decay", False)
         )
+        for param in self.params:  # what torch's Adam creates on its first step
+            optimizer.state.setdefault(
+                param,
+                {
+                    "step": torch.zeros((), dtype=torch.float32, device=param.device),
+                    "exp_avg": torch.zeros_like(param, memory_format=torch.preserve_format),
+                    "exp_avg_sq": torch.zeros_like(param, memory_format=torch.preserve_format),
+                },
+            )
         self._ones: list[torch.Tensor] = []  # the step increments, a tensor per parameter
+        self._views: tuple = ()  # the kernel's tensor lists, and what they were cut from
+
+    def _blocks(self, tensor: torch.Tensor) -> list[torch.Tensor]:
+        return list(tensor.view(self.blocks, -1).unbind(0))
+
+    def _kernel_lists(self, states: list[dict]) -> tuple[list, ...]:
+        """Params, grads, moments and steps cut into seed blocks, rebuilt only when the
+        optimizer's state or a gradient buffer was replaced (a load, a ``zero_grad``)."""
+        sources = [t for p, s in zip(self.params, states, strict=True) for t in _sources(p, s)]
+        if not self._views or any(a is not b for a, b in zip(self._views[0], sources, strict=True)):
+            lists: tuple[list, ...] = ([], [], [], [], [])
+            for param, state in zip(self.params, states, strict=True):
+                for i, tensor in enumerate((param, *_sources(param, state))):
+                    lists[i].extend(self._blocks(tensor))
+                lists[4].extend([state["step"]] * self.blocks)
+            self._views = (sources, lists)
+        return self._views[1]
 
     def step(self) -> None:
-        states = [self.optimizer.state.get(p) for p in self.params]
-        if not self.fast or not all(states):  # torch initialises the state on its first step
+        states = [self.optimizer.state[p] for p in self.params]
+        if not self.fast or any(p.grad is None for p in self.params):
             self.optimizer.step()
             return
         group = self.optimizer.param_groups[0]
@@ -140,14 +172,15 @@ class FusedAdamStep:
         if not self._ones:  # adding tensors, not a Python scalar, skips a slow foreach path
             self._ones = [torch.ones_like(steps[0])] * len(steps)
         torch._foreach_add_(steps, self._ones)
+        params, grads, exp_avgs, exp_avg_sqs, block_steps = self._kernel_lists(states)
         try:
             torch._fused_adam_(
-                self.params,
-                [p.grad for p in self.params],
-                [s["exp_avg"] for s in states],
-                [s["exp_avg_sq"] for s in states],
+                params,
+                grads,
+                exp_avgs,
+                exp_avg_sqs,
                 [],
-                steps,
+                block_steps,
                 amsgrad=False,
                 lr=group["lr"],
                 beta1=group["betas"][0],
@@ -160,6 +193,11 @@ class FusedAdamStep:
             torch._foreach_sub_(steps, self._ones)
             self.fast = False
             self.optimizer.step()
+
+
+def _sources(param: torch.Tensor, state: dict) -> tuple[torch.Tensor, ...]:
+    """What Adam reads besides the parameter: its gradient and its two moments."""
+    return param.grad, state["exp_avg"], state["exp_avg_sq"]
 
 
 @dataclass(frozen=True)

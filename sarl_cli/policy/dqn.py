@@ -53,7 +53,7 @@ class DQN:
         self.q = ensemble_of(networks).to(device)
         self.q_target = copy.deepcopy(self.q).requires_grad_(False)
         self.q_opt = torch.optim.Adam(self.q.parameters(), lr=config.lr, fused=True)
-        self.q_step = FusedAdamStep(self.q_opt)
+        self.q_step = FusedAdamStep(self.q_opt, len(seeds))
         self.sync_target = SoftUpdate(self.q_target, self.q)
         self.q_net, self.q_target_net = ExplicitMLP(self.q), ExplicitMLP(self.q_target)
         self.updates = 0

@@ -2,8 +2,8 @@
 
 At batch 64 with 256-unit layers, autograd's graph recording and engine cost about a fifth of
 a TD3 update on a CPU, as much as several of its matrix products. The networks stay
-``nn.Module``s (checkpoints, optimizers, :class:`~sarl_cli.policy.agents.NumpyMLP` and
-:class:`~sarl_cli.policy.agents.SoftUpdate` see the same parameters); this module only reads
+``nn.Module``s (checkpoints, optimizers and :class:`~sarl_cli.policy.agents.SoftUpdate` see
+the same parameters); this module only reads
 their weights and writes gradients into their ``.grad`` buffers in place, which a fused Adam
 step then consumes. A test checks every gradient against autograd's.
 """

@@ -130,8 +130,8 @@ class TD3:
         # Fused Adam: one kernel per step instead of ~10 per tensor (3x faster on small nets).
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr, fused=True)
-        self.critic_step = FusedAdamStep(self.critic_opt)
-        self.actor_step = FusedAdamStep(self.actor_opt)
+        self.critic_step = FusedAdamStep(self.critic_opt, len(self.seeds))
+        self.actor_step = FusedAdamStep(self.actor_opt, len(self.seeds))
         self.sync_critic = SoftUpdate(self.critic_target, self.critic)
         self.sync_actor = SoftUpdate(self.actor_target, self.actor)
         # The same networks, differentiated by hand (see explicit_mlp); Q₁ alone for the actor.

@@ -1,0 +1,129 @@
+"""The batched seed engine: a seed's logs are its seed's alone, whatever group it runs in.
+
+The env has a distractor, so frames never repeat and every step's frames of all seeds go
+through one encoder call: the case where batching could leak one seed's numbers into
+another's.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sarl_cli.checkpoint import file_sha256
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.loop import SeedJob, run_group
+from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.policy.stage import fit_policies, seed_groups
+
+LEARNERS = [name for name, e in ALGORITHMS.items() if not getattr(e.load(), "plans", False)]
+ENV = ("sarl/Maze-v0", {"size": 3, "n_distractors": 1})
+LOGS = ("episodes.jsonl", "evals.jsonl")
+
+
+def settings(algo: str, **overrides) -> PolicyConfig:
+    values = {"steps": 500, "start_steps": 100, "eval_every": 250, "checkpoint_every": 200}
+    return PolicyConfig(algo=algo, eval_episodes=3, **{**values, **overrides})
+
+
+def logs(folder) -> dict[str, bytes]:
+    return {name: (folder / name).read_bytes() for name in LOGS}
+
+
+def run(paths, algo, seeds, out, workers=1):
+    repr_path = paths[ALGORITHMS[algo].default_method]
+    fit_policies(settings(algo), seeds, repr_path, *ENV, out, workers=workers)
+    return {seed: logs(out / f"seed-{seed}") for seed in seeds}
+
+
+@pytest.mark.parametrize("algo", LEARNERS)
+def test_a_seed_logs_the_same_alone_among_eight_and_in_a_worker(algo, tiny_policy_setup, tmp_path):
+    alone = run(tiny_policy_setup, algo, [3], tmp_path / "alone")[3]
+    among = run(tiny_policy_setup, algo, list(range(8)), tmp_path / "among")
+    worker = run(tiny_policy_setup, algo, [2, 3], tmp_path / "worker", workers=2)[3]
+    assert among[3] == alone
+    assert worker == alone
+    # the seeds do differ from each other: the comparison is not between empty logs
+    assert len({among[s]["episodes.jsonl"] for s in range(8)}) == 8
+    evals = [json.loads(line) for line in alone["evals.jsonl"].splitlines()]
+    assert [e["env_step"] for e in evals] == [250, 500]
+    # the same command twice writes byte-identical logs
+    again = run(tiny_policy_setup, algo, [3], tmp_path / "again")[3]
+    assert again == alone
+
+
+def jobs(paths, algo, seeds, out, resume=False):
+    repr_path = paths[ALGORITHMS[algo].default_method]
+    sha = file_sha256(repr_path)
+    return [
+        SeedJob(
+            settings(algo, seed=seed, steps=900, checkpoint_every=300),
+            *ENV,
+            str(repr_path),
+            sha,
+            str(out / f"seed-{seed}"),
+            resume,
+        )
+        for seed in seeds
+    ]
+
+
+@pytest.mark.parametrize("algo", LEARNERS)
+def test_a_killed_group_resumes_every_seed_to_the_uninterrupted_logs(
+    algo, tiny_policy_setup, tmp_path
+):
+    """Checkpoints fall at a common step, mid-episode for most seeds: a resume replays each
+    open episode and continues as if never stopped."""
+    seeds = [0, 1, 2]
+    run_group(jobs(tiny_policy_setup, algo, seeds, tmp_path / "full"))
+    seen = [0]
+
+    def interrupt(count):
+        seen[0] += count
+        if seen[0] >= 3 * 700:
+            raise KeyboardInterrupt
+
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        run_group(jobs(tiny_policy_setup, algo, seeds, cut), interrupt)
+    for seed in seeds:
+        assert (cut / f"seed-{seed}" / "episodes.jsonl").read_bytes()
+    metas = run_group(jobs(tiny_policy_setup, algo, seeds, cut, resume=True))
+    assert all(meta["progress"]["complete"] for meta in metas)
+    for seed in seeds:
+        assert logs(cut / f"seed-{seed}") == logs(tmp_path / "full" / f"seed-{seed}")
+
+
+def test_groups_split_seeds_evenly(tiny_policy_setup, tmp_path):
+    fresh = jobs(tiny_policy_setup, "dqn", list(range(5)), tmp_path)
+    sizes = [[job.config.seed for job in group] for group in seed_groups(fresh, 2)]
+    assert sizes == [[0, 1, 2], [3, 4]]
+    assert len(seed_groups(fresh, 8)) == 5 and len(seed_groups(fresh, 1)) == 1
+
+
+def test_a_frozen_representation_encodes_a_frame_the_same_in_any_batch(tiny_policy_setup):
+    """Latents, decoded actions and the conv map the encoder starts from are bit-identical
+    whether a frame is encoded alone or among others (a plain GEMM's are not)."""
+    import numpy as np
+    import torch
+
+    import sarl_cli
+    from sarl_cli.methods.nets import to_input
+
+    rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])
+    frames = np.random.default_rng(0).integers(0, 256, (7, *rep.model.obs_shape), np.uint8)
+    together = rep.encode(frames)
+    alone = np.stack([rep.encode(frame) for frame in frames])
+    assert np.array_equal(together, alone)
+    assert np.array_equal(rep.encode(frames[2:5]), together[2:5])
+    codes = np.random.default_rng(1).uniform(-1, 1, (7, rep.model.config.action_dim))
+    decoded = rep.decode_actions(codes.astype(np.float32))
+    assert all(
+        rep.decode_actions(c[None].astype(np.float32))[0] == d
+        for c, d in zip(codes, decoded, strict=True)
+    )
+    with torch.no_grad():
+        convs = rep.model.encoder.convs(to_input(torch.from_numpy(frames)))
+        first = rep.model.encoder.convs(to_input(torch.from_numpy(frames[3:4])))
+    assert torch.equal(convs[3:4], first)
