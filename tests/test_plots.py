@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 
+import numpy as np
 import pytest
 import torch
 from typer.testing import CliRunner
@@ -102,3 +103,26 @@ def test_pca_panels_are_equal_scaled_and_mark_the_goal(checkpoints, tiny_maze_st
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["goal (terminal)"]
     colours = ax.collections[0].get_array()
     assert colours.max() < data["reward"].max()  # the goal reward is off the colour scale
+
+
+def test_three_components_are_two_flat_panels_fitted_to_their_data(checkpoints, tiny_maze_store):
+    """The robot's default: PC1/PC2 above PC1/PC3 per checkpoint, 2-D, each panel's axes
+    fitted to its own data (a 3-D panel at equal aspect collapses PC 3 to a line)."""
+    from sarl_cli.data import load_dataset
+    from sarl_cli.plotting.latent import figure_for
+    from sarl_cli.repr.api import load_representation
+
+    reps = [load_representation(checkpoints[m]) for m in ("sarl", "mdp-h")]
+    data = load_dataset(tiny_maze_store)
+    fig = figure_for(reps, [data, data], "pca", 3, 5000)
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(panels) == 4 and all(ax.name == "rectilinear" for ax in panels)
+    labels = [(ax.get_xlabel().split(" (")[0], ax.get_ylabel().split(" (")[0]) for ax in panels]
+    assert labels == [("PC 1", "PC 2"), ("PC 1", "PC 3")] * 2  # one column per checkpoint
+    assert all(ax.get_aspect() == "auto" for ax in panels)
+    assert "% of variance" in panels[1].get_ylabel()
+    for ax in panels:  # the limits fit the points drawn, whatever the component's scale
+        (x_low, x_high), (y_low, y_high) = ax.get_xlim(), ax.get_ylim()
+        points = ax.collections[0].get_offsets()
+        assert y_high - y_low < 2 * np.ptp(points[:, 1]) + 1e-6
+        assert x_high - x_low < 2 * np.ptp(points[:, 0]) + 1e-6

@@ -101,31 +101,45 @@ def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndar
     raise SarlError(f"unknown figure kind {kind!r}; known: {', '.join(KINDS)}")
 
 
-def draw(ax, latent: LatentPoints, components: int, n_actions: int):
-    """Scatter the first ``components`` principal components on equal-scaled axes (so the
-    figure shows the latent geometry undistorted); returns (variance share, colour artist).
+#: The principal-component pairs each checkpoint's panels show, by component count: mazes
+#: PC1/PC2; with 3 (the robot) PC1/PC2 above PC1/PC3. A 3-D scatter at equal aspect collapses
+#: the robot's latents to a line (PC 3 carries a few percent of the variance), and unequal 3-D
+#: axes cannot be read; two flat panels show every pair.
+PAIRS = {2: ((0, 1),), 3: ((0, 1), (0, 2))}
+
+
+def project(latent: LatentPoints, components: int) -> tuple[np.ndarray, np.ndarray]:
+    """The first ``components`` principal components of the points, and each one's share of
+    the variance."""
+    if latent.points.shape[1] < components:
+        raise SarlError(f"cannot take {components} components of {latent.points.shape[1]}-d points")
+    pca = PCA(n_components=components).fit(latent.points)
+    return pca.transform(latent.points)[:, :components], pca.explained_variance_ratio_
+
+
+def draw(ax, projected: np.ndarray, shares: np.ndarray, pair, latent: LatentPoints, n_actions):
+    """Scatter the components ``pair`` of ``projected``; returns the colour artist.
+
+    With two components (mazes) the axes are equal-scaled, so the panel shows the latent
+    geometry undistorted. With three (the robot) each panel's axes are scaled to its own
+    data, so PC 3's structure is as visible as PC 1's; the axis labels give each component's
+    share of the variance, which says how much smaller it is.
 
     Reward colours cover the non-terminal states; terminal ones (the goal, a crash) are rare
     outliers that would flatten that scale, so they get their own markers instead.
     """
-    if latent.points.shape[1] < components:
-        raise SarlError(f"cannot take {components} components of {latent.points.shape[1]}-d points")
-    pca = PCA(n_components=components).fit(latent.points)
-    projected = pca.transform(latent.points)[:, :components]
+    xy = projected[:, list(pair)]
     if latent.by_action:
         cmap = plt.get_cmap("tab10", n_actions)
         colour = dict(c=latent.colour, cmap=cmap, vmin=-0.5, vmax=n_actions - 0.5)
-        scatter = ax.scatter(*projected.T, s=6, alpha=0.7, **colour)
+        scatter = ax.scatter(*xy.T, s=6, alpha=0.7, **colour)
     else:
-        scatter = _draw_rewards(ax, projected, latent)
-    ax.set_xlabel("PC 1")
-    ax.set_ylabel("PC 2")
-    if components == 3:
-        ax.set_zlabel("PC 3")
-        ax.set_box_aspect(np.ptp(projected, axis=0) + 1e-9)
-    else:
+        scatter = _draw_rewards(ax, xy, latent)
+    for setter, k in ((ax.set_xlabel, pair[0]), (ax.set_ylabel, pair[1])):
+        setter(f"PC {k + 1} ({shares[k]:.0%} of variance)", fontsize=8)
+    if projected.shape[1] == 2:
         ax.set_aspect("equal", adjustable="datalim")
-    return float(pca.explained_variance_ratio_.sum()), scatter
+    return scatter
 
 
 def _draw_rewards(ax, projected: np.ndarray, latent: LatentPoints):
@@ -151,11 +165,6 @@ def _draw_rewards(ax, projected: np.ndarray, latent: LatentPoints):
     return scatter
 
 
-def new_axes(fig, position: int, n_panels: int, components: int):
-    projection = "3d" if components == 3 else None
-    return fig.add_subplot(1, n_panels, position, projection=projection)
-
-
 def colourbar(fig, scatter, ax, latent: LatentPoints, names: list[str]) -> None:
     bar = fig.colorbar(scatter, ax=ax, shrink=0.8)
     if latent.by_action:
@@ -170,16 +179,24 @@ def colourbar(fig, scatter, ax, latent: LatentPoints, names: list[str]) -> None:
 def figure_for(
     reps: list[Representation], datasets: list[Dataset], kind: str, components: int, max_points: int
 ):
-    """One panel per representation; returns the figure."""
-    fig = plt.figure(figsize=(4.6 * len(reps), 4.0))
-    for k, (rep, dataset) in enumerate(zip(reps, datasets, strict=True), start=1):
+    """One column of panels per representation (see :data:`PAIRS`); returns the figure."""
+    pairs = PAIRS[components]
+    columns = len(reps)
+    fig = plt.figure(figsize=(4.6 * columns, 4.0 * len(pairs)))
+    for k, (rep, dataset) in enumerate(zip(reps, datasets, strict=True)):
         idx = subsample(len(dataset), max_points)
         latent = latent_points(rep, dataset, kind, idx)
-        ax = new_axes(fig, k, len(reps), components)
         names = action_names(rep.metadata["env_id"], int(rep.metadata["n_actions"]))
-        explained, scatter = draw(ax, latent, components, len(names))
-        ax.set_title(f"{rep.method}: {latent.label}\n{explained:.0%} of variance", fontsize=9)
-        colourbar(fig, scatter, ax, latent, names)
+        projected, shares = project(latent, components)
+        for row, pair in enumerate(pairs):
+            ax = fig.add_subplot(len(pairs), columns, row * columns + k + 1)
+            scatter = draw(ax, projected, shares, pair, latent, len(names))
+            colourbar(fig, scatter, ax, latent, names)
+            if row == 0:
+                explained = float(shares.sum())
+                scaled = "" if len(pairs) == 1 else "; each panel's axes scaled to its data"
+                title = f"{rep.method}: {latent.label}\n{explained:.0%} of variance in "
+                ax.set_title(f"{title}{components} PCs{scaled}", fontsize=9)
     fig.tight_layout()
     return fig
 
