@@ -76,7 +76,8 @@ def plan_on(maze: MazeConfig, env_kwargs: dict, tmp_path, plan_model: str) -> La
     if not store.exists():
         collect(resolve_env("sarl/Maze-v0", env_kwargs), CollectConfig(2000, n_envs=8), store)
     rep = Representation(ExactMaze(maze), {"env_id": "sarl/Maze-v0"})
-    planner = LatentPlanner.build(PolicyConfig(algo="plan", plan_model=plan_model), rep, 4, "cpu")
+    config = PolicyConfig(algo="plan", plan_model=plan_model)
+    planner = LatentPlanner.build(config, rep, 4, "cpu", [0])
     planner.stats = planner.solve(load_dataset(store))
     return planner
 

@@ -153,17 +153,18 @@ def test_nearest_code_decodes_each_actions_own_code_and_the_nearest_otherwise(
     assert codes.shape == (8, 4, rep.model.config.action_dim)
     for a in range(4):  # ā = ψ_e(s̄, a) acts as a in every state
         assert (nearest_code(codes, codes[:, a]) == a).all()
-    agent = make_agent(
-        PolicyConfig(algo="td3", latent_action_decoding="nearest-code"), rep, 4, "cpu"
-    )
+    nearest = PolicyConfig(algo="td3", latent_action_decoding="nearest-code")
+    agent = make_agent(nearest, rep, 4, "cpu", [0])
     latent_actions = torch.rand(8, codes.shape[-1]) * 2 - 1
     brute = torch.cdist(latent_actions[:, None], codes).squeeze(1).argmin(-1)
-    assert torch.equal(agent.env_actions(latents, latent_actions), brute)
-    paper = make_agent(PolicyConfig(algo="td3"), rep, 4, "cpu")
+    # the agent's tensors carry a leading seed axis (one seed here)
+    assert torch.equal(agent.env_actions(latents[None], latent_actions[None])[0], brute)
+    paper = make_agent(PolicyConfig(algo="td3"), rep, 4, "cpu", [0])
     decoded = rep.model.decode_actions(latent_actions).argmax(-1)
-    assert torch.equal(paper.env_actions(latents, latent_actions), decoded)
-    many = torch.rand(4096, codes.shape[-1]) * 2 - 1
-    shares = np.bincount(agent.env_actions(latents[:1].expand(4096, -1), many).numpy(), minlength=4)
+    assert torch.equal(paper.env_actions(latents[None], latent_actions[None])[0], decoded)
+    many = torch.rand(1, 4096, codes.shape[-1]) * 2 - 1
+    same_state = latents[None, :1].expand(1, 4096, -1)
+    shares = np.bincount(agent.env_actions(same_state, many)[0].numpy(), minlength=4)
     assert (shares > 0).all()  # every action owns a cell of the box in this state
 
 
