@@ -18,6 +18,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import zarr
+from machine import cpu_times, describe  # noqa: E402  (beside this script)
 from zarr.codecs import ZstdCodec
 
 import sarl_cli  # noqa: F401  (registers the envs)
@@ -82,6 +83,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=100_000)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
+    started = cpu_times()
     times = {"sarl collect": [], "gymnasium loop": []}
     sizes = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -98,6 +100,7 @@ def main() -> None:
             f"  {name:15s} {rates[name]:10,.0f} transitions/s   store {sizes[name] / 1e6:6.1f} MB"
         )
     print(f"  ratio sarl/gym  {rates['sarl collect'] / rates['gymnasium loop']:10.1f}x")
+    print(describe(started))
 
 
 if __name__ == "__main__":

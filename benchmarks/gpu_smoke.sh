@@ -8,8 +8,8 @@
 #     GPU_SMOKE_DEVICE=cpu bash benchmarks/gpu_smoke.sh   # the same commands on CPU, to check
 #                                                         # the script itself (slow, no limits)
 #
-# Covered: collect (maze6, robot3); fit-repr for all five methods on maze6 (fp32) and sarl
-# with --bf16 on robot3 frames; fit-policy td3 on the sarl and dqn on the mdp-h
+# Covered: collect (maze6, robot3); fit-repr for all five methods on maze6 (precision auto), sarl
+# with --precision bf16 --compile on robot3 frames; fit-policy td3 on the sarl and dqn on the mdp-h
 # representation (the latent MLPs, ExplicitMLP included, run on the GPU); plot pca and plot
 # curves; benchmarks/repr_limit.py --device cuda.
 set -euo pipefail
@@ -52,8 +52,8 @@ for method in sarl mdp-h d-mdp jsae jsae-c; do
     step 60 sarl fit-repr --method "$method" --data maze6.zarr --epochs 2 --device "$device" \
         --out "repr/maze6-$method.pt"
 done
-step 60 sarl fit-repr --method sarl --data robot3.zarr --epochs 1 --bf16 --device "$device" \
-    --out repr/robot3-sarl.pt
+step 240 sarl fit-repr --method sarl --data robot3.zarr --epochs 1 --precision bf16 --compile \
+    --device "$device" --out repr/robot3-sarl.pt  # the limit leaves the compilation time
 "$python" - "$device" <<'EOF'
 import json, sys
 meta = json.load(open("repr/maze6-sarl.pt.json"))
@@ -66,5 +66,6 @@ step 90 sarl fit-policy --algo dqn --repr repr/maze6-mdp-h.pt --steps 300 --seed
     --eval-every 150 --device "$device" --out policy/dqn
 step 60 sarl plot pca repr/maze6-sarl.pt --data maze6.zarr --out figures
 step 60 sarl plot curves policy/td3 policy/dqn --out figures
-step 120 "$python" "$here/repr_limit.py" --device "$device" --steps 4 --transitions 1000
+step 300 "$python" "$here/repr_limit.py" --device "$device" --steps 4 --transitions 1000 \
+    --only robot3  # eager and compiled, fp32 and bf16: four cases, two compilations
 echo "gpu_smoke: all stages passed in $((SECONDS - started)) s"

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import torch
+from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 from sarl_cli.checkpoint import file_sha256
 from sarl_cli.data.collect import CollectConfig, collect
@@ -35,6 +36,7 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=2, help="sarl training epochs")
     parser.add_argument("--repeats", type=int, default=3, help="planning runs (median)")
     args = parser.parse_args()
+    started = cpu_times()
     env = resolve_env(args.env)
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
@@ -78,6 +80,7 @@ def main() -> None:
         f"greedy success {stats[0]['success_rate']:.2f}, mean excess steps "
         f"{stats[0].get('mean_excess_steps', float('nan')):.2f} (quality depends on training)"
     )
+    print(describe(started))
 
 
 if __name__ == "__main__":

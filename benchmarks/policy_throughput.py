@@ -23,6 +23,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
+from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 import sarl_cli
 from sarl_cli.checkpoint import file_sha256
@@ -194,6 +195,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repr-epochs", type=int, default=5)
     args = parser.parse_args()
+    started = cpu_times()
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -249,6 +251,7 @@ def main() -> None:
                     f"sb3 {1e3 / median['sb3']:.2f}, matmuls alone {floor:.2f} "
                     f"(2x sb3 needs {0.5e3 / median['sb3']:.2f})"
                 )
+    print(describe(started))
 
 
 if __name__ == "__main__":

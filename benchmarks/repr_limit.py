@@ -1,25 +1,32 @@
-"""How far ``sarl fit-repr``'s training step is from this machine's matmul limit.
+"""How far ``sarl fit-repr``'s training step is from this machine's matmul limit, eager and
+compiled, in fp32 and (where the device computes it natively) bf16.
 
 For each case it times full training steps (make_batch, forward, backward, fused Adam: what
-``train_representation`` runs) and prints samples/s (frames encoded per second, and
-transitions per second), the achieved GFLOP/s of the whole step (FLOPs counted by
-``torch.utils.flop_counter`` on one step: convolutions and matmuls, forward and backward) and
-that as a share of the matmul GFLOP/s of the same precision. The matmul rate is measured in
-the same run, right before each case's steps, and the step and matmul timings alternate, so a
-load change on a shared machine moves both.
+``train_representation`` runs) eagerly and through ``torch.compile`` (what ``fit-repr
+--compile`` runs), alternating the two step by step with a 2048² matmul of the same
+precision, so a load change on a shared machine moves all three. Per case and mode it prints
+samples/s (distinct frames encoded per second, and transitions per second), the achieved
+GFLOP/s of the whole step (FLOPs counted by ``torch.utils.flop_counter`` on eager steps:
+convolutions and matmuls, forward and backward), that as a share of the matmul rate measured
+in the same run, and for the compiled step its compile time (a cold TorchInductor cache: a
+temporary one, unless ``--warm-cache``), its speedup over eager, and whether that speedup pays
+the compile time back within the first epoch of the env's default-size dataset.
 
-Cases: robot3 frames (48×48, never repeat) fp32 and bf16; maze5-distractors frames bf16;
-``jsae-c`` on maze6 fp32 and bf16; ``sarl`` on maze6 (dedup path) for reference. Frames come
-from a small dataset each env collects into a temp folder. Last, the step-time ratio of
-``jsae-c`` to ``sarl`` on maze6 over alternating steps (issue #12's target: at most 2×).
+Cases (issue #25): robot3 frames (48×48, never repeat), maze5-distractors frames (3 moving
+distractors), ``jsae-c`` on maze6 (repeating frames, the pixel decoder). bf16 runs where
+:mod:`sarl_cli.precision` finds it native (``--precision auto``'s rule), or everywhere with
+``--all-precisions``. The machine's CPU model and capability open the output.
 
-    python benchmarks/repr_limit.py --steps 6
-    python benchmarks/repr_limit.py --steps 6 --device cuda   # bf16 cases use CUDA autocast
+    python benchmarks/repr_limit.py --steps 5
+    python benchmarks/repr_limit.py --steps 5 --only robot3 --no-compile
+    python benchmarks/repr_limit.py --steps 5 --device cuda   # bf16 cases use CUDA autocast
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import statistics
 import tempfile
 import time
@@ -27,27 +34,25 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from machine import conditions, cpu_times  # noqa: E402  (beside this script)
+from machine import cpu_times, describe  # noqa: E402  (beside this script)
 from torch.utils.flop_counter import FlopCounterMode
 
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
+from sarl_cli.precision import probe_hardware, resolve_precision
 from sarl_cli.repr.batching import TrainingData, make_batch
+from sarl_cli.repr.compiled import LossFunction
 from sarl_cli.repr.train import build_model
-from sarl_cli.torch_utils import autocast
 
 #: env presets and their overrides: the distractor maze with its three moving distractors
 ENVS = {"robot3": {}, "maze5-distractors": {"n_distractors": 3}, "maze6": {}}
-#: (label, env preset, method, bf16)
+#: (label, env preset, method)
 CASES = (
-    ("robot3 sarl fp32", "robot3", "sarl", False),
-    ("robot3 sarl bf16", "robot3", "sarl", True),
-    ("maze5-distr3 sarl bf16", "maze5-distractors", "sarl", True),
-    ("maze6 jsae-c fp32", "maze6", "jsae-c", False),
-    ("maze6 jsae-c bf16", "maze6", "jsae-c", True),
-    ("maze6 sarl fp32", "maze6", "sarl", False),
+    ("robot3 sarl", "robot3", "sarl"),
+    ("maze5-distr3 sarl", "maze5-distractors", "sarl"),
+    ("maze6 jsae-c", "maze6", "jsae-c"),
 )
 
 
@@ -75,18 +80,30 @@ def load_training_data(env: str, transitions: int, tmp: Path, device: torch.devi
     return TrainingData.build(load_dataset(path), 0.1, seed=0, device=device)
 
 
-class Case:
-    """One method/precision/dataset: a model, its optimiser and a stream of batches."""
+def default_steps_per_epoch(env: str, batch_size: int) -> int:
+    """Training steps in one epoch of ``env``'s default-size dataset (90% of it trains)."""
+    samples = resolve_env(env, ENVS[env]).preset.default_samples
+    return math.ceil(0.9 * samples / batch_size)
 
-    def __init__(self, data: TrainingData, method: str, bf16: bool, batch_size: int):
+
+class Case:
+    """One method/precision/dataset: a model, its optimiser and a stream of batches; with
+    ``compile`` its losses go through the :class:`LossFunction` that ``fit-repr --compile``
+    uses."""
+
+    def __init__(
+        self, data: TrainingData, method: str, precision: str, batch_size: int, compile=False
+    ):
         torch.manual_seed(0)
-        self.config = ReprConfig(method=method, bf16=bf16, batch_size=batch_size)
+        self.config = ReprConfig(method=method, precision=precision, batch_size=batch_size)
         self.data = data
         self.device = data.frames.device
+        self.precision = resolve_precision(precision, self.device)
         shape = tuple(data.frames.shape[1:])
         n_actions = int(data.action.max()) + 1
         self.model = build_model(self.config, shape, n_actions, self.device)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.config.lr, fused=True)
+        self.losses = LossFunction(self.model, compile, print)
         self.generator = torch.Generator().manual_seed(0)
         self.rng = np.random.default_rng(0)
 
@@ -94,16 +111,18 @@ class Case:
         """One training step; returns the number of frames the batch encoded."""
         idx = self.rng.choice(self.data.train, self.config.batch_size, replace=False)
         batch = make_batch(self.data, idx, self.generator, self.config.dedup_frames)
-        with autocast(self.device, self.config.bf16):
-            losses = self.model.losses(batch)
-        self.optimizer.zero_grad(set_to_none=True)
-        losses["total"].backward()
+
+        def backward(losses: dict[str, torch.Tensor]) -> None:
+            self.optimizer.zero_grad(set_to_none=True)
+            losses["total"].backward()
+
+        self.losses(batch, backward, self.precision.autocast)
         self.optimizer.step()
         synchronize(self.device)
         return len(batch.frames)
 
     def flops(self, repeats: int = 3) -> float:
-        """Mean FLOPs of one training step (batches differ in their distinct frames)."""
+        """Mean FLOPs of one (eager) training step (batches differ in their distinct frames)."""
         counts = []
         for _ in range(repeats):
             with FlopCounterMode(display=False) as counter:
@@ -112,96 +131,134 @@ class Case:
         return float(np.mean(counts))
 
 
-def measure(case: Case, steps: int) -> dict[str, float]:
-    dtype = torch.bfloat16 if case.config.bf16 else torch.float32
-    case.step()  # warm-up: oneDNN builds its primitives on first use
-    flops = case.flops()
-    step_s, matmul_s, frames = [], [], []
-    for _ in range(steps):
-        matmul_s.append(matmul_seconds(dtype, case.device))
+def measure(cases: dict[str, Case], steps: int) -> dict[str, dict[str, float]]:
+    """Alternating steps of each mode's case, each after a matmul of the same precision."""
+    any_case = next(iter(cases.values()))
+    dtype = torch.bfloat16 if any_case.precision.bf16 else torch.float32
+    results: dict[str, dict[str, float]] = {}
+    for mode, case in cases.items():
         start = time.perf_counter()
-        frames.append(case.step())
-        step_s.append(time.perf_counter() - start)
-    seconds = statistics.median(step_s)
-    achieved = flops / seconds / 1e9
+        case.step()  # eager: oneDNN builds its primitives; compiled: compilation
+        results[mode] = {"first_s": time.perf_counter() - start}
+    flops = cases["eager"].flops()
+    step_s: dict[str, list[float]] = {mode: [] for mode in cases}
+    frames: dict[str, list[int]] = {mode: [] for mode in cases}
+    matmul_s = []
+    for _ in range(steps):
+        for mode, case in cases.items():
+            matmul_s.append(matmul_seconds(dtype, case.device))
+            start = time.perf_counter()
+            frames[mode].append(case.step())
+            step_s[mode].append(time.perf_counter() - start)
     peak = 2 * 2048**3 / statistics.median(matmul_s) / 1e9
-    return {
-        "frames": float(np.mean(frames)),
-        "frames_s": float(np.mean(frames)) / seconds,
-        "trans_s": case.config.batch_size / seconds,
-        "step_ms": 1e3 * seconds,
-        "gflop": flops / 1e9,
-        "gflops": achieved,
-        "peak": peak,
-        "share": 100 * achieved / peak,
-    }
+    for mode, case in cases.items():
+        seconds = statistics.median(step_s[mode])
+        achieved = flops / seconds / 1e9
+        results[mode] |= {
+            "frames": float(np.mean(frames[mode])),
+            "frames_s": float(np.mean(frames[mode])) / seconds,
+            "trans_s": case.config.batch_size / seconds,
+            "step_s": seconds,
+            "gflop": flops / 1e9,
+            "gflops": achieved,
+            "peak": peak,
+            "share": 100 * achieved / peak,
+            "compile_s": case.losses.compile_seconds,
+            "compiled": case.losses.compiled,
+        }
+    if "compiled" in step_s:  # per pair, so a drift of the machine's speed cancels
+        ratios = [e / c for e, c in zip(step_s["eager"], step_s["compiled"], strict=True)]
+        results["compiled"]["speedup"] = statistics.median(ratios)
+    return results
 
 
-def paired_ratio(slow: Case, fast: Case, steps: int) -> tuple[float, float, float]:
-    """Median, min and max over alternating steps of ``slow``'s step time over ``fast``'s: a
-    ratio a load change moves little, since both sides of each pair run back to back."""
-    slow.step(), fast.step()
-    ratios = []
-    for _ in range(steps):
-        start = time.perf_counter()
-        slow.step()
-        middle = time.perf_counter()
-        fast.step()
-        ratios.append((middle - start) / (time.perf_counter() - middle))
-    return statistics.median(ratios), min(ratios), max(ratios)
+def payback(eager: dict, compiled: dict, steps_per_epoch: int) -> str:
+    """Training steps until the compiled step's saving repays its compile time, against one
+    epoch of the default-size dataset."""
+    if not compiled["compiled"]:
+        return "failed (eager)"
+    saving = eager["step_s"] - compiled["step_s"]
+    if saving <= 0:
+        return f"never (epoch {steps_per_epoch})"
+    steps = math.ceil(compiled["compile_s"] / saving)
+    verdict = "yes" if steps <= steps_per_epoch else "no"
+    return f"{verdict}: {steps} / {steps_per_epoch}"
+
+
+HEADER = (
+    f"{'case':22s} {'prec':4s} {'mode':8s} {'frames':>6s} {'frames/s':>8s} {'trans/s':>8s} "
+    f"{'ms/step':>8s} {'GFLOP/st':>8s} {'GFLOP/s':>7s} {'matmul':>6s} {'%mm':>4s} "
+    f"{'compile':>7s} {'speedup':>7s}  payback in epoch 1"
+)
+
+
+def row(label: str, precision: str, mode: str, r: dict, extra: str = "") -> str:
+    return (
+        f"{label:22s} {precision:4s} {mode:8s} {r['frames']:6.0f} {r['frames_s']:8.1f} "
+        f"{r['trans_s']:8.1f} {1e3 * r['step_s']:8.0f} {r['gflop']:8.1f} {r['gflops']:7.0f} "
+        f"{r['peak']:6.0f} {r['share']:3.0f}%{extra}"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=6, help="timed steps per case")
+    parser.add_argument("--steps", type=int, default=5, help="timed steps per case and mode")
     parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--transitions", type=int, default=3000, help="collected per env")
+    parser.add_argument("--transitions", type=int, default=2000, help="collected per env")
     parser.add_argument("--only", nargs="*", help="case labels (substrings) to run")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--no-compile", action="store_true", help="eager steps only")
     parser.add_argument(
-        "--ratio-steps", type=int, default=8, help="alternating jsae-c/sarl pairs (0: skip)"
+        "--all-precisions", action="store_true", help="bf16 also where it is emulated"
+    )
+    parser.add_argument(
+        "--warm-cache",
+        action="store_true",
+        help="compile with the user's TorchInductor cache (default: an empty one, the cost a "
+        "first fit-repr --compile on this machine pays)",
     )
     args = parser.parse_args()
     started = cpu_times()
     device = torch.device(args.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise SystemExit("repr_limit: --device cuda, but torch sees no CUDA device")
+    hardware = probe_hardware(device)
+    precisions = ["fp32"] + (["bf16"] if hardware.native_bf16 or args.all_precisions else [])
     cases = [c for c in CASES if not args.only or any(o in c[0] for o in args.only)]
-    data: dict[str, TrainingData] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for env in dict.fromkeys(env for _, env, _, _ in cases):
-            data[env] = load_training_data(env, args.transitions, Path(tmp), device)
-    print(
-        f"{device}, batch {args.batch_size}, {torch.get_num_threads()} threads, "
-        f"torch {torch.__version__}, {conditions(None)}"
-    )
-    print(
-        f"{'case':22s} {'frames':>6s} {'frames/s':>8s} {'trans/s':>8s} {'ms/step':>8s} "
-        f"{'GFLOP/step':>10s} {'GFLOP/s':>8s} {'matmul':>7s} {'% matmul':>8s}"
-    )
-    for label, env, method, bf16 in cases:
-        r = measure(Case(data[env], method, bf16, args.batch_size), args.steps)
+        if not args.warm_cache:
+            os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(Path(tmp) / "inductor")
+        data = {
+            env: load_training_data(env, args.transitions, Path(tmp), device) for _, env, _ in cases
+        }
         print(
-            f"{label:22s} {r['frames']:6.0f} {r['frames_s']:8.1f} {r['trans_s']:8.1f} "
-            f"{r['step_ms']:8.0f} {r['gflop']:10.1f} {r['gflops']:8.0f} {r['peak']:7.0f} "
-            f"{r['share']:7.0f}%",
-            flush=True,
+            f"{hardware.describe()}, {device}, batch {args.batch_size}, "
+            f"{torch.get_num_threads()} threads, torch {torch.__version__}; bf16 "
+            f"{'native' if hardware.native_bf16 else 'emulated'}"
         )
+        print(HEADER)
+        for label, env, method in cases:
+            for precision in precisions:
+                modes = ["eager"] + ([] if args.no_compile else ["compiled"])
+                built = {
+                    m: Case(data[env], method, precision, args.batch_size, m == "compiled")
+                    for m in modes
+                }
+                r = measure(built, args.steps)
+                print(row(label, precision, "eager", r["eager"]), flush=True)
+                if "compiled" in r:
+                    c = r["compiled"]
+                    epoch = payback(r["eager"], c, default_steps_per_epoch(env, args.batch_size))
+                    extra = f" {c['compile_s']:6.0f}s {c.get('speedup', 0):6.2f}x  {epoch}"
+                    print(row(label, precision, "compiled", c, extra), flush=True)
     print(
-        "frames: distinct frames encoded per step; GFLOP/step: conv + matmul FLOPs of forward "
-        "and backward (FlopCounterMode); matmul: 2048² GFLOP/s of the same precision, same run"
+        "frames: distinct frames encoded per step; GFLOP/st: conv + matmul FLOPs of forward "
+        "and backward (FlopCounterMode); matmul: 2048² GFLOP/s of the same precision, same run; "
+        "compile: seconds of the compiled case's first step; speedup: median over alternating "
+        "steps of eager/compiled step time; payback: steps until the speedup repays the "
+        "compile time / steps in one epoch of the env's default-size dataset"
     )
-    print(f"during the run: {conditions(started)}")
-    if "maze6" in data and args.ratio_steps:
-        for bf16 in (False, True):
-            jsae, sarl = (Case(data["maze6"], m, bf16, args.batch_size) for m in ("jsae-c", "sarl"))
-            median, low, high = paired_ratio(jsae, sarl, args.ratio_steps)
-            print(
-                f"maze6 jsae-c / sarl step time, {'bf16' if bf16 else 'fp32'}, "
-                f"{args.ratio_steps} alternating pairs: median {median:.2f}x "
-                f"[{low:.2f}-{high:.2f}]",
-                flush=True,
-            )
+    print(describe(started))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
@@ -88,6 +89,7 @@ def main() -> None:
     parser.add_argument("--naive-steps", type=int, default=3, help="timed naive steps (slow)")
     parser.add_argument("--batch-size", type=int, default=256)
     args = parser.parse_args()
+    started = cpu_times()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "maze6.zarr"
         collect(resolve_env("maze6"), CollectConfig(5000, seed=0), path)
@@ -128,6 +130,7 @@ def main() -> None:
             f"{steps_100_epochs * seconds / 60:9.1f} min {achieved:12.0f}"
         )
     print("* encoder FLOPs (forward + backward = 3x forward) over the whole training step's time")
+    print(describe(started))
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 import sarl_cli  # noqa: F401  (registers the envs)
 from sarl_cli.data.collect import CollectConfig, collect
@@ -76,6 +77,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--env", default="robot8", choices=["robot3", "robot8"])
     args = parser.parse_args()
+    started = cpu_times()
     env_id = resolve_env(args.env).env_id
     rows = {
         "gymnasium env.step": lambda: gym_loop(env_id, args.steps),
@@ -87,6 +89,7 @@ def main() -> None:
         rates = [run() for _ in range(args.repeats)]
         spread = f"[{min(rates):,.0f}-{max(rates):,.0f}]"
         print(f"  {name:24s} {statistics.median(rates):8,.0f} steps/s  {spread}")
+    print(describe(started))
 
 
 if __name__ == "__main__":

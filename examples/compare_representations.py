@@ -18,6 +18,7 @@ from sarl_cli.checkpoint import load_checkpoint
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import METHODS, ReprConfig
+from sarl_cli.precision import PRECISIONS
 from sarl_cli.repr.stage import fit_representation
 from sarl_cli.torch_utils import resolve_device
 
@@ -41,7 +42,7 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=100)
     parser.add_argument("--methods", nargs="+", default=list(METHODS))
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--bf16", action="store_true")
+    parser.add_argument("--precision", choices=PRECISIONS, default="auto")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--device", default="auto")
     parser.add_argument("--out-dir", type=Path, default=Path("runs/compare"))
@@ -58,7 +59,9 @@ def main() -> None:
             if out.exists():
                 meta, _ = load_checkpoint(out, "representation")
             else:
-                config = ReprConfig(method=method, epochs=args.epochs, seed=seed, bf16=args.bf16)
+                config = ReprConfig(
+                    method=method, epochs=args.epochs, seed=seed, precision=args.precision
+                )
                 meta = fit_representation(
                     data, config, resolve_device(args.device), out, False
                 ).metadata

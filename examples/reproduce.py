@@ -25,6 +25,10 @@ Every step is a ``sarl`` command, run in this process and appended to ``<work>/c
 so any artifact can be rebuilt by hand. A rerun skips each artifact that is finished and whose
 inputs still match (dataset recipe; representation config and dataset fingerprint; policy
 config and representation SHA-256), resumes interrupted policy seeds, and redoes the rest.
+Representations train with ``--precision auto`` (bf16 only where the CPU or GPU computes it
+natively); precision, like the device, is how an artifact was computed, so it never makes a
+finished one stale (:data:`EXECUTION_SETTINGS`), nor does the ``bf16`` flag older checkpoints
+record.
 Reuse does not ask which code made an artifact: the report lists the code versions behind its
 artifacts and flags those made by other code than its own, and ``--refit-other-code`` redoes
 them.
@@ -110,7 +114,6 @@ class Scale:
     policy_steps: dict[str, int]  # env steps per policy seed, per env
     evals_per_run: int  # greedy evaluations over a policy run
     eval_episodes: int
-    bf16: bool  # bf16 autocast for representation training (about 2x on CPUs with AMX)
     expected: str  # measured or estimated wall time, for --help and the report
     #: Envs whose oracle DQN also runs this many steps per seed, beyond the budget: the measured
     #: curve that says how many steps would decide a claim the budget leaves undecided.
@@ -131,7 +134,6 @@ SCALES = {
         policy_steps=per_env(200, 200, 200, 200, 200),
         evals_per_run=2,
         eval_episodes=1,
-        bf16=False,
         expected="about 5 minutes on 2 CPU cores; checks the pipeline, its numbers mean nothing",
         oracle_curve_steps={"robot3": 400},
     ),
@@ -146,7 +148,6 @@ SCALES = {
         policy_steps=per_env(3000, 6000, 3000, 3000, 3000),
         evals_per_run=4,
         eval_episodes=5,
-        bf16=True,
         expected="about 45-60 minutes on 2 CPU cores",
     ),
     # Meant to decide the claims in at most 150 minutes of 2 CPU cores (issue #11), sized from
@@ -167,7 +168,6 @@ SCALES = {
         policy_steps=per_env(3000, 6000, 3000, 1500, 1500),
         evals_per_run=4,
         eval_episodes=3,
-        bf16=True,
         expected="about 150 minutes on 2 CPU cores",
         oracle_curve_steps={"robot3": 7500},
     ),
@@ -179,7 +179,6 @@ SCALES = {
         policy_steps=per_env(20_000, 50_000, 20_000, 50_000, 50_000),
         evals_per_run=20,
         eval_episodes=10,
-        bf16=False,
         expected="not measured (no GPU was lent); estimated 2-4 hours on one GPU with 16 CPU "
         "cores, see the README",
     ),
@@ -206,11 +205,21 @@ def representation_up_to_date(path: Path, config: ReprConfig, dataset: Path) -> 
     data = load_dataset(dataset)
     configured, _ = configure_for(config, data, dataset)
     try:  # a setting added since the checkpoint was written counts at its default
-        trained = ReprConfig(**meta["config"]).to_dict()
+        trained = ReprConfig.from_checkpoint(meta["config"])
     except TypeError:  # a setting that no longer exists
         return False
-    inputs = (trained, meta["inputs"]["dataset"]["fingerprint"])
-    return inputs == (configured.to_dict(), data.meta["fingerprint"])
+    inputs = (what_it_computes(trained), meta["inputs"]["dataset"]["fingerprint"])
+    return inputs == (what_it_computes(configured), data.meta["fingerprint"])
+
+
+#: Settings of how a run computes, not what: like ``--device``, never a reason to redo a
+#: finished artifact (a bf16 representation is as good as an fp32 one; each machine picks).
+EXECUTION_SETTINGS = ("precision", "encoder_precision")
+
+
+def what_it_computes(config: ReprConfig | PolicyConfig) -> dict:
+    """``config`` as a dict without :data:`EXECUTION_SETTINGS`."""
+    return {k: v for k, v in config.to_dict().items() if k not in EXECUTION_SETTINGS}
 
 
 def artifact_code(path: Path) -> dict | None:
@@ -233,7 +242,11 @@ def policy_state(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) 
         if not sidecar.exists():
             continue
         meta = json.loads(sidecar.read_text())
-        same_settings = meta["config"] == config.replace(seed=seed).to_dict()
+        try:  # as for representations: a setting added since counts at its default
+            trained = what_it_computes(PolicyConfig(**meta["config"]))
+        except TypeError:  # a setting that no longer exists
+            return "restart"
+        same_settings = trained == what_it_computes(config.replace(seed=seed))
         if not same_settings or meta["inputs"]["representation"]["sha256"] != repr_sha:
             return "restart"
         finished += bool(meta["progress"]["complete"])
@@ -329,7 +342,7 @@ class Reproduction:
         for env, method, seed in self.repr_jobs():
             out = self.representation(env, method, seed)
             config = ReprConfig(
-                method=method, epochs=self.scale.epochs[env], seed=seed, bf16=self.scale.bf16
+                method=method, epochs=self.scale.epochs[env], seed=seed, precision="auto"
             ).replace(patience=0)
             fresh = representation_up_to_date(out, config, self.dataset(env))
             if fresh and not self.redo_other_code(out):
@@ -347,7 +360,8 @@ class Reproduction:
                 str(config.patience),
                 "--seed",
                 str(seed),
-                "--bf16" if config.bf16 else "--no-bf16",
+                "--precision",  # auto: bf16 only where the CPU or GPU computes it natively
+                config.precision,
                 "--device",
                 self.device,
                 "--out",

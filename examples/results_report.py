@@ -427,8 +427,9 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         "",
         "Representations: "
         + ", ".join(f"{scale.repr_seeds[e]} seed(s) per method on {e}" for e in REPR_ENVS)
-        + f"{' (bf16 autocast)' if scale.bf16 else ''}. Policies: {scale.policy_seeds} seeds per "
-        f"algorithm, {scale.evals_per_run} greedy evaluations of {scale.eval_episodes} episodes "
+        + " (precision auto: bf16 where native, else fp32). "
+        f"Policies: {scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} greedy "
+        f"evaluations of {scale.eval_episodes} episodes "
         "each. All other settings are the paper's (Tables 1 and 2). Calibration: DQN on the "
         "`oracle` (the env's true state, scaled) and `random` (a frozen random φ_e) "
         "references, on every env.",

@@ -255,7 +255,21 @@ def fit_repr(
     action_dim: Annotated[int, typer.Option(help=_repr_help("action_dim"))] = _REPR.action_dim,
     seed: Annotated[int, typer.Option(help=_repr_help("seed"))] = _REPR.seed,
     device: Annotated[str, typer.Option(help="auto (cuda if available), cpu or cuda.")] = "auto",
-    bf16: Annotated[bool, typer.Option(help=_repr_help("bf16"))] = _REPR.bf16,
+    precision: Annotated[str, typer.Option(help=_repr_help("precision"))] = _REPR.precision,
+    compile_: Annotated[
+        bool | None,
+        typer.Option(
+            "--compile/--no-compile",
+            help="torch.compile the training step and the held-out evaluation (prints its "
+            "compile time; continues eagerly, in one line, if compilation fails). Default: "
+            "off; no machine measured so far pays the compile time back within the first "
+            "epoch (README, Performance).",
+        ),
+    ] = None,
+    bf16: Annotated[
+        bool | None,
+        typer.Option("--bf16/--no-bf16", hidden=True, help="Deprecated: --precision bf16|fp32."),
+    ] = None,
     threads: Annotated[
         int | None, typer.Option(help="CPU threads for torch. Default: torch's choice.")
     ] = None,
@@ -303,7 +317,7 @@ def fit_repr(
             latent_dim=latent_dim,
             action_dim=action_dim,
             seed=seed,
-            bf16=bf16,
+            precision=_precision_option(precision, bf16),
         )
         .replace(**parse_key_values(set_, "--set"))
         .validate()
@@ -327,13 +341,32 @@ def fit_repr(
 
     with stage_progress(quiet) as progress:
         run = fit_representation(
-            data, config, resolve_device(device), out, force, progress, tensorboard
+            data,
+            config,
+            resolve_device(device),
+            out,
+            force,
+            progress,
+            tensorboard,
+            compile=compile_,
+            note=lambda text: say(text, err=True),  # shown even with --quiet
         )
     _print_metrics(run.metadata["metrics"], f"{method} on {run.metadata['env_id']} (held-out)")
     if run.metadata["skipped_metrics"]:
         skipped = ", ".join(run.metadata["skipped_metrics"])
         say(f"note: the dataset has no ground-truth state, so {skipped} are not computed")
     say(f"wrote {run.path}")
+
+
+def _precision_option(precision: str, bf16: bool | None) -> str:
+    """``--precision``, or what the retired ``--bf16``/``--no-bf16`` meant (bf16, fp32)."""
+    if bf16 is None:
+        return precision
+    legacy, flag = ("bf16", "--bf16") if bf16 else ("fp32", "--no-bf16")
+    if precision not in (_REPR.precision, legacy):
+        raise UsageError(f"{flag} contradicts --precision {precision}")
+    say(f"note: {flag} is deprecated; it means --precision {legacy}", err=True)
+    return legacy
 
 
 def _print_metrics(metrics: dict, title: str) -> None:
@@ -393,6 +426,9 @@ def fit_policy(
         typer.Option(help="Run folder. Default: runs/policy/<env>-<algo>-<repr method>/."),
     ] = None,
     device: Annotated[str, typer.Option(help="auto (cuda if available), cpu or cuda.")] = "auto",
+    precision: Annotated[
+        str, typer.Option(help=setting_help(PolicyConfig, "encoder_precision"))
+    ] = _POLICY.encoder_precision,
     resume: Annotated[
         bool, typer.Option(help="Continue interrupted seeds from their last checkpoint.")
     ] = False,
@@ -412,7 +448,9 @@ def fit_policy(
     """Learn TD3 (latent actions) or DQN policies on a frozen representation, over seeds."""
     from sarl_cli.validation import device_name, integer
 
-    config = PolicyConfig(algo=algo, steps=steps, eval_every=eval_every)
+    config = PolicyConfig(
+        algo=algo, steps=steps, eval_every=eval_every, encoder_precision=precision
+    )
     config = config.replace(**parse_key_values(set_, "--set")).validate()
     if seeds is not None and seed is not None:
         raise UsageError("give --seeds K or --seed S, not both")
@@ -422,8 +460,12 @@ def fit_policy(
     if repr_ is not None and not repr_.is_file():
         raise UsageError(f"no representation checkpoint at {repr_}")
     from sarl_cli.policy import stage
+    from sarl_cli.precision import resolve_encoder_precision
     from sarl_cli.torch_utils import resolve_device
 
+    warning = resolve_encoder_precision(config.encoder_precision, resolve_device(device)).warning
+    if warning:  # once here; every worker loads the encoder in the precision asked for
+        say(warning, err=True)
     seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
     with terminal_progress() as progress:
         run = stage.fit_policies(

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from sarl_cli.errors import UsageError
 from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.precision import PRECISIONS, check_precision
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 from sarl_cli.validation import integer, non_negative
@@ -53,6 +54,12 @@ class PolicyConfig(Settings):
     eval_every: int = _help("env steps between greedy evaluations", 1_000)
     eval_episodes: int = _help("episodes per greedy evaluation", 10)
     checkpoint_every: int = _help("env steps between resumable checkpoints", 5_000)
+    encoder_precision: str = _help(
+        f"floating point of the frozen encoder φ_e: {', '.join(PRECISIONS)}. auto is fp32: "
+        "benchmarks/frozen_encoder.py measured bf16 slower at 1 and 10 frames per call, even "
+        "on an AMX CPU; bf16 holds φ_e's weights in bf16 (latents stay fp32)",
+        "auto",
+    )
     n_prototypes: int = _help(
         "plan: most prototypes of the abstract MDP (more distinct latents: k-means centres)",
         2_000,
@@ -106,6 +113,7 @@ class PolicyConfig(Settings):
             raise UsageError(
                 f"unknown latent_action_decoding {self.latent_action_decoding!r}; known: {known}"
             )
+        check_precision(self.encoder_precision, "encoder_precision")
         if not 0 <= self.epsilon <= 1:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
         return self

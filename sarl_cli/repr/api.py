@@ -16,6 +16,7 @@ from sarl_cli.checkpoint import CheckpointError, load_checkpoint
 from sarl_cli.envs.registry import probe_targets
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
+from sarl_cli.precision import Precision, resolve_encoder_precision
 from sarl_cli.torch_utils import make_rows_independent
 
 
@@ -25,16 +26,30 @@ class Representation:
     Attributes:
         metadata: the checkpoint's metadata (method, config, env, dataset fingerprint, metrics).
         model: the underlying :class:`RepresentationMethod`, in eval mode, its parameters
-            out of autograd: it is not to be trained further. Its linear layers run row by
-            row (:func:`~sarl_cli.torch_utils.make_rows_independent`), so an input's output
-            never depends on the other inputs of its batch: seeds that share encoder calls
+            out of autograd: it is not to be trained further. Its linear layers are row-
+            independent (:func:`~sarl_cli.torch_utils.make_rows_independent`), so an input's
+            output never depends on the other inputs of its batch: seeds that share encoder calls
             stay as independent as seeds run alone.
+        precision: what φ_e encodes in (:func:`~sarl_cli.precision.resolve_encoder_precision`
+            of the ``precision`` asked for: ``fp32``, ``bf16`` or ``auto``). In bf16 the
+            encoder's weights are held in bf16 and run under bf16 autocast; latents are
+            float32 either way, and every other network stays fp32.
     """
 
-    def __init__(self, model: RepresentationMethod, metadata: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        model: RepresentationMethod,
+        metadata: dict[str, Any],
+        precision: str | Precision = "fp32",
+    ) -> None:
         self.model = make_rows_independent(model.eval().requires_grad_(False))
         self.metadata = metadata
         self.device = next(iter(model.state_dict().values())).device
+        if not isinstance(precision, Precision):
+            precision = resolve_encoder_precision(precision, self.device)
+        self.precision = precision
+        if precision.bf16 and not model.reads_state:
+            model.encoder.to(torch.bfloat16)  # cast once, not on every call under autocast
 
     @property
     def method(self) -> str:
@@ -95,7 +110,8 @@ class Representation:
             raise SarlError(
                 f"encode expects uint8 (B, {expected}) frames, got {obs.dtype} {obs.shape}"
             )
-        return self.model.encode_many(self._tensor(obs))
+        with self.precision.autocast():
+            return self.model.encode_many(self._tensor(obs))
 
     def _state_features(self, state: np.ndarray | None) -> np.ndarray:
         """The probe features the oracle was calibrated on, from raw env states."""
@@ -145,13 +161,16 @@ class Representation:
         return (self.model.predict_next(z, x) - z).float().cpu().numpy()
 
 
-def load_representation(path: str | Path, device: str | torch.device = "cpu") -> Representation:
-    """Load a representation checkpoint written by ``sarl fit-repr``."""
+def load_representation(
+    path: str | Path, device: str | torch.device = "cpu", precision: str = "fp32"
+) -> Representation:
+    """Load a representation checkpoint written by ``sarl fit-repr``; its encoder computes in
+    ``precision`` (``fp32``, ``bf16`` or ``auto``, see :class:`Representation`)."""
     meta, state_dict = load_checkpoint(path, "representation")
     try:
-        config = ReprConfig(**meta["config"])
+        config = ReprConfig.from_checkpoint(meta["config"])
         model = get_method(config.method)(config, tuple(meta["obs_shape"]), int(meta["n_actions"]))
         model.load_state_dict(state_dict)
     except (KeyError, TypeError, RuntimeError, SarlError) as exc:
         raise CheckpointError(f"{path} does not match its method's networks: {exc}") from None
-    return Representation(model.to(device), meta)
+    return Representation(model.to(device), meta, precision)

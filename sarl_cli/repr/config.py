@@ -8,8 +8,10 @@ the CLI imports it at start-up, and ``sarl --help`` stays fast.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from sarl_cli.errors import UsageError
+from sarl_cli.precision import PRECISIONS, check_precision
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
 from sarl_cli.validation import integer, non_negative
@@ -59,7 +61,24 @@ class ReprConfig(Settings):
     w_reconstruction: float = _help("weight of JSAE's next-frame reconstruction loss", 1.0)
     eval_fraction: float = _help("share of episodes held out for evaluation", 0.1)
     dedup_frames: bool = _help("encode each distinct frame of a batch once (exact)", True)
-    bf16: bool = _help("bfloat16 autocast for the networks (opt-in; faster on AMX CPUs)", False)
+    precision: str = _help(
+        f"floating point of the training steps: {', '.join(PRECISIONS)}. auto is bf16 "
+        "autocast where the device computes bf16 natively (CUDA with bf16; a CPU with "
+        "AVX512-BF16 or AMX), else fp32; bf16 elsewhere is emulated, many times slower "
+        "(held-out losses are always fp32)",
+        "auto",
+    )
+
+    @classmethod
+    def from_checkpoint(cls, recorded: dict[str, Any]) -> ReprConfig:
+        """The config a checkpoint recorded, in today's fields: a setting added since counts
+        at its default, and the retired ``bf16`` flag (before ``precision``) becomes
+        ``precision`` bf16 or fp32. A setting that no longer exists is a TypeError."""
+        recorded = dict(recorded)
+        if "bf16" in recorded:
+            bf16 = recorded.pop("bf16")
+            recorded.setdefault("precision", "bf16" if bf16 else "fp32")
+        return cls(**recorded)
 
     def validate(self) -> ReprConfig:
         if self.method not in METHOD_NAMES:
@@ -71,6 +90,7 @@ class ReprConfig(Settings):
         integer("epochs", self.epochs, minimum=0 if self.method in REFERENCE_METHODS else 1)
         integer("seed", self.seed, minimum=0)
         integer("patience", self.patience, minimum=0)
+        check_precision(self.precision)
         non_negative("min_delta", self.min_delta)
         weights = ("w_transition", "w_reward", "w_contrastive", "w_action", "w_reconstruction")
         for name in ("hinge", *weights):

@@ -63,13 +63,18 @@ def uniform_decoding_shares(
 
 
 @torch.no_grad()
-def held_out_losses(model, data: TrainingData, seed: int, batch_size: int = 1024) -> dict:
-    """Each loss term averaged over the held-out split (fixed negatives for a given seed)."""
+def held_out_losses(
+    model, data: TrainingData, seed: int, batch_size: int = 1024, losses=None
+) -> dict:
+    """Each loss term averaged over the held-out split (fixed negatives for a given seed), in
+    fp32; ``losses`` computes a batch's terms (default ``model.losses``; fit-repr passes its
+    compiled :class:`~sarl_cli.repr.compiled.LossFunction`)."""
+    losses_of = losses or model.losses
     generator = torch.Generator().manual_seed(seed)
     sums: dict[str, float] = {}
     for start in range(0, len(data.test), batch_size):
         idx = data.test[start : start + batch_size]
-        losses = model.losses(make_batch(data, idx, generator))
+        losses = losses_of(make_batch(data, idx, generator))
         for name, value in losses.items():
             sums[name] = sums.get(name, 0.0) + float(value) * len(idx)
     return {f"loss_{name}": value / len(data.test) for name, value in sums.items()}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import secrets
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,9 @@ from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
 from sarl_cli.errors import UsageError, WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.paths import REPR_DIR
+from sarl_cli.precision import Precision, probe_hardware
 from sarl_cli.repr.batching import TrainingData
+from sarl_cli.repr.compiled import compile_by_default
 from sarl_cli.repr.evaluate import evaluate
 from sarl_cli.repr.train import TrainResult, build_model, train_representation
 from sarl_cli.tensorboard import RunWriter, event_folder, open_writer
@@ -98,6 +101,8 @@ def fit_representation(
     force: bool,
     progress: StageProgress = SILENT,
     tensorboard: bool = False,
+    compile: bool | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> ReprRun:
     """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint.
 
@@ -107,6 +112,11 @@ def fit_representation(
     hears of every step and gets one line of mean losses per epoch. With ``tensorboard``,
     every loss term per epoch (train and held out), the final held-out metrics and the
     settings go to TensorBoard events in :func:`~sarl_cli.tensorboard.event_folder` ``(out)``.
+
+    Training runs in ``config.precision`` resolved for ``device`` (:mod:`sarl_cli.precision`),
+    and ``compile`` (None: :func:`~sarl_cli.repr.compiled.compile_by_default`) sends its losses
+    through torch.compile; the checkpoint records both as they ran. ``note(line)`` (default
+    ``progress.log``) hears the warning about emulated bf16 and the compile notes.
     """
     config.validate()
     dataset = load_dataset(data_path)
@@ -117,7 +127,10 @@ def fit_representation(
     hparams = {**config.to_dict(), "env_id": meta["env_id"], "data": str(data_path)}
     writer = open_writer(event_folder(out) if tensorboard else None, hparams)
     try:
-        return _fit(data_path, dataset, config, features, device, out, force, progress, writer)
+        options = RunOptions(compile, note or progress.log)
+        return _fit(
+            data_path, dataset, config, features, device, out, force, progress, writer, options
+        )
     finally:
         if writer is not None:
             writer.close()
@@ -133,6 +146,7 @@ def _fit(
     force: bool,
     progress: StageProgress,
     writer: RunWriter | None,
+    options: RunOptions,
 ) -> ReprRun:
     """:func:`fit_representation` once its inputs and output are checked."""
     meta = dataset.meta
@@ -156,7 +170,14 @@ def _fit(
         check_encoder_size(meta["obs_shape"], data_path)
     if method.trainable:
         result = train_representation(
-            dataset, config, device, lambda epoch, losses: progress.advance(1), on_epoch, on_start
+            dataset,
+            config,
+            device,
+            lambda epoch, losses: progress.advance(1),
+            on_epoch,
+            on_start,
+            compile=options.compile_on(device),
+            on_note=options.note,
         )
     else:
         result = build_reference(dataset, config, features, device)
@@ -193,9 +214,41 @@ def _fit(
         "device": str(device),
         "train_seconds": round(train_seconds, 1),
         "torch_version": torch.__version__,
+        **execution_record(result, config, device, options.compile),
     }
     written = save_or_recover(out, model.state_dict(), metadata, force, Path(data_path))
     return ReprRun(out, written, model)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run computes, beside its config: ``compile`` (None: the default for the device)
+    and where its one-line notes go."""
+
+    compile: bool | None
+    note: Callable[[str], None]
+
+    def compile_on(self, device: torch.device) -> bool:
+        return compile_by_default(probe_hardware(device)) if self.compile is None else self.compile
+
+
+def execution_record(
+    result: TrainResult, config: ReprConfig, device: torch.device, compile: bool | None
+) -> dict[str, Any]:
+    """The checkpoint's ``precision`` (as used, as asked, and the CPU capability or GPU name)
+    and ``compile`` (as asked, whether the run compiled, its compile time or failure). A
+    reference method trains nothing: fp32, uncompiled."""
+    precision = result.precision or Precision(config.precision, "fp32", probe_hardware(device))
+    losses = result.losses
+    return {
+        "precision": precision.record(),
+        "compile": {
+            "requested": "auto" if compile is None else compile,
+            "used": bool(losses and losses.compiled),
+            "compile_seconds": round(losses.compile_seconds, 1) if losses else 0.0,
+            "failure": losses.failure if losses else None,
+        },
+    }
 
 
 def build_reference(

@@ -6,6 +6,7 @@ distinct frame once (exact, see :func:`~sarl_cli.repr.batching.make_batch`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,9 +17,11 @@ import torch
 from sarl_cli.data import Dataset
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
+from sarl_cli.precision import Precision, resolve_precision
 from sarl_cli.repr.batching import TrainingData, make_batch
+from sarl_cli.repr.compiled import LossFunction
 from sarl_cli.repr.evaluate import held_out_losses
-from sarl_cli.torch_utils import autocast, seed_everything
+from sarl_cli.torch_utils import seed_everything
 
 
 def build_model(config: ReprConfig, obs_shape, n_actions: int, device) -> RepresentationMethod:
@@ -40,6 +43,8 @@ class TrainResult:
     history: list[dict[str, float]] = field(default_factory=list)
     epochs_run: int = 0
     best_epoch: int = 0
+    precision: Precision | None = None  # what the training steps ran in
+    losses: LossFunction | None = None  # compiled or eager, and the compile time
 
 
 class EarlyStopping:
@@ -83,6 +88,15 @@ def check_finite(losses: dict[str, torch.Tensor], epoch: int, step: int) -> None
         )
 
 
+def backpropagate(
+    optimizer: torch.optim.Optimizer, epoch: int, step: int, losses: dict[str, torch.Tensor]
+) -> None:
+    """The step's gradients: refuse a non-finite loss, then ``total``'s backward pass."""
+    check_finite(losses, epoch, step)
+    optimizer.zero_grad(set_to_none=True)
+    losses["total"].backward()
+
+
 def train_representation(
     dataset: Dataset,
     config: ReprConfig,
@@ -90,6 +104,9 @@ def train_representation(
     on_step: Callable[[int, dict[str, float]], None] | None = None,
     on_epoch: Callable[[int, dict[str, float]], None] | None = None,
     on_start: Callable[[int], None] | None = None,
+    compile: bool = False,
+    precision: Precision | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> TrainResult:
     """Fit ``config.method`` on ``dataset``; returns the model, data and per-epoch mean losses.
 
@@ -99,8 +116,20 @@ def train_representation(
     for that many epochs, and the model gets the best epoch's weights back.
     ``on_start(steps_per_epoch)``, ``on_step(epoch, losses)`` and ``on_epoch(epoch,
     mean_losses)`` report progress.
+
+    Training steps run in ``precision`` (default: ``config.precision`` resolved for
+    ``device``, see :mod:`sarl_cli.precision`); with ``compile`` the losses of the training
+    step and of the held-out evaluation go through torch.compile
+    (:class:`~sarl_cli.repr.compiled.LossFunction`). ``on_note(line)`` hears the one-line
+    notes: a warning about emulated bf16, the compile time after the first epoch, a failed
+    compilation.
     """
     config.validate()
+    note = on_note or (lambda line: None)
+    if precision is None:
+        precision = resolve_precision(config.precision, device)
+        if precision.warning:
+            note(precision.warning)
     generator = seed_everything(config.seed)
     data = TrainingData.build(dataset, config.eval_fraction, config.seed, device)
     meta = dataset.meta
@@ -110,7 +139,8 @@ def train_representation(
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
     rng = np.random.default_rng(config.seed)
     steps_per_epoch = math.ceil(len(data.train) / config.batch_size)
-    result = TrainResult(model, data)
+    losses_of = LossFunction(model, compile, note)
+    result = TrainResult(model, data, precision=precision, losses=losses_of)
     stopping = EarlyStopping(model, config.patience, config.min_delta)
     if on_start:
         on_start(steps_per_epoch)
@@ -121,11 +151,8 @@ def train_representation(
         for step in range(steps_per_epoch):
             idx = order[step * config.batch_size : (step + 1) * config.batch_size]
             batch = make_batch(data, idx, generator, config.dedup_frames)
-            with autocast(device, config.bf16):
-                losses = model.losses(batch)
-            check_finite(losses, epoch, step)
-            optimizer.zero_grad(set_to_none=True)
-            losses["total"].backward()
+            backward = functools.partial(backpropagate, optimizer, epoch, step)
+            losses = losses_of(batch, backward, precision.autocast)
             optimizer.step()
             values = {name: float(value.detach()) for name, value in losses.items()}
             for name, value in values.items():
@@ -134,9 +161,14 @@ def train_representation(
                 on_step(epoch, values)
         means = {name: total / steps_per_epoch for name, total in sums.items()}
         model.eval()
-        held_out = held_out_losses(model, data, config.seed)
+        held_out = held_out_losses(model, data, config.seed, losses=losses_of)
         means |= {f"held_out_{k.removeprefix('loss_')}": v for k, v in held_out.items()}
         model.train()
+        if epoch == 0 and losses_of.compiled:
+            note(
+                f"torch.compile: {losses_of.compile_seconds:.1f} s to compile the training "
+                "step and the held-out evaluation"
+            )
         result.history.append(means)
         result.epochs_run = epoch + 1
         if on_epoch:
