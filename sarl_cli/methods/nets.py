@@ -14,8 +14,14 @@ from sarl_cli.torch_utils import mlp
 
 
 def to_input(frames: torch.Tensor) -> torch.Tensor:
-    """uint8 (B, H, W, C) -> float (B, C, H, W) in [0, 1], channels_last in memory."""
-    return frames.permute(0, 3, 1, 2).float().div_(255.0)
+    """uint8 (B, H, W, C) -> float (B, C, H, W) in [0, 1], channels_last in memory.
+
+    The permute of contiguous HWC frames is channels_last already; converting with the format
+    stated also gives a batch of one normal strides where its batch stride was arbitrary (a
+    numpy ``frame[None]`` has stride 0 there), which sends the convolutions down another
+    kernel with other rounding."""
+    channels_first = frames.permute(0, 3, 1, 2)
+    return channels_first.to(torch.float32, memory_format=torch.channels_last).div_(255.0)
 
 
 class StateEncoder(nn.Module):
