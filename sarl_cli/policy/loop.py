@@ -118,7 +118,7 @@ class SeedGroup:
         cfg = self.config = first.config
         self.jobs, self.seeds = jobs, [job.config.seed for job in jobs]
         self.device = torch.device(first.device)
-        self.rep = load_representation(first.repr_path, self.device)
+        self.rep = load_representation(first.repr_path, self.device, cfg.encoder_precision)
         self.cache = LatentCache(self.rep)
         spec = ObsSpec.from_attrs(first.env_obs)
 

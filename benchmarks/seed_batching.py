@@ -1,0 +1,125 @@
+"""Total env steps/s of 10 policy seeds: the batched seed engine against the per-seed loop.
+
+The per-seed loop is the code of an older commit (``--baseline``, default the last one before
+the batched engine), checked out in a temporary git worktree; both run as the same
+``sarl fit-policy --seeds 10 --workers 1`` command in a fresh process, on the same
+representation, with the same settings, one after the other and alternating over
+``--repeats``. For each env (maze14 and robot3) and algorithm (td3 and dqn) it prints the
+median total env steps/s of both, their ratio, and stable-baselines3's rate per seed-step on
+the same latent env (one SB3 run timed, times the 10 seeds it would need to run one after
+another), with the CPU and the host's stolen CPU share. Needs git and
+``pip install stable-baselines3``.
+
+    python benchmarks/seed_batching.py --steps 1200 --repeats 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+import sarl_cli
+from sarl_cli.data.collect import CollectConfig, collect
+from sarl_cli.envs import resolve_env
+from sarl_cli.methods import ReprConfig
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.repr.stage import fit_representation
+
+sys.path.insert(0, str(Path(__file__).parent))
+from machine import cpu_times, describe  # noqa: E402
+from policy_throughput import sb3_run  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The last commit whose fit-policy ran every seed as its own loop.
+PER_SEED_COMMIT = "b9f0ee5"
+ENVS = {"maze14": "sarl/Maze14-v0", "robot3": "sarl/Robot3-v0"}
+
+
+def representation(env: str, folder: Path) -> Path:
+    """A small sarl representation of ``env`` (its quality does not matter for speed)."""
+    collect(resolve_env(env), CollectConfig(2000, seed=0), folder / f"{env}.zarr")
+    config = ReprConfig(method="sarl", epochs=1)
+    cpu = torch.device("cpu")
+    return fit_representation(folder / f"{env}.zarr", config, cpu, folder / f"{env}.pt", False).path
+
+
+def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, args, out: Path) -> float:
+    """Wall seconds of one ``sarl fit-policy`` of 10 seeds run from the sources in ``tree``."""
+    command = [
+        sys.executable, "-m", "sarl_cli", "fit-policy", "--repr", str(repr_path),
+        "--algo", algo, "--seeds", str(args.seeds), "--workers", "1", "--steps", str(args.steps),
+        "--eval-every", str(args.steps), "--set", f"start_steps={args.start_steps}",
+        "--out", str(out),
+    ]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    start = time.perf_counter()
+    subprocess.run(command, check=True, env=env, cwd=out.parent, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def sb3_seconds_per_step(env_id: str, repr_path: Path, algo: str, args) -> float:
+    """Seconds per env step of one stable-baselines3 run with the same settings."""
+    rep = sarl_cli.load_representation(repr_path)
+    cfg = PolicyConfig(algo=algo, steps=args.steps, start_steps=args.start_steps)
+    _, seconds = sb3_run(algo, rep, cfg, 0, env_id)
+    return seconds / args.steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1200, help="env steps per seed")
+    parser.add_argument("--start-steps", type=int, default=200)
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--repeats", type=int, default=1, help="alternating runs per engine")
+    parser.add_argument("--baseline", default=PER_SEED_COMMIT, help="commit of the per-seed loop")
+    parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    since = cpu_times()
+    total = args.seeds * args.steps
+    print(f"{args.seeds} seeds x {args.steps} env steps, --workers 1, median of {args.repeats}")
+    print(f"{'env':7s} {'algo':4s} {'per-seed':>10s} {'batched':>10s} {'ratio':>6s} "
+          f"{'sb3':>10s} {'vs sb3':>7s}   (total env steps/s)")  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        baseline = tmp / "per-seed"
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(baseline), args.baseline],
+            check=True, capture_output=True,
+        )  # fmt: skip
+        try:
+            for env in args.envs:
+                repr_path = representation(env, tmp)
+                for algo in ("td3", "dqn"):
+                    times: dict[str, list[float]] = {"per-seed": [], "batched": []}
+                    for r in range(args.repeats):
+                        for name, tree in (("per-seed", baseline), ("batched", ROOT)):
+                            out = tmp / f"{env}-{algo}-{name}-{r}"
+                            times[name].append(fit_policy_seconds(tree, repr_path, algo, args, out))
+                    rate = {k: total / statistics.median(v) for k, v in times.items()}
+                    # SB3 runs its seeds one after another: its total rate is one run's
+                    sb3_rate = 1.0 / sb3_seconds_per_step(ENVS[env], repr_path, algo, args)
+                    print(
+                        f"{env:7s} {algo:4s} {rate['per-seed']:10.0f} {rate['batched']:10.0f} "
+                        f"{rate['batched'] / rate['per-seed']:5.2f}x {sb3_rate:10.0f} "
+                        f"{rate['batched'] / sb3_rate:6.2f}x",
+                        flush=True,
+                    )
+        finally:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)],
+                check=False, capture_output=True,
+            )  # fmt: skip
+    print(describe(since))
+
+
+if __name__ == "__main__":
+    main()
