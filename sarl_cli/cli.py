@@ -410,7 +410,11 @@ def fit_policy(
     seeds: Annotated[int | None, typer.Option(help="Run seeds 0..K-1 (the paper uses 10).")] = None,
     seed: Annotated[int | None, typer.Option(help="Run this one seed.")] = None,
     workers: Annotated[
-        int, typer.Option(help="Local worker processes running seeds in parallel.")
+        int,
+        typer.Option(
+            help="Split the seeds into this many batched groups, each in its own worker "
+            "process (or Ray task); the seeds of a group step, encode and update together."
+        ),
     ] = 1,
     backend: Annotated[str, typer.Option(help="local (processes) or ray (a Ray cluster).")] = (
         "local"
