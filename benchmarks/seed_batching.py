@@ -27,11 +27,7 @@ from pathlib import Path
 import torch
 
 import sarl_cli
-from sarl_cli.data.collect import CollectConfig, collect
-from sarl_cli.envs import resolve_env
-from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.repr.stage import fit_representation
 
 sys.path.insert(0, str(Path(__file__).parent))
 from machine import cpu_times, describe  # noqa: E402
@@ -43,12 +39,20 @@ PER_SEED_COMMIT = "b9f0ee5"
 ENVS = {"maze14": "sarl/Maze14-v0", "robot3": "sarl/Robot3-v0"}
 
 
-def representation(env: str, folder: Path) -> Path:
-    """A small sarl representation of ``env`` (its quality does not matter for speed)."""
-    collect(resolve_env(env), CollectConfig(2000, seed=0), folder / f"{env}.zarr")
-    config = ReprConfig(method="sarl", epochs=1)
-    cpu = torch.device("cpu")
-    return fit_representation(folder / f"{env}.zarr", config, cpu, folder / f"{env}.pt", False).path
+def representation(env: str, baseline: Path, folder: Path) -> Path:
+    """A small sarl representation of ``env`` (its quality does not matter for speed), made by
+    the baseline's code so that both engines can read it."""
+    data, out = folder / f"{env}.zarr", folder / f"{env}.pt"
+    commands = [
+        ["collect", "--env", env, "--samples", "2000", "--out", str(data)],
+        ["fit-repr", "--data", str(data), "--method", "sarl", "--epochs", "1", "--out", str(out)],
+    ]
+    for command in commands:
+        subprocess.run(
+            [sys.executable, "-m", "sarl_cli", *command],
+            check=True, env={**os.environ, "PYTHONPATH": str(baseline)}, stdout=subprocess.DEVNULL,
+        )  # fmt: skip
+    return out
 
 
 def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, args, out: Path) -> float:
@@ -97,7 +101,7 @@ def main() -> None:
         )  # fmt: skip
         try:
             for env in args.envs:
-                repr_path = representation(env, tmp)
+                repr_path = representation(env, baseline, tmp)
                 for algo in ("td3", "dqn"):
                     times: dict[str, list[float]] = {"per-seed": [], "batched": []}
                     for r in range(args.repeats):
