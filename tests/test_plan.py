@@ -149,6 +149,22 @@ def test_a_plan_on_a_learned_sarl_representation_reaches_the_goal(
     assert result.exit_code == 0, result.output  # drawn as a flat reference line
 
 
+def test_seeds_share_one_plan_solved_once_per_run(tiny_policy_setup, tmp_path, monkeypatch):
+    """The abstract MDP depends on the representation and dataset alone: three seeds (even
+    with --workers 2) solve it once and save the same plan; they differ in their starts."""
+    solves = []
+    solve = LatentPlanner.solve
+    monkeypatch.setattr(
+        LatentPlanner, "solve", lambda self, data: solves.append(1) or solve(self, data)
+    )
+    config = PolicyConfig(algo="plan", eval_episodes=5)
+    out = tmp_path / "plan"
+    run = stage.fit_policies(config, [0, 1, 2], tiny_policy_setup["sarl"], out=out, workers=2)
+    assert len(solves) == 1 and sorted(m["seed"] for m in run.metas) == [0, 1, 2]
+    tables = [sarl_cli.load_policy(out / f"seed-{s}/checkpoint.pt").agent.q_table for s in range(3)]
+    assert all(torch.equal(tables[0], table) for table in tables[1:])
+
+
 def test_a_representation_without_a_reward_model_is_refused(tiny_maze_store, tmp_path):
     config = ReprConfig(method="jsae", epochs=1, batch_size=128)
     jsae = fit_representation(

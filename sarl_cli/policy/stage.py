@@ -465,7 +465,8 @@ def fit_policies(
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
     steps = 0 if plans else len(jobs) * config.steps
     progress.start(f"{config.algo} on {short_name(resolved.env_id)}", steps)
-    groups = seed_groups(jobs, workers)
+    # A plan is solved once per group and takes no env steps: one group solves it once per run.
+    groups = seed_groups(jobs, 1 if plans else workers)
     with replacing(replaced):
         if backend == "ray":
             run_ray(groups, address, progress, metas.append)
