@@ -50,13 +50,15 @@ def representation(env: str, baseline: Path, folder: Path) -> Path:
     for command in commands:
         subprocess.run(
             [sys.executable, "-m", "sarl_cli", *command],
-            check=True, env={**os.environ, "PYTHONPATH": str(baseline)}, stdout=subprocess.DEVNULL,
+            check=True, env={**os.environ, "PYTHONPATH": str(baseline)}, cwd=folder,
+            stdout=subprocess.DEVNULL,
         )  # fmt: skip
     return out
 
 
 def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, args, out: Path) -> float:
-    """Wall seconds of one ``sarl fit-policy`` of 10 seeds run from the sources in ``tree``."""
+    """Wall seconds of one ``sarl fit-policy`` of 10 seeds run from the sources in ``tree``
+    (on ``PYTHONPATH``, from a folder without sources of its own)."""
     command = [
         sys.executable, "-m", "sarl_cli", "fit-policy", "--repr", str(repr_path),
         "--algo", algo, "--seeds", str(args.seeds), "--workers", "1", "--steps", str(args.steps),
