@@ -60,7 +60,7 @@ def median_epoch(dataset, method: str, args: argparse.Namespace) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, help="a maze6 store (default: collect 20k)")
-    parser.add_argument("--transitions", type=int, help="default: maze6's preset (20k)")
+    parser.add_argument("--transitions", type=int, help="default: maze6's recipe (20k)")
     parser.add_argument("--epochs", type=int, default=2, help="epochs per method per round")
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--precision", choices=PRECISIONS, default="fp32")
@@ -77,7 +77,7 @@ def main() -> None:
         path = args.data
         if path is None:
             path, env = Path(tmp) / "maze6.zarr", resolve_env("maze6", {})
-            size = args.transitions or env.preset.default_samples
+            size = args.transitions or env.preset.recipe_samples
             collect(env, CollectConfig(size, seed=0), path)
         dataset = load_dataset(path)
         per_round, compiled = [], {m: [] for m in args.methods}

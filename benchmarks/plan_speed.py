@@ -40,7 +40,7 @@ def main() -> None:
     env = resolve_env(args.env)
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
-        samples = env.preset.default_samples
+        samples = env.preset.recipe_samples
         collect(env, CollectConfig(n_samples=samples), tmp / "d.zarr")
         started = time.perf_counter()
         config = ReprConfig(method="sarl", epochs=args.epochs)

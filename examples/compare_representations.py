@@ -59,9 +59,9 @@ def main() -> None:
             if out.exists():
                 meta, _ = load_checkpoint(out, "representation")
             else:
-                config = ReprConfig(
+                config = ReprConfig(  # one fixed schedule for every method: no early stopping
                     method=method, epochs=args.epochs, seed=seed, precision=args.precision
-                )
+                ).replace(patience=0)
                 meta = fit_representation(
                     data, config, resolve_device(args.device), out, False
                 ).metadata

@@ -343,7 +343,7 @@ class Reproduction:
             out = self.representation(env, method, seed)
             config = ReprConfig(
                 method=method, epochs=self.scale.epochs[env], seed=seed, precision="auto"
-            ).replace(patience=0)
+            ).replace(patience=0, min_delta=0.0)  # pinned: a default change changes no run
             fresh = representation_up_to_date(out, config, self.dataset(env))
             if fresh and not self.redo_other_code(out):
                 self.skip(str(out))
@@ -358,6 +358,8 @@ class Reproduction:
                 str(config.epochs),
                 "--patience",  # 0: every scale runs its fixed epoch count, the paper's included
                 str(config.patience),
+                "--min-delta",
+                str(config.min_delta),
                 "--seed",
                 str(seed),
                 "--precision",  # auto: bf16 only where the CPU or GPU computes it natively

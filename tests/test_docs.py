@@ -25,7 +25,11 @@ def test_dataset_recipes_match_the_presets():
     assert set(rows) == set(PRESETS)
     for name, preset in PRESETS.items():
         assert rows[name][1] == preset.env_id
-        assert int(rows[name][2]) == preset.default_samples
+        assert int(rows[name][2]) == preset.recipe_samples
+        # the command collects the recipe's size, whatever collect's default
+        pinned = f" --samples {preset.recipe_samples}"
+        expected = f"sarl collect --env {name}{pinned if preset.quick_samples else ''}"
+        assert rows[name][4] == expected
 
 
 def test_readme_env_table_matches_the_registry():

@@ -87,7 +87,9 @@ def test_a_margin_stops_on_a_slow_crawl_but_keeps_the_lowest_loss(monkeypatch, t
     )
     assert result.epochs_run == 4 and result.best_epoch == 4  # the lowest loss seen
     assert _same_weights(result.model, snapshots[3])
-    strict, _ = _scripted_run(monkeypatch, tiny_maze_store, losses, epochs=6, patience=2)
+    strict, _ = _scripted_run(
+        monkeypatch, tiny_maze_store, losses, epochs=6, patience=2, min_delta=0.0
+    )
     assert strict.epochs_run == 6 and strict.best_epoch == 6
 
 

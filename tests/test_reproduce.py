@@ -88,8 +88,8 @@ def test_a_checkpoint_from_before_a_setting_existed_counts_at_its_default(
     assert CliRunner().invoke(app, args).exit_code == 0
     sidecar = tmp_path / "o.pt.json"
     meta = json.loads(sidecar.read_text())
-    config = ReprConfig(method="oracle")
-    del meta["config"]["min_delta"]  # as written before it existed
+    config = ReprConfig(method="oracle", min_delta=0.0)  # as reproduce pins it
+    del meta["config"]["min_delta"]  # as written before it existed: any decrease counted
     sidecar.write_text(json.dumps(meta))
     assert representation_up_to_date(path, config, tiny_maze_store)
     meta["config"]["retired_setting"] = 1

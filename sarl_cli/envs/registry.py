@@ -37,12 +37,21 @@ class EnvEntry:
 
 @dataclass(frozen=True)
 class Preset:
-    """A CLI name for a registered env and the size of its default dataset."""
+    """A CLI name for a registered env, the size of its dataset recipe (``datasets/README.md``,
+    the paper-scale dataset) and of ``sarl collect``'s default one."""
 
     name: str
     env_id: str
-    default_samples: int
+    recipe_samples: int
     description: str
+    #: ``sarl collect``'s default size where it is not the recipe's: maze6's is sized so that
+    #: the quickstart (collect, fit-repr, plot pca) takes minutes on 2 CPU cores.
+    quick_samples: int | None = None
+
+    @property
+    def default_samples(self) -> int:
+        """How many transitions ``sarl collect --env NAME`` collects without ``--samples``."""
+        return self.quick_samples or self.recipe_samples
 
 
 ENV_ENTRIES = (
@@ -62,7 +71,7 @@ ENV_ENTRIES = (
 PRESETS = {
     p.name: p
     for p in (
-        Preset("maze6", "sarl/Maze6-v0", 20_000, "6x6 open room, 4 actions"),
+        Preset("maze6", "sarl/Maze6-v0", 20_000, "6x6 open room, 4 actions", 5_000),
         Preset("maze14", "sarl/Maze14-v0", 50_000, "14x14 open room, 8 actions"),
         Preset(
             "maze5-distractors",

@@ -24,6 +24,14 @@ REFERENCE_METHODS = ("oracle", "random")
 #: Early stopping's default patience, in epochs. Chosen so the card's quickstart finishes in
 #: minutes on a small CPU (see the README's "Early stopping"); 0 gives the paper's fixed count.
 PATIENCE = 5
+#: Early stopping's default margin on the held-out total loss (absolute, as Keras' and
+#: Lightning's ``min_delta``). sarl's held-out loss creeps down for 100+ epochs after its
+#: diagnostics pass (maze6: action accuracy 1.00 and probe R² 0.9998 by epoch 10 of 5k
+#: transitions, the loss still falling by 0.005 an epoch at 60), so with any decrease counting
+#: the quickstart never stops; 0.03 stopped seeds 0-2 at epochs 20-27. It is on sarl's loss
+#: scale: jsae and jsae-c, whose losses are 100x smaller, stop in a plateau with it, so compare
+#: methods on a fixed schedule (``--patience 0``; see the README).
+MIN_DELTA = 0.03
 
 #: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
 #: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
@@ -48,8 +56,8 @@ class ReprConfig(Settings):
     min_delta: float = _help(
         "early stopping counts an epoch as an improvement only when its held-out total loss is "
         "more than this below the last improvement's (0: any decrease; a margin can stop a "
-        "run in a plateau, see the README)",
-        0.0,
+        "run in a plateau: jsae and jsae-c need 0, see the README)",
+        MIN_DELTA,
     )
     seed: int = _help("seed of initialisation, split, shuffling and negatives", 0)
     hinge: float = _help("ε of the contrastive hinge loss L_c", 1.0)
@@ -72,9 +80,11 @@ class ReprConfig(Settings):
     @classmethod
     def from_checkpoint(cls, recorded: dict[str, Any]) -> ReprConfig:
         """The config a checkpoint recorded, in today's fields: a setting added since counts
-        at its default, and the retired ``bf16`` flag (before ``precision``) becomes
-        ``precision`` bf16 or fp32. A setting that no longer exists is a TypeError."""
+        at its default (``min_delta`` at 0, its value before it existed), and the retired
+        ``bf16`` flag (before ``precision``) becomes ``precision`` bf16 or fp32. A setting
+        that no longer exists is a TypeError."""
         recorded = dict(recorded)
+        recorded.setdefault("min_delta", 0.0)  # before it existed any decrease counted
         if "bf16" in recorded:
             bf16 = recorded.pop("bf16")
             recorded.setdefault("precision", "bf16" if bf16 else "fp32")
