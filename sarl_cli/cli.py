@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
-from sarl_cli.console import console, say, terminal_progress
+from sarl_cli.console import console, say
 from sarl_cli.envs.registry import PRESETS
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, REPR_DIR
@@ -448,6 +448,18 @@ def fit_policy(
             "representation's own (its recorded path, checked by fingerprint)."
         ),
     ] = None,
+    tensorboard: Annotated[
+        bool,
+        typer.Option(
+            help="Also write TensorBoard events per seed (every evaluation field, the update "
+            "metrics, each episode's return and length; the settings) to <run "
+            'folder>/tensorboard/seed-<k>/. Needs pip install tensorboard (or ".[tensorboard]").'
+        ),
+    ] = False,
+    quiet: Annotated[
+        bool,
+        typer.Option(help="Print no progress: no bar, no per-evaluation lines; only the summary."),
+    ] = False,
 ) -> None:
     """Learn TD3 (latent actions) or DQN policies on a frozen representation, over seeds."""
     from sarl_cli.validation import device_name, integer
@@ -470,8 +482,14 @@ def fit_policy(
     warning = resolve_encoder_precision(config.encoder_precision, resolve_device(device)).warning
     if warning:  # once here; every worker loads the encoder in the precision asked for
         say(warning, err=True)
+    if tensorboard:
+        from sarl_cli.tensorboard import require_tensorboard
+
+        require_tensorboard()
     seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
-    with terminal_progress() as progress:
+    from sarl_cli.console import stage_progress
+
+    with stage_progress(quiet) as progress:
         run = stage.fit_policies(
             config,
             seed_list,
@@ -487,6 +505,7 @@ def fit_policy(
             force=force,
             progress=progress,
             data=data,
+            tensorboard=tensorboard,
         )
     title = f"{config.algo} on {run.env_id}: last greedy evaluation"
     _print_rows(stage.summarise(run.metas), title)

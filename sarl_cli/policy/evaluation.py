@@ -21,6 +21,9 @@ from sarl_cli.policy.latent_env import LatentCache
 
 #: Most eval envs a group keeps (a robot env holds a pybullet client of about 30 MB).
 EVAL_ENVS = 32
+#: The fields of an evaluation record that the evaluation itself measures (the record also
+#: carries the update metrics since the previous one).
+EVAL_FIELDS = ("env_step", "mean_length", "success_rate", "mean_return", "mean_excess_steps")
 
 
 def start_seed(seed: int, episode: int) -> int:

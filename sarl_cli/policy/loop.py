@@ -64,6 +64,7 @@ class SeedJob:
     #: The dataset's frames recipe (wrappers, pixels, obs_size); empty for a plain env.
     env_obs: dict[str, Any] = field(default_factory=dict)
     data_path: str | None = None  # plan: the prototypes' dataset (default: the repr's own)
+    tensorboard: bool = False  # also write the logged records as TensorBoard events
 
 
 def make_agent(config: PolicyConfig, rep: Representation, n_actions: int, device, seeds):
@@ -147,6 +148,8 @@ class SeedGroup:
         self.evaluate.close()
         for member in self.members:
             member.env.close()
+            if member.logs.writer is not None:
+                member.logs.writer.close()
 
     # -- starting -------------------------------------------------------------------------
 
@@ -202,6 +205,7 @@ class SeedGroup:
         self.latents[index] = latent
         lines = {EPISODES: progress["episode_lines"], EVALS: progress["eval_lines"]}
         member.logs.truncate_to(lines)
+        member.logs.replay_events()  # a fresh event file holds the whole logged history
 
     def _encode(self, frames: list[np.ndarray], infos: list[dict]) -> np.ndarray:
         states = [info.get("state") for info in infos]

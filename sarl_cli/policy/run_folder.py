@@ -1,7 +1,8 @@
 """The policy run-folder layout, owned here: every reader and writer imports these names.
 
 A run folder (``runs/policy/<env>-<algo>-<repr method>/``) holds one ``seed-<k>/`` folder per
-seed, each with ``checkpoint.pt`` (+ its JSON sidecar), ``episodes.jsonl`` and ``evals.jsonl``.
+seed, each with ``checkpoint.pt`` (+ its JSON sidecar), ``episodes.jsonl`` and ``evals.jsonl``,
+and with ``--tensorboard`` a ``tensorboard/seed-<k>/`` folder of each seed's events.
 The checkpoint's ``progress`` says how many log lines it covers; lines past that were written by
 a run killed between logging and checkpointing, and readers ignore them.
 """
@@ -18,6 +19,8 @@ from sarl_cli.errors import OutputExistsError
 CHECKPOINT = "checkpoint.pt"
 EPISODES = "episodes.jsonl"
 EVALS = "evals.jsonl"
+#: The run folder's TensorBoard events (``--tensorboard``), one subfolder per seed.
+TENSORBOARD = "tensorboard"
 SEED_FILES = (CHECKPOINT, sidecar_path(Path(CHECKPOINT)).name, EPISODES, EVALS)
 _SEED_FOLDER = re.compile(r"seed-(\d+)")
 #: Hidden temporaries of atomic writes, and seed folders set aside by --force.
@@ -51,6 +54,10 @@ def is_seed_folder(path: Path) -> bool:
 SEED_FOLDER = ArtifactKind("a sarl policy seed folder", True, is_seed_folder)
 
 
+def _is_run_entry(name: str) -> bool:
+    return bool(_SEED_FOLDER.fullmatch(name)) or name == TENSORBOARD
+
+
 def check_run_folder(run: Path) -> None:
     """Refuse an existing ``--out`` that holds anything but seed folders (it is not ours)."""
     run = Path(run)
@@ -61,7 +68,7 @@ def check_run_folder(run: Path) -> None:
     foreign = sorted(
         entry.name
         for entry in run.iterdir()
-        if not (_SEED_FOLDER.fullmatch(entry.name) and entry.is_dir())
+        if not (_is_run_entry(entry.name) and entry.is_dir())
         and not _HIDDEN_OF_OURS.fullmatch(entry.name)
     )
     if foreign:

@@ -15,7 +15,9 @@ import torch
 from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
 from sarl_cli.checkpoint import under_prefix, with_prefix
 from sarl_cli.errors import SarlError, WriteError
+from sarl_cli.policy.evaluation import EVAL_FIELDS
 from sarl_cli.policy.run_folder import EPISODES, EVALS
+from sarl_cli.tensorboard import RunWriter, event_folder, open_writer
 
 if TYPE_CHECKING:
     from sarl_cli.policy.loop import SeedJob
@@ -58,10 +60,12 @@ class MetricMeans:
 
 
 class SeedLogs:
-    """Episode and eval records, held until the next checkpoint writes them."""
+    """Episode and eval records, held until the next checkpoint writes them; with a
+    TensorBoard ``writer``, each record also becomes events when it is written (so the
+    events are exactly the logged records, resumes included)."""
 
-    def __init__(self, folder: Path) -> None:
-        self.folder = folder
+    def __init__(self, folder: Path, writer: RunWriter | None = None) -> None:
+        self.folder, self.writer = folder, writer
         self.pending: dict[str, list[dict]] = {EPISODES: [], EVALS: []}
         self.written = {EPISODES: 0, EVALS: 0}
 
@@ -76,7 +80,29 @@ class SeedLogs:
             except OSError as exc:  # lines past the checkpoint's count are dropped on resume
                 raise WriteError(f"cannot write {self.folder / name}: {exc.strerror}") from None
             self.written[name] += len(records)
+            self._events(name, records)
             records.clear()
+
+    def _events(self, name: str, records: list[dict]) -> None:
+        """``episode/…`` scalars of episode records, ``eval/…`` (greedy evaluation) and
+        ``train/…`` (update metrics, plan statistics) of evaluation records, at env_step."""
+        if self.writer is None:
+            return
+        for record in records:
+            step = record["env_step"]
+            if name == EPISODES:
+                self.writer.scalars(step, "episode", {k: record[k] for k in ("return", "length")})
+                continue
+            self.writer.scalars(step, "eval", {k: record[k] for k in record if k in EVAL_FIELDS})
+            others = {k: v for k, v in record.items() if k not in EVAL_FIELDS}
+            self.writer.scalars(step, "train", others)
+
+    def replay_events(self) -> None:
+        """Events of the records already on disk (a resumed seed's, up to its checkpoint)."""
+        for name in (EPISODES, EVALS):
+            path = self.folder / name
+            if path.exists():
+                self._events(name, [json.loads(line) for line in path.read_text().splitlines()])
 
     def truncate_to(self, counts: dict[str, int]) -> None:
         """Drop lines written after the checkpoint being resumed (a crash between the two), or
@@ -98,7 +124,10 @@ class SeedState:
         self.job, self.seed = job, job.config.seed
         self.folder = Path(job.out_dir)
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.logs = SeedLogs(self.folder)
+        writer = None
+        if job.tensorboard:  # <run>/tensorboard/seed-<k>/, beside the seed folders
+            writer = open_writer(event_folder(self.folder), job.config.to_dict())
+        self.logs = SeedLogs(self.folder, writer)
         self.rng = np.random.default_rng(self.seed)
         self.env = make()
         self.episode, self.last_eval = 0, None

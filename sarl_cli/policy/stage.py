@@ -129,6 +129,7 @@ def plan_jobs(
     device: str,
     env_obs: dict | None = None,
     data_path: Path | None = None,
+    tensorboard: bool = False,
 ) -> tuple[list[SeedJob], list[int], list[Path]]:
     """The seeds still to run (with resume flags), the ones already complete, and the seed
     folders ``force`` replaces (hand them to :func:`replacing` around the run).
@@ -169,6 +170,7 @@ def plan_jobs(
             device=device,
             env_obs=env_obs,
             data_path=str(data_path.resolve()) if data_path else None,
+            tensorboard=tensorboard,
         )
         jobs.append(job)
     return jobs, done, to_replace
@@ -408,6 +410,7 @@ def fit_policies(
     force: bool = False,
     progress: StageProgress = SILENT,
     data: Path | None = None,
+    tensorboard: bool = False,
 ) -> PolicyRun:
     """Stage 3 end to end: train ``config.algo`` on a frozen representation, one job per seed.
 
@@ -428,6 +431,8 @@ def fit_policies(
         progress: hears of every seed's steps and evaluations, live, from every backend.
         data: for a planning algorithm, the dataset whose frames become the prototypes
             (default: the representation's own, checked by fingerprint); same env required.
+        tensorboard: also write each seed's logged records as TensorBoard events, into
+            ``<run folder>/tensorboard/seed-<k>/``.
     """
     from sarl_cli.envs import resolve_env
     from sarl_cli.repr.api import load_representation
@@ -461,6 +466,7 @@ def fit_policies(
         device,
         env_obs,
         data,
+        tensorboard,
     )
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
     steps = 0 if plans else len(jobs) * config.steps
