@@ -26,11 +26,16 @@ def test_the_code_is_named_by_its_sources_and_from_a_checkout_by_its_commit():
     code = code_version()
     assert code is code_version()  # once per process
     assert code["sources_sha256"].startswith("sha256:") and code["sarl_version"]
-    assert len(code["git_commit"]) == 40 and isinstance(code["git_dirty"], bool)
+    if (PACKAGE_DIR.parent / ".git").exists():  # a checkout (CI's clone, an editable install)
+        assert len(code["git_commit"]) == 40 and isinstance(code["git_dirty"], bool)
+    else:  # an exported tree or an installed copy: the sources' hash alone names the code
+        assert "git_commit" not in code
     assert same_code(dict(code)) and not same_code(None)
     assert not same_code({**code, "sources_sha256": "sha256:other"})
     shown = describe_code(code)
-    assert shown.startswith(f"sarl {code['sarl_version']}, git {code['git_commit'][:12]}")
+    dirty = " (dirty)" if code.get("git_dirty") else ""
+    git = f", git {code['git_commit'][:12]}{dirty}" if "git_commit" in code else ""
+    assert shown.startswith(f"sarl {code['sarl_version']}{git}, sources ")
     assert describe_code(None).startswith("not recorded")
 
 
