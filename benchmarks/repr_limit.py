@@ -10,7 +10,8 @@ GFLOP/s of the whole step (FLOPs counted by ``torch.utils.flop_counter`` on eage
 convolutions and matmuls, forward and backward), that as a share of the matmul rate measured
 in the same run, and for the compiled step its compile time (a cold TorchInductor cache: a
 temporary one, unless ``--warm-cache``), its speedup over eager, and whether that speedup pays
-the compile time back within the first epoch of the env's default-size dataset.
+the compile time back within the first epoch of the env's default-size dataset. All variants
+of a case take their steps in turn, so the bf16/fp32 and compiled/eager ratios are paired.
 
 Cases (issue #25): robot3 frames (48×48, never repeat), maze5-distractors frames (3 moving
 distractors), ``jsae-c`` on maze6 (repeating frames, the pixel decoder). bf16 runs where
@@ -131,32 +132,36 @@ class Case:
         return float(np.mean(counts))
 
 
-def measure(cases: dict[str, Case], steps: int) -> dict[str, dict[str, float]]:
-    """Alternating steps of each mode's case, each after a matmul of the same precision."""
-    any_case = next(iter(cases.values()))
-    dtype = torch.bfloat16 if any_case.precision.bf16 else torch.float32
-    results: dict[str, dict[str, float]] = {}
-    for mode, case in cases.items():
+Variant = tuple[str, str]  # (precision, mode)
+
+
+def measure(cases: dict[Variant, Case], steps: int) -> dict[Variant, dict[str, float]]:
+    """Steps of every variant of one case in turn, each after a matmul of its precision, so
+    the ratios between variants (compiled/eager, bf16/fp32) are taken step by step."""
+    results: dict[Variant, dict[str, float]] = {}
+    for variant, case in cases.items():
         start = time.perf_counter()
         case.step()  # eager: oneDNN builds its primitives; compiled: compilation
-        results[mode] = {"first_s": time.perf_counter() - start}
-    flops = cases["eager"].flops()
-    step_s: dict[str, list[float]] = {mode: [] for mode in cases}
-    frames: dict[str, list[int]] = {mode: [] for mode in cases}
-    matmul_s = []
+        results[variant] = {"first_s": time.perf_counter() - start}
+    eager = {precision: case for (precision, mode), case in cases.items() if mode == "eager"}
+    flops = eager["fp32"].flops()
+    step_s: dict[Variant, list[float]] = {variant: [] for variant in cases}
+    frames: dict[Variant, list[int]] = {variant: [] for variant in cases}
+    matmul_s: dict[str, list[float]] = {precision: [] for precision in eager}
     for _ in range(steps):
-        for mode, case in cases.items():
-            matmul_s.append(matmul_seconds(dtype, case.device))
+        for (precision, mode), case in cases.items():
+            dtype = torch.bfloat16 if case.precision.bf16 else torch.float32
+            matmul_s[precision].append(matmul_seconds(dtype, case.device))
             start = time.perf_counter()
-            frames[mode].append(case.step())
-            step_s[mode].append(time.perf_counter() - start)
-    peak = 2 * 2048**3 / statistics.median(matmul_s) / 1e9
-    for mode, case in cases.items():
-        seconds = statistics.median(step_s[mode])
+            frames[precision, mode].append(case.step())
+            step_s[precision, mode].append(time.perf_counter() - start)
+    for (precision, mode), case in cases.items():
+        seconds = statistics.median(step_s[precision, mode])
+        peak = 2 * 2048**3 / statistics.median(matmul_s[precision]) / 1e9
         achieved = flops / seconds / 1e9
-        results[mode] |= {
-            "frames": float(np.mean(frames[mode])),
-            "frames_s": float(np.mean(frames[mode])) / seconds,
+        results[precision, mode] |= {
+            "frames": float(np.mean(frames[precision, mode])),
+            "frames_s": float(np.mean(frames[precision, mode])) / seconds,
             "trans_s": case.config.batch_size / seconds,
             "step_s": seconds,
             "gflop": flops / 1e9,
@@ -165,19 +170,24 @@ def measure(cases: dict[str, Case], steps: int) -> dict[str, dict[str, float]]:
             "share": 100 * achieved / peak,
             "compile_s": case.losses.compile_seconds,
             "compiled": case.losses.compiled,
+            # per pair of steps, so a drift of the machine's speed cancels
+            "vs_eager": paired(step_s[precision, "eager"], step_s[precision, mode]),
+            "vs_fp32": paired(step_s["fp32", mode], step_s[precision, mode]),
         }
-    if "compiled" in step_s:  # per pair, so a drift of the machine's speed cancels
-        ratios = [e / c for e, c in zip(step_s["eager"], step_s["compiled"], strict=True)]
-        results["compiled"]["speedup"] = statistics.median(ratios)
     return results
 
 
-def payback(eager: dict, compiled: dict, steps_per_epoch: int) -> str:
-    """Training steps until the compiled step's saving repays its compile time, against one
-    epoch of the default-size dataset."""
+def paired(base: list[float], other: list[float]) -> float:
+    """Median over steps taken in turn of ``base``'s step time over ``other``'s."""
+    return statistics.median(b / o for b, o in zip(base, other, strict=True))
+
+
+def payback(speedup: float, compiled: dict, steps_per_epoch: int) -> str:
+    """Training steps until the compiled step's saving (at its median ``speedup`` over eager)
+    repays its compile time, against one epoch of the default-size dataset."""
     if not compiled["compiled"]:
         return "failed (eager)"
-    saving = eager["step_s"] - compiled["step_s"]
+    saving = compiled["step_s"] * (speedup - 1)
     if saving <= 0:
         return f"never (epoch {steps_per_epoch})"
     steps = math.ceil(compiled["compile_s"] / saving)
@@ -188,7 +198,7 @@ def payback(eager: dict, compiled: dict, steps_per_epoch: int) -> str:
 HEADER = (
     f"{'case':22s} {'prec':4s} {'mode':8s} {'frames':>6s} {'frames/s':>8s} {'trans/s':>8s} "
     f"{'ms/step':>8s} {'GFLOP/st':>8s} {'GFLOP/s':>7s} {'matmul':>6s} {'%mm':>4s} "
-    f"{'compile':>7s} {'speedup':>7s}  payback in epoch 1"
+    f"{'vs fp32':>7s} {'compile':>7s} {'speedup':>7s}  payback in epoch 1"
 )
 
 
@@ -238,25 +248,25 @@ def main() -> None:
         )
         print(HEADER)
         for label, env, method in cases:
-            for precision in precisions:
-                modes = ["eager"] + ([] if args.no_compile else ["compiled"])
-                built = {
-                    m: Case(data[env], method, precision, args.batch_size, m == "compiled")
-                    for m in modes
-                }
-                r = measure(built, args.steps)
-                print(row(label, precision, "eager", r["eager"]), flush=True)
-                if "compiled" in r:
-                    c = r["compiled"]
-                    epoch = payback(r["eager"], c, default_steps_per_epoch(env, args.batch_size))
-                    extra = f" {c['compile_s']:6.0f}s {c.get('speedup', 0):6.2f}x  {epoch}"
-                    print(row(label, precision, "compiled", c, extra), flush=True)
+            modes = ["eager"] + ([] if args.no_compile else ["compiled"])
+            built = {
+                (p, m): Case(data[env], method, p, args.batch_size, m == "compiled")
+                for p in precisions
+                for m in modes
+            }
+            for (precision, mode), r in measure(built, args.steps).items():
+                extra = f" {r['vs_fp32']:6.2f}x"
+                if mode == "compiled":
+                    epoch = payback(r["vs_eager"], r, default_steps_per_epoch(env, args.batch_size))
+                    extra += f" {r['compile_s']:6.0f}s {r['vs_eager']:6.2f}x  {epoch}"
+                print(row(label, precision, mode, r, extra), flush=True)
     print(
         "frames: distinct frames encoded per step; GFLOP/st: conv + matmul FLOPs of forward "
         "and backward (FlopCounterMode); matmul: 2048² GFLOP/s of the same precision, same run; "
-        "compile: seconds of the compiled case's first step; speedup: median over alternating "
-        "steps of eager/compiled step time; payback: steps until the speedup repays the "
-        "compile time / steps in one epoch of the env's default-size dataset"
+        "vs fp32: the same mode's fp32 step time over this one's; compile: seconds of the "
+        "compiled case's first step; speedup: eager step time over compiled (both: medians "
+        "over steps taken in turn); payback: steps until the speedup repays the compile time "
+        "/ steps in one epoch of the env's default-size dataset"
     )
     print(describe(started))
 
