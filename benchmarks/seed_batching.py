@@ -67,8 +67,11 @@ def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, args, out: Path) 
     ]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(tree)}
     start = time.perf_counter()
-    subprocess.run(command, check=True, env=env, cwd=out.parent, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    done = subprocess.run(command, env=env, cwd=out.parent, capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    if done.returncode:
+        raise SystemExit(f"fit-policy from {tree} failed:\n{done.stderr[-2000:]}")
+    return seconds
 
 
 def sb3_seconds_per_step(env_id: str, repr_path: Path, algo: str, args) -> float:
