@@ -6,7 +6,7 @@ Each step is a pybullet step of every env, their 48x48 camera frames and φ_e of
 in one call (the robot's frames never repeat, so the latent cache misses every time), on one
 torch thread like a policy worker. The encoder is the Representation API's (what
 ``load_representation(path, device, precision=...)`` gives fit-policy), whose linear layers
-run row by row so a frame's latent never depends on the frames beside it. Ways, timed side by
+are row-independent so a frame's latent never depends on the frames beside it. Ways, timed side by
 side in one run, interleaved over ``--repeats``:
 
 - ``fp32`` and ``bf16`` (φ_e's weights held in bf16, under bf16 autocast): the two precisions
