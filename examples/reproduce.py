@@ -249,6 +249,8 @@ def policy_state(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) 
         same_settings = trained == what_it_computes(config.replace(seed=seed))
         if not same_settings or meta["inputs"]["representation"]["sha256"] != repr_sha:
             return "restart"
+        if not meta["progress"]["complete"] and "open_episode" not in meta:
+            return "restart"  # left by the per-seed loop, which the batched engine cannot resume
         finished += bool(meta["progress"]["complete"])
     return "done" if finished == seeds else "resume"
 

@@ -356,3 +356,12 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
     assert after < 0.5 * before
     before, after = pre_tanh_size(0.0)
     assert after == pytest.approx(before, rel=1e-6)
+
+
+def test_a_setting_added_since_a_checkpoint_counts_at_its_default():
+    from sarl_cli.policy.config import recorded_settings
+
+    today = PolicyConfig(algo="dqn", steps=600).to_dict()
+    older = {k: v for k, v in today.items() if k != "encoder_precision"}
+    assert recorded_settings(older) == today
+    assert recorded_settings({**today, "gone_setting": 1}) is None

@@ -6,6 +6,7 @@ The dataclass is the one source of these numbers; it is written into every polic
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from sarl_cli.errors import UsageError
 from sarl_cli.policy.registry import ALGORITHMS
@@ -118,3 +119,12 @@ class PolicyConfig(Settings):
         if not 0 <= self.epsilon <= 1:
             raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
         return self
+
+
+def recorded_settings(recorded: dict[str, Any]) -> dict[str, Any] | None:
+    """A checkpoint's settings as today's config reads them: a setting added since it was
+    written counts at its default; None where it names a setting that no longer exists."""
+    try:
+        return PolicyConfig(**recorded).to_dict()
+    except TypeError:
+        return None

@@ -34,7 +34,7 @@ import sarl_cli  # noqa: F401  (registers the envs in worker processes)
 from sarl_cli.checkpoint import load_checkpoint, save_checkpoint, under_prefix, with_prefix
 from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.errors import SarlError, WriteError
-from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.config import PolicyConfig, recorded_settings
 from sarl_cli.policy.evaluation import GroupEvaluator
 from sarl_cli.policy.latent_env import LatentCache
 from sarl_cli.policy.registry import ALGORITHMS
@@ -172,7 +172,7 @@ class SeedGroup:
         for member in self.members:
             path = member.folder / CHECKPOINT
             meta, state = load_checkpoint(path, "policy")
-            if meta["config"] != member.job.config.to_dict():
+            if recorded_settings(meta["config"]) != member.job.config.to_dict():
                 raise SarlError(f"{path} was written with other settings; use --force")
             if "open_episode" not in meta:
                 raise SarlError(f"{path} was written by an older sarl; restart it with --force")

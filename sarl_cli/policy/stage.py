@@ -28,7 +28,7 @@ from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.envs.registry import BATCHED_FACTORIES, short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
-from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.config import PolicyConfig, recorded_settings
 from sarl_cli.policy.loop import SeedJob, run_group
 from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.run_folder import (
@@ -101,8 +101,9 @@ def check_resumable(
     same_obs = meta.get("env_obs", {}) == env_obs
     if meta["env_id"] != env_id or meta["env_kwargs"] != env_kwargs or not same_obs:
         raise CheckpointError(f"{path} was trained on another env or env kwargs; use --force")
-    if meta["config"] != config.to_dict():
-        changed = sorted(k for k, v in config.to_dict().items() if meta["config"].get(k) != v)
+    recorded = recorded_settings(meta["config"]) or {}
+    if recorded != config.to_dict():
+        changed = sorted(k for k, v in config.to_dict().items() if recorded.get(k) != v)
         raise CheckpointError(f"{path} was trained with other settings ({', '.join(changed)})")
 
 
