@@ -57,7 +57,10 @@ def assert_one_line_error(result, fragment: str = "") -> str:
     assert result.exit_code != 0, result.output
     assert "Traceback" not in result.output
     assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    # Off a terminal a stage prints one progress line per epoch or evaluation, each ending in
+    # its clock ("[elapsed ..., left ...]"); the failure itself must be one line.
     lines = [line for line in result.output.splitlines() if line.strip()]
+    lines = [line for line in lines if not line.rstrip().endswith("]") or "[elapsed " not in line]
     assert len(lines) == 1 and fragment in lines[0], result.output
     return lines[0]
 
