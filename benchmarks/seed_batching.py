@@ -5,10 +5,12 @@ the batched engine), checked out in a temporary git worktree; both run as the sa
 ``sarl fit-policy --seeds 10 --workers 1`` command in a fresh process, on the same
 representation, with the same settings, one after the other and alternating over
 ``--repeats``. For each env (maze14 and robot3) and algorithm (td3 and dqn) it prints the
-median total env steps/s of both, their ratio, and stable-baselines3's rate per seed-step on
-the same latent env (one SB3 run timed, times the 10 seeds it would need to run one after
-another), with the CPU and the host's stolen CPU share. Needs git and
-``pip install stable-baselines3``.
+median total env steps/s of both and their ratio in two phases: ``train`` (``--steps`` per
+seed, no evaluation) and ``eval`` (the random start steps, then one greedy evaluation of
+``--eval-episodes`` per seed, whose episodes are the same in both engines: each seed's
+initial weights are drawn alike). Beside ``train`` it prints stable-baselines3's rate on the
+same latent env (one SB3 run; 10 seeds would run one after another at that rate), and at the
+end the CPU and the host's stolen CPU share. Needs git and ``pip install stable-baselines3``.
 
     python benchmarks/seed_batching.py --steps 1200 --repeats 1
 """
@@ -16,6 +18,7 @@ another), with the CPU and the host's stolen CPU share. Needs git and
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -56,14 +59,22 @@ def representation(env: str, baseline: Path, folder: Path) -> Path:
     return out
 
 
-def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, args, out: Path) -> float:
-    """Wall seconds of one ``sarl fit-policy`` of 10 seeds run from the sources in ``tree``
-    (on ``PYTHONPATH``, from a folder without sources of its own)."""
+def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, phase: str, args, out: Path):
+    """Wall seconds of one ``sarl fit-policy`` of the seeds, run from the sources in ``tree``
+    (on ``PYTHONPATH``, from a folder without sources of its own), and the env steps it took.
+
+    ``train``: ``--steps`` steps per seed and no evaluation. ``eval``: the start steps only
+    (random actions, one update) and then one greedy evaluation of ``eval_episodes`` per
+    seed, from policies that both engines initialise alike (each seed's weights are drawn
+    under ``torch.manual_seed(seed)``), so both play the same episodes.
+    """
+    steps = args.steps if phase == "train" else args.start_steps
+    every = 10**9 if phase == "train" else steps
     command = [
         sys.executable, "-m", "sarl_cli", "fit-policy", "--repr", str(repr_path),
-        "--algo", algo, "--seeds", str(args.seeds), "--workers", "1", "--steps", str(args.steps),
-        "--eval-every", str(args.steps), "--set", f"start_steps={args.start_steps}",
-        "--out", str(out),
+        "--algo", algo, "--seeds", str(args.seeds), "--workers", "1", "--steps", str(steps),
+        "--eval-every", str(every), "--set", f"start_steps={args.start_steps}",
+        "--set", f"eval_episodes={args.eval_episodes}", "--out", str(out),
     ]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(tree)}
     start = time.perf_counter()
@@ -71,7 +82,16 @@ def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, args, out: Path) 
     seconds = time.perf_counter() - start
     if done.returncode:
         raise SystemExit(f"fit-policy from {tree} failed:\n{done.stderr[-2000:]}")
-    return seconds
+    return seconds, args.seeds * steps + (phase == "eval") * eval_steps(out, args.eval_episodes)
+
+
+def eval_steps(out: Path, episodes: int) -> int:
+    """Env steps the run's greedy evaluations took (mean length x episodes, every seed)."""
+    total = 0
+    for evals in out.glob("seed-*/evals.jsonl"):
+        for line in evals.read_text().splitlines():
+            total += round(json.loads(line)["mean_length"] * episodes)
+    return total
 
 
 def sb3_seconds_per_step(env_id: str, repr_path: Path, algo: str, args) -> float:
@@ -84,8 +104,9 @@ def sb3_seconds_per_step(env_id: str, repr_path: Path, algo: str, args) -> float
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=1200, help="env steps per seed")
+    parser.add_argument("--steps", type=int, default=1200, help="env steps per seed (train)")
     parser.add_argument("--start-steps", type=int, default=200)
+    parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--repeats", type=int, default=1, help="alternating runs per engine")
     parser.add_argument("--baseline", default=PER_SEED_COMMIT, help="commit of the per-seed loop")
@@ -93,10 +114,12 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     since = cpu_times()
-    total = args.seeds * args.steps
-    print(f"{args.seeds} seeds x {args.steps} env steps, --workers 1, median of {args.repeats}")
-    print(f"{'env':7s} {'algo':4s} {'per-seed':>10s} {'batched':>10s} {'ratio':>6s} "
-          f"{'sb3':>10s} {'vs sb3':>7s}   (total env steps/s)")  # fmt: skip
+    print(
+        f"{args.seeds} seeds, --workers 1, median of {args.repeats}; train: {args.steps} "
+        f"steps per seed, no evaluation; eval: {args.eval_episodes} greedy episodes per seed"
+    )
+    print(f"{'env':7s} {'algo':4s} {'phase':5s} {'per-seed':>9s} {'batched':>9s} {'ratio':>6s} "
+          f"{'sb3':>7s} {'vs sb3':>7s}   (total env steps/s)")  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         baseline = tmp / "per-seed"
@@ -108,20 +131,26 @@ def main() -> None:
             for env in args.envs:
                 repr_path = representation(env, baseline, tmp)
                 for algo in ("td3", "dqn"):
-                    times: dict[str, list[float]] = {"per-seed": [], "batched": []}
-                    for r in range(args.repeats):
-                        for name, tree in (("per-seed", baseline), ("batched", ROOT)):
-                            out = tmp / f"{env}-{algo}-{name}-{r}"
-                            times[name].append(fit_policy_seconds(tree, repr_path, algo, args, out))
-                    rate = {k: total / statistics.median(v) for k, v in times.items()}
                     # SB3 runs its seeds one after another: its total rate is one run's
-                    sb3_rate = 1.0 / sb3_seconds_per_step(ENVS[env], repr_path, algo, args)
-                    print(
-                        f"{env:7s} {algo:4s} {rate['per-seed']:10.0f} {rate['batched']:10.0f} "
-                        f"{rate['batched'] / rate['per-seed']:5.2f}x {sb3_rate:10.0f} "
-                        f"{rate['batched'] / sb3_rate:6.2f}x",
-                        flush=True,
-                    )
+                    sb3 = 1.0 / sb3_seconds_per_step(ENVS[env], repr_path, algo, args)
+                    for phase in ("train", "eval"):
+                        rates: dict[str, list[float]] = {"per-seed": [], "batched": []}
+                        for r in range(args.repeats):  # alternating, so slow drifts hit both
+                            for name, tree in (("per-seed", baseline), ("batched", ROOT)):
+                                out = tmp / f"{env}-{algo}-{phase}-{name}-{r}"
+                                seconds, steps = fit_policy_seconds(
+                                    tree, repr_path, algo, phase, args, out
+                                )
+                                rates[name].append(steps / seconds)
+                        rate = {name: statistics.median(v) for name, v in rates.items()}
+                        ratio = rate["batched"] / rate["per-seed"]
+                        versus = f"{rate['batched'] / sb3:6.2f}x" if phase == "train" else ""
+                        shown = f"{sb3:7.0f}" if phase == "train" else ""
+                        print(
+                            f"{env:7s} {algo:4s} {phase:5s} {rate['per-seed']:9.0f} "
+                            f"{rate['batched']:9.0f} {ratio:5.2f}x {shown:>7s} {versus:>7s}",
+                            flush=True,
+                        )
         finally:
             subprocess.run(
                 ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)],
