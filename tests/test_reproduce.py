@@ -100,12 +100,14 @@ def test_a_checkpoint_from_before_a_setting_existed_counts_at_its_default(
 def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):
     config = PolicyConfig(algo="dqn", steps=100)
 
-    def write(seed: int, complete: bool, sha: str = "r1", steps: int = 100) -> None:
+    def write(seed: int, complete: bool, sha: str = "r1", steps: int = 100, batched=True):
         meta = {
             "config": config.replace(seed=seed, steps=steps).to_dict(),
             "inputs": {"representation": {"sha256": sha}},
             "progress": {"complete": complete},
         }
+        if batched:  # the batched engine records the open episode a resume replays
+            meta["open_episode"] = {"started": {"seed": seed}, "actions": [], "return": 0.0}
         _sidecar(tmp_path / f"seed-{seed}" / "checkpoint.pt", meta)
 
     assert policy_state(tmp_path, 2, config, "r1") == "resume"  # nothing yet
@@ -117,6 +119,10 @@ def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):
     assert policy_state(tmp_path, 2, config, "r2") == "restart"  # another representation
     write(1, True, steps=50)
     assert policy_state(tmp_path, 2, config, "r1") == "restart"  # other settings
+    write(1, False, batched=False)
+    assert policy_state(tmp_path, 2, config, "r1") == "restart"  # the per-seed loop's partial
+    write(1, True, batched=False)
+    assert policy_state(tmp_path, 2, config, "r1") == "done"  # a finished one is still reused
 
 
 @pytest.mark.slow
