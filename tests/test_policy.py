@@ -257,6 +257,8 @@ def test_cli_seeds_in_worker_processes_and_resume(tiny_policy_setup, tmp_path):
     resumed = _cli(*args, "--seeds", "3", "--resume")  # seeds 0, 1 complete: only 2 runs
     assert resumed.exit_code == 0, resumed.output
     assert (out / "seed-2" / "checkpoint.pt").exists()
+    finished = _cli(*args, "--seeds", "3", "--resume", "--workers", "2")  # nothing left to run
+    assert finished.exit_code == 0, finished.output
     changed = _cli(*[a if a != "400" else "500" for a in args], "--seeds", "1", "--resume")
     assert changed.exit_code != 0 and "other settings (steps)" in changed.output
     moved = [

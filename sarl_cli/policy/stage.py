@@ -283,7 +283,7 @@ def run_local(
     groups: list[list[SeedJob]], workers: int, progress: StageProgress, on_seed: Callable
 ) -> None:
     """Groups in this process (``workers == 1``) or in a pool of spawned processes."""
-    if workers == 1 or len(groups) == 1:
+    if len(groups) <= 1 or workers == 1:  # none left (all seeds done), or no parallelism
         for jobs in groups:
             for meta in _reporting_group(jobs, _Relay(progress)):
                 on_seed(meta)
