@@ -161,8 +161,8 @@ SCALES = {
     # oracle curve on robot3 for the budget that would decide (measured before: 0.53 at 6k,
     # 0.67 at 15k; SB3's DQN 0.80 at 20k).
     # Since the batched seed engine (issue #23) policy runs cost less: on the AMX machine
-    # benchmarks/seed_batching.py measured 1.0-2.7x the per-seed loop's env steps/s in
-    # training and 1.1-1.6x in evaluation (README, Performance). The representations' share
+    # benchmarks/seed_batching.py measured 1.1-1.8x the per-seed loop's env steps/s in
+    # training and 1.3-1.7x in evaluation (README, Performance). The representations' share
     # is unchanged, so if the policies took about half of the 106 min of its last full run,
     # the decisive scale now takes an estimated 80-100 min on 2 cores (not re-run since).
     "decisive": Scale(
