@@ -96,11 +96,7 @@ class GroupEvaluator:
 
     def _encode(self, slots, wave, frames, states, latents) -> None:
         rows = [wave[slot] for slot in slots]
-        known = [states[slot] for slot in slots]
-        encoded = self.cache.encode(
-            np.stack([frames[slot] for slot in slots]),
-            None if any(s is None for s in known) else np.stack(known),
-        )
+        encoded = self.cache.encode([frames[s] for s in slots], [states[s] for s in slots])
         for (i, k), latent in zip(rows, encoded, strict=True):
             latents[i, k] = latent
 

@@ -32,14 +32,20 @@ class LatentCache:
         """One frame (H, W, C) -> its latent (dim s̄,)."""
         return self.encode(frame[None], None if state is None else np.asarray(state)[None])[0]
 
-    def encode(self, frames: np.ndarray, states: np.ndarray | None = None) -> np.ndarray:
+    def encode(self, frames, states=None) -> np.ndarray:
         """Frames (N, H, W, C) -> latents (N, dim s̄), the ones not cached in one encoder call.
 
-        The representation encodes each frame as it would alone, so what the cache holds does
-        not depend on which frames happened to be encoded together.
+        ``states`` are the frames' ground-truth states (``info["state"]``, an entry None where
+        the env gives none), which only a representation that reads the state uses. The
+        representation encodes each frame as it would alone, so what the cache holds does not
+        depend on which frames happened to be encoded together.
         """
+        frames = np.stack(frames) if isinstance(frames, list) else frames
         if self.representation.reads_state:
-            return self.representation.encode(None, state=np.asarray(states))
+            known = None if states is None or any(s is None for s in states) else states
+            return self.representation.encode(
+                None, state=None if known is None else np.stack(known)
+            )
         if len(frames) == 0:
             return np.zeros((0, self.representation.latent_dim), np.float32)
         keys = [frame.tobytes() for frame in frames]

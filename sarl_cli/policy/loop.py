@@ -208,9 +208,7 @@ class SeedGroup:
         member.logs.replay_events()  # a fresh event file holds the whole logged history
 
     def _encode(self, frames: list[np.ndarray], infos: list[dict]) -> np.ndarray:
-        states = [info.get("state") for info in infos]
-        known = None if any(s is None for s in states) else np.stack(states)
-        return self.cache.encode(np.stack(frames), known)
+        return self.cache.encode(frames, [info.get("state") for info in infos])
 
     # -- planning -------------------------------------------------------------------------
 
