@@ -60,6 +60,7 @@ from sarl_cli.repr.stage import configure_for
 
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
+ROBOT_ENVS = ("robot3", "robot8")
 DISTRACTORS = (0, 1, 2, 3)
 #: What runs with unseen distractors: the paper's claim is about the latent TD3 (DQN runs
 #: without them, beside it); the plan, which costs no env step, is reported beyond the paper.
@@ -73,6 +74,18 @@ REFERENCE_ALGO = "dqn"
 #: Beyond the paper: TD3 with each remedy for latent-action coverage, on these envs.
 REMEDIES = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
 REMEDY_ENVS = ("maze14", "robot8")
+#: Claim 2's sensitivity (issue #24): the paper's maze14 comparison again with one TD3 or DQN
+#: setting changed at a time; the paper's groups (σ 0.35, 1000 start steps, ε 0.25) are the
+#: baseline each is read against. λ = 0.1 puts the pre-tanh penalty of a saturated actor
+#: (pre-tanh ≈ 3) at the scale of its Q-gradient.
+SENSITIVITY_ENV = "maze14"
+SENSITIVITY: dict[str, tuple[str, tuple[tuple[str, float | int], ...]]] = {
+    "sigma0.1": ("td3", (("exploration_noise", 0.1),)),
+    "sigma0.2": ("td3", (("exploration_noise", 0.2),)),
+    "start100": ("td3", (("start_steps", 100),)),
+    "preact0.1": ("td3", (("preact_penalty", 0.1),)),
+    "epsilon0.1": ("dqn", (("epsilon", 0.1),)),
+}
 
 
 @dataclass(frozen=True)
@@ -81,15 +94,16 @@ class PolicyGroup:
 
     ``role`` is ``paper`` (the paper's pairings, and the latent plan beside them),
     ``reference`` (calibration on the oracle and random representations), ``curve`` (the
-    oracle again, for ``steps`` beyond the budget: how many steps would decide) or ``beyond``
-    (a remedy beyond the paper, with its extra ``settings``).
+    oracle again, for ``steps`` beyond the budget: how many steps would decide), ``beyond``
+    (a remedy beyond the paper, with its extra ``settings``) or ``sensitivity`` (a paper group
+    with one setting changed, :data:`SENSITIVITY`). ``remedy`` tags the last two.
     """
 
     env: str
     algo: str
     method: str
     distractors: int | None = None
-    settings: tuple[tuple[str, str], ...] = ()
+    settings: tuple[tuple[str, str | float | int], ...] = ()  # PolicyConfig fields, typed
     role: str = "paper"
     remedy: str | None = None
     steps: int | None = None  # env steps per seed, where not the scale's budget for the env
@@ -118,11 +132,22 @@ class Scale:
     #: Envs whose oracle DQN also runs this many steps per seed, beyond the budget: the measured
     #: curve that says how many steps would decide a claim the budget leaves undecided.
     oracle_curve_steps: dict[str, int] = field(default_factory=dict)
+    #: The envs this scale runs (a part of the paper's), and those of them that get the
+    #: five-method comparison; the others fit only what their policies need.
+    envs: tuple[str, ...] = POLICY_ENVS
+    repr_envs: tuple[str, ...] = REPR_ENVS
+    #: Whether it runs claim 2's sensitivity groups (:data:`SENSITIVITY`).
+    sensitivity: bool = False
 
 
 def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
     """One value per env of :data:`POLICY_ENVS`, in that order."""
     return dict(zip(POLICY_ENVS, (maze6, maze14, maze5_distractors, robot3, robot8), strict=True))
+
+
+def only(envs: tuple[str, ...], values: dict[str, int]) -> dict[str, int]:
+    """``values`` of just these envs (a scale that runs part of the paper)."""
+    return {env: values[env] for env in envs}
 
 
 SCALES = {
@@ -175,6 +200,36 @@ SCALES = {
         eval_episodes=3,
         expected="about 150 minutes on 2 CPU cores",
         oracle_curve_steps={"robot3": 7500},
+        sensitivity=True,
+    ),
+    # Claims 4 and 5 (issue #24), beside the decisive scale: the robot alone, at budgets where
+    # the diagnostics pass. ROBOT_SIZING (below) gives the measurements behind each number.
+    "robot": Scale(
+        samples=only(ROBOT_ENVS, per_env(0, 0, 0, 10_000, 10_000)),
+        epochs=only(ROBOT_ENVS, per_env(0, 0, 0, 20, 20)),
+        repr_seeds=only(ROBOT_ENVS, per_env(0, 0, 0, 1, 1)),
+        policy_seeds=10,
+        policy_steps=only(ROBOT_ENVS, per_env(0, 0, 0, 20_000, 20_000)),
+        evals_per_run=10,
+        eval_episodes=5,
+        expected="about 2-2.5 hours on 2 CPU cores (resumable: rerun the same command)",
+        envs=ROBOT_ENVS,
+        repr_envs=("robot8",),
+    ),
+    # Claim 2's sensitivity alone (issue #24): maze14 at the decisive scale's sizes, so its
+    # artifacts are the decisive scale's maze14 ones, plus the groups of SENSITIVITY.
+    "sensitivity": Scale(
+        samples=only(("maze14",), per_env(0, 8000, 0, 0, 0)),
+        epochs=only(("maze14",), per_env(0, 40, 0, 0, 0)),
+        repr_seeds=only(("maze14",), per_env(0, 1, 0, 0, 0)),
+        policy_seeds=10,
+        policy_steps=only(("maze14",), per_env(0, 6000, 0, 0, 0)),
+        evals_per_run=4,
+        eval_episodes=3,
+        expected="about 40 minutes on 2 CPU cores",
+        envs=("maze14",),
+        repr_envs=(),
+        sensitivity=True,
     ),
     "paper": Scale(
         samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),
@@ -319,7 +374,7 @@ class Reproduction:
 
     # -- stages ---------------------------------------------------------------------------
     def collect(self) -> None:
-        for env in POLICY_ENVS:
+        for env in self.scale.envs:
             path, samples = self.dataset(env), self.scale.samples[env]
             fresh = dataset_up_to_date(path, resolve_env(env).env_id, samples)
             if fresh and not self.redo_other_code(path):
@@ -330,19 +385,20 @@ class Reproduction:
             )
 
     def repr_jobs(self) -> list[tuple[str, str, int]]:
+        scale = self.scale
         jobs = [
             (env, m, s)
-            for env in REPR_ENVS
+            for env in scale.repr_envs
             for m in LEARNED_METHODS
-            for s in range(self.scale.repr_seeds[env])
+            for s in range(scale.repr_seeds[env])
         ]
         extra = [
             (env, m, 0)
-            for env in POLICY_ENVS
-            if env not in REPR_ENVS
+            for env in scale.envs
+            if env not in scale.repr_envs
             for m in dict.fromkeys(POLICY_METHOD.values())
         ]
-        references = [(env, m, 0) for env in POLICY_ENVS for m in REFERENCE_METHODS]
+        references = [(env, m, 0) for env in scale.envs for m in REFERENCE_METHODS]
         return jobs + extra + references
 
     def fit_representations(self) -> None:
@@ -387,16 +443,16 @@ class Reproduction:
     def artifacts(self) -> list[Path]:
         """Every dataset, representation and policy seed checkpoint of the scale, as paths
         (made or not yet)."""
-        datasets = [self.dataset(env) for env in POLICY_ENVS]
+        datasets = [self.dataset(env) for env in self.scale.envs]
         representations = [self.representation(*job) for job in self.repr_jobs()]
         seeds = [path for group in self.policy_groups() for path in self.seed_checkpoints(group)]
         return datasets + representations + seeds
 
     def policy_groups(self, env: str | None = None) -> list[PolicyGroup]:
         """Every policy group (of one env if given): the paper's, the references', the
-        remedies'."""
+        remedies', and claim 2's sensitivity groups where the scale runs them."""
         groups = []
-        for name in POLICY_ENVS if env is None else (env,):
+        for name in self.scale.envs if env is None else (env,):
             counts = DISTRACTORS if name == "maze5-distractors" else (None,)
             groups += [
                 self.group(name, algo, n)
@@ -416,7 +472,16 @@ class Reproduction:
                     self.group(name, "td3", settings=settings, role="beyond", remedy=remedy)
                     for remedy, settings in REMEDIES.items()
                 ]
+            if name == SENSITIVITY_ENV and self.scale.sensitivity:
+                groups += self.sensitivity_groups()
         return groups
+
+    def sensitivity_groups(self) -> list[PolicyGroup]:
+        """Claim 2's comparison with one setting changed at a time (:data:`SENSITIVITY`)."""
+        return [
+            self.group(SENSITIVITY_ENV, algo, settings=settings, role="sensitivity", remedy=tag)
+            for tag, (algo, settings) in SENSITIVITY.items()
+        ]
 
     def oracle_curve(self, env: str, distractors: int | None, steps: int) -> PolicyGroup:
         """The oracle's calibration run for ``steps`` beyond the budget."""
@@ -475,10 +540,10 @@ class Reproduction:
     def plot(self) -> None:
         """The paper's result figures, redrawn every run (they take seconds)."""
         out = ["--out", str(self.figures), "--force"]
-        for env in REPR_ENVS:
+        for env in self.scale.repr_envs:
             reps = [str(self.representation(env, m, 0)) for m in FIGURE_METHODS]
             self.sarl("plot", "compare", *reps, "--kind", "pca", "--name", f"pca-{env}", *out)
-        for kind in ("actions", "transitions"):
+        for kind in ("actions", "transitions") if "maze14" in self.scale.repr_envs else ():
             self.sarl(
                 "plot",
                 "compare",
@@ -489,9 +554,22 @@ class Reproduction:
                 f"{kind}-maze14",
                 *out,
             )
-        for env in POLICY_ENVS:
+        for env in self.scale.envs:
             folders = [str(self.policy_folder(g)) for g in self.policy_groups(env)]
             self.sarl("plot", "curves", *folders, "--name", f"curves-{env}", *out)
+
+
+def default_report(scale: str) -> Path:
+    """``RESULTS.md`` for the decisive scale, ``RESULTS-<scale>.md`` for the others, so a
+    scale's report never overwrites another's."""
+    name = "RESULTS.md" if scale == "decisive" else f"RESULTS-{scale}.md"
+    return Path(__file__).parent / name
+
+
+def figures_beside(report: Path) -> Path:
+    """``figures/`` beside ``RESULTS.md``; ``figures-<scale>/`` beside ``RESULTS-<scale>.md``."""
+    suffix = report.stem.removeprefix("RESULTS")
+    return report.parent / f"figures{suffix}"
 
 
 def main() -> None:
@@ -509,8 +587,10 @@ def main() -> None:
     parser.add_argument(
         "--report",
         type=Path,
-        default=Path(__file__).parent / "RESULTS.md",
-        help="the report to write; its figures go to figures/ beside it",
+        default=None,
+        help="the report to write (default: examples/RESULTS.md for the decisive scale, "
+        "examples/RESULTS-<scale>.md for the others); its figures go to figures/ beside it "
+        "(figures-<scale>/ for a RESULTS-<scale>.md)",
     )
     parser.add_argument("--device", default="auto", help="auto, cpu or cuda")
     parser.add_argument("--workers", type=int, default=2, help="local processes for policy seeds")
@@ -526,16 +606,16 @@ def main() -> None:
     scale = SCALES[args.scale]
     work = args.work or Path("runs") / f"reproduce-{args.scale}"
     work.mkdir(parents=True, exist_ok=True)
-    figures = args.report.parent / "figures"
-    run = Reproduction(scale, work, figures, args)
+    report = args.report or default_report(args.scale)
+    run = Reproduction(scale, work, figures_beside(report), args)
     started = time.perf_counter()
     for stage in (run.collect, run.fit_representations, run.fit_policies, run.plot):
         stage()
     minutes = (time.perf_counter() - started) / 60
     from results_report import write_report
 
-    write_report(run, args.scale, minutes, args.report)
-    print(f"\nwrote {args.report} ({minutes:.1f} min, {run.skipped} artifacts up to date)")
+    write_report(run, args.scale, minutes, report)
+    print(f"\nwrote {report} ({minutes:.1f} min, {run.skipped} artifacts up to date)")
 
 
 if __name__ == "__main__":

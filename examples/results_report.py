@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import os
 import platform
 from pathlib import Path
 
@@ -24,18 +25,20 @@ from report_diagnostics import (
     thresholds_text,
 )
 from reproduce import (
-    POLICY_ENVS,
     REFERENCE_ALGO,
     REMEDY_ENVS,
-    REPR_ENVS,
     SCALES,
+    SENSITIVITY_ENV,
     Reproduction,
     artifact_code,
+    default_report,
+    figures_beside,
 )
 
 from sarl_cli import __version__
 from sarl_cli.plotting.curves import best_of, load_group
 from sarl_cli.policy.run_folder import EVALS, seed_folders
+from sarl_cli.precision import probe_hardware
 from sarl_cli.provenance import code_version, describe_code, same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.torch_utils import resolve_device
@@ -258,9 +261,17 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
 def compare_claim(run, env: str) -> tuple[str, str]:
     """TD3 against DQN on the mean of the learning curve, all seeds and best 3, if its inputs
     pass the diagnostics."""
+    td3, dqn = (run.policy_folder(run.group(env, algo)) for algo in ("td3", "dqn"))
+    return gate(*compare_runs(td3, dqn, env), policy_input_problems(run, env))
+
+
+def compare_runs(td3_folder: Path, dqn_folder: Path, env: str) -> tuple[str, str]:
+    """Claim 2's statistic for two run folders: the verdict (``supported`` when TD3's curve
+    is better over all seeds at 95%, ``contradicted`` when DQN's is, else ``not shown``) and
+    the sentence with the numbers."""
     rng = np.random.default_rng(1)
-    td3, td3_best3, lower = _curve_stats(run.policy_folder(run.group(env, "td3")))
-    dqn, dqn_best3, _ = _curve_stats(run.policy_folder(run.group(env, "dqn")))
+    td3, td3_best3, lower = _curve_stats(td3_folder)
+    dqn, dqn_best3, _ = _curve_stats(dqn_folder)
     diff, low, high = _difference(td3, dqn, rng)
     best = td3_best3 - dqn_best3
     better = (high < 0) if lower else (low > 0)
@@ -275,7 +286,54 @@ def compare_claim(run, env: str) -> tuple[str, str]:
         f"[95% CI {low:+.2f}, {high:+.2f}] over all seeds; {best:+.2f} on the best 3 of each "
         f"({'TD3 ahead' if best_better else 'DQN ahead or level'} on the paper's statistic)."
     )
-    return gate(verdict, text, policy_input_problems(run, env))
+    return verdict, text
+
+
+def sensitivity_lines(run) -> list[str]:
+    """Claim 2 with one TD3 or DQN setting changed at a time, against the other algorithm's
+    paper group: whether the contradiction is a property of the method or of one setting."""
+    env = SENSITIVITY_ENV
+    paper = {algo: run.policy_folder(run.group(env, algo)) for algo in ("td3", "dqn")}
+    rows = [
+        "| setting | TD3 run | DQN run | verdict | TD3 − DQN |",
+        "|---|---|---|---|---|",
+    ]
+    faster, verdicts = [], []
+    variants = [("the paper's (σ 0.35, 1000 start steps, ε 0.25)", paper["td3"], paper["dqn"])]
+    for group in run.sensitivity_groups():
+        folder = run.policy_folder(group)
+        setting = ", ".join(f"{key} {value}" for key, value in group.settings)
+        pair = (folder, paper["dqn"]) if group.algo == "td3" else (paper["td3"], folder)
+        variants.append((f"{group.algo} {setting}", *pair))
+    for setting, td3, dqn in variants:
+        verdict, text = compare_runs(td3, dqn, env)
+        verdicts.append(verdict)
+        if verdict == "supported":
+            faster.append(setting)
+        statistic = text.split("TD3 − DQN = ", 1)[1]
+        rows.append(f"| {setting} | `{td3.name}` | `{dqn.name}` | {verdict} | {statistic} |")
+    contradicted = sum(v == "contradicted" for v in verdicts)
+    if faster:
+        line = f"TD3 converges faster than DQN under: {'; '.join(faster)}."
+    elif contradicted == len(verdicts):
+        line = (
+            f"The contradiction holds across all {len(verdicts)} settings: DQN is faster in each."
+        )
+    else:
+        line = (
+            f"TD3 is faster under none of the {len(verdicts)} settings; DQN is faster in "
+            f"{contradicted} of them and level (interval across 0) in the rest."
+        )
+    verdict, evidence = gate("decided", line, policy_input_problems(run, env))
+    intro = (
+        f"The claim 2 comparison on {env} again, 10 seeds a run, with one setting changed at a "
+        "time: TD3's exploration σ, its uniform start steps, the `preact_penalty` remedy, and "
+        "DQN's ε; each changed run is read against the other algorithm's paper run. The "
+        "statistic is claim 2's: the mean over training of steps per episode (lower is "
+        "better), TD3 − DQN over all seeds with a 95% bootstrap interval, then on the best 3."
+    )
+    head = f"**Verdict: {evidence}**" if verdict == "decided" else f"**{verdict}.** {evidence}"
+    return [intro, "", head, "", *rows]
 
 
 def distractor_claim(run) -> tuple[str, str]:
@@ -312,7 +370,7 @@ def remedy_rows(run) -> list[str]:
     """Beyond the paper: TD3 with each coverage remedy against the paper's decoder."""
     rng = np.random.default_rng(3)
     lines = []
-    for env in REMEDY_ENVS:
+    for env in (e for e in REMEDY_ENVS if e in run.scale.envs):
         paper = np.array(
             [f["success_rate"] for f in _final_evals(run.policy_folder(run.group(env, "td3")))]
         )
@@ -337,7 +395,7 @@ def planning_rows(run) -> list[str]:
         "| env | seeds | success [min, max] | excess steps | its sarl representation |",
         "|---|---|---|---|---|",
     ]
-    for env in POLICY_ENVS:
+    for env in run.scale.envs:
         for group in run.policy_groups(env):
             if group.algo != "plan":
                 continue
@@ -403,33 +461,71 @@ def code_lines(run) -> list[str]:
 
 
 # -- the document ---------------------------------------------------------------------------
-def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
+#: The paper's claims, each with the envs its evidence needs.
+CLAIMS = (
+    (
+        "sarl and mdp-h recover the grid, d-mdp only partly, jsae and jsae-c struggle",
+        ("maze6", "maze14"),
+    ),
+    ("The latent TD3 converges faster than DQN as mazes grow (maze14, 8 actions)", ("maze14",)),
+    ("The latent policy is robust to unseen distractors", ("maze5-distractors",)),
+    ("The latent policy beats DQN on the robot (3 actions)", ("robot3",)),
+    ("The latent policy beats DQN on the robot (8 actions)", ("robot8",)),
+)
+
+
+def claim_verdicts(run, means: dict[str, dict]) -> list[tuple[str, tuple[str, str]]]:
+    """Each claim with its verdict and evidence; a claim whose envs this scale does not run
+    says so (another scale's report decides it)."""
     scale = run.scale
+    decide = [
+        lambda: grid_claim(means),
+        lambda: compare_claim(run, "maze14"),
+        lambda: distractor_claim(run),
+        lambda: compare_claim(run, "robot3"),
+        lambda: compare_claim(run, "robot8"),
+    ]
+    out = []
+    for (claim, envs), verdict in zip(CLAIMS, decide, strict=True):
+        needs_repr = envs == CLAIMS[0][1]
+        present = set(envs) <= set(scale.repr_envs if needs_repr else scale.envs)
+        if present and (envs != ("maze14",) or "maze14" in scale.envs):
+            out.append((claim, verdict()))
+        else:
+            out.append((claim, ("not run at this scale", f"needs {', '.join(envs)}.")))
+    return out
+
+
+def header_lines(run, scale_name: str, minutes: float) -> list[str]:
+    """What made the report: command, date, code, machine, and the scale's sizes."""
+    scale, envs = run.scale, run.scale.envs
     took = f"this invocation took {minutes:.0f} min and " if np.isfinite(minutes) else ""
-    figures = Path("figures")
-    lines = [
+    hardware = probe_hardware(resolve_device(run.device))
+    return [
         f"# Reproduction results: `--scale {scale_name}`",
         "",
         f"Generated by `python examples/reproduce.py --scale {scale_name}` on "
         f"{dt.date.today().isoformat()} with sarl {__version__} ({platform.machine()}, "
-        f"{resolve_device(run.device)}); {took}reused {run.skipped} finished artifacts. "
-        f"Every number is read from the artifacts in `{run.work}`; `commands.log` there lists "
-        "each `sarl` command that made them.",
+        f"{hardware.device}: {hardware.describe()}, {os.cpu_count()} cores); {took}reused "
+        f"{run.skipped} finished artifacts. Every number is read from the artifacts in "
+        f"`{run.work}`; `commands.log` there lists each `sarl` command that made them, with "
+        "its seconds.",
         "",
         *code_lines(run),
-        "| setting | " + " | ".join(POLICY_ENVS) + " |",
-        "|---" * (len(POLICY_ENVS) + 1) + "|",
-        "| dataset transitions | " + " | ".join(str(scale.samples[e]) for e in POLICY_ENVS) + " |",
-        "| representation epochs | " + " | ".join(str(scale.epochs[e]) for e in POLICY_ENVS) + " |",
+        "| setting | " + " | ".join(envs) + " |",
+        "|---" * (len(envs) + 1) + "|",
+        "| dataset transitions | " + " | ".join(str(scale.samples[e]) for e in envs) + " |",
+        "| representation epochs | " + " | ".join(str(scale.epochs[e]) for e in envs) + " |",
         "| policy env steps per seed | "
-        + " | ".join(str(scale.policy_steps[e]) for e in POLICY_ENVS)
+        + " | ".join(str(scale.policy_steps[e]) for e in envs)
         + " |",
         "",
         "Representations: "
-        + ", ".join(f"{scale.repr_seeds[e]} seed(s) per method on {e}" for e in REPR_ENVS)
-        + " (precision auto: bf16 where native, else fp32). "
-        f"Policies: {scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} greedy "
-        f"evaluations of {scale.eval_episodes} episodes "
+        + ", ".join(f"{scale.repr_seeds[e]} seed(s) per method on {e}" for e in scale.repr_envs)
+        + (", " if scale.repr_envs else "")
+        + "sarl and mdp-h (seed 0) on the other envs (precision auto: bf16 where native, else "
+        f"fp32). Policies: {scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} "
+        f"greedy evaluations of {scale.eval_episodes} episodes "
         "each. All other settings are the paper's (Tables 1 and 2). Calibration: DQN on the "
         "`oracle` (the env's true state, scaled) and `random` (a frozen random φ_e) "
         "references, on every env.",
@@ -437,9 +533,15 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         thresholds_text(),
         "",
     ]
+
+
+def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
+    scale = run.scale
+    figures = Path(run.figures.name)  # relative to the report beside it
+    lines = header_lines(run, scale_name, minutes)
     means = {}
     repr_sections = []
-    for env in REPR_ENVS:
+    for env in scale.repr_envs:
         table, means[env] = repr_table(run, env)
         repr_sections += [
             f"### {env}",
@@ -449,24 +551,14 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
             f"![PCA of {env}]({figures}/pca-{env}.png)",
             "",
         ]
-    claims = [
-        (
-            "sarl and mdp-h recover the grid, d-mdp only partly, jsae and jsae-c struggle",
-            grid_claim(means),
-        ),
-        (
-            "The latent TD3 converges faster than DQN as mazes grow (maze14, 8 actions)",
-            compare_claim(run, "maze14"),
-        ),
-        ("The latent policy is robust to unseen distractors", distractor_claim(run)),
-        ("The latent policy beats DQN on the robot (3 actions)", compare_claim(run, "robot3")),
-        ("The latent policy beats DQN on the robot (8 actions)", compare_claim(run, "robot8")),
-    ]
     lines += ["## The paper's claims", ""]
-    for k, (claim, (verdict, evidence)) in enumerate(claims, start=1):
+    for k, (claim, (verdict, evidence)) in enumerate(claim_verdicts(run, means), start=1):
         lines += [f"{k}. **{claim}: {verdict}.** {evidence}", ""]
-    verdict, maze6 = compare_claim(run, "maze6")
-    lines += [f"For contrast, TD3 against DQN on maze6 ({verdict}): {maze6}", ""]
+    if "maze6" in scale.envs:
+        verdict, maze6 = compare_claim(run, "maze6")
+        lines += [f"For contrast, TD3 against DQN on maze6 ({verdict}): {maze6}", ""]
+    if scale.sensitivity:
+        lines += ["## Claim 2 sensitivity", "", *sensitivity_lines(run), ""]
     lines += [
         "## Representations (Fig. 5, 6 and 9)",
         "",
@@ -477,8 +569,14 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         "construction.",
         "",
         *repr_sections,
-        f"![latent actions, maze14]({figures}/actions-maze14.png)",
-        f"![latent transitions, maze14]({figures}/transitions-maze14.png)",
+        *(
+            [
+                f"![latent actions, maze14]({figures}/actions-maze14.png)",
+                f"![latent transitions, maze14]({figures}/transitions-maze14.png)",
+            ]
+            if "maze14" in scale.repr_envs
+            else []
+        ),
         "",
         "## Policies (Fig. 7 and 10)",
         "",
@@ -490,7 +588,7 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         "honest one.",
         "",
     ]
-    for env in POLICY_ENVS:
+    for env in scale.envs:
         picture = f"![curves {env}]({figures}/curves-{env}.png)"
         lines += [f"### {env}", "", *policy_rows(run, env), "", picture, ""]
     lines += [
@@ -523,7 +621,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scale", choices=SCALES, default="quick")
     parser.add_argument("--work", type=Path, default=None)
-    parser.add_argument("--report", type=Path, default=Path(__file__).parent / "RESULTS.md")
+    parser.add_argument(
+        "--report", type=Path, default=None, help="default: the one reproduce.py writes"
+    )
     parser.add_argument(
         "--runs",
         type=Path,
@@ -537,9 +637,10 @@ def main(argv: list[str] | None = None) -> None:
         return
     work = args.work or Path("runs") / f"reproduce-{args.scale}"
     options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
-    run = Reproduction(SCALES[args.scale], work, args.report.parent / "figures", options)
-    write_report(run, args.scale, float("nan"), args.report)
-    print(f"wrote {args.report}")
+    report = args.report or default_report(args.scale)
+    run = Reproduction(SCALES[args.scale], work, figures_beside(report), options)
+    write_report(run, args.scale, float("nan"), report)
+    print(f"wrote {report}")
 
 
 if __name__ == "__main__":

@@ -153,13 +153,121 @@ def test_smoke_reproduction_runs_end_to_end_and_a_rerun_reuses_everything(tmp_pa
     assert "not decided at this scale" in report and "## Planning (beyond the paper)" in report
 
 
-def test_the_scales_cover_every_env():
-    from reproduce import POLICY_ENVS, SCALES
+def _scale_run(scale: str, work: Path):
+    import argparse
+
+    from reproduce import SCALES, Reproduction
+
+    options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
+    return Reproduction(SCALES[scale], work, work / "figures", options)
+
+
+def test_each_scale_sizes_exactly_the_envs_it_runs():
+    from reproduce import POLICY_ENVS, SCALES, SENSITIVITY_ENV
 
     for scale in SCALES.values():
         for table in (scale.samples, scale.epochs, scale.repr_seeds, scale.policy_steps):
-            assert set(table) == set(POLICY_ENVS)
+            assert set(table) == set(scale.envs)
+        assert set(scale.repr_envs) <= set(scale.envs)
+        assert not scale.sensitivity or SENSITIVITY_ENV in scale.envs
+    for name in ("smoke", "quick", "decisive", "paper"):
+        assert SCALES[name].envs == POLICY_ENVS
     assert SCALES["paper"].policy_seeds == 10 and set(SCALES["paper"].repr_seeds.values()) == {3}
+
+
+def test_the_robot_scale_runs_the_robot_alone(tmp_path):
+    from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
+
+    run = _scale_run("robot", tmp_path)
+    assert {g.env for g in run.policy_groups()} == {"robot3", "robot8"}
+    assert {p.name for p in run.artifacts() if p.suffix == ".zarr"} == {
+        "robot3.zarr",
+        "robot8.zarr",
+    }
+    fitted = {(env, method) for env, method, _ in run.repr_jobs()}
+    assert {m for e, m in fitted if e == "robot8"} == {*LEARNED_METHODS, *REFERENCE_METHODS}
+    assert {m for e, m in fitted if e == "robot3"} == {"sarl", "mdp-h", *REFERENCE_METHODS}
+    assert not [g for g in run.policy_groups() if g.role == "sensitivity"]
+
+
+def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
+    from reproduce import SENSITIVITY
+
+    run = _scale_run("decisive", tmp_path)
+    groups = [g for g in run.policy_groups("maze14") if g.role == "sensitivity"]
+    assert len(groups) == len(SENSITIVITY)
+    folders = {run.policy_folder(g) for g in run.policy_groups("maze14")}
+    assert len(folders) == len(run.policy_groups("maze14"))  # every group its own folder
+    for group in groups:
+        config = run.policy_config(group).to_dict()
+        paper = run.policy_config(run.group("maze14", group.algo)).to_dict()
+        changed = {key for key in config if config[key] != paper[key]}
+        assert changed == {key for key, _ in group.settings}
+    assert not [g for g in run.policy_groups("maze6") if g.role == "sensitivity"]
+    # the sensitivity scale's maze14 runs are the decisive scale's, so either can reuse them
+    alone = _scale_run("sensitivity", tmp_path / "alone")
+    for group in alone.policy_groups("maze14"):
+        assert alone.policy_config(group) == run.policy_config(group)
+    assert set(alone.repr_jobs()) <= set(run.repr_jobs())
+    for table in ("samples", "epochs", "policy_steps"):
+        assert getattr(alone.scale, table)["maze14"] == getattr(run.scale, table)["maze14"]
+
+
+def _maze14_runs(run, lengths: dict[str, float]) -> None:
+    """Fabricated maze14 run folders for the paper's td3 and dqn groups and the sensitivity
+    groups (episode lengths from ``lengths`` by folder name, 70 otherwise), with passing
+    representation metrics and an oracle that learns."""
+    for method in ("sarl", "mdp-h"):
+        _sidecar(
+            run.representation("maze14", method, 0),
+            {"metrics": {"probe_r2": 0.99, "action_accuracy": 1.0}},
+        )
+
+    def logs(length):
+        def episodes(seed):
+            return [
+                {"episode": k, "env_step": 300 * (k + 1), "length": length + seed, "return": 0.0}
+                | {"success": True}
+                for k in range(20)
+            ]
+
+        return episodes
+
+    def evals(seed):
+        return [{"env_step": 6000, "mean_length": 30.0, "success_rate": 1.0, "mean_return": 0.0}]
+
+    groups = [run.group("maze14", "td3"), run.group("maze14", "dqn"), *run.sensitivity_groups()]
+    groups.append(run.group("maze14", "dqn", method="oracle", role="reference"))
+    for group in groups:
+        folder = run.policy_folder(group)
+        _fake_run(folder, "sarl/Maze14-v0", group.algo, logs(lengths.get(folder.name, 70.0)), evals)
+
+
+def test_the_sensitivity_section_names_the_settings_under_which_td3_is_faster(tmp_path):
+    from results_report import sensitivity_lines
+
+    run = _scale_run("sensitivity", tmp_path)
+    _maze14_runs(run, {"maze14-dqn-mdp-h": 40.0, "maze14-td3-sarl-sigma0.1": 20.0})
+    text = "\n".join(sensitivity_lines(run))
+    assert "**Verdict: TD3 converges faster than DQN under: td3 exploration_noise 0.1.**" in text
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "`" in line]
+    assert len(rows) == 6  # the paper's settings and the five changed ones
+    sigma = next(row for row in rows if row.startswith("| td3 exploration_noise 0.1 |"))
+    assert "`maze14-td3-sarl-sigma0.1` | `maze14-dqn-mdp-h` | supported | -20.00" in sigma
+    paper = next(row for row in rows if row.startswith("| the paper's"))
+    assert "| contradicted | +30.00" in paper
+
+
+def test_the_sensitivity_verdict_says_when_the_contradiction_holds_everywhere(tmp_path):
+    from results_report import sensitivity_lines
+
+    run = _scale_run("sensitivity", tmp_path)
+    _maze14_runs(run, {"maze14-dqn-mdp-h": 40.0, "maze14-dqn-mdp-h-epsilon0.1": 45.0})
+    text = "\n".join(sensitivity_lines(run))
+    assert "The contradiction holds across all 6 settings: DQN is faster in each." in text
+    _sidecar(run.representation("maze14", "sarl", 0), {"metrics": {"probe_r2": 0.2}})
+    text = "\n".join(sensitivity_lines(run))
+    assert "**not decided at this scale.** Inputs fail the diagnostics" in text
 
 
 def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
@@ -234,26 +342,53 @@ def test_refit_other_code_redoes_only_what_other_code_made(tmp_path):
     assert refitting.redo_other_code(ours, theirs) and refitting.refit == [theirs]
 
 
-def _acrobot_like_run(folder: Path, seeds: int = 3) -> None:
-    """A run folder as fit-policy writes it for an env with no success signal (Acrobot-v1:
-    returns of -1 per step, no info["is_success"]), so no evaluation has a success_rate."""
+def _fake_run(folder: Path, env_id: str, algo: str, episodes, evals, seeds: int = 3) -> None:
+    """A run folder as fit-policy writes it: per seed, ``episodes(seed)`` and ``evals(seed)``
+    as its logs, and a complete checkpoint."""
     from sarl_cli.checkpoint import save_checkpoint
     from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS, seed_folder
 
     for seed in range(seeds):
         path = seed_folder(folder, seed)
         path.mkdir(parents=True)
-        episodes = [
-            {
-                "episode": k,
-                "env_step": 100 * (k + 1),
-                "length": 100,
-                "return": -100.0 + seed,
-                "success": None,
-            }
+        logs = {EPISODES: episodes(seed), EVALS: evals(seed)}
+        for name, records in logs.items():
+            (path / name).write_text("".join(json.dumps(r) + "\n" for r in records))
+        steps = max(e["env_step"] for e in logs[EPISODES])
+        meta = {
+            "algo": algo,
+            "config": PolicyConfig(algo=algo, steps=steps, seed=seed).to_dict(),
+            "env_id": env_id,
+            "env_kwargs": {},
+            "seed": seed,
+            "n_actions": 3,
+            "latent_dim": 6,
+            "inputs": {"representation": {"path": "r.pt", "sha256": "0", "method": "oracle"}},
+            "progress": {
+                "env_step": steps,
+                "episodes": len(logs[EPISODES]),
+                "episode_lines": len(logs[EPISODES]),
+                "eval_lines": len(logs[EVALS]),
+                "complete": True,
+            },
+            "rng": {},
+        }
+        save_checkpoint(path / CHECKPOINT, "policy", {}, meta, False)
+
+
+def _acrobot_like_run(folder: Path, seeds: int = 3) -> None:
+    """A run folder for an env with no success signal (Acrobot-v1: returns of -1 per step, no
+    info["is_success"]), so no evaluation has a success_rate."""
+
+    def episodes(seed):
+        return [
+            {"episode": k, "env_step": 100 * (k + 1), "length": 100, "return": -100.0 + seed}
+            | {"success": None}
             for k in range(4)
         ]
-        evals = [
+
+    def evals(seed):
+        return [
             {
                 "env_step": 200 * (k + 1),
                 "mean_length": 300.0 - 100 * k - seed,
@@ -261,27 +396,8 @@ def _acrobot_like_run(folder: Path, seeds: int = 3) -> None:
             }
             for k in range(2)
         ]
-        for name, records in ((EPISODES, episodes), (EVALS, evals)):
-            (path / name).write_text("".join(json.dumps(r) + "\n" for r in records))
-        meta = {
-            "algo": "dqn",
-            "config": PolicyConfig(algo="dqn", steps=400, seed=seed).to_dict(),
-            "env_id": "Acrobot-v1",
-            "env_kwargs": {},
-            "seed": seed,
-            "n_actions": 3,
-            "latent_dim": 6,
-            "inputs": {"representation": {"path": "r.pt", "sha256": "0", "method": "oracle"}},
-            "progress": {
-                "env_step": 400,
-                "episodes": 4,
-                "episode_lines": 4,
-                "eval_lines": 2,
-                "complete": True,
-            },
-            "rng": {},
-        }
-        save_checkpoint(path / CHECKPOINT, "policy", {}, meta, False)
+
+    _fake_run(folder, "Acrobot-v1", "dqn", episodes, evals, seeds)
 
 
 def test_the_report_tables_an_env_without_success_by_return_and_length(tmp_path):
