@@ -24,7 +24,7 @@ class ActionSpace:
     floats (``n`` = 0).
 
     Build one with :meth:`discrete`, :meth:`box` or :meth:`from_gym`; both bounds of a box are
-    finite and ``low < high`` in every dimension.
+    finite, float32 values, and ``low < high`` in every dimension.
     """
 
     n: int = 0
@@ -39,9 +39,14 @@ class ActionSpace:
 
     @classmethod
     def box(cls, low, high) -> ActionSpace:
-        """A box from its bounds; an unbounded, non-finite or empty box is one line."""
-        low_list = [float(v) for v in np.asarray(low, dtype=np.float64).reshape(-1)]
-        high_list = [float(v) for v in np.asarray(high, dtype=np.float64).reshape(-1)]
+        """A box from its bounds; an unbounded, non-finite or empty box is one line.
+
+        Bounds are rounded inward to float32, the dtype actions are stored and sent in, so that
+        a float32 action drawn or clipped into the box still lies in it (a float64 bound such
+        as 0.1 has no float32 equal, and rounding to nearest could step outside).
+        """
+        low_list = _float32_inward(low, np.inf)
+        high_list = _float32_inward(high, -np.inf)
         if not low_list or len(low_list) != len(high_list):
             raise UsageError(f"a box action space needs bounds of one size, got {low} and {high}")
         if not all(math.isfinite(v) for v in low_list + high_list):
@@ -62,7 +67,11 @@ class ActionSpace:
             if int(space.start) != 0:
                 raise UsageError(f"sarl needs actions 0..n-1; {env_id} has {space}")
             return cls.discrete(int(space.n))
-        if isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
+        if (
+            isinstance(space, gym.spaces.Box)
+            and len(space.shape) == 1
+            and np.issubdtype(space.dtype, np.floating)
+        ):
             try:
                 return cls.box(space.low, space.high)
             except UsageError as exc:
@@ -85,6 +94,16 @@ class ActionSpace:
         if attr.get("type") == "box":
             return cls.box(attr["low"], attr["high"])
         raise UsageError(f"unknown action space {attr!r}")
+
+    def to_gym(self) -> Any:
+        """The gymnasium space: ``Discrete(K)`` or a float32 ``Box`` (what :meth:`from_gym`
+        reads back as this space)."""
+        import gymnasium as gym
+
+        if self.is_discrete:
+            return gym.spaces.Discrete(self.n)
+        low, high = np.array(self.low, np.float32), np.array(self.high, np.float32)
+        return gym.spaces.Box(low, high, dtype=np.float32)
 
     def to_attr(self) -> dict[str, Any]:
         """JSON: ``{"type": "discrete", "n": K}`` or
@@ -139,3 +158,14 @@ class ActionSpace:
             return f"{self.n} discrete actions"
         bounds = " x ".join(f"[{lo:g}, {hi:g}]" for lo, hi in zip(self.low, self.high, strict=True))
         return f"a box of {self.dim} floats in {bounds}"
+
+
+def _float32_inward(bound, toward: float) -> list[float]:
+    """``bound``'s values as float32 numbers, each moved one step ``toward`` the inside of the
+    box where rounding to nearest took it outside (non-finite values pass through)."""
+    wide = np.asarray(bound, dtype=np.float64).reshape(-1)
+    with np.errstate(invalid="ignore", over="ignore"):
+        narrow = wide.astype(np.float32)
+        outside = narrow < wide if toward > 0 else narrow > wide
+        narrow = np.where(outside, np.nextafter(narrow, np.float32(toward)), narrow)
+    return [float(v) for v in narrow]

@@ -153,15 +153,25 @@ def collect(
             "when shrinking, bilinear when growing. Default: the env's own size."
         ),
     ] = None,
+    frame_stack: Annotated[
+        int,
+        typer.Option(
+            help="Stack the last K frames along channels (H x W x C*K, oldest first; after a "
+            "reset the first frame fills all K). The paper assumes Markovian observations, but "
+            "one rendered frame of Pendulum or MountainCar hides the velocities; K = 2 or more "
+            "shows them. Recorded in the dataset; every later stage stacks the same way."
+        ),
+    ] = 1,
     quiet: Annotated[
         bool, typer.Option(help="Print no progress: no bar, only the summary.")
     ] = False,
 ) -> None:
     """Collect transitions of a uniformly random policy into a zarr dataset.
 
-    Any gymnasium env with discrete actions works if its observations are HWC uint8 images,
-    or are made so by --wrapper, --pixels and --obs-size (applied in that order and recorded
-    in the dataset). Ground truth is info["state"] if the env gives one (or the vector
+    Any gymnasium env with discrete actions, or a flat Box of floats with finite bounds
+    (sampled uniformly), works if its observations are HWC uint8 images, or are made so by
+    --wrapper, --pixels, --obs-size and --frame-stack (applied in that order and recorded in
+    the dataset). Ground truth is info["state"] if the env gives one (or the vector
     observation under --pixels), otherwise absent. Grid mazes (sarl/Maze-v0) are limited to
     25x25 cells: beyond that a 50x50 frame cannot draw every cell as a distinct image.
     """
@@ -172,7 +182,10 @@ def collect(
     from sarl_cli.validation import parse_bytes
 
     obs = ObsSpec(
-        wrapper_specs(wrapper or [], wrapper_kwarg or []), pixels, parse_obs_size(obs_size)
+        wrapper_specs(wrapper or [], wrapper_kwarg or []),
+        pixels,
+        parse_obs_size(obs_size),
+        frame_stack,
     )
     for spec in obs.wrappers:  # each a gymnasium.Wrapper subclass, before any env is built
         import_wrapper(spec.path)

@@ -49,3 +49,35 @@ def records_calls(env, **kwargs):
     """Not a wrapper, only a callable that returns the env: sarl must refuse it uncalled."""
     CALLS.append(env)
     return env
+
+
+class ActionsOf(gym.Env):
+    """8x8 frames and an action space sarl must refuse (set per registered id)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, action_space: gym.Space, render_mode: str | None = None) -> None:
+        self.observation_space = gym.spaces.Box(0, 255, (8, 8, 3), np.uint8)
+        self.action_space = action_space
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros((8, 8, 3), np.uint8), {}
+
+    def step(self, action):
+        return np.zeros((8, 8, 3), np.uint8), 0.0, False, False, {}
+
+
+#: id -> an action space no sarl stage can use.
+BAD_ACTION_SPACES = {
+    "MultiDiscreteActions-v0": gym.spaces.MultiDiscrete([2, 3]),
+    "UnboundedBoxActions-v0": gym.spaces.Box(-np.inf, np.inf, (2,), np.float32),
+    "HalfBoundedBoxActions-v0": gym.spaces.Box(
+        np.array([-1.0, 0.0], np.float32), np.array([1.0, np.inf], np.float32)
+    ),
+    "ImageActions-v0": gym.spaces.Box(0, 255, (8, 8, 3), np.uint8),
+    "IntegerBoxActions-v0": gym.spaces.Box(0, 4, (2,), np.int64),
+}
+for _id, _space in BAD_ACTION_SPACES.items():
+    if _id not in gym.registry:
+        gym.register(_id, entry_point=ActionsOf, kwargs={"action_space": _space})

@@ -77,13 +77,15 @@ def test_same_seed_gives_identical_arrays(tmp_path, maze6_store):
 
 
 #: Fingerprints of preset recipes written by sarl before schema v3 (same env, seed, size and
-#: n_envs): the frames recipe that v3 added leaves sarl's own datasets exactly as they were.
+#: n_envs): the frames recipe that v3 added, and v4's box actions and frame stacking, leave
+#: sarl's own datasets exactly as they were (robot8's was written by v3, before v4).
 V2_FINGERPRINTS = {
     ("maze6", None, 600, 0, 8): "dd0569c1bc8f375cd39f260d20fd6c5b9529f243e13a07b8aaac9d3c67fdc02c",
     ("maze5-distractors", (("n_distractors", 2),), 300, 1, 4): (
         "27682cd0812071c008c4388edc426c85568ce6ce531ecbf3f98f99aac3cc57e2"
     ),
     ("robot3", None, 64, 0, 4): "7a8cb55ffee64b37a4c30f5f257fcb0faa3ef84899a4561652654d0958737589",
+    ("robot8", None, 96, 1, 3): "7885d270c987a5e5eee1becb26b7b37910da6e92f67987ec02d9f2a80ee3406d",
 }
 
 
@@ -98,16 +100,17 @@ def test_preset_fingerprints_are_those_of_schema_v2(recipe, tmp_path, maze6_stor
         attrs = collect(env, config, tmp_path / "p.zarr")
     assert attrs["fingerprint"] == "sha256:" + V2_FINGERPRINTS[recipe]
     assert attrs["wrappers"] == [] and attrs["pixels"] is False and attrs["obs_size"] is None
-    assert attrs["state_source"] == "info"
+    assert attrs["state_source"] == "info" and attrs["frame_stack"] == 1
 
 
 def test_v2_stores_read_as_plain_v3_and_v1_is_refused(store_copy):
     group = zarr.open_group(str(store_copy), mode="r+")
-    for name in ("wrappers", "pixels", "obs_size", "state_source"):
+    for name in ("wrappers", "pixels", "obs_size", "state_source", "frame_stack", "action_space"):
         del group.attrs[name]
     group.attrs["schema_version"] = 2
     data = load_dataset(store_copy)  # the fingerprint still verifies
     assert data.meta["wrappers"] == [] and data.meta["state_source"] == "info"
+    assert data.meta["action_space"] == {"type": "discrete", "n": 4}
     group.attrs["pixels"] = True  # a v3 attribute edited in: the fingerprint sees it
     with pytest.raises(DatasetError, match="fingerprint"):
         load_dataset(store_copy)

@@ -88,7 +88,9 @@ def test_every_batched_core_satisfies_the_batched_env_protocol(env_id):
     frames, states = batch.observe(), batch.state()
     assert frames.shape == (3, *batch.obs_shape) and frames.dtype == np.uint8
     assert states.ndim == 2 and len(states) == 3 and states.dtype == np.float32
-    reward, terminated = batch.step(np.arange(3) % batch.n_actions)
+    actions = batch.action_space.sample(np.random.default_rng(1), 3)
+    assert actions.dtype == batch.action_space.dtype
+    reward, terminated = batch.step(actions)
     assert reward.shape == terminated.shape == batch.reached.shape == (3,)
     assert reward.dtype == np.float32 and terminated.dtype == bool
     batch.reset(np.array([True, False, True]))

@@ -469,12 +469,14 @@ BAD_ATTRS = {
     "n_transitions": "abc",
     "n_episodes": 0,
     "n_actions": 1,
+    "action_space": {"type": "box", "low": [0.0], "high": [0.0]},
     "obs_shape": [50, 50],
     "state_dim": 2.5,
     "wrappers": [{"class": "NoColon", "kwargs": {}}],
     "pixels": "yes",
     "obs_size": [48],
     "state_source": "oracle",
+    "frame_stack": 0,
     "fingerprint": "md5:0",
 }
 
@@ -505,6 +507,7 @@ def test_each_attribute_out_of_its_domain_is_one_line(name, ws):
         {"obs_size": [48, 48]},
         {"state_source": "none"},
         {"max_episode_steps": None},
+        {"frame_stack": 2},
     ],
 )
 def test_in_domain_edits_break_the_fingerprint(changes, ws):

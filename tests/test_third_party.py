@@ -155,7 +155,7 @@ def test_pixel_decoder_keeps_the_paper_sizes_weights():
         (["--env", MINIGRID, "--wrapper", "minigrid.wrappers:NoSuch"], "has no 'NoSuch'"),
         (["--env", MINIGRID, "--wrapper", "no_such_mod:Wrap"], "cannot import module"),
         (["--env", MINIGRID, "--wrapper", "minigrid.wrappers"], "module:Class"),
-        (["--env", "Pendulum-v1", "--pixels"], "discrete actions; Pendulum-v1 has action space"),
+        (["--env", "sarl_test_envs:MultiDiscreteActions-v0"], "has action space MultiDiscrete"),
         (["--env", "CartPole-v1"], "pass --pixels"),
         (["--env", MINIGRID], "not HWC uint8 images"),
         (["--env", "sarl_test_envs:NoRender-v0", "--pixels"], "does not render rgb_array"),

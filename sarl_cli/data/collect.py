@@ -1,5 +1,8 @@
 """Stage 1, ``sarl collect``: uniformly random interaction written to a zarr v3 store.
 
+Actions are uniform over the env's :class:`~sarl_cli.actions.ActionSpace`: one of K discrete
+actions, or a point of a bounded box (float32 vectors).
+
 ``n_envs`` mazes (or other batched envs; any other gymnasium env through its vector env, see
 :mod:`~sarl_cli.data.gym_collect`) step together; rows are stored in step-major order
 (step t of every stream, then step t+1), and ``episode`` ids group rows into trajectories. The
@@ -187,7 +190,7 @@ def collect(
     rng = np.random.default_rng(config.seed)
     if env.uses_batched_core:
         batch = env.make_batched(config.n_envs, rng)
-        obs_shape, state_dim, n_actions = batch.obs_shape, batch.state().shape[1], batch.n_actions
+        obs_shape, state_dim, actions = batch.obs_shape, batch.state().shape[1], batch.action_space
         state_source = "info"
 
         def run(writer, advance) -> int:
@@ -198,13 +201,13 @@ def collect(
 
         source = VectorSource(env, config.n_envs, config.seed)
         facts = source.facts
-        obs_shape, state_dim, n_actions = facts.obs_shape, facts.state_dim, facts.n_actions
+        obs_shape, state_dim, actions = facts.obs_shape, facts.state_dim, facts.action_space
         state_source = facts.state_source
 
         def run(writer, advance) -> int:
             return source.run(rng, writer, advance)
 
-    layout = field_layout(obs_shape, state_dim)
+    layout = field_layout(obs_shape, state_dim, actions)
     check_size(out, estimate_store_bytes(layout, config.n_samples), config.max_bytes)
     check_writable(out, force, DATASET_STORE)
     progress.start(f"collect {env.env_id}", config.n_samples)
@@ -224,7 +227,8 @@ def collect(
             "policy": "uniform-random",
             "n_transitions": config.n_samples,
             "n_episodes": n_episodes,
-            "n_actions": n_actions,
+            "n_actions": actions.n,
+            "action_space": actions.to_attr(),
             "obs_shape": list(obs_shape),
             "state_dim": state_dim,
             **env.obs.to_attrs(),
@@ -247,7 +251,7 @@ def _run_random_policy(batch, max_steps: int, rng, writer: _ChunkedWriter, on_pr
     elapsed = np.zeros(n, dtype=np.int64)
     episodes = EpisodeIds(n)
     while writer.written < writer.n_rows:
-        action = rng.integers(batch.n_actions, size=n)
+        action = batch.action_space.sample(rng, n)
         reward, terminated = batch.step(action)
         elapsed += 1
         truncated = (elapsed >= max_steps) & ~terminated

@@ -29,7 +29,7 @@ class VectorSource:
     """The transitions of ``n_envs`` copies of a wrapped gymnasium env under random actions.
 
     Attributes:
-        facts: frame shape, action count and ground-truth size and source of the env.
+        facts: frame shape, action space and ground-truth size and source of the env.
     """
 
     def __init__(self, env: ResolvedEnv, n_envs: int, seed: int) -> None:
@@ -70,7 +70,7 @@ class VectorSource:
             state = self._states(info)
             episodes = EpisodeIds(n)
             while writer.written < writer.n_rows:
-                action = rng.integers(self.facts.n_actions, size=n)
+                action = self.facts.action_space.sample(rng, n)
                 next_obs, reward, terminated, truncated, info = vec.step(action)
                 done = terminated | truncated
                 final_obs, final_state = next_obs.copy(), self._states(info)

@@ -6,7 +6,6 @@ zeros, silently), so everything is read once here and checked against the finger
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,8 +13,8 @@ from typing import Any
 import numpy as np
 import zarr
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.data.schema import (
-    OBS_DEFAULTS,
     OLDEST_READABLE_VERSION,
     REQUIRED_ATTRS,
     SCHEMA_NAME,
@@ -23,6 +22,7 @@ from sarl_cli.data.schema import (
     ContentHasher,
     attribute_problem,
     field_layout,
+    upgrade,
 )
 from sarl_cli.errors import DatasetError
 
@@ -40,6 +40,11 @@ class Dataset:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.arrays[name]
+
+    @property
+    def action_space(self) -> ActionSpace:
+        """The actions the ``action`` array holds: discrete indices or box vectors."""
+        return ActionSpace.from_attr(self.meta["action_space"], self.meta["n_actions"])
 
 
 def _open_group(path: Path) -> zarr.Group:
@@ -70,8 +75,7 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
         )
     if version < OLDEST_READABLE_VERSION:
         raise DatasetError(f"{path} uses old dataset schema v{version}; collect it again")
-    if version == 2:  # a sarl env used as it is: v3's frames recipe at its defaults
-        attrs = {**copy.deepcopy(OBS_DEFAULTS), **attrs}
+    attrs = upgrade(attrs, version)
     if attrs.get("complete") is not True:
         raise DatasetError(f"{path} is incomplete (interrupted collect?); collect it again")
     missing = [key for key in REQUIRED_ATTRS if key not in attrs]
@@ -99,7 +103,8 @@ def load_dataset(path: str | Path, verify: bool = True) -> Dataset:
     path = Path(path)
     meta = read_metadata(path)
     group = _open_group(path)
-    layout = field_layout(tuple(meta["obs_shape"]), int(meta["state_dim"]))
+    space = ActionSpace.from_attr(meta["action_space"])
+    layout = field_layout(tuple(meta["obs_shape"]), int(meta["state_dim"]), space)
     n = int(meta["n_transitions"])
     arrays: dict[str, np.ndarray] = {}
     hasher = ContentHasher(layout)
@@ -119,9 +124,10 @@ def load_dataset(path: str | Path, verify: bool = True) -> Dataset:
             f"{path} is corrupt: its arrays or attributes do not match its fingerprint"
         )
     actions = arrays["action"]
-    if actions.min() < 0 or actions.max() >= meta["n_actions"]:
-        raise DatasetError(
-            f"{path} is corrupt: actions span {actions.min()}..{actions.max()}, "
-            f"outside the {meta['n_actions']} actions it records"
-        )
+    if not space.contains(actions):
+        if space.is_discrete:
+            what = f"span {actions.min()}..{actions.max()}, not all among its"
+        else:
+            what = "are not all finite and within"
+        raise DatasetError(f"{path} is corrupt: its actions {what} {space.describe()}")
     return Dataset(path, meta, arrays)

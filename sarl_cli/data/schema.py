@@ -1,19 +1,22 @@
-"""The dataset schema (``sarl.dataset``, version 3), documented in ``datasets/README.md``.
+"""The dataset schema (``sarl.dataset``, version 4), documented in ``datasets/README.md``.
 
 A store is a zarr v3 group with one array per field below (first axis: transition) and the
 group attributes in :data:`REQUIRED_ATTRS`. The fingerprint covers the arrays and the
 attributes in :data:`FINGERPRINTED_ATTRS`, the ones later stages rely on, so an edited
 ``n_actions`` fails verification like an edited array. Bump :data:`SCHEMA_VERSION` on any
 change readers must know about (v2: attributes under the fingerprint; v3: the frames recipe
-of third-party envs, :data:`OBS_ATTRS`, and optional ground truth).
+of third-party envs, :data:`OBS_ATTRS`, and optional ground truth; v4: box actions, the
+``action_space`` attribute, and ``frame_stack``).
 
-v3's new attributes enter the fingerprint only where they differ from :data:`OBS_DEFAULTS`
-(a sarl env used as it is), so a preset's v3 store has the fingerprint its v2 store had, and
-v2 stores read as v3 stores with those defaults. Either way an edit changes the fingerprint.
+Attributes added since v2 enter the fingerprint only where they differ from a sarl env used
+as it is (:data:`OBS_DEFAULTS`; ``action_space`` only for a box), so a preset's v4 store has
+the fingerprint its v2 store had, and older stores read as v4 stores with those defaults
+(:func:`upgrade`). Either way an edit changes the fingerprint.
 """
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from collections.abc import Mapping
@@ -22,11 +25,13 @@ from typing import Any
 
 import numpy as np
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.atomic import ArtifactKind
+from sarl_cli.errors import UsageError
 
 SCHEMA_NAME = "sarl.dataset"
-SCHEMA_VERSION = 3
-#: The oldest version this sarl reads (v2 stores are v3 stores of plain sarl envs).
+SCHEMA_VERSION = 4
+#: The oldest version this sarl reads (v2 and v3 stores are v4 stores of discrete actions).
 OLDEST_READABLE_VERSION = 2
 
 REQUIRED_ATTRS = (
@@ -38,6 +43,7 @@ REQUIRED_ATTRS = (
     "seed",
     "n_transitions",
     "n_actions",
+    "action_space",
     "obs_shape",
     "state_dim",
     "sarl_version",
@@ -51,14 +57,17 @@ REQUIRED_ATTRS = (
     "pixels",
     "obs_size",
     "state_source",
+    "frame_stack",
 )
 
-#: v3's frames recipe and ground-truth source, with the values of a sarl env used as it is.
+#: The frames recipe (v3; ``frame_stack`` v4) and ground-truth source, with the values of a
+#: sarl env used as it is.
 OBS_DEFAULTS: dict[str, Any] = {
     "wrappers": [],
     "pixels": False,
     "obs_size": None,
     "state_source": "info",
+    "frame_stack": 1,
 }
 OBS_ATTRS = tuple(OBS_DEFAULTS)
 
@@ -82,6 +91,16 @@ def _is_int(value: Any, minimum: int) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= minimum
 
 
+def _action_space(attr: Any) -> ActionSpace | None:
+    """The :class:`ActionSpace` an ``action_space`` attribute describes, None if it is not one."""
+    if not isinstance(attr, dict):
+        return None
+    try:
+        return ActionSpace.from_attr(attr)
+    except (UsageError, KeyError, TypeError, ValueError):
+        return None
+
+
 #: attribute -> (check, what it must be); applied before any attribute is used.
 ATTR_CHECKS = {
     "env_id": (lambda v: isinstance(v, str) and bool(v), "a non-empty string"),
@@ -95,7 +114,11 @@ ATTR_CHECKS = {
     "policy": (lambda v: isinstance(v, str), "a string"),
     "n_transitions": (lambda v: _is_int(v, 1), "an integer >= 1"),
     "n_episodes": (lambda v: _is_int(v, 1), "an integer >= 1"),
-    "n_actions": (lambda v: _is_int(v, 2), "an integer >= 2"),
+    "n_actions": (lambda v: v == 0 or _is_int(v, 2), "an integer >= 2 (0 for box actions)"),
+    "action_space": (
+        lambda v: _action_space(v) is not None,
+        '{"type": "discrete", "n": K} or {"type": "box", "low": [...], "high": [...]}',
+    ),
     "obs_shape": (
         lambda v: isinstance(v, list) and len(v) == 3 and all(_is_int(d, 1) for d in v),
         "a list of three positive integers (H, W, C)",
@@ -126,16 +149,36 @@ ATTR_CHECKS = {
         lambda v: v in ("info", "observation", "none"),
         '"info", "observation" or "none"',
     ),
+    "frame_stack": (lambda v: _is_int(v, 1), "an integer >= 1"),
     "fingerprint": (lambda v: isinstance(v, str) and v.startswith("sha256:"), "a sha256: digest"),
 }
 
 
 def attribute_problem(attrs: Mapping[str, Any]) -> str | None:
-    """The first attribute of :data:`ATTR_CHECKS` that is out of its domain, described."""
+    """The first attribute of :data:`ATTR_CHECKS` that is out of its domain, described, or an
+    ``n_actions`` that is not the action space's (K, or 0 for a box)."""
     for name, (ok, expected) in ATTR_CHECKS.items():
         if not ok(attrs[name]):
             return f"attribute {name!r} is {attrs[name]!r}, expected {expected}"
+    space = _action_space(attrs["action_space"])
+    if attrs["n_actions"] != space.n:
+        return (
+            f"attribute 'n_actions' is {attrs['n_actions']}, but 'action_space' is "
+            f"{space.describe()} (n_actions {space.n})"
+        )
     return None
+
+
+def upgrade(attrs: Mapping[str, Any], version: int) -> dict[str, Any]:
+    """The attributes of a v2 or v3 store as v4 reads them: a sarl env used as it is (v2), one
+    frame per observation, and the discrete actions ``0..n_actions-1`` (both before v4)."""
+    attrs = dict(attrs)
+    if version == 2:
+        attrs = {**copy.deepcopy(OBS_DEFAULTS), **attrs}
+    if version < 4:
+        attrs.setdefault("frame_stack", 1)
+        attrs.setdefault("action_space", {"type": "discrete", "n": attrs.get("n_actions")})
+    return attrs
 
 
 def is_dataset_store(path: Path) -> bool:
@@ -154,11 +197,18 @@ def is_dataset_store(path: Path) -> bool:
 DATASET_STORE = ArtifactKind("a sarl dataset store", True, is_dataset_store)
 
 
-def field_layout(obs_shape: tuple[int, ...], state_dim: int) -> dict[str, tuple[str, tuple]]:
-    """Field name -> (dtype, per-transition shape), in the order the fingerprint hashes them."""
+def field_layout(
+    obs_shape: tuple[int, ...], state_dim: int, action_space: ActionSpace | None = None
+) -> dict[str, tuple[str, tuple]]:
+    """Field name -> (dtype, per-transition shape), in the order the fingerprint hashes them.
+
+    ``action`` is an int64 index of a discrete action (``action_space`` None: discrete, as
+    every K has the same layout), or a float32 vector of a box's size.
+    """
+    space = ActionSpace.discrete(2) if action_space is None else action_space  # any K alike
     return {
         "obs": ("uint8", tuple(obs_shape)),
-        "action": ("int64", ()),
+        "action": (space.dtype.name, space.shape),
         "reward": ("float32", ()),
         "next_obs": ("uint8", tuple(obs_shape)),
         "terminated": ("bool", ()),
@@ -195,4 +245,6 @@ class ContentHasher:
         summary["attributes"] |= {
             name: attrs[name] for name in OBS_ATTRS if attrs[name] != OBS_DEFAULTS[name]
         }
+        if attrs["action_space"]["type"] != "discrete":  # discrete: n_actions says it all
+            summary["attributes"]["action_space"] = attrs["action_space"]
         return "sha256:" + hashlib.sha256(json.dumps(summary, sort_keys=True).encode()).hexdigest()

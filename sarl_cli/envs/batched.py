@@ -11,6 +11,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from sarl_cli.actions import ActionSpace
+
 
 @runtime_checkable
 class BatchedEnv(Protocol):
@@ -20,7 +22,8 @@ class BatchedEnv(Protocol):
         n_envs: copies stepped together.
         rng: the generator of starts and of any other randomness (seeds a whole run).
         reached: (n_envs,) bool, which copies entered a success state at the last step.
-        n_actions: size of the discrete action set.
+        action_space: the actions ``step`` takes: K discrete ones (an int64 index per copy)
+            or a box (a float32 vector per copy).
         obs_shape: (H, W, C) of one observation.
     """
 
@@ -29,7 +32,7 @@ class BatchedEnv(Protocol):
     reached: np.ndarray
 
     @property
-    def n_actions(self) -> int: ...
+    def action_space(self) -> ActionSpace: ...
 
     @property
     def obs_shape(self) -> tuple[int, int, int]: ...
@@ -38,7 +41,8 @@ class BatchedEnv(Protocol):
         """Draw new starts for the copies where ``mask`` is True (all when None)."""
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One action per copy; returns float32 ``reward`` and bool ``terminated``, (n_envs,)."""
+        """One action per copy, ``(n_envs, *action_space.shape)``; returns float32 ``reward``
+        and bool ``terminated``, (n_envs,)."""
 
     def observe(self) -> np.ndarray:
         """(n_envs, H, W, C) uint8 observations of the current states."""

@@ -29,7 +29,8 @@ class BatchedEnvView(gym.Env):
         self._goal = np.array(goal, np.float32)
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(0, 255, batch.obs_shape, np.uint8)
-        self.action_space = gym.spaces.Discrete(batch.n_actions)
+        self._actions = batch.action_space
+        self.action_space = self._actions.to_gym()
 
     def _info(self) -> dict[str, Any]:
         return {
@@ -45,5 +46,9 @@ class BatchedEnvView(gym.Env):
         return self._batch.observe()[0], self._info()
 
     def step(self, action):
-        reward, terminated = self._batch.step(np.array([int(action)]))
+        if self._actions.is_discrete:
+            actions = np.array([int(action)])
+        else:
+            actions = np.asarray(action, dtype=np.float32).reshape(1, *self._actions.shape)
+        reward, terminated = self._batch.step(actions)
         return self._batch.observe()[0], float(reward[0]), bool(terminated[0]), False, self._info()

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.envs.maze_render import FRAME_SIZE, MazeRenderer
 from sarl_cli.errors import UsageError
 from sarl_cli.validation import finite_float, integer
@@ -211,6 +212,10 @@ class BatchedMaze:
     @property
     def n_actions(self) -> int:
         return self.config.n_actions
+
+    @property
+    def action_space(self) -> ActionSpace:
+        return ActionSpace.discrete(self.config.n_actions)
 
     @property
     def obs_shape(self) -> tuple[int, int, int]:

@@ -17,8 +17,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.envs.batched import BatchedEnv
-from sarl_cli.envs.third_party import ObsSpec, gym_spec, split_module
+from sarl_cli.envs.third_party import ObsSpec, gym_spec, make_env, split_module
 from sarl_cli.errors import UsageError
 
 MAZE_ENTRY_POINT = "sarl_cli.envs.maze_env:MazeEnv"
@@ -66,6 +67,7 @@ ENV_ENTRIES = (
     ),
     EnvEntry("sarl/Robot3-v0", ROBOT_ENTRY_POINT, {"n_actions": 3}, 200),
     EnvEntry("sarl/Robot8-v0", ROBOT_ENTRY_POINT, {"n_actions": 8}, 200),
+    EnvEntry("sarl/RobotContinuous-v0", ROBOT_ENTRY_POINT, {"continuous": True}, 200),
 )
 
 PRESETS = {
@@ -81,6 +83,12 @@ PRESETS = {
         ),
         Preset("robot3", "sarl/Robot3-v0", 20_000, "pybullet robot, 48x48 camera, 3 actions"),
         Preset("robot8", "sarl/Robot8-v0", 20_000, "pybullet robot, 48x48 camera, 8 actions"),
+        Preset(
+            "robot-continuous",
+            "sarl/RobotContinuous-v0",
+            20_000,
+            "pybullet robot, 48x48 camera, (v, omega) in [-1, 1]^2",
+        ),
     )
 }
 
@@ -196,11 +204,33 @@ def is_grid_maze(env_id: str) -> bool:
     return _entry_point(env_id) == MAZE_ENTRY_POINT
 
 
-def action_names(env_id: str, n_actions: int) -> list[str]:
-    """Human names of an env's actions (``N``, ``forward``...), else their indices."""
+def env_action_space(env: ResolvedEnv) -> ActionSpace:
+    """The actions ``env`` takes once built with its frames recipe (as every stage builds it);
+    a space sarl cannot use is one line."""
+    built = make_env(env.env_id, env.kwargs, env.obs)
+    try:
+        return ActionSpace.from_gym(built.action_space, env.env_id)
+    finally:
+        built.close()
+
+
+def action_names(env_id: str, actions: int | ActionSpace) -> list[str]:
+    """Names of an env's discrete actions (``N``, ``forward``..., else their indices), or of a
+    box's dimensions (``v``, ``omega`` on the robot, else ``a0``, ``a1``...).
+
+    ``actions`` is K, the number of discrete actions, or the env's :class:`ActionSpace`.
+    """
+    space = actions if isinstance(actions, ActionSpace) else ActionSpace.discrete(actions)
     family = _entry_point(env_id)
+    if not space.is_discrete:
+        if family == ROBOT_ENTRY_POINT:
+            from sarl_cli.envs.robot_drive import CONTINUOUS_ACTION_NAMES
+
+            return list(CONTINUOUS_ACTION_NAMES)
+        return [f"a{i}" for i in range(space.dim)]
+    n_actions = space.n
     if family == ROBOT_ENTRY_POINT:
-        from sarl_cli.envs.robot import ACTION_SETS
+        from sarl_cli.envs.robot_drive import ACTION_SETS
 
         return [name for name, _, _ in ACTION_SETS[n_actions]]
     if family == MAZE_ENTRY_POINT:

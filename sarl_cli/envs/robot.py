@@ -7,10 +7,11 @@ Modelling choices (SPEC §2.2; the paper leaves these open):
 
 - **Kinematics, not wheel dynamics.** A P3-DX is velocity-controlled, so each action is a pair
   of wheel angular velocities, turned into the chassis's forward speed and yaw rate by the
-  differential-drive equations and integrated exactly (arcs) over :data:`SUBSTEPS` substeps of
-  one control period. pybullet supplies collision detection (checked at every substep, so the
-  robot cannot tunnel through a wall) and the camera. This keeps an episode deterministic and
-  fast; wheel slip and inertia are not modelled.
+  differential-drive equations (:mod:`~sarl_cli.envs.robot_drive`) and integrated exactly
+  (arcs) over :data:`SUBSTEPS` substeps of one control period. pybullet supplies collision
+  detection (checked at every substep, so the robot cannot tunnel through a wall) and the
+  camera. This keeps an episode deterministic and fast; wheel slip and inertia are not
+  modelled.
 - **Reward** (paper Eq. 16): ``r_reached`` when the robot's centre comes within ``d_min`` of
   the target's centre, ``r_crashed`` when the chassis touches a wall or obstacle (both
   terminal, and checked at every substep), otherwise ``-eta * d`` with ``d`` the Euclidean
@@ -19,6 +20,12 @@ Modelling choices (SPEC §2.2; the paper leaves these open):
   reaching the target is always worth more than crashing.
 - **The target** is a purple cylinder without collision geometry: driving into it is arrival,
   not a crash.
+- **Continuous actions** (``sarl/RobotContinuous-v0``, ``n_actions`` 0): ``(v, ω)`` in
+  ``[-1, 1]²`` scales robot3's forward speed and turn rate (so robot3's actions are the points
+  (1, 0), (0, 1) and (0, -1) of the box), becomes wheel speeds by the inverse equations and is
+  driven like a discrete action. The box's corners ask one wheel for ``FULL + TURN``
+  (8.45 rad/s), which kinematics allows (no motor limit is modelled). Actions outside the box
+  are clipped into it, as Gymnasium's Pendulum does.
 """
 
 from __future__ import annotations
@@ -31,6 +38,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sarl_cli.actions import ActionSpace
+from sarl_cli.envs.robot_drive import (
+    ACTION_SETS,
+    AXLE_LENGTH,
+    MAX_SPEED,
+    MAX_YAW_RATE,
+    WHEEL_RADIUS,
+    body_velocity,
+    wheels_for,
+)
 from sarl_cli.errors import UsageError
 from sarl_cli.validation import finite_float
 
@@ -40,8 +57,6 @@ WALL_THICKNESS = 0.05
 WALL_COLORS = ((0.85, 0.25, 0.2), (0.2, 0.35, 0.85), (0.25, 0.7, 0.3), (0.9, 0.8, 0.25))
 CHASSIS_HALF = (0.225, 0.19, 0.11)  # P3-DX-like 0.45 m x 0.38 m footprint
 CHASSIS_LIFT = 0.06  # ground clearance of the chassis box
-WHEEL_RADIUS = 0.0975
-AXLE_LENGTH = 0.33
 CAMERA_OFFSET = (0.2, 0.0, 0.32)  # from the chassis centre: front edge, above the top plate
 CAMERA_SIZE = 48  # pixels per side, as in the paper
 CAMERA_FOV = 60.0  # vertical field of view, degrees
@@ -53,27 +68,13 @@ TARGET_HEIGHT = 0.6
 TARGET_COLOR = (0.55, 0.1, 0.75)
 START_CLEARANCE = 0.05  # a start pose keeps this far from every wall and obstacle
 
-FULL = 5.13  # wheel speed (rad/s) for 0.5 m/s forward
-TURN = 3.32  # opposite wheel speeds that rotate the robot about 22.5 degrees per step
-#: (left, right) wheel angular velocities in rad/s, and a name, per action.
-ACTION_SETS: dict[int, tuple[tuple[str, float, float], ...]] = {
-    3: (("forward", FULL, FULL), ("left", -TURN, TURN), ("right", TURN, -TURN)),
-    8: (
-        ("forward", FULL, FULL),
-        ("backward", -FULL, -FULL),
-        ("rotate-left", -TURN, TURN),
-        ("rotate-right", TURN, -TURN),
-        ("forward-left", FULL / 2, FULL),
-        ("forward-right", FULL, FULL / 2),
-        ("backward-left", -FULL / 2, -FULL),
-        ("backward-right", -FULL, -FULL / 2),
-    ),
-}
-
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """The static description of the room, robot actions and reward; see :meth:`from_kwargs`."""
+    """The static description of the room, robot actions and reward; see :meth:`from_kwargs`.
+
+    ``n_actions`` is 0 for the continuous robot.
+    """
 
     n_actions: int = 3
     target: tuple[float, float] = (1.5, 1.5)
@@ -85,8 +86,19 @@ class RobotConfig:
     wheel_speeds: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        pairs = [(left, right) for _, left, right in ACTION_SETS[self.n_actions]]
-        object.__setattr__(self, "wheel_speeds", np.array(pairs, dtype=np.float64))
+        pairs = [(left, right) for _, left, right in ACTION_SETS.get(self.n_actions, ())]
+        object.__setattr__(self, "wheel_speeds", np.array(pairs, dtype=np.float64).reshape(-1, 2))
+
+    @property
+    def continuous(self) -> bool:
+        return self.n_actions == 0
+
+    @property
+    def action_space(self) -> ActionSpace:
+        """K discrete actions, or the box ``[-1, 1]²`` of ``(v, ω)``."""
+        if self.continuous:
+            return ActionSpace.box([-1.0, -1.0], [1.0, 1.0])
+        return ActionSpace.discrete(self.n_actions)
 
     @property
     def max_distance(self) -> float:
@@ -97,7 +109,8 @@ class RobotConfig:
     @classmethod
     def from_kwargs(
         cls,
-        n_actions: int = 3,
+        n_actions: int | None = None,
+        continuous: bool = False,
         target: Sequence[float] = (1.5, 1.5),
         obstacles: Sequence[Sequence[float]] = (),
         d_min: float = 0.4,
@@ -105,10 +118,13 @@ class RobotConfig:
         r_crashed: float = -1.0,
         eta: float = 0.05,
     ) -> RobotConfig:
-        """Validate the gymnasium kwargs of ``sarl/Robot3-v0`` and ``sarl/Robot8-v0``.
+        """Validate the gymnasium kwargs of ``sarl/Robot3-v0``, ``sarl/Robot8-v0`` and
+        ``sarl/RobotContinuous-v0``.
 
         Args:
-            n_actions: 3 (forward, turn left, turn right) or 8 (see :data:`ACTION_SETS`).
+            n_actions: 3 (forward, turn left, turn right; the default) or 8 (see
+                :data:`ACTION_SETS`); not with ``continuous``.
+            continuous: ``(v, ω)`` actions in ``[-1, 1]²`` instead of discrete ones.
             target: the target's (x, y) in metres; the room spans [-2.5, 2.5] on both axes.
             obstacles: boxes as (x, y, half_x, half_y) in metres.
             d_min: arrival radius in metres, between the robot's and the target's centres.
@@ -116,7 +132,18 @@ class RobotConfig:
             r_crashed: reward on touching a wall or obstacle.
             eta: scale of the distance penalty.
         """
-        if type(n_actions) is not int or n_actions not in ACTION_SETS:
+        if not isinstance(continuous, bool):
+            raise UsageError(f"continuous must be true or false, got {continuous!r}")
+        if continuous and n_actions is not None:
+            raise UsageError(
+                f"n_actions={n_actions!r} is for discrete robots; a continuous robot's actions "
+                "are (v, omega) in [-1, 1]^2"
+            )
+        if continuous:
+            n_actions = 0
+        elif n_actions is None:
+            n_actions = 3
+        elif type(n_actions) is not int or n_actions not in ACTION_SETS:
             raise UsageError(f"n_actions must be 3 or 8, got {n_actions!r}")
         target = _point(target, "target")
         if max(abs(v) for v in target) > ROOM_HALF - TARGET_RADIUS:
@@ -267,8 +294,7 @@ class RobotSim:
 
         Stops at the first substep that arrives or touches something.
         """
-        speed = WHEEL_RADIUS * (left + right) / 2
-        yaw_rate = WHEEL_RADIUS * (right - left) / AXLE_LENGTH
+        speed, yaw_rate = body_velocity(left, right)
         dt = CONTROL_PERIOD / SUBSTEPS
         for _ in range(SUBSTEPS):
             x, y, heading = self.pose
@@ -342,8 +368,8 @@ class BatchedRobot:
         self.reached = np.zeros(n_envs, dtype=bool)  # which robots arrived at the last step
 
     @property
-    def n_actions(self) -> int:
-        return self.config.n_actions
+    def action_space(self) -> ActionSpace:
+        return self.config.action_space
 
     @property
     def obs_shape(self) -> tuple[int, int, int]:
@@ -364,17 +390,28 @@ class BatchedRobot:
             else:
                 raise UsageError("no collision-free start pose found; do obstacles fill the room?")
 
+    def _wheel_speeds(self, actions: np.ndarray) -> np.ndarray:
+        """(n_envs, 2) left and right wheel speeds of one action per robot."""
+        actions, n = np.asarray(actions), self.n_envs
+        if self.config.continuous:
+            if actions.shape != (n, 2) or not np.isfinite(actions).all():
+                raise ValueError(f"expected {n} finite (v, omega) actions, shape ({n}, 2)")
+            v, omega = np.clip(actions.astype(np.float64), -1.0, 1.0).T
+            return np.column_stack(wheels_for(v * MAX_SPEED, omega * MAX_YAW_RATE))
+        k = self.config.n_actions
+        if actions.shape != (n,) or actions.min() < 0 or actions.max() >= k:
+            raise ValueError(f"expected {n} actions in [0, {k})")
+        return self.config.wheel_speeds[actions]
+
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Apply one action per robot; returns float32 ``reward`` and bool ``terminated`` (an
-        arrival or a crash; :attr:`reached` tells them apart)."""
-        actions = np.asarray(actions)
-        if actions.shape != (self.n_envs,) or actions.min() < 0 or actions.max() >= self.n_actions:
-            raise ValueError(f"expected {self.n_envs} actions in [0, {self.n_actions})")
+        """Apply one action per robot (an index, or a (v, ω) pair); returns float32 ``reward``
+        and bool ``terminated`` (an arrival or a crash; :attr:`reached` tells them apart)."""
+        wheels = self._wheel_speeds(actions)
         cfg = self.config
         reward = np.empty(self.n_envs, dtype=np.float32)
         terminated = np.zeros(self.n_envs, dtype=bool)
-        for i, (sim, action) in enumerate(zip(self.sims, actions, strict=True)):
-            reached, crashed = sim.drive(*cfg.wheel_speeds[action])
+        for i, (sim, (left, right)) in enumerate(zip(self.sims, wheels, strict=True)):
+            reached, crashed = sim.drive(left, right)
             self.reached[i] = reached
             terminated[i] = reached or crashed
             if reached:

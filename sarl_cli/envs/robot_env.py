@@ -27,6 +27,10 @@ class RobotEnv(BatchedEnvView):
     place, about 22.5° per step). ``Discrete(8)`` (``sarl/Robot8-v0``): 0 forward, 1 backward,
     2 rotate left, 3 rotate right, 4 forward-left, 5 forward-right, 6 backward-left,
     7 backward-right (arcs with one wheel at half speed).
+    ``Box(-1, 1, (2,), float32)`` (``sarl/RobotContinuous-v0``): ``(v, ω)``, the forward speed
+    as a fraction of 0.5 m/s (robot3's forward) and the yaw rate as a fraction of 1.96 rad/s
+    (robot3's turn, counter-clockwise positive), turned into wheel speeds by the inverse
+    differential-drive equations; values outside the box are clipped into it.
 
     ## Observation Space
     ``Box(0, 255, (48, 48, 3), uint8)``: the forward camera (60° field of view, mounted on
@@ -52,12 +56,14 @@ class RobotEnv(BatchedEnvView):
     terminates, with ``is_success`` False).
 
     ## Arguments
-    ``n_actions`` (3 or 8), ``target`` (x, y), ``obstacles`` (a list of (x, y, half_x, half_y)
+    ``n_actions`` (3 or 8), ``continuous`` (True: the box of ``(v, ω)``; not with
+    ``n_actions``), ``target`` (x, y), ``obstacles`` (a list of (x, y, half_x, half_y)
     boxes), ``d_min``, ``r_reached``, ``r_crashed``, ``eta``; see
     :meth:`RobotConfig.from_kwargs`. ``render_mode="rgb_array"`` renders a 128×128 top-down view.
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version (``sarl/RobotContinuous-v0``, the continuous robot, added later
+      with the same arena, camera, target and reward).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}

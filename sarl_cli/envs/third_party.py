@@ -1,13 +1,16 @@
 """Any registered gymnasium env as a source of frames: its id, the user's wrappers, frames.
 
-sarl learns from HWC uint8 frames and discrete actions. A third-party env gets there in up to
-three recorded steps, applied in this order on top of ``gymnasium.make(env_id, **kwargs)``:
+sarl learns from HWC uint8 frames, and discrete actions or a bounded box of them
+(:class:`~sarl_cli.actions.ActionSpace`). A third-party env gets there in up to four recorded
+steps, applied in this order on top of ``gymnasium.make(env_id, **kwargs)``:
 
 1. the user's wrappers (``--wrapper module:Class``, each with its ``--wrapper-kwarg`` values);
 2. ``--pixels``: the frame is ``render()`` in ``rgb_array`` mode, and the env's own observation,
    when it is a vector, becomes the ground-truth ``info["state"]``;
 3. ``--obs-size``: frames resized with area averaging (antialiased) when shrinking, bilinear
-   when growing.
+   when growing;
+4. ``--frame-stack K``: the last K frames side by side along channels
+   (:mod:`~sarl_cli.envs.frame_stack`).
 
 :class:`ObsSpec` is that recipe; the dataset records it (and every later stage rebuilds the env
 from it with :func:`make_env`), so a representation and its policies see exactly the frames
@@ -19,6 +22,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import json
+import os
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -27,7 +31,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sarl_cli.actions import ActionSpace
+from sarl_cli.envs.frame_stack import FrameStack
 from sarl_cli.errors import SarlError, UsageError
+from sarl_cli.validation import integer
 
 #: The smallest frame side the paper's encoder takes (its 3x3 and 5x5 convolutions, unpadded).
 MIN_FRAME_SIDE = 7
@@ -53,28 +60,45 @@ class ObsSpec:
     wrappers: tuple[WrapperSpec, ...] = ()
     pixels: bool = False
     obs_size: tuple[int, int] | None = None
+    #: Frames per observation (:class:`~sarl_cli.envs.frame_stack.FrameStack`); 1: one.
+    frame_stack: int = 1
+
+    def __post_init__(self) -> None:
+        integer("--frame-stack", self.frame_stack, minimum=1)
 
     @property
     def is_plain(self) -> bool:
         """True when the env is used as ``gymnasium.make`` returns it."""
-        return not self.wrappers and not self.pixels and self.obs_size is None
+        return (
+            not self.wrappers
+            and not self.pixels
+            and self.obs_size is None
+            and self.frame_stack == 1
+        )
 
     def to_attrs(self) -> dict[str, Any]:
-        """The dataset attributes ``wrappers``, ``pixels`` and ``obs_size``."""
+        """The dataset attributes ``wrappers``, ``pixels``, ``obs_size`` and ``frame_stack``."""
         return {
             "wrappers": [w.to_attr() for w in self.wrappers],
             "pixels": self.pixels,
             "obs_size": list(self.obs_size) if self.obs_size else None,
+            "frame_stack": self.frame_stack,
         }
 
     @classmethod
     def from_attrs(cls, attrs: dict[str, Any]) -> ObsSpec:
-        """Read back :meth:`to_attrs` (absent keys: a plain env, as in schema v2 stores)."""
+        """Read back :meth:`to_attrs` (absent keys: a plain env, as in schema v2 stores, and
+        one frame per observation, as before v4)."""
         wrappers = tuple(
             WrapperSpec(w["class"], dict(w.get("kwargs", {}))) for w in attrs.get("wrappers") or []
         )
         size = attrs.get("obs_size")
-        return cls(wrappers, bool(attrs.get("pixels", False)), tuple(size) if size else None)
+        return cls(
+            wrappers,
+            bool(attrs.get("pixels", False)),
+            tuple(size) if size else None,
+            attrs.get("frame_stack", 1),
+        )
 
 
 def split_module(env_id: str) -> tuple[str | None, str]:
@@ -283,6 +307,9 @@ def make_base(env_id: str, kwargs: dict[str, Any], obs: ObsSpec) -> gym.Env:
         if make_kwargs.get("render_mode", "rgb_array") != "rgb_array":
             raise UsageError("--pixels renders in render_mode='rgb_array'; drop render_mode")
         make_kwargs["render_mode"] = "rgb_array"
+        # Off-screen frames need no display: without this, pygame's SDL (classic control)
+        # looks for one and prints "error: XDG_RUNTIME_DIR is invalid" among sarl's lines.
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the env checker's advice is not the user's error
@@ -308,9 +335,9 @@ def make_env(
     obs: ObsSpec,
     frame_shape: tuple[int, ...] | None = None,
 ) -> gym.Env:
-    """The env sarl collects from and trains policies on: frames (H, W, C) uint8, discrete
-    actions. ``frame_shape`` is the rendered frame's shape under ``--pixels`` (found by
-    :func:`probe` when not given)."""
+    """The env sarl collects from and trains policies on: frames (H, W, C) uint8 (C times
+    ``frame_stack`` channels), discrete or box actions. ``frame_shape`` is the rendered frame's
+    shape under ``--pixels`` (found by :func:`probe` when not given)."""
     env = make_base(env_id, kwargs, obs)
     if obs.pixels:
         if frame_shape is None:
@@ -319,6 +346,8 @@ def make_env(
     check_spaces(env, env_id, obs)
     if obs.obs_size is not None or len(env.observation_space.shape) == 2:
         env = ImageFrames(env, obs.obs_size)
+    if obs.frame_stack > 1:
+        env = FrameStack(env, obs.frame_stack)
     return env
 
 
@@ -342,12 +371,9 @@ def _rendered_shape(env: gym.Env, env_id: str) -> tuple[int, ...]:
 
 
 def check_spaces(env: gym.Env, env_id: str, obs: ObsSpec) -> None:
-    """Discrete actions and image observations, or one line naming the space and the fix."""
-    actions = env.action_space
-    if not isinstance(actions, gym.spaces.Discrete):
-        raise UsageError(f"sarl needs discrete actions; {env_id} has action space {actions}")
-    if int(actions.start) != 0:
-        raise UsageError(f"sarl needs actions 0..n-1; {env_id} has {actions}")
+    """Discrete actions ``0..n-1`` or a flat, bounded float box, and image observations, or
+    one line naming the space and the fix."""
+    ActionSpace.from_gym(env.action_space, env_id)
     space = env.observation_space
     if not _is_image(space):
         fix = (
@@ -369,14 +395,14 @@ class EnvFacts:
     """What one probe episode start tells about a wrapped env."""
 
     obs_shape: tuple[int, int, int]
-    n_actions: int
+    action_space: ActionSpace
     state_dim: int
     state_source: str
     frame_shape: tuple[int, ...] | None
 
 
 def probe(env_id: str, kwargs: dict[str, Any], obs: ObsSpec, seed: int = 0) -> EnvFacts:
-    """Build the env once and reset it: its frame shape, action count and ground truth."""
+    """Build the env once and reset it: its frame shape, actions and ground truth."""
     env = make_base(env_id, kwargs, obs)
     frame_shape = _rendered_shape(env, env_id) if obs.pixels else None
     env.close()
@@ -395,7 +421,7 @@ def probe(env_id: str, kwargs: dict[str, Any], obs: ObsSpec, seed: int = 0) -> E
             vector = isinstance(wrapped, RenderedFrames) and wrapped.vector_state
             wrapped = wrapped.env
         source, dim = ("observation" if vector else "info"), int(np.asarray(state).size)
-    n_actions = int(env.action_space.n)
+    actions = ActionSpace.from_gym(env.action_space, env_id)
     shape = tuple(int(d) for d in env.observation_space.shape)
     env.close()
-    return EnvFacts(shape, n_actions, dim, source, frame_shape)
+    return EnvFacts(shape, actions, dim, source, frame_shape)
