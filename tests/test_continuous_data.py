@@ -56,6 +56,21 @@ def mountain_car_store(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def robot_stack_store(tmp_path_factory):
+    """The continuous robot with two frames stacked: through its gymnasium view."""
+    out = tmp_path_factory.mktemp("rs") / "rs.zarr"
+    args = ["--env", "robot-continuous", "--frame-stack", 2, "--samples", 64, "--n-envs", 4]
+    result = invoke("collect", *args, "--out", out)
+    assert result.exit_code == 0, result.output
+    return out
+
+
+@pytest.fixture(params=["mountain_car_store", "robot_stack_store"])
+def stacked_store(request):
+    return request.getfixturevalue(request.param)
+
+
 # --- box actions ------------------------------------------------------------------------------
 
 
@@ -121,7 +136,7 @@ def test_float64_bounds_keep_float32_samples_inside():
     assert space.contains(space.clip(np.array([[5.0, -5.0]])))
 
 
-# --- the vector-env path: MountainCarContinuous from pixels, stacked ---------------------------
+# --- the vector-env path: MountainCarContinuous from pixels, the robot, stacked ---------------
 
 
 def test_mountain_car_pixels_with_stacked_frames(mountain_car_store):
@@ -145,14 +160,16 @@ def test_mountain_car_pixels_with_stacked_frames(mountain_car_store):
         assert data["reward"][row] == np.float32(reward)
 
 
-def test_mountain_car_stacks_hold_the_last_frames_oldest_first(mountain_car_store):
-    data = load_dataset(mountain_car_store)
+def test_stacks_hold_the_last_two_frames_oldest_first(stacked_store):
+    data = load_dataset(stacked_store)
+    assert data.meta["frame_stack"] == 2 and data["obs"].shape[1:] == (48, 48, 6)
+    assert data.action_space.dim == data["action"].shape[1] and data.meta["state_dim"] > 0
     first = data["obs"][: data.meta["n_envs"]]  # each stream's first frame, after its reset
     np.testing.assert_array_equal(first[..., :3], first[..., 3:])
     # one step on, the older slot is the frame before, the newer one the frame after
     np.testing.assert_array_equal(data["next_obs"][..., :3], data["obs"][..., 3:])
     moved = np.abs(data["next_obs"][..., 3:].astype(int) - data["obs"][..., 3:]).sum()
-    assert moved > 0  # the car moves between the two frames of a stack
+    assert moved > 0  # the car or the robot moves between the two frames of a stack
 
 
 # --- frame stacking on a sarl env --------------------------------------------------------------
