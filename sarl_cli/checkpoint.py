@@ -3,7 +3,9 @@
 The file holds tensors and JSON-compatible metadata only, so it loads with
 ``torch.load(..., weights_only=True)`` (no pickled code). Loading refuses other formats, newer
 format versions, the wrong kind and metadata that lacks what a later stage reads (see
-:data:`REQUIRED_METADATA`), each with one clear line. Writes are atomic, and ``--force``
+:data:`REQUIRED_METADATA`) or records an unreadable action space, each with one clear line.
+Checkpoints from before continuous actions record no ``action_space``: they read as the
+discrete space of their ``n_actions`` (:func:`action_space_of`). Writes are atomic, and ``--force``
 replaces only a file that is itself a sarl checkpoint of the same kind.
 """
 
@@ -21,6 +23,7 @@ from typing import Any
 
 import torch
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.atomic import (
     ArtifactKind,
     atomic_output,
@@ -196,6 +199,28 @@ def check_metadata(path: Path, meta: dict[str, Any], kind: str) -> None:
             )
 
 
+def action_space_of(meta: dict[str, Any]) -> ActionSpace:
+    """The env actions a checkpoint records: its ``action_space`` (written since continuous
+    actions), else the discrete space of its ``n_actions`` (every checkpoint before)."""
+    return ActionSpace.from_attr(meta.get("action_space"), meta["n_actions"])
+
+
+def check_action_space(path: Path, meta: dict[str, Any]) -> None:
+    """Refuse a recorded ``action_space`` that does not read back, or that disagrees with the
+    ``n_actions`` beside it (K for discrete actions, 0 for a box)."""
+    try:
+        space = action_space_of(meta)
+    except (SarlError, KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"{path} is corrupt: its action_space does not read ({exc})"
+        ) from None
+    if space.n != meta["n_actions"]:
+        raise CheckpointError(
+            f"{path} is corrupt: its action_space ({space.describe()}) disagrees with its "
+            f"n_actions {meta['n_actions']}"
+        )
+
+
 def load_checkpoint(
     path: str | Path, kind: str | None
 ) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
@@ -231,6 +256,7 @@ def load_checkpoint(
         wanted = kind or " or ".join(KINDS)
         raise CheckpointError(f"{path} is a {meta.get('kind')} checkpoint, not a {wanted} one")
     check_metadata(path, meta, kind)
+    check_action_space(path, meta)
     state_dict = payload.get("state_dict")
     if not isinstance(state_dict, dict):
         raise CheckpointError(f"{path} is corrupt: it holds no state_dict")

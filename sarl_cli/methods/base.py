@@ -15,6 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.methods.nets import StateEncoder
 from sarl_cli.repr.config import ReprConfig
 
@@ -37,7 +38,7 @@ class Batch:
     next_obs_id: torch.Tensor  # (B,) long, index into frames
     negative_id: torch.Tensor  # (B,) long: next frames of other transitions (a permutation)
     negative_valid: torch.Tensor  # (B,) bool: the negative's frame differs from the positive's
-    action: torch.Tensor  # (B,) long
+    action: torch.Tensor  # (B,) long indices, or (B, d) float vectors for a box
     reward: torch.Tensor  # (B,) float
 
 
@@ -45,12 +46,14 @@ class RepresentationMethod(nn.Module):
     """Base class: a state encoder φ_e, an action representation and a latent model.
 
     Subclasses set the class attributes, build their modules in ``__init__`` and implement
-    :meth:`latent_action` and :meth:`losses`.
+    :meth:`losses`.
 
     Args:
         config: hyperparameters (latent sizes, loss weights, hinge, distance).
         obs_shape: (H, W, C) of the frames.
-        n_actions: K, the number of discrete env actions.
+        action_space: the dataset's env actions: K discrete ones (an int K is short for
+            ``ActionSpace.discrete(K)``, as callers from before continuous actions pass it),
+            or a box of d floats. ``n_actions`` is K, or 0 for a box.
     """
 
     name: ClassVar[str]
@@ -62,23 +65,31 @@ class RepresentationMethod(nn.Module):
     #: True when φ_e reads the env's ground-truth state (its probe features) instead of pixels.
     reads_state: ClassVar[bool] = False
 
-    def __init__(self, config: ReprConfig, obs_shape: tuple[int, int, int], n_actions: int):
+    def __init__(
+        self,
+        config: ReprConfig,
+        obs_shape: tuple[int, int, int],
+        action_space: ActionSpace | int,
+    ):
         super().__init__()
         self.config = config
         self.obs_shape = tuple(obs_shape)
-        self.n_actions = n_actions
+        if not isinstance(action_space, ActionSpace):
+            action_space = ActionSpace.discrete(int(action_space))
+        self.action_space = action_space
+        self.n_actions = action_space.n
         if not self.reads_state:
             self.encoder = StateEncoder(self.obs_shape, config.latent_dim)
 
     @classmethod
-    def configure(cls, config: ReprConfig, state_dim: int, n_actions: int) -> ReprConfig:
+    def configure(cls, config: ReprConfig, state_dim: int, action_space: ActionSpace) -> ReprConfig:
         """The config this method runs with on a dataset (sizes fixed by the data, if any)."""
         return config
 
     @property
     def transition_input_dim(self) -> int:
-        """Size of ``x`` fed to T̄ and R̄: ā's size, or K for a one-hot action."""
-        return self.config.action_dim if self.has_action_encoder else self.n_actions
+        """Size of ``x`` fed to T̄ and R̄: ā's size, or the size of :meth:`action_input`."""
+        return self.config.action_dim if self.has_action_encoder else self.action_space.dim
 
     def encode(self, frames: torch.Tensor) -> torch.Tensor:
         """uint8 (B, H, W, C) -> latent states (B, latent_dim)."""
@@ -92,22 +103,28 @@ class RepresentationMethod(nn.Module):
         parts = [self.encode(frames[i : i + batch_size]) for i in range(0, len(frames), batch_size)]
         return torch.cat(parts).float()
 
-    def onehot(self, actions: torch.Tensor) -> torch.Tensor:
-        return F.one_hot(actions, self.n_actions).float()
+    def action_input(self, actions: torch.Tensor) -> torch.Tensor:
+        """Env actions as a network input: one-hot (B, K) for discrete actions (the paper),
+        the raw action vectors (B, d) for a box (its footnote). The one place that decides."""
+        if self.action_space.is_discrete:
+            return F.one_hot(actions, self.n_actions).float()
+        return actions.float()
 
     def latent_action(self, latent: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """The ``x`` that T̄ and R̄ take for env ``actions`` in latent states ``latent``:
-        ψ_e(s̄, a) for methods with an action encoder, else the one-hot action."""
+        ψ_e(s̄, a) for methods with an action encoder, else :meth:`action_input`."""
         if self.has_action_encoder:
-            return self.action_encoder(latent, self.onehot(actions))
-        return self.onehot(actions)
+            return self.action_encoder(latent, self.action_input(actions))
+        return self.action_input(actions)
 
     def predict_next(self, latent: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """T̄(s̄, x), the predicted next latent state."""
         return self.transition(latent, x)
 
     def decode_actions(self, latent_action: torch.Tensor) -> torch.Tensor:
-        """δ_d(ā): action logits (methods with an action encoder only)."""
+        """δ_d(ā): K action logits, or for a box the d action components it regresses (not
+        clipped; :meth:`Representation.decode_actions` clips them into the box). Methods with
+        an action encoder only."""
         if not self.has_action_encoder:
             raise NotImplementedError(f"method {self.name} has no action decoder")
         return self.action_decoder(latent_action)

@@ -5,7 +5,8 @@ model J(s̄, ψ(a)) (the same residual MLP as T̄) predicts the next latent, and
 turns it into the next frame. Loss: next-frame reconstruction (binary cross-entropy per pixel)
 + L_δ. There is no reward model, and no term ties J's prediction to φ_e(o') directly.
 
-Each distinct (frame, action) pair of a batch is decoded once; as with frames, this is exact.
+Each distinct (frame, action) pair of a batch is decoded once; as with frames, this is exact
+(a box's continuous actions make every transition its own pair).
 The reconstruction loss is computed on the pairs too: binary cross-entropy with logits,
 softplus(l) − l·y, is linear in its target y, so the mean over a pair's transitions of
 BCE(l, y_t) is BCE(l, mean_t y_t), and the batch mean is the pairs' mean weighted by their
@@ -35,11 +36,11 @@ class JointStateActionEmbedding(RepresentationMethod):
     summary = "φ_e + ψ(a) + δ_d, next-frame decoder; reconstruction + L_δ (Pritz et al.)"
     has_action_encoder = True
 
-    def __init__(self, config, obs_shape, n_actions):
-        super().__init__(config, obs_shape, n_actions)
-        c = config
-        self.action_encoder = ActionEncoder(c.latent_dim, n_actions, c.action_dim, False)
-        self.action_decoder = ActionDecoder(c.action_dim, n_actions)
+    def __init__(self, config, obs_shape, action_space):
+        super().__init__(config, obs_shape, action_space)
+        c, a = config, self.action_space.dim
+        self.action_encoder = ActionEncoder(c.latent_dim, a, c.action_dim, False)
+        self.action_decoder = ActionDecoder(c.action_dim, a)
         self.transition = TransitionModel(c.latent_dim, c.action_dim)
         self.pixel_decoder = PixelDecoder(c.latent_dim, self.obs_shape)
 
@@ -47,22 +48,38 @@ class JointStateActionEmbedding(RepresentationMethod):
         cfg = self.config
         latents = self.encode(batch.frames)
         # One prediction per distinct (frame, action) pair, gathered back per transition.
-        pairs, inverse, counts = torch.unique(
-            batch.obs_id * self.n_actions + batch.action, return_inverse=True, return_counts=True
-        )
-        pair_obs, pair_action = pairs // self.n_actions, pairs % self.n_actions
+        pair_obs, pair_action, inverse, counts = self.distinct_pairs(batch)
         x = self.latent_action(latents[pair_obs], pair_action)
         predicted = self.transition(latents[pair_obs], x)
         logits = self.pixel_decoder(predicted)
+        decoded = self.decode_actions(x)[inverse]
         terms = {
             "reconstruction": (
                 cfg.w_reconstruction,
                 pair_reconstruction_loss(logits, batch, inverse, counts),
             ),
-            "action": (cfg.w_action, action_loss(self.decode_actions(x)[inverse], batch.action)),
+            "action": (cfg.w_action, action_loss(decoded, batch.action, self.action_space)),
         }
         terms.update(self.anti_collapse_terms(batch, latents))
         return total(terms)
+
+    def distinct_pairs(
+        self, batch: Batch
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The batch's distinct (frame, action) pairs: each pair's frame id and action, each
+        transition's pair (``inverse``) and the transitions per pair (``counts``).
+
+        A box's actions are real vectors drawn uniformly, so no two transitions share one:
+        every transition is its own pair (and the losses are the per-transition ones).
+        """
+        if not self.action_space.is_discrete:
+            rows = torch.arange(len(batch.obs_id), device=batch.obs_id.device)
+            return batch.obs_id, batch.action, rows, torch.ones_like(rows)
+        k = self.n_actions
+        pairs, inverse, counts = torch.unique(
+            batch.obs_id * k + batch.action, return_inverse=True, return_counts=True
+        )
+        return pairs // k, pairs % k, inverse, counts
 
     def anti_collapse_terms(self, batch: Batch, latents: torch.Tensor) -> dict:
         """Extra terms on the frames' latents (none in ``jsae``; ``jsae-c`` adds L_c)."""

@@ -9,6 +9,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from sarl_cli.actions import ActionSpace
+
 
 def distance(a: torch.Tensor, b: torch.Tensor, squared: bool = False) -> torch.Tensor:
     """Row-wise ‖a − b‖₂ (or its square)."""
@@ -41,6 +43,16 @@ def contrastive_loss(
     return (hinges * valid).sum() / valid.sum().clamp(min=1)
 
 
-def action_loss(logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """L_δ = cross-entropy(δ_d(ψ_e(s̄, a)), a)."""
-    return F.cross_entropy(logits, actions)
+def action_loss(
+    decoded: torch.Tensor, actions: torch.Tensor, action_space: ActionSpace
+) -> torch.Tensor:
+    """L_δ of δ_d's output ``decoded`` for the env ``actions``: the one place that decides.
+
+    Discrete actions (the paper, Eq. 13): cross-entropy(δ_d(ψ_e(s̄, a)), a) of (B, K) logits.
+    A box (the paper's footnote, "the mean squared error loss between the action and the
+    predicted action"): mean over the batch of ‖δ_d(ψ_e(s̄, a)) − a‖², the squared error
+    summed over the d action components (not averaged over them, as ``F.mse_loss`` would).
+    """
+    if action_space.is_discrete:
+        return F.cross_entropy(decoded, actions)
+    return (decoded - actions).pow(2).sum(dim=-1).mean()

@@ -1,7 +1,7 @@
 """``mdp-h``: an adaptation of plannable MDP homomorphisms (van der Pol et al. 2020, PRAE).
 
-As ``d-mdp`` plus the contrastive hinge: loss L_T + L_R + L_c, one-hot actions, no latent
-action space (the paper's DQN baseline uses this encoder).
+As ``d-mdp`` plus the contrastive hinge: loss L_T + L_R + L_c, one-hot (or a box's raw)
+actions, no latent action space (the paper's DQN baseline uses this encoder).
 """
 
 from __future__ import annotations

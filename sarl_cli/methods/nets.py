@@ -118,26 +118,28 @@ class RewardModel(nn.Module):
 
 
 class ActionEncoder(nn.Module):
-    """ψ_e: an MLP 64-32 → latent action with tanh output, on [s̄, one-hot a] (or one-hot a
-    alone when ``state_dependent`` is False, as in JSAE)."""
+    """ψ_e: an MLP 64-32 → latent action with tanh output, on [s̄, a] (or a alone when
+    ``state_dependent`` is False, as in JSAE), where a is the one-hot action (K entries) or a
+    box's raw action vector (d entries): ``input_dim``."""
 
-    def __init__(self, latent_dim: int, n_actions: int, action_dim: int, state_dependent: bool):
+    def __init__(self, latent_dim: int, input_dim: int, action_dim: int, state_dependent: bool):
         super().__init__()
         self.state_dependent = state_dependent
-        in_dim = (latent_dim if state_dependent else 0) + n_actions
+        in_dim = (latent_dim if state_dependent else 0) + input_dim
         self.net = nn.Sequential(mlp(in_dim, action_dim), nn.Tanh())
 
-    def forward(self, state: torch.Tensor, onehot: torch.Tensor) -> torch.Tensor:
-        inputs = torch.cat([state, onehot], dim=-1) if self.state_dependent else onehot
+    def forward(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        inputs = torch.cat([state, action], dim=-1) if self.state_dependent else action
         return self.net(inputs)
 
 
 class ActionDecoder(nn.Module):
-    """δ_d: an MLP 64-32 → K action logits (trained with cross-entropy)."""
+    """δ_d: an MLP 64-32 with a linear output of ``output_dim``: K action logits (trained with
+    cross-entropy), or a box's d action components (regressed with squared error)."""
 
-    def __init__(self, action_dim: int, n_actions: int) -> None:
+    def __init__(self, action_dim: int, output_dim: int) -> None:
         super().__init__()
-        self.net = mlp(action_dim, n_actions)
+        self.net = mlp(action_dim, output_dim)
 
     def forward(self, latent_action: torch.Tensor) -> torch.Tensor:
         return self.net(latent_action)

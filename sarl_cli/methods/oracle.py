@@ -23,14 +23,14 @@ class Oracle(ReferenceMethod):
     summary = "ground-truth state scaled to [-1, 1] (reference; reads info['state'], no pixels)"
     reads_state = True
 
-    def __init__(self, config, obs_shape, n_actions):
-        super().__init__(config, obs_shape, n_actions)
+    def __init__(self, config, obs_shape, action_space):
+        super().__init__(config, obs_shape, action_space)
         self.register_buffer("center", torch.zeros(config.latent_dim))
         self.register_buffer("half_range", torch.ones(config.latent_dim))
 
     @classmethod
-    def configure(cls, config, state_dim, n_actions):
-        config = super().configure(config, state_dim, n_actions)
+    def configure(cls, config, state_dim, action_space):
+        config = super().configure(config, state_dim, action_space)
         return dataclasses.replace(config, latent_dim=state_dim)
 
     def calibrate(self, features: torch.Tensor) -> None:

@@ -20,11 +20,11 @@ class Sarl(RepresentationMethod):
     summary = "φ_e + ψ_e(s̄,a) + δ_d; L_T + L_R + L_c + L_δ (the paper's method)"
     has_action_encoder = True
 
-    def __init__(self, config, obs_shape, n_actions):
-        super().__init__(config, obs_shape, n_actions)
-        c = config
-        self.action_encoder = ActionEncoder(c.latent_dim, n_actions, c.action_dim, True)
-        self.action_decoder = ActionDecoder(c.action_dim, n_actions)
+    def __init__(self, config, obs_shape, action_space):
+        super().__init__(config, obs_shape, action_space)
+        c, a = config, self.action_space.dim
+        self.action_encoder = ActionEncoder(c.latent_dim, a, c.action_dim, True)
+        self.action_decoder = ActionDecoder(c.action_dim, a)
         self.transition = TransitionModel(c.latent_dim, c.action_dim)
         self.reward = RewardModel(c.latent_dim, c.action_dim)
 
@@ -32,5 +32,6 @@ class Sarl(RepresentationMethod):
         latents = self.encode_batch(batch)
         x = self.latent_action(latents[0], batch.action)
         terms = homomorphism_terms(self, batch, latents, x, contrastive=True)
-        terms["action"] = (self.config.w_action, action_loss(self.decode_actions(x), batch.action))
+        loss = action_loss(self.decode_actions(x), batch.action, self.action_space)
+        terms["action"] = (self.config.w_action, loss)
         return total(terms)

@@ -5,6 +5,12 @@
 - ``actions``: PCA of latent actions ψ_e(s̄, a), coloured by action;
 - ``transitions``: PCA of latent transitions ΔT(s̄, x), coloured by action;
 - ``compare``: one ``pca`` panel per checkpoint, side by side.
+
+Colouring "by action" is one colour per action for discrete actions. For a box of continuous
+actions it is the first action component, on a continuous scale spanning that component's
+bounds, so panels of one env share a scale; the other components do not show (one panel per
+component would multiply the figure). MountainCarContinuous has a single component; the
+continuous robot's first is its forward speed v.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from sklearn.decomposition import PCA
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.data import Dataset, load_dataset
 from sarl_cli.data.frames import distinct_frames
 from sarl_cli.envs.registry import action_names, is_grid_maze, short_name
@@ -42,7 +49,7 @@ class LatentPoints:
     """Points to project and what colours them."""
 
     points: np.ndarray  # (N, d)
-    colour: np.ndarray  # (N,) reward (float) or action (int)
+    colour: np.ndarray  # (N,) reward (float), action (int) or a box's first component (float)
     by_action: bool
     label: str
     terminal: np.ndarray | None = None  # (N,) bool: o' ended its episode (goal or crash)
@@ -91,13 +98,12 @@ def latent_points(rep: Representation, dataset: Dataset, kind: str, idx: np.ndar
         return LatentPoints(z, dataset["reward"][idx], False, label, terminal, names)
     z = encode_dataset(rep, dataset, "obs", idx)
     actions = dataset["action"][idx]
+    colour = actions if rep.action_space.is_discrete else actions[:, 0]
     if kind == "actions":
         points = rep.encode_actions(z, actions)
-        return LatentPoints(points, actions, True, "latent actions ψ_e(s̄, a)")
+        return LatentPoints(points, colour, True, "latent actions ψ_e(s̄, a)")
     if kind == "transitions":
-        return LatentPoints(
-            rep.transition_delta(z, actions), actions, True, "latent transitions ΔT"
-        )
+        return LatentPoints(rep.transition_delta(z, actions), colour, True, "latent transitions ΔT")
     raise SarlError(f"unknown figure kind {kind!r}; known: {', '.join(KINDS)}")
 
 
@@ -117,7 +123,23 @@ def project(latent: LatentPoints, components: int) -> tuple[np.ndarray, np.ndarr
     return pca.transform(latent.points)[:, :components], pca.explained_variance_ratio_
 
 
-def draw(ax, projected: np.ndarray, shares: np.ndarray, pair, latent: LatentPoints, n_actions):
+def action_colours(action_space: ActionSpace) -> dict:
+    """Scatter colour settings of "by action" points: one tab10 colour per discrete action, or
+    a continuous scale over the bounds of a box's first component."""
+    if action_space.is_discrete:
+        n = action_space.n
+        return {"cmap": plt.get_cmap("tab10", n), "vmin": -0.5, "vmax": n - 0.5}
+    return {"cmap": "coolwarm", "vmin": action_space.low[0], "vmax": action_space.high[0]}
+
+
+def draw(
+    ax,
+    projected: np.ndarray,
+    shares: np.ndarray,
+    pair,
+    latent: LatentPoints,
+    action_space: ActionSpace,
+):
     """Scatter the components ``pair`` of ``projected``; returns the colour artist.
 
     With two components (mazes) the axes are equal-scaled, so the panel shows the latent
@@ -130,9 +152,8 @@ def draw(ax, projected: np.ndarray, shares: np.ndarray, pair, latent: LatentPoin
     """
     xy = projected[:, list(pair)]
     if latent.by_action:
-        cmap = plt.get_cmap("tab10", n_actions)
-        colour = dict(c=latent.colour, cmap=cmap, vmin=-0.5, vmax=n_actions - 0.5)
-        scatter = ax.scatter(*xy.T, s=6, alpha=0.7, **colour)
+        colours = action_colours(action_space)
+        scatter = ax.scatter(*xy.T, c=latent.colour, s=6, alpha=0.7, **colours)
     else:
         scatter = _draw_rewards(ax, xy, latent)
     for setter, k in ((ax.set_xlabel, pair[0]), (ax.set_ylabel, pair[1])):
@@ -165,13 +186,16 @@ def _draw_rewards(ax, projected: np.ndarray, latent: LatentPoints):
     return scatter
 
 
-def colourbar(fig, scatter, ax, latent: LatentPoints, names: list[str]) -> None:
+def colourbar(fig, scatter, ax, latent: LatentPoints, rep: Representation) -> None:
     bar = fig.colorbar(scatter, ax=ax, shrink=0.8)
-    if latent.by_action:
-        n_actions = len(names)
-        bar.set_ticks(range(n_actions))
+    space = rep.action_space
+    if latent.by_action and space.is_discrete:
+        names = action_names(rep.metadata["env_id"], space.n)
+        bar.set_ticks(range(space.n))
         bar.set_ticklabels([str(n) for n in names])
         bar.set_label("action")
+    elif latent.by_action:
+        bar.set_label(f"action component 1 of {space.dim}")
     else:
         bar.set_label("reward (non-terminal states)")
 
@@ -186,12 +210,11 @@ def figure_for(
     for k, (rep, dataset) in enumerate(zip(reps, datasets, strict=True)):
         idx = subsample(len(dataset), max_points)
         latent = latent_points(rep, dataset, kind, idx)
-        names = action_names(rep.metadata["env_id"], int(rep.metadata["n_actions"]))
         projected, shares = project(latent, components)
         for row, pair in enumerate(pairs):
             ax = fig.add_subplot(len(pairs), columns, row * columns + k + 1)
-            scatter = draw(ax, projected, shares, pair, latent, len(names))
-            colourbar(fig, scatter, ax, latent, names)
+            scatter = draw(ax, projected, shares, pair, latent, rep.action_space)
+            colourbar(fig, scatter, ax, latent, rep)
             if row == 0:
                 explained = float(shares.sum())
                 scaled = "" if len(pairs) == 1 else "; each panel's axes scaled to its data"

@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from sarl_cli.checkpoint import CheckpointError, load_checkpoint
+from sarl_cli.actions import ActionSpace
+from sarl_cli.checkpoint import CheckpointError, action_space_of, load_checkpoint
 from sarl_cli.envs.registry import probe_targets
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
@@ -62,6 +63,11 @@ class Representation:
     @property
     def has_action_encoder(self) -> bool:
         return self.model.has_action_encoder
+
+    @property
+    def action_space(self) -> ActionSpace:
+        """The env actions the representation was trained on (K discrete ones, or a box)."""
+        return self.model.action_space
 
     def _tensor(self, array: np.ndarray, dtype=None) -> torch.Tensor:
         return torch.as_tensor(np.asarray(array), dtype=dtype, device=self.device)
@@ -137,27 +143,51 @@ class Representation:
         if not self.has_action_encoder:
             raise SarlError(f"method {self.method} has no action encoder (no latent actions)")
 
+    def _actions(self, actions: np.ndarray) -> torch.Tensor:
+        """Env actions as the model takes them: (B,) integer indices for discrete actions,
+        (B, d) real vectors for a box; anything else is one line saying what was expected."""
+        space, actions = self.action_space, np.asarray(actions)
+        if space.is_discrete:
+            fits = actions.ndim == 1 and np.issubdtype(actions.dtype, np.integer)
+            expected = "(B,) integer action indices"
+        else:
+            real = np.issubdtype(actions.dtype, np.floating)
+            fits = real and actions.ndim == 2 and actions.shape[1] == space.dim
+            expected = f"(B, {space.dim}) float actions"
+        if not fits:
+            raise SarlError(
+                f"the {self.method} representation was trained on {space.describe()}: actions "
+                f"must be {expected}, got {actions.dtype} {actions.shape}"
+            )
+        return self._tensor(actions, torch.long if space.is_discrete else torch.float32)
+
     @torch.no_grad()
     def encode_actions(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """ψ_e(s̄, a): latent actions (B, action_dim) for env actions in latent states."""
+        """ψ_e(s̄, a): latent actions (B, action_dim) float32 for env actions in latent
+        states; ``actions`` are (B,) indices, or (B, d) floats for a box."""
         self._require_action_encoder()
-        z, a = self._tensor(latents, torch.float32), self._tensor(actions, torch.long)
-        return self.model.latent_action(z, a).float().cpu().numpy()
+        z = self._tensor(latents, torch.float32)
+        return self.model.latent_action(z, self._actions(actions)).float().cpu().numpy()
 
     @torch.no_grad()
     def decode_actions(self, latent_actions: np.ndarray) -> np.ndarray:
-        """argmax δ_d(ā): the env action (B,) int64 each latent action decodes to."""
+        """The env action each latent action ā decodes to: argmax δ_d(ā) as (B,) int64 for
+        discrete actions; for a box δ_d(ā) clipped into it, (B, d) float32 (the env action
+        TD3 sends, the paper's footnote)."""
         self._require_action_encoder()
-        logits = self.model.decode_actions(self._tensor(latent_actions, torch.float32))
-        return logits.argmax(-1).cpu().numpy()
+        decoded = self.model.decode_actions(self._tensor(latent_actions, torch.float32))
+        if self.action_space.is_discrete:
+            return decoded.argmax(-1).cpu().numpy()
+        return self.action_space.clip(decoded.float().cpu().numpy())
 
     @torch.no_grad()
     def transition_delta(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """ΔT(s̄, x) for env actions (x = ψ_e(s̄, a), or the one-hot action)."""
+        """ΔT(s̄, x) for env actions (x = ψ_e(s̄, a), or the action itself: one-hot, or a
+        box's raw vector); ``actions`` as in :meth:`encode_actions`."""
         if not hasattr(self.model, "transition"):
             raise SarlError(f"the {self.method} representation has no latent transition model")
-        z, a = self._tensor(latents, torch.float32), self._tensor(actions, torch.long)
-        x = self.model.latent_action(z, a)
+        z = self._tensor(latents, torch.float32)
+        x = self.model.latent_action(z, self._actions(actions))
         return (self.model.predict_next(z, x) - z).float().cpu().numpy()
 
 
@@ -169,7 +199,7 @@ def load_representation(
     meta, state_dict = load_checkpoint(path, "representation")
     try:
         config = ReprConfig.from_checkpoint(meta["config"])
-        model = get_method(config.method)(config, tuple(meta["obs_shape"]), int(meta["n_actions"]))
+        model = get_method(config.method)(config, tuple(meta["obs_shape"]), action_space_of(meta))
         model.load_state_dict(state_dict)
     except (KeyError, TypeError, RuntimeError, SarlError) as exc:
         raise CheckpointError(f"{path} does not match its method's networks: {exc}") from None

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.data import Dataset
 from sarl_cli.data.frames import FrameTable
 from sarl_cli.errors import SarlError
@@ -27,24 +28,33 @@ class TrainingData:
     frames: torch.Tensor  # (U, H, W, C) uint8 on the device
     obs_id: np.ndarray  # (N,) int64 frame ids into frames
     next_obs_id: np.ndarray  # (N,) int64 frame ids into frames
-    action: np.ndarray
+    action: np.ndarray  # (N,) int64 indices, or (N, d) float32 vectors for a box
     reward: np.ndarray
     train: np.ndarray  # transition ids of the training split
     test: np.ndarray  # transition ids of the held-out split (whole episodes)
+    action_space: ActionSpace
 
     @classmethod
     def build(cls, dataset: Dataset, eval_fraction: float, seed: int, device) -> TrainingData:
         table = FrameTable.from_arrays(dataset["obs"], dataset["next_obs"])
         train, test = split_by_episode(dataset["episode"], eval_fraction, seed)
+        action_space = dataset_action_space(dataset)
         return cls(
             torch.from_numpy(table.frames).to(device),
             table.obs_id,
             table.next_obs_id,
-            dataset["action"].astype(np.int64),
+            dataset["action"].astype(action_space.dtype),
             dataset["reward"].astype(np.float32),
             train,
             test,
+            action_space,
         )
+
+
+def dataset_action_space(dataset: Dataset) -> ActionSpace:
+    """The dataset's env actions: its ``action_space`` attribute (schema v4), or for a store
+    from before continuous actions the discrete space of its ``n_actions``."""
+    return ActionSpace.from_attr(dataset.meta.get("action_space"), dataset.meta["n_actions"])
 
 
 def split_by_episode(episode: np.ndarray, fraction: float, seed: int):

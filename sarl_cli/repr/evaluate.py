@@ -1,8 +1,10 @@
 """Quantitative evaluation of a representation on the held-out split (SPEC §4.4).
 
-- every loss term of the method, and the action decoder's accuracy;
-- how much of the latent action box [−1, 1]^dim ā the decoder gives its rarest action (what a
-  uniformly random latent explorer, like TD3's start steps, gets to try);
+- every loss term of the method, and the action decoder's accuracy (for a box of continuous
+  actions: the R² of its regression, :func:`decoder_metrics`);
+- for discrete actions, how much of the latent action box [−1, 1]^dim ā the decoder gives its
+  rarest action (what a uniformly random latent explorer, like TD3's start steps, gets to
+  try);
 - ranking of 1-step latent predictions among the distinct held-out next frames' latents:
   Hits@1 and MRR, with ties counted against the model (a collapsed encoder scores 0);
 - a linear probe from s̄ to the ground-truth state (R² on held-out transitions);
@@ -60,6 +62,31 @@ def uniform_decoding_shares(
     latent_actions = torch.rand(samples, action_dim, generator=generator) * 2 - 1
     decoded = decode(latent_actions).argmax(-1).cpu()
     return np.bincount(decoded.numpy(), minlength=n_actions) / samples
+
+
+def decoder_metrics(
+    model: RepresentationMethod, latent_actions: torch.Tensor, actions: torch.Tensor
+) -> dict[str, float]:
+    """How well δ_d recovers the held-out ``actions`` from their latent actions.
+
+    Discrete actions: ``action_accuracy`` of argmax δ_d(ā), and ``decoder_min_share``
+    (:func:`uniform_decoding_shares`). A box: ``decoder_r2``, the R² of δ_d's output (as
+    regressed, before clipping into the box) against the true actions, each action
+    component's R² weighing the same (scikit-learn's ``uniform_average``); a share per action
+    has no meaning for a continuum of actions, so there is no ``decoder_min_share``.
+    """
+    decoded = model.decode_actions(latent_actions)
+    if not model.action_space.is_discrete:
+        r2 = r2_score(actions.cpu().numpy(), decoded.float().cpu().numpy())
+        return {"decoder_r2": float(r2)}
+    device = latent_actions.device
+    shares = uniform_decoding_shares(
+        lambda a: model.decode_actions(a.to(device)), model.config.action_dim, model.n_actions
+    )
+    return {
+        "action_accuracy": float((decoded.argmax(-1) == actions).float().mean()),
+        "decoder_min_share": float(shares.min()),
+    }
 
 
 @torch.no_grad()
@@ -136,12 +163,7 @@ def evaluate(
     if model.trainable:
         metrics.update(held_out_losses(model, data, seed))
     if model.has_action_encoder:
-        decoded = model.decode_actions(x).argmax(-1)
-        metrics["action_accuracy"] = float((decoded == actions).float().mean())
-        shares = uniform_decoding_shares(
-            lambda a: model.decode_actions(a.to(device)), model.config.action_dim, model.n_actions
-        )
-        metrics["decoder_min_share"] = float(shares.min())
+        metrics.update(decoder_metrics(model, x, actions))
     if frame_latents is not None and hasattr(model, "transition"):
         candidate_ids, target = np.unique(data.next_obs_id[test], return_inverse=True)
         metrics.update(

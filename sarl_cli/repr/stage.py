@@ -21,7 +21,7 @@ from sarl_cli.errors import UsageError, WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.paths import REPR_DIR
 from sarl_cli.precision import Precision, probe_hardware
-from sarl_cli.repr.batching import TrainingData
+from sarl_cli.repr.batching import TrainingData, dataset_action_space
 from sarl_cli.repr.compiled import compile_by_default
 from sarl_cli.repr.evaluate import evaluate
 from sarl_cli.repr.train import TrainResult, build_model, train_representation
@@ -90,7 +90,7 @@ def configure_for(
     if method.reads_state and features is None:
         raise UsageError(f"{data_path} records no ground-truth state, which the oracle encodes")
     state_dim = 0 if features is None else features.shape[1]
-    return method.configure(config, state_dim, meta["n_actions"]), features
+    return method.configure(config, state_dim, dataset_action_space(dataset)), features
 
 
 def fit_representation(
@@ -202,6 +202,7 @@ def _fit(
         "skipped_metrics": [] if features is not None else list(NEEDS_GROUND_TRUTH),
         "obs_shape": meta["obs_shape"],
         "n_actions": meta["n_actions"],
+        "action_space": model.action_space.to_attr(),
         "latent_dim": config.latent_dim,
         "action_dim": config.action_dim if model.has_action_encoder else None,
         "inputs": {
@@ -257,7 +258,7 @@ def build_reference(
     """An untrained reference representation, calibrated on the training split only."""
     seed_everything(config.seed)
     data = TrainingData.build(dataset, config.eval_fraction, config.seed, device)
-    model = build_model(config, dataset.meta["obs_shape"], int(dataset.meta["n_actions"]), device)
+    model = build_model(config, dataset.meta["obs_shape"], data.action_space, device)
     if features is not None:
         model.calibrate(torch.as_tensor(features[data.train], device=device))
     return TrainResult(model.eval(), data)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.data import Dataset
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
@@ -24,8 +25,12 @@ from sarl_cli.repr.evaluate import held_out_losses
 from sarl_cli.torch_utils import seed_everything
 
 
-def build_model(config: ReprConfig, obs_shape, n_actions: int, device) -> RepresentationMethod:
-    model = get_method(config.method)(config, tuple(obs_shape), n_actions)
+def build_model(
+    config: ReprConfig, obs_shape, action_space: ActionSpace | int, device
+) -> RepresentationMethod:
+    """``config.method``'s networks for frames of ``obs_shape`` and the env's actions (an int
+    K: K discrete actions), on ``device``."""
+    model = get_method(config.method)(config, tuple(obs_shape), action_space)
     return model.to(device=device, memory_format=torch.channels_last)
 
 
@@ -132,8 +137,7 @@ def train_representation(
             note(precision.warning)
     generator = seed_everything(config.seed)
     data = TrainingData.build(dataset, config.eval_fraction, config.seed, device)
-    meta = dataset.meta
-    model = build_model(config, meta["obs_shape"], int(meta["n_actions"]), device)
+    model = build_model(config, dataset.meta["obs_shape"], data.action_space, device)
     # Fused Adam: the same update in one kernel (on the encoder's 7.9M-weight FC layer, 4 ms
     # instead of 34 ms per step on the 2-core development CPU).
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
