@@ -36,6 +36,7 @@ from reproduce import (
 )
 
 from sarl_cli import __version__
+from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.plotting.curves import best_of, load_group
 from sarl_cli.policy.run_folder import EVALS, seed_folders
 from sarl_cli.precision import probe_hardware
@@ -113,12 +114,56 @@ def repr_metrics(run, env: str, method: str, seed: int = 0) -> dict[str, float]:
     return json.loads(checkpoint.with_name(checkpoint.name + ".json").read_text())["metrics"]
 
 
+#: A claim whose runs are not all finished: the report can be written (and committed) while a
+#: long scale is still running, and a rerun of ``reproduce.py`` resumes them.
+WAITING = "not decided yet"
+
+
+def seeds_complete(run, group) -> int:
+    """How many of a group's seeds have finished their budget."""
+    done = 0
+    for path in run.seed_checkpoints(group):
+        sidecar = sidecar_path(path)
+        done += sidecar.exists() and json.loads(sidecar.read_text())["progress"]["complete"]
+    return done
+
+
+def waiting_for(run, groups=(), reprs=()) -> list[str]:
+    """The representations ((env, method), seed 0) and policy groups that are not finished."""
+    missing = [
+        f"`{run.representation(env, method, 0).name}`"
+        for env, method in reprs
+        if not sidecar_path(run.representation(env, method, 0)).exists()
+    ]
+    for group in groups:
+        done = seeds_complete(run, group)
+        if done < run.scale.policy_seeds:
+            name = run.policy_folder(group).name
+            missing.append(f"`{name}` ({done} of {run.scale.policy_seeds} seeds)")
+    return missing
+
+
+def pending(missing: list[str]) -> tuple[str, str]:
+    """The verdict of a claim whose runs are not all finished."""
+    return WAITING, (
+        f"Not finished yet: {', '.join(missing)}. Rerun the same `reproduce.py` command to "
+        "resume them."
+    )
+
+
 def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
     """Markdown rows (mean ± std over seeds) and the means, per method; the references (one
     seed, untrained) last."""
     rows, means = [], {}
     for method in (*LEARNED_METHODS, *REFERENCE_METHODS):
         seeds = 1 if method in REFERENCE_METHODS else run.scale.repr_seeds[env]
+        label = f"{method} (reference)" if method in REFERENCE_METHODS else method
+        fitted = [
+            s for s in range(seeds) if sidecar_path(run.representation(env, method, s)).exists()
+        ]
+        if len(fitted) < seeds:
+            rows.append(f"| {label} | not fitted yet ({len(fitted)} of {seeds} seeds) |")
+            continue
         metrics = [repr_metrics(run, env, method, seed) for seed in range(seeds)]
         cells, means[method] = [], {}
         for column in REPR_COLUMNS:
@@ -128,7 +173,6 @@ def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
                 continue
             means[method][column] = float(values.mean())
             cells.append(f"{values.mean():.3f} ± {values.std():.3f}")
-        label = f"{method} (reference)" if method in REFERENCE_METHODS else method
         rows.append(f"| {label} | " + " | ".join(cells) + " |")
     header = "| method | " + " | ".join(REPR_COLUMNS) + " |"
     rule = "|---" * (len(REPR_COLUMNS) + 1) + "|"
@@ -186,6 +230,7 @@ ROLE_LABELS = {
     "reference": " (calibration)",
     "curve": " (calibration, beyond the budget)",
     "beyond": " (beyond the paper)",
+    "sensitivity": " (claim 2 sensitivity)",
 }
 
 
@@ -223,7 +268,12 @@ def policy_rows(run, env: str) -> list[str]:
     rows = list(POLICY_HEADER)
     for group in run.policy_groups(env):
         folder = run.policy_folder(group)
-        rows.append(policy_row(folder, f"{folder.name}{ROLE_LABELS[group.role]}", rng))
+        label = f"{folder.name}{ROLE_LABELS[group.role]}"
+        done = seeds_complete(run, group)
+        if done < run.scale.policy_seeds:
+            rows.append(f"| {label} | {done} of {run.scale.policy_seeds} finished |")
+            continue
+        rows.append(policy_row(folder, label, rng))
     return rows
 
 
@@ -247,7 +297,7 @@ def policy_input_problems(run, env: str, distractors=None) -> list[str]:
 def oracle_calibration(run, env: str, distractors=None) -> list[str]:
     """Whether oracle DQN learns ``env`` within the budget, with its longer run where the scale
     has one (how many steps would decide)."""
-    oracle = run.group(env, REFERENCE_ALGO, distractors, method="oracle", role="reference")
+    oracle = oracle_group(run, env, distractors)
     steps = run.scale.oracle_curve_steps.get(env)
     longer = (
         _success_curves(run.policy_folder(run.oracle_curve(env, distractors, steps)))
@@ -261,8 +311,17 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
 def compare_claim(run, env: str) -> tuple[str, str]:
     """TD3 against DQN on the mean of the learning curve, all seeds and best 3, if its inputs
     pass the diagnostics."""
-    td3, dqn = (run.policy_folder(run.group(env, algo)) for algo in ("td3", "dqn"))
+    groups = [run.group(env, "td3"), run.group(env, "dqn"), oracle_group(run, env)]
+    missing = waiting_for(run, groups, [(env, "sarl"), (env, "mdp-h")])
+    if missing:
+        return pending(missing)
+    td3, dqn = (run.policy_folder(g) for g in groups[:2])
     return gate(*compare_runs(td3, dqn, env), policy_input_problems(run, env))
+
+
+def oracle_group(run, env: str, distractors=None):
+    """The oracle DQN calibration group of ``env``."""
+    return run.group(env, REFERENCE_ALGO, distractors, method="oracle", role="reference")
 
 
 def compare_runs(td3_folder: Path, dqn_folder: Path, env: str) -> tuple[str, str]:
@@ -293,6 +352,11 @@ def sensitivity_lines(run) -> list[str]:
     """Claim 2 with one TD3 or DQN setting changed at a time, against the other algorithm's
     paper group: whether the contradiction is a property of the method or of one setting."""
     env = SENSITIVITY_ENV
+    groups = [run.group(env, "td3"), run.group(env, "dqn"), oracle_group(run, env)]
+    missing = waiting_for(run, groups + run.sensitivity_groups(), [(env, "sarl"), (env, "mdp-h")])
+    if missing:
+        verdict, evidence = pending(missing)
+        return [f"**{verdict}.** {evidence}"]
     paper = {algo: run.policy_folder(run.group(env, algo)) for algo in ("td3", "dqn")}
     rows = [
         "| setting | TD3 run | DQN run | verdict | TD3 − DQN |",
@@ -338,6 +402,11 @@ def sensitivity_lines(run) -> list[str]:
 
 def distractor_claim(run) -> tuple[str, str]:
     """The latent policy keeps its final success with unseen distractors."""
+    env = "maze5-distractors"
+    groups = [run.group(env, "td3", n) for n in (0, 1, 2, 3)] + [oracle_group(run, env, 0)]
+    missing = waiting_for(run, groups, [(env, "sarl")])
+    if missing:
+        return pending(missing)
     rng = np.random.default_rng(2)
     parts, successes = [], []
     for n in (0, 1, 2, 3):
@@ -360,7 +429,6 @@ def distractor_claim(run) -> tuple[str, str]:
         + "; ".join(parts)
         + ". *Robust* means within 0.1 of the distractor-free success."
     )
-    env = "maze5-distractors"
     problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
     problems += oracle_calibration(run, env, 0)
     return gate(verdict, evidence, problems)
@@ -371,6 +439,11 @@ def remedy_rows(run) -> list[str]:
     rng = np.random.default_rng(3)
     lines = []
     for env in (e for e in REMEDY_ENVS if e in run.scale.envs):
+        remedies = [g for g in run.policy_groups(env) if g.role == "beyond"]
+        missing = waiting_for(run, [run.group(env, "td3"), *remedies], [(env, "sarl")])
+        if missing:
+            lines.append(f"- {env}: {pending(missing)[1]}")
+            continue
         paper = np.array(
             [f["success_rate"] for f in _final_evals(run.policy_folder(run.group(env, "td3")))]
         )
@@ -398,6 +471,9 @@ def planning_rows(run) -> list[str]:
     for env in run.scale.envs:
         for group in run.policy_groups(env):
             if group.algo != "plan":
+                continue
+            if waiting_for(run, [group], [(env, "sarl")]):
+                rows.append(f"| {env} | not finished yet | | | |")
                 continue
             finals = _final_evals(run.policy_folder(group))
             success = np.array([f["success_rate"] for f in finals])
@@ -478,8 +554,12 @@ def claim_verdicts(run, means: dict[str, dict]) -> list[tuple[str, tuple[str, st
     """Each claim with its verdict and evidence; a claim whose envs this scale does not run
     says so (another scale's report decides it)."""
     scale = run.scale
+    mazes = [env for env in scale.repr_envs if env.startswith("maze")]
+    fits = [(env, method) for env in mazes for method in LEARNED_METHODS]
     decide = [
-        lambda: grid_claim(means),
+        lambda: (
+            pending(waiting_for(run, (), fits)) if waiting_for(run, (), fits) else grid_claim(means)
+        ),
         lambda: compare_claim(run, "maze14"),
         lambda: distractor_claim(run),
         lambda: compare_claim(run, "robot3"),

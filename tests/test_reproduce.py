@@ -240,7 +240,8 @@ def _maze14_runs(run, lengths: dict[str, float]) -> None:
     groups.append(run.group("maze14", "dqn", method="oracle", role="reference"))
     for group in groups:
         folder = run.policy_folder(group)
-        _fake_run(folder, "sarl/Maze14-v0", group.algo, logs(lengths.get(folder.name, 70.0)), evals)
+        length = lengths.get(folder.name, 70.0)
+        _fake_run(folder, "sarl/Maze14-v0", group.algo, logs(length), evals, run.scale.policy_seeds)
 
 
 def test_the_sensitivity_section_names_the_settings_under_which_td3_is_faster(tmp_path):
@@ -268,6 +269,25 @@ def test_the_sensitivity_verdict_says_when_the_contradiction_holds_everywhere(tm
     _sidecar(run.representation("maze14", "sarl", 0), {"metrics": {"probe_r2": 0.2}})
     text = "\n".join(sensitivity_lines(run))
     assert "**not decided at this scale.** Inputs fail the diagnostics" in text
+
+
+def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
+    """A long scale's report can be written while it runs: unfinished runs are named, not read."""
+    from results_report import compare_claim, policy_rows, sensitivity_lines
+
+    from sarl_cli.checkpoint import sidecar_path
+
+    run = _scale_run("sensitivity", tmp_path)
+    _maze14_runs(run, {})
+    last = run.seed_checkpoints(run.group("maze14", "dqn"))[-1]
+    meta = json.loads(sidecar_path(last).read_text())
+    meta["progress"]["complete"] = False
+    sidecar_path(last).write_text(json.dumps(meta))
+    verdict, evidence = compare_claim(run, "maze14")
+    assert verdict == "not decided yet"
+    assert evidence.startswith("Not finished yet: `maze14-dqn-mdp-h` (9 of 10 seeds).")
+    assert "not decided yet" in "\n".join(sensitivity_lines(run))
+    assert "| maze14-dqn-mdp-h | 9 of 10 finished |" in policy_rows(run, "maze14")
 
 
 def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
