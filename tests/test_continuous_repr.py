@@ -373,5 +373,41 @@ def test_action_figures_of_a_box_colour_by_the_first_component(box_checkpoint):
         panel, bar = fig.axes[0], fig.axes[1]
         colours = np.asarray(panel.collections[0].get_array())
         np.testing.assert_allclose(colours, dataset["action"][:, 0])
-        assert bar.get_ylabel() == "action component 1 of 2"
+        assert bar.get_ylabel() == "action a0 (component 1 of 2)"
         assert panel.collections[0].get_clim() == (-1.0, 1.0)
+
+
+E2E_ENVS = {
+    "mountain-car": ["--env", "MountainCarContinuous-v0", "--pixels", "--obs-size", "16"],
+    "robot": ["--env", "robot-continuous", "--obs-size", "16", "--n-envs", "4"],
+}
+
+
+@pytest.mark.parametrize("env", sorted(E2E_ENVS))
+def test_collect_fit_repr_load_and_plot_on_a_box_env(env, tmp_path):
+    """The CLI end to end on the issue's two continuous envs, as a user types it (tiny)."""
+    from typer.testing import CliRunner
+
+    from sarl_cli.cli import app
+
+    runner = CliRunner()
+    data, out = tmp_path / "d.zarr", tmp_path / "r.pt"
+    stack = ["--frame-stack", "2"] if env == "mountain-car" else []
+    collected = runner.invoke(
+        app, ["collect", *E2E_ENVS[env], *stack, "--samples", "160", "--out", str(data)]
+    )
+    assert collected.exit_code == 0, collected.output
+    args = ["fit-repr", "--data", str(data), "--epochs", "2", "--precision", "fp32"]
+    fitted = runner.invoke(app, [*args, "--device", "cpu", "--out", str(out)])
+    assert fitted.exit_code == 0, fitted.output
+    assert "decoder_r2" in fitted.output and "action_accuracy" not in fitted.output
+    rep = load_representation(out)
+    dataset = load_dataset(data)
+    assert rep.action_space == dataset.action_space and not rep.action_space.is_discrete
+    assert rep.model.obs_shape == (16, 16, 6 if stack else 3)
+    latents = rep.encode(dataset["obs"][:8])
+    decoded = rep.decode_actions(rep.encode_actions(latents, dataset["action"][:8]))
+    assert decoded.shape == (8, rep.action_space.dim) and rep.action_space.contains(decoded)
+    plotted = runner.invoke(app, ["plot", "actions", str(out), "--out", str(tmp_path)])
+    assert plotted.exit_code == 0, plotted.output
+    assert (tmp_path / "r-actions.png").read_bytes()[:4] == b"\x89PNG"

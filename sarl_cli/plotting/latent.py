@@ -190,12 +190,13 @@ def colourbar(fig, scatter, ax, latent: LatentPoints, rep: Representation) -> No
     bar = fig.colorbar(scatter, ax=ax, shrink=0.8)
     space = rep.action_space
     if latent.by_action and space.is_discrete:
-        names = action_names(rep.metadata["env_id"], space.n)
+        names = action_names(rep.metadata["env_id"], space)
         bar.set_ticks(range(space.n))
         bar.set_ticklabels([str(n) for n in names])
         bar.set_label("action")
     elif latent.by_action:
-        bar.set_label(f"action component 1 of {space.dim}")
+        first = action_names(rep.metadata["env_id"], space)[0]
+        bar.set_label(f"action {first} (component 1 of {space.dim})")
     else:
         bar.set_label("reward (non-terminal states)")
 

@@ -38,7 +38,7 @@ class TrainingData:
     def build(cls, dataset: Dataset, eval_fraction: float, seed: int, device) -> TrainingData:
         table = FrameTable.from_arrays(dataset["obs"], dataset["next_obs"])
         train, test = split_by_episode(dataset["episode"], eval_fraction, seed)
-        action_space = dataset_action_space(dataset)
+        action_space = dataset.action_space
         return cls(
             torch.from_numpy(table.frames).to(device),
             table.obs_id,
@@ -49,12 +49,6 @@ class TrainingData:
             test,
             action_space,
         )
-
-
-def dataset_action_space(dataset: Dataset) -> ActionSpace:
-    """The dataset's env actions: its ``action_space`` attribute (schema v4), or for a store
-    from before continuous actions the discrete space of its ``n_actions``."""
-    return ActionSpace.from_attr(dataset.meta.get("action_space"), dataset.meta["n_actions"])
 
 
 def split_by_episode(episode: np.ndarray, fraction: float, seed: int):

@@ -21,7 +21,7 @@ from sarl_cli.errors import UsageError, WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.paths import REPR_DIR
 from sarl_cli.precision import Precision, probe_hardware
-from sarl_cli.repr.batching import TrainingData, dataset_action_space
+from sarl_cli.repr.batching import TrainingData
 from sarl_cli.repr.compiled import compile_by_default
 from sarl_cli.repr.evaluate import evaluate
 from sarl_cli.repr.train import TrainResult, build_model, train_representation
@@ -90,7 +90,7 @@ def configure_for(
     if method.reads_state and features is None:
         raise UsageError(f"{data_path} records no ground-truth state, which the oracle encodes")
     state_dim = 0 if features is None else features.shape[1]
-    return method.configure(config, state_dim, dataset_action_space(dataset)), features
+    return method.configure(config, state_dim, dataset.action_space), features
 
 
 def fit_representation(
