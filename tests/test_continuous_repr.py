@@ -187,7 +187,7 @@ def test_every_method_and_reference_runs_on_a_box(method, point):
         # a fixed affine code: ā = a rescaled to [-1, 1]^2, decoded exactly back
         assert config.action_dim == 2 and metrics["decoder_r2"] == pytest.approx(1.0, abs=1e-6)
         assert "action_accuracy" not in metrics and "decoder_min_share" not in metrics
-        assert metrics["probe_r2"] > (0.99 if method == "oracle" else -np.inf)
+        assert "probe_r2" in metrics and (method != "oracle" or metrics["probe_r2"] > 0.99)
         return
     model, batch = _model(method), _batch(data)
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
@@ -236,11 +236,8 @@ def test_representation_api_on_a_box(method, point):
     frames, actions = dataset["obs"][:32], dataset["action"][:32]
     latents = rep.encode(frames)
     latent_actions = rep.encode_actions(latents, actions)
-    assert latent_actions.dtype == np.float32 and latent_actions.shape == (
-        32,
-        rep.model.config.action_dim,
-    )
-    assert np.abs(latent_actions).max() <= 1
+    assert latent_actions.dtype == np.float32 and np.abs(latent_actions).max() <= 1
+    assert latent_actions.shape == (32, rep.model.config.action_dim)
     if method == "sarl":
         delta = rep.transition_delta(latents, actions)
         assert delta.dtype == np.float32 and delta.shape == (32, rep.latent_dim)
