@@ -269,7 +269,7 @@ def test_actions_of_the_other_kind_are_one_line(point):
     latents = np.zeros((3, 10), np.float32)
     cases = [
         (box, np.array([0, 1, 2]), r"a box of 2 floats in \[-1, 1\] x \[-2, 2\].*\(B, 2\) float"),
-        (box, np.zeros((3, 3), np.float32), r"\(B, 2\) float actions, got float32 \(3, 3\)"),
+        (box, np.zeros((3, 3), np.float32), r"must be \(B, 2\) floats, got float32 \(3, 3\)"),
         (discrete, np.zeros((3, 2), np.float32), r"4 discrete actions.*\(B,\) integer"),
     ]
     for rep, actions, message in cases:

@@ -149,11 +149,11 @@ class Representation:
         space, actions = self.action_space, np.asarray(actions)
         if space.is_discrete:
             fits = actions.ndim == 1 and np.issubdtype(actions.dtype, np.integer)
-            expected = "(B,) integer action indices"
+            expected = "(B,) integer indices"
         else:
             real = np.issubdtype(actions.dtype, np.floating)
             fits = real and actions.ndim == 2 and actions.shape[1] == space.dim
-            expected = f"(B, {space.dim}) float actions"
+            expected = f"(B, {space.dim}) floats"
         if not fits:
             raise SarlError(
                 f"the {self.method} representation was trained on {space.describe()}: actions "
