@@ -21,6 +21,7 @@ from sarl_cli.envs.registry import PRESETS
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.repr.config import ReprConfig
 from sarl_cli.settings import setting_help
 
@@ -403,8 +404,10 @@ def fit_policy(
         Path | None,
         typer.Option(
             "--repr",
-            help="Representation checkpoint. Default: the newest sarl (td3) or mdp-h (dqn) "
-            "checkpoint in runs/repr for --env.",
+            help="Representation checkpoint. Default: the newest checkpoint in runs/repr for "
+            "--env of the algorithm's method: "
+            + ", ".join(f"{e.default_method} ({e.name})" for e in ALGORITHMS.values())
+            + ".",
         ),
     ] = None,
     env: Annotated[
@@ -474,7 +477,8 @@ def fit_policy(
         typer.Option(help="Print no progress: no bar, no per-evaluation lines; only the summary."),
     ] = False,
 ) -> None:
-    """Learn TD3 (latent actions) or DQN policies on a frozen representation, over seeds."""
+    """Learn policies on a frozen representation, over seeds: TD3 on latent actions, or a
+    baseline (--algo); on a box of continuous actions, td3 or td3-raw."""
     from sarl_cli.validation import device_name, integer
 
     config = PolicyConfig(

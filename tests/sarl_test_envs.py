@@ -1,4 +1,5 @@
-"""Envs that misbehave on purpose, for the one-line error tests (``--env sarl_test_envs:ID``)."""
+"""Envs for tests (``--env sarl_test_envs:ID``): ones that misbehave on purpose, for the
+one-line error tests, and :class:`PointGoal`, a tiny continuous-control task to learn."""
 
 from __future__ import annotations
 
@@ -81,3 +82,49 @@ BAD_ACTION_SPACES = {
 for _id, _space in BAD_ACTION_SPACES.items():
     if _id not in gym.registry:
         gym.register(_id, entry_point=ActionsOf, kwargs={"action_space": _space})
+
+
+class PointGoal(gym.Env):
+    """A dot that must reach the centre of its 12x12 frame: a tiny continuous-control task on
+    which TD3 learns in seconds (the learning tests of box actions).
+
+    State: the dot's position in [0, 1]², uniformly random at reset, also given as
+    ``info["state"]``. Action: a box [-1, 1] x [-2, 2] (unequal bounds, so a policy that
+    ignores the scaling shows), moving the dot by 0.15 · a / high per step, clipped to the
+    square. Reward: minus the distance to the centre after the step. An episode ends, with
+    ``is_success``, once the dot is within 0.1 of the centre (or after 25 steps).
+    """
+
+    metadata = {"render_modes": []}
+    SIZE, GOAL, RADIUS, SPEED = 12, 0.5, 0.1, 0.15
+    HIGH = np.array([1.0, 2.0], np.float32)
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        self.observation_space = gym.spaces.Box(0, 255, (self.SIZE, self.SIZE, 3), np.uint8)
+        self.action_space = gym.spaces.Box(-self.HIGH, self.HIGH, dtype=np.float32)
+        self.position = np.zeros(2)
+
+    def _frame(self) -> np.ndarray:
+        frame = np.zeros(self.observation_space.shape, np.uint8)
+        row, col = np.rint(self.position * (self.SIZE - 2)).astype(int)
+        frame[row : row + 2, col : col + 2] = (255, 128, 0)
+        return frame
+
+    def _info(self, success: bool) -> dict:
+        return {"state": self.position.astype(np.float32), "is_success": success}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.position = self.np_random.uniform(0.0, 1.0, 2)
+        return self._frame(), self._info(False)
+
+    def step(self, action):
+        move = self.SPEED * np.clip(action, -self.HIGH, self.HIGH) / self.HIGH
+        self.position = np.clip(self.position + move, 0.0, 1.0)
+        distance = float(np.linalg.norm(self.position - self.GOAL))
+        success = distance < self.RADIUS
+        return self._frame(), -distance, success, False, self._info(success)
+
+
+if "PointGoal-v0" not in gym.registry:
+    gym.register("PointGoal-v0", entry_point=PointGoal, max_episode_steps=25)

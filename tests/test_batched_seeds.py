@@ -14,10 +14,16 @@ import pytest
 from sarl_cli.checkpoint import file_sha256
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.loop import SeedJob, run_group
-from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
 from sarl_cli.policy.stage import fit_policies, seed_groups
 
-LEARNERS = [name for name, e in ALGORITHMS.items() if not getattr(e.load(), "plans", False)]
+#: The algorithms that learn from env interaction on discrete actions (box actions:
+#: test_continuous_policy.py).
+LEARNERS = [
+    name
+    for name, e in ALGORITHMS.items()
+    if DISCRETE in e.actions and not getattr(e.load(), "plans", False)
+]
 ENV = ("sarl/Maze-v0", {"size": 3, "n_distractors": 1})
 LOGS = ("episodes.jsonl", "evals.jsonl")
 

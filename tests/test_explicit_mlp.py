@@ -10,6 +10,7 @@ import torch
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.dqn import DQN
 from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
+from sarl_cli.policy.latent_decoding import ArgmaxDecoder
 from sarl_cli.policy.td3 import TD3
 from sarl_cli.torch_utils import mlp
 
@@ -122,7 +123,7 @@ def random_batch(latent_dim: int, action, size: int = 64) -> dict[str, torch.Ten
 
 def make_td3(preact_penalty: float, seeds: list[int]) -> TD3:
     config = PolicyConfig(hidden=32, lr=1e-2, preact_penalty=preact_penalty)
-    return TD3(config, 6, 3, torch.nn.Linear(3, 4), CPU, seeds)
+    return TD3(config, 6, 3, ArgmaxDecoder(torch.nn.Linear(3, 4)), CPU, seeds)
 
 
 def make_dqn(seeds: list[int]) -> DQN:

@@ -13,6 +13,7 @@ from torch import nn
 from typer.testing import CliRunner
 
 import sarl_cli
+from sarl_cli.actions import ActionSpace
 from sarl_cli.cli import app, parse_key_values
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
@@ -77,7 +78,7 @@ def plan_on(maze: MazeConfig, env_kwargs: dict, tmp_path, plan_model: str) -> La
         collect(resolve_env("sarl/Maze-v0", env_kwargs), CollectConfig(2000, n_envs=8), store)
     rep = Representation(ExactMaze(maze), {"env_id": "sarl/Maze-v0"})
     config = PolicyConfig(algo="plan", plan_model=plan_model)
-    planner = LatentPlanner.build(config, rep, 4, "cpu", [0])
+    planner = LatentPlanner.build(config, rep, ActionSpace.discrete(4), "cpu", [0])
     planner.stats = planner.solve(load_dataset(store))
     return planner
 

@@ -15,13 +15,18 @@ from sarl_cli.cli import app
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.loop import SeedJob, run_seed
-from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
 from sarl_cli.policy.replay import ReplayBuffer
 from sarl_cli.policy.stage import check_env_matches
 
 runner = CliRunner()
-#: The algorithms that learn from env interaction (a latent plan does not: see test_plan.py).
-LEARNERS = [name for name, e in ALGORITHMS.items() if not getattr(e.load(), "plans", False)]
+#: The algorithms that learn from env interaction on discrete actions (a latent plan does
+#: not: see test_plan.py; box actions: test_continuous_policy.py).
+LEARNERS = [
+    name
+    for name, e in ALGORITHMS.items()
+    if DISCRETE in e.actions and not getattr(e.load(), "plans", False)
+]
 ENV = ("sarl/Maze-v0", {"size": 3})
 
 
@@ -331,12 +336,14 @@ def test_fused_adam_step_matches_torch_adam_bitwise():
 def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
     """With a flat critic the actor loss is the penalty alone, so saturated pre-tanh outputs
     shrink; without the penalty the actor does not move."""
+    from sarl_cli.policy.latent_decoding import ArgmaxDecoder
     from sarl_cli.policy.td3 import TD3
 
     def pre_tanh_size(penalty: float) -> tuple[float, float]:
         torch.manual_seed(0)
         config = PolicyConfig(policy_delay=1, preact_penalty=penalty)
-        agent = TD3(config, 4, 2, torch.nn.Linear(2, 3), torch.device("cpu"), [0])
+        decode = ArgmaxDecoder(torch.nn.Linear(2, 3))
+        agent = TD3(config, 4, 2, decode, torch.device("cpu"), [0])
         with torch.no_grad():
             agent.actor[0][-1].bias.fill_(4.0)  # tanh(4) = 0.9993: a saturated corner
             for p in agent.critic.parameters():

@@ -15,8 +15,8 @@ from sarl_cli.cli import app
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import METHODS
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.latent_decoding import NearestCode, action_codes, nearest_code
 from sarl_cli.policy.loop import SeedJob, make_agent, run_seed
-from sarl_cli.policy.td3 import action_codes, nearest_code
 from sarl_cli.repr.config import REFERENCE_METHODS, ReprConfig
 from sarl_cli.repr.stage import fit_representation
 
@@ -154,12 +154,12 @@ def test_nearest_code_decodes_each_actions_own_code_and_the_nearest_otherwise(
     for a in range(4):  # ā = ψ_e(s̄, a) acts as a in every state
         assert (nearest_code(codes, codes[:, a]) == a).all()
     nearest = PolicyConfig(algo="td3", latent_action_decoding="nearest-code")
-    agent = make_agent(nearest, rep, 4, "cpu", [0])
+    agent = make_agent(nearest, rep, rep.action_space, "cpu", [0])
     latent_actions = torch.rand(8, codes.shape[-1]) * 2 - 1
     brute = torch.cdist(latent_actions[:, None], codes).squeeze(1).argmin(-1)
     # the agent's tensors carry a leading seed axis (one seed here)
     assert torch.equal(agent.env_actions(latents[None], latent_actions[None])[0], brute)
-    paper = make_agent(PolicyConfig(algo="td3"), rep, 4, "cpu", [0])
+    paper = make_agent(PolicyConfig(algo="td3"), rep, rep.action_space, "cpu", [0])
     decoded = rep.model.decode_actions(latent_actions).argmax(-1)
     assert torch.equal(paper.env_actions(latents[None], latent_actions[None])[0], decoded)
     many = torch.rand(1, 4096, codes.shape[-1]) * 2 - 1
@@ -174,7 +174,7 @@ def test_nearest_code_policy_trains_and_reloads(tiny_policy_setup, tmp_path):
     )
     run_seed(job)
     policy = sarl_cli.load_policy(tmp_path / "checkpoint.pt")
-    assert policy.agent.codes is not None
+    assert isinstance(policy.agent.decode, NearestCode)
     assert policy.act(np.zeros((2, 50, 50, 3), np.uint8)).shape == (2,)
     with pytest.raises(SarlError, match="latent_action_decoding"):
         PolicyConfig(latent_action_decoding="nearest").validate()

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import under_prefix, with_prefix
 from sarl_cli.policy.explicit_mlp import EnsembleLinear
 
@@ -25,26 +26,29 @@ class Agent(Protocol):
     API and the tests use nothing else of an agent.
     """
 
-    #: Latent-action size (None for agents acting on env actions) and the replay action's
-    #: (shape, dtype).
+    #: Size of the actor's actions (None for agents that pick env actions directly) and the
+    #: replay action's (shape, dtype).
     action_dim: int | None
     replay_action: tuple[tuple[int, ...], type]
 
     @classmethod
-    def build(cls, config, rep, n_actions: int, device, seeds: list[int]) -> Agent:
-        """The agent for ``config`` on representation ``rep``, a member per seed, each
-        initialised from its seed (refusing a representation it cannot use)."""
+    def build(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]) -> Agent:
+        """The agent for ``config`` on representation ``rep`` acting in the env's
+        ``action_space``, a member per seed, each initialised from its seed (refusing a
+        representation it cannot use; the registry has already refused the wrong kind of
+        actions)."""
 
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         """The greedy outputs (S, B, ...) for latent states (S, B, dim s̄)."""
 
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
-        """Env action indices (S, B) of :meth:`greedy`'s outputs in latent states ``latents``."""
+        """The env actions of :meth:`greedy`'s outputs in latent states ``latents``: indices
+        (S, B) int64 for discrete actions, (S, B, d) float32 vectors inside a box."""
 
     def act(self, latents: torch.Tensor, mode: str, rngs: list[np.random.Generator]):
-        """``(stored_actions, env_actions)`` as numpy (S, ...) and (S,) for one latent state
-        per seed (S, dim s̄); ``mode`` is ``random`` (the start steps), ``explore`` or
-        ``greedy``. Member i draws from ``rngs[i]`` only."""
+        """``(stored_actions, env_actions)`` as numpy (S, ...) and (S,) or (S, d) for one
+        latent state per seed (S, dim s̄); ``mode`` is ``random`` (the start steps),
+        ``explore`` or ``greedy``. Member i draws from ``rngs[i]`` only."""
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """One gradient update of every member; returns its metrics, (S,) tensors."""

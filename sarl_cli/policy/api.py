@@ -8,8 +8,16 @@ from typing import Any
 import numpy as np
 import torch
 
-from sarl_cli.checkpoint import CheckpointError, file_sha256, load_checkpoint, under_prefix
+from sarl_cli.actions import ActionSpace
+from sarl_cli.checkpoint import (
+    CheckpointError,
+    action_space_of,
+    file_sha256,
+    load_checkpoint,
+    under_prefix,
+)
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.loop import make_agent
 from sarl_cli.repr.api import Representation, load_representation
 
@@ -33,10 +41,16 @@ class Policy:
             f"env_steps={meta['progress']['env_step']}, representation={self.representation!r})"
         )
 
+    @property
+    def action_space(self) -> ActionSpace:
+        """The env actions it takes: K discrete ones, or a box."""
+        return action_space_of(self.metadata)
+
     @torch.no_grad()
     def act(self, obs: np.ndarray | None, state: np.ndarray | None = None) -> np.ndarray | int:
-        """uint8 observations (B, H, W, C) -> greedy env actions (B,) int64; one frame
-        (H, W, C) -> one action (int).
+        """uint8 observations (B, H, W, C) -> greedy env actions: (B,) int64 indices, or for a
+        box (B, d) float32 vectors inside it; one frame (H, W, C) -> one action (an int, or a
+        (d,) vector).
 
         ``state`` (the env's ``info["state"]``) is required when the representation reads the
         ground-truth state (the ``oracle``), and ignored otherwise; see
@@ -47,15 +61,15 @@ class Policy:
         single = latents.ndim == 1
         latents = torch.as_tensor(latents[None] if single else latents, device=rep.device)
         latents = latents[None]  # the agent's seed axis: this policy is one seed
-        actions = self.agent.env_actions(latents, self.agent.greedy(latents))[0]
-        actions = actions.cpu().numpy().astype(np.int64)
-        return int(actions[0]) if single else actions
+        actions = self.agent.env_actions(latents, self.agent.greedy(latents))[0].cpu().numpy()
+        return env_action(actions[0]) if single else actions
 
 
 def restore_agent(meta: dict, state: dict, rep: Representation, device):
-    """The agent a policy checkpoint holds, with its weights."""
+    """The agent a policy checkpoint holds, with its weights (a checkpoint from before box
+    actions records only ``n_actions``: K discrete ones)."""
     config = PolicyConfig(**meta["config"])
-    agent = make_agent(config, rep, int(meta["n_actions"]), device, [config.seed])
+    agent = make_agent(config, rep, action_space_of(meta), device, [config.seed])
     agent.load_member_state_dicts([under_prefix("agent", state)])
     return agent
 

@@ -25,7 +25,7 @@ PLAN_MODELS = ("observed", "learned")
 class PolicyConfig(Settings):
     """Everything that determines one seed's policy run, apart from env and representation."""
 
-    algo: str = _help("; ".join(f"{e.name}: {e.summary}" for e in ALGORITHMS.values()), "td3")
+    algo: str = _help("; ".join(entry.help() for entry in ALGORITHMS.values()), "td3")
     steps: int = _help("env steps of training per seed", 20_000)
     seed: int = _help("seed of the env, exploration and initialisation", 0)
     gamma: float = _help("discount factor", 0.99)
@@ -35,7 +35,11 @@ class PolicyConfig(Settings):
     hidden: int = _help("width of the two hidden layers of every network", 256)
     tau: float = _help("Polyak rate of the target networks", 0.005)
     start_steps: int = _help("initial env steps with uniformly random actions", 1_000)
-    exploration_noise: float = _help("TD3: Gaussian σ on latent actions (Table 2)", 0.35)
+    exploration_noise: float = _help(
+        "TD3: Gaussian σ on the actor's actions in [-1, 1] (latent actions; td3-raw: the "
+        "env's box rescaled) (Table 2)",
+        0.35,
+    )
     target_noise: float = _help("TD3: σ of target policy smoothing", 0.2)
     noise_clip: float = _help("TD3: clip of the target smoothing noise", 0.5)
     policy_delay: int = _help("TD3: critic updates per actor update", 2)
@@ -46,9 +50,10 @@ class PolicyConfig(Settings):
         0.0,
     )
     latent_action_decoding: str = _help(
-        "TD3: how ā becomes an env action: 'decoder', argmax δ_d(ā) (the paper's), or "
-        "'nearest-code', the action a whose code ψ_e(s̄, a) lies nearest ā, which splits the "
-        "box into K state-dependent cells that all exist (beyond the paper)",
+        "td3: how ā becomes an env action: 'decoder', argmax δ_d(ā) (the paper's; on a box "
+        "of continuous actions δ_d(ā) clipped into it), or 'nearest-code' (discrete actions "
+        "only), the action a whose code ψ_e(s̄, a) lies nearest ā, which splits the box into "
+        "K state-dependent cells that all exist (beyond the paper)",
         "decoder",
     )
     epsilon: float = _help("DQN: ε of ε-greedy exploration (Table 2)", 0.25)

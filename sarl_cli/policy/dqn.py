@@ -15,6 +15,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.policy.agents import (
     FusedAdamStep,
     SeedSlices,
@@ -60,10 +61,16 @@ class DQN:
 
     @classmethod
     def build(
-        cls, config: PolicyConfig, rep: Representation, n_actions: int, device, seeds: list[int]
+        cls,
+        config: PolicyConfig,
+        rep: Representation,
+        action_space: ActionSpace,
+        device,
+        seeds: list[int],
     ) -> DQN:
-        """Q-networks on ``rep``'s latent states (any representation will do)."""
-        return cls(config, rep.latent_dim, n_actions, device, seeds)
+        """Q-networks over ``action_space``'s K actions on ``rep``'s latent states (any
+        representation will do)."""
+        return cls(config, rep.latent_dim, action_space.n, device, seeds)
 
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         """:meth:`greedy` already returns env actions."""

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.latent_env import LatentCache
 
 #: Most eval envs a group keeps (a robot env holds a pybullet client of about 30 MB).
@@ -86,7 +87,8 @@ class GroupEvaluator:
             still = []
             for slot in playing:
                 i, k = wave[slot]
-                obs, reward, terminated, truncated, info = self.envs[slot].step(int(actions[i, k]))
+                step = self.envs[slot].step(env_action(actions[i, k]))
+                obs, reward, terminated, truncated, info = step
                 outcome.step(i, k, float(reward), info.get("is_success"))
                 if terminated or truncated:
                     continue

@@ -31,10 +31,12 @@ import numpy as np
 import torch
 
 import sarl_cli  # noqa: F401  (registers the envs in worker processes)
+from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import load_checkpoint, save_checkpoint, under_prefix, with_prefix
 from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.errors import SarlError, WriteError
 from sarl_cli.policy.config import PolicyConfig, recorded_settings
+from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.evaluation import GroupEvaluator
 from sarl_cli.policy.latent_env import LatentCache
 from sarl_cli.policy.registry import ALGORITHMS
@@ -67,9 +69,13 @@ class SeedJob:
     tensorboard: bool = False  # also write the logged records as TensorBoard events
 
 
-def make_agent(config: PolicyConfig, rep: Representation, n_actions: int, device, seeds):
-    """The registered agent of ``config.algo``, built on ``rep``, a member per seed."""
-    return ALGORITHMS[config.algo].load().build(config, rep, n_actions, device, list(seeds))
+def make_agent(config: PolicyConfig, rep: Representation, action_space: ActionSpace, device, seeds):
+    """The registered agent of ``config.algo``, built on ``rep`` to act in the env's
+    ``action_space`` (one line if the algorithm cannot take those actions), a member per
+    seed."""
+    entry = ALGORITHMS[config.algo]
+    entry.check_actions(action_space, rep.metadata["env_id"])
+    return entry.load().build(config, rep, action_space, device, list(seeds))
 
 
 def run_group(
@@ -127,17 +133,15 @@ class SeedGroup:
             return make_env(first.env_id, first.env_kwargs, spec)
 
         self.members = [SeedState(job, make) for job in jobs]
-        self.n_actions = int(self.members[0].env.action_space.n)
-        self.agent = make_agent(cfg, self.rep, self.n_actions, self.device, self.seeds)
+        self.action_space = ActionSpace.from_gym(self.members[0].env.action_space, first.env_id)
+        self.agent = make_agent(cfg, self.rep, self.action_space, self.device, self.seeds)
         self.plans = getattr(self.agent, "plans", False)  # learns from no env interaction
         action_shape, action_dtype = self.agent.replay_action
         capacity = 0 if self.plans else min(cfg.buffer_size, cfg.steps)
         self.replay = ReplayBuffer(
             len(jobs), capacity, self.rep.latent_dim, action_shape, action_dtype
         )
-        self.evaluate = GroupEvaluator(
-            make, self.cache, self.seeds, cfg.eval_episodes, self.device
-        )
+        self.evaluate = GroupEvaluator(make, self.cache, self.seeds, cfg.eval_episodes, self.device)
         self.metrics = MetricMeans()
         self.rngs = [member.rng for member in self.members]
         self.step = 0
@@ -261,7 +265,7 @@ class SeedGroup:
         mode = "random" if self.step < cfg.start_steps else "explore"
         latents = torch.from_numpy(self.latents).to(self.device)
         stored, actions = self.agent.act(latents, mode, self.rngs)
-        outcomes = [m.step(int(a)) for m, a in zip(self.members, actions, strict=True)]
+        outcomes = [m.step(env_action(a)) for m, a in zip(self.members, actions, strict=True)]
         next_latents = self._encode([o[0] for o in outcomes], [o[4] for o in outcomes])
         rewards = np.array([o[1] for o in outcomes], np.float32)
         terminated = np.array([o[2] for o in outcomes], np.float32)
@@ -333,7 +337,8 @@ class SeedGroup:
             "env_kwargs": job.env_kwargs,
             "env_obs": job.env_obs,
             "seed": member.seed,
-            "n_actions": self.n_actions,
+            "n_actions": self.action_space.n,
+            "action_space": self.action_space.to_attr(),
             "latent_dim": self.rep.latent_dim,
             "action_dim": self.agent.action_dim,
             "inputs": {
@@ -359,9 +364,5 @@ class SeedGroup:
             },
         }
         if not self.plans:
-            meta["open_episode"] = {
-                "started": member.started,
-                "actions": member.actions,
-                "return": member.ep_return,
-            }
+            meta["open_episode"] = member.open_episode()
         return meta

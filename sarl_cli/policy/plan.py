@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import torch
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.data import Dataset
 from sarl_cli.data.frames import distinct_frames
 from sarl_cli.errors import SarlError
@@ -96,7 +97,12 @@ class LatentPlanner:
 
     @classmethod
     def build(
-        cls, config: PolicyConfig, rep: Representation, n_actions: int, device, seeds: list[int]
+        cls,
+        config: PolicyConfig,
+        rep: Representation,
+        action_space: ActionSpace,
+        device,
+        seeds: list[int],
     ):
         """A planner on ``rep``, which must model both transitions and rewards; one plan
         serves every seed (it depends on the representation and dataset alone)."""
@@ -105,7 +111,7 @@ class LatentPlanner:
                 f"plan needs a latent transition and reward model; the {rep.method} "
                 "representation has no R̄ (use sarl, mdp-h or d-mdp)"
             )
-        return cls(config, rep, n_actions, device)
+        return cls(config, rep, action_space.n, device)
 
     # -- building and solving the abstract MDP ---------------------------------------------
 

@@ -15,6 +15,7 @@ import torch
 from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
 from sarl_cli.checkpoint import under_prefix, with_prefix
 from sarl_cli.errors import SarlError, WriteError
+from sarl_cli.policy.env_actions import recorded, replayed
 from sarl_cli.policy.evaluation import EVAL_FIELDS
 from sarl_cli.policy.run_folder import EPISODES, EVALS
 from sarl_cli.tensorboard import RunWriter, event_folder, open_writer
@@ -133,7 +134,7 @@ class SeedState:
         self.episode, self.last_eval = 0, None
         self.ep_return, self.ep_length = 0.0, 0
         self.started: dict[str, Any] = {}  # how the open episode began
-        self.actions: list[int] = []  # the env actions of the open episode
+        self.actions: list[int | np.ndarray] = []  # the env actions of the open episode
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
         """Begin an episode, remembering how (its reset seed, or the generator state before
@@ -145,18 +146,25 @@ class SeedState:
         self.actions, self.ep_return, self.ep_length = [], 0.0, 0
         return self.env.reset(seed=seed)
 
-    def replay(self, started: dict[str, Any], actions: list[int]) -> tuple[np.ndarray, dict]:
-        """Rebuild an open episode from a checkpoint: the same reset, then its actions."""
+    def open_episode(self) -> dict[str, Any]:
+        """How the open episode began, its env actions so far (losslessly, as JSON) and its
+        return: what a checkpoint records for :meth:`replay`."""
+        actions = [recorded(action) for action in self.actions]
+        return {"started": self.started, "actions": actions, "return": self.ep_return}
+
+    def replay(self, started: dict[str, Any], actions: list) -> tuple[np.ndarray, dict]:
+        """Rebuild an open episode from a checkpoint: the same reset, then its actions (as
+        :meth:`open_episode` recorded them)."""
         if "rng" in started:
             self.env.unwrapped.np_random.bit_generator.state = started["rng"]
         obs, info = self.env.reset(seed=started.get("seed"))
         self.started = started
-        for action in actions:
+        self.actions = [replayed(action) for action in actions]
+        for action in self.actions:
             obs, _, _, _, info = self.env.step(action)
-        self.actions = list(actions)
         return obs, info
 
-    def step(self, action: int):
+    def step(self, action: int | np.ndarray):
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.actions.append(action)
         self.ep_return += float(reward)

@@ -19,13 +19,13 @@ from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 from queue import Empty
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sarl_cli import atomic
 from sarl_cli.atomic import OWN_FILE, check_not_input, ensure_writable_folder, write_bytes_atomic
 from sarl_cli.checkpoint import CheckpointError, file_sha256, load_checkpoint, newest_checkpoint
 from sarl_cli.console import SILENT, StageProgress
-from sarl_cli.envs.registry import BATCHED_FACTORIES, short_name
+from sarl_cli.envs.registry import BATCHED_FACTORIES, ResolvedEnv, env_action_space, short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig, recorded_settings
@@ -37,6 +37,10 @@ from sarl_cli.policy.run_folder import (
     check_run_folder,
     seed_folder,
 )
+
+if TYPE_CHECKING:
+    from sarl_cli.actions import ActionSpace
+    from sarl_cli.repr.api import Representation
 
 #: Fraction of a GPU each Ray task (a group of seeds) asks for with --device cuda.
 GPU_SHARE_PER_GROUP = 0.25
@@ -70,12 +74,25 @@ def check_env_matches(repr_meta: dict, env_id: str, env_kwargs: dict) -> None:
         raise UsageError(f"env kwargs {asked} differ from the representation's {trained}")
 
 
-def check_env_builds(env_id: str, env_kwargs: dict, env_obs: dict | None = None) -> None:
-    """Build the env once (with the dataset's frames recipe), so bad kwargs, a wrapper that is
-    gone or a space sarl cannot use fail before any seed folder is touched."""
-    from sarl_cli.envs.third_party import ObsSpec, make_env
+def check_env_builds(env: ResolvedEnv, env_kwargs: dict, env_obs: dict | None = None):
+    """Build the env once (with ``env_kwargs`` and the dataset's frames recipe), so bad kwargs,
+    a wrapper that is gone or a space sarl cannot use fail before any seed folder is touched;
+    returns its :class:`~sarl_cli.actions.ActionSpace`."""
+    from sarl_cli.envs.third_party import ObsSpec
 
-    make_env(env_id, env_kwargs, ObsSpec.from_attrs(env_obs or {})).close()
+    obs = ObsSpec.from_attrs(env_obs or {})
+    return env_action_space(replace(env, kwargs=env_kwargs, obs=obs))
+
+
+def check_actions(algo: str, rep: Representation, actions: ActionSpace, env_id: str) -> None:
+    """Refuse, in one line, an algorithm that cannot take the env's actions, or a
+    representation trained on other actions than the env takes."""
+    ALGORITHMS[algo].check_actions(actions, env_id)
+    if rep.action_space != actions:
+        raise UsageError(
+            f"the representation was trained on {rep.action_space.describe()}, but {env_id} "
+            f"has {actions.describe()}; train one on this env with `sarl fit-repr`"
+        )
 
 
 def run_folder(env_id: str, algo: str, method: str) -> Path:
@@ -449,8 +466,9 @@ def fit_policies(
     inherit = not env or resolved.entry_point not in BATCHED_FACTORIES
     kwargs = {**rep.metadata["env_kwargs"], **resolved.kwargs} if inherit else resolved.kwargs
     env_obs = rep.metadata.get("env_obs", {})  # the frames recipe of the dataset
-    check_env_builds(resolved.env_id, kwargs, env_obs)  # bad values first, named as such
+    actions = check_env_builds(resolved, kwargs, env_obs)  # bad values first, named as such
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
+    check_actions(config.algo, rep, actions, resolved.env_id)
     plans = getattr(ALGORITHMS[config.algo].load(), "plans", False)  # no env steps to count
     if data is not None:
         check_plan_dataset(data, plans, config.algo, resolved.env_id)

@@ -1,7 +1,10 @@
 """TD3 in the latent action space (Fujimoto et al. 2018; the paper's §2.3 and §4.4).
 
-The actor maps s̄ to ā ∈ [−1, 1]^dim ā; the env receives argmax δ_d(ā), with δ_d the frozen
-action decoder of the representation, so the policy is learned on latent actions only.
+The actor maps s̄ to ā ∈ [−1, 1]^dim ā; the env receives what the frozen action decoder δ_d of
+the representation makes of it (:mod:`~sarl_cli.policy.latent_decoding`): argmax δ_d(ā) for
+discrete actions, δ_d(ā) clipped into the env's box for continuous ones. The policy is learned
+on latent actions only; ``td3-raw`` (:mod:`~sarl_cli.policy.td3_raw`) is this same TD3 with ā
+mapped affinely onto the env's box instead.
 
 One :class:`TD3` holds the networks of every seed of a group as ensemble members (a leading
 seed axis), so S seeds update in the matrix products of one. :meth:`TD3.reference_update` is
@@ -15,14 +18,13 @@ optimizer moments over ten updates, member by member.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
-from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from torch import nn
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import SarlError
 from sarl_cli.policy.agents import (
     FusedAdamStep,
@@ -37,24 +39,16 @@ from sarl_cli.policy.agents import (
 )
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
+from sarl_cli.policy.latent_decoding import (
+    ArgmaxDecoder,
+    BoxDecoder,
+    LatentDecoding,
+    NearestCode,
+)
 from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:
     from sarl_cli.repr.api import Representation
-
-
-@torch.no_grad()
-def action_codes(model, latents: torch.Tensor) -> torch.Tensor:
-    """ψ_e(s̄, a) of every env action a in each latent state: (B, dim s̄) -> (B, K, dim ā)."""
-    batch, k = len(latents), model.n_actions
-    actions = torch.arange(k, device=latents.device).repeat(batch)
-    codes = model.latent_action(latents.float().repeat_interleave(k, 0), actions)
-    return codes.float().view(batch, k, -1)
-
-
-def nearest_code(codes: torch.Tensor, latent_actions: torch.Tensor) -> torch.Tensor:
-    """(B,) the action whose code (B, K, dim ā) lies nearest each latent action (B, dim ā)."""
-    return (codes - latent_actions[:, None, :]).pow(2).sum(-1).argmin(-1)
 
 
 class TwinCritic(nn.Module):
@@ -92,12 +86,10 @@ class TD3:
         config: hyperparameters.
         latent_dim: size of s̄.
         action_dim: size of ā.
-        decoder: the frozen action decoder δ_d, (N, dim ā) latent actions -> (N, K) logits.
+        decode: how ā becomes an env action in a latent state
+            (:class:`~sarl_cli.policy.latent_decoding.LatentDecoding`), e.g. argmax δ_d(ā).
         device: where the networks live.
         seeds: one member per seed, initialised (and its target noise drawn) from it.
-        codes: with ``latent_action_decoding=nearest-code``, the frozen ψ_e as a map from
-            latent states (N, dim s̄) to every action's code (N, K, dim ā); ā then acts as the
-            action whose code is nearest, instead of argmax δ_d(ā).
     """
 
     def __init__(
@@ -105,12 +97,11 @@ class TD3:
         config: PolicyConfig,
         latent_dim: int,
         action_dim: int,
-        decoder: nn.Module,
+        decode: LatentDecoding,
         device,
         seeds: list[int],
-        codes: Callable[[torch.Tensor], torch.Tensor] | None = None,
     ):
-        self.config, self.decoder, self.device, self.codes = config, decoder, device, codes
+        self.config, self.decode, self.device = config, decode, device
         self.action_dim, self.seeds = action_dim, list(seeds)
         hidden = (config.hidden,) * 2
 
@@ -144,20 +135,22 @@ class TD3:
 
     @classmethod
     def build(
-        cls, config: PolicyConfig, rep: Representation, n_actions: int, device, seeds: list[int]
+        cls,
+        config: PolicyConfig,
+        rep: Representation,
+        action_space: ActionSpace,
+        device,
+        seeds: list[int],
     ) -> TD3:
         """A TD3 agent acting through ``rep``'s latent actions (refused if it has none)."""
         if not rep.has_action_encoder:
             raise SarlError(
                 f"td3 acts in a latent action space; the {rep.method} representation has none "
-                "(use sarl, jsae, jsae-c, oracle or random, or --algo dqn)"
+                "(use sarl, jsae, jsae-c, oracle or random, or --algo "
+                f"{'dqn' if action_space.is_discrete else 'td3-raw'})"
             )
         action_dim = rep.model.config.action_dim
-        codes = None
-        if config.latent_action_decoding == "nearest-code":
-            codes = partial(action_codes, rep.model)
-        decoder = rep.model.action_decoder
-        return cls(config, rep.latent_dim, action_dim, decoder, device, seeds, codes)
+        return cls(config, rep.latent_dim, action_dim, latent_decoding(config, rep), device, seeds)
 
     @property
     def replay_action(self) -> tuple[tuple[int, ...], type]:
@@ -165,14 +158,12 @@ class TD3:
         return (self.action_dim,), np.float32
 
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
-        """The env actions (S, B) of latent actions (S, B, dim ā) in latent states (S, B, ·)."""
+        """The env actions of latent actions (S, B, dim ā) in latent states (S, B, ·): indices
+        (S, B), or (S, B, d) vectors in the env's box."""
         with torch.no_grad():
             flat = greedy.reshape(-1, self.action_dim)
-            if self.codes is None:
-                actions = self.decoder(flat).argmax(-1)
-            else:
-                actions = nearest_code(self.codes(latents.reshape(len(flat), -1)), flat)
-        return actions.view(greedy.shape[:-1])
+            actions = self.decode(latents.reshape(len(flat), -1), flat)
+        return actions.view(*greedy.shape[:-1], *actions.shape[1:])
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
@@ -301,6 +292,21 @@ class TD3:
         for generator, state in zip(self.noise, states, strict=True):
             if "noise_rng" in state:  # a policy saved for acting only may leave it out
                 generator.set_state(state["noise_rng"])
+
+
+def latent_decoding(config: PolicyConfig, rep: Representation) -> LatentDecoding:
+    """How ``config`` turns ā into an env action of ``rep``'s actions (one line where the
+    setting does not apply to them)."""
+    if not rep.action_space.is_discrete:
+        if config.latent_action_decoding == "nearest-code":
+            raise SarlError(
+                "latent_action_decoding nearest-code picks among K discrete actions; "
+                f"{rep.action_space.describe()} has no finite set of codes (use decoder)"
+            )
+        return BoxDecoder(rep)
+    if config.latent_action_decoding == "nearest-code":
+        return NearestCode(rep.model)
+    return ArgmaxDecoder(rep.model.action_decoder)
 
 
 def _pairs(latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
