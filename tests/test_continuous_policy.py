@@ -29,7 +29,7 @@ from sarl_cli.policy.env_actions import env_action, recorded, replayed
 from sarl_cli.policy.latent_decoding import BoxDecoder, BoxScaling
 from sarl_cli.policy.loop import SeedJob, make_agent, run_group
 from sarl_cli.policy.registry import ALGORITHMS, BOX, DISCRETE
-from sarl_cli.policy.stage import check_actions, fit_policies
+from sarl_cli.policy.stage import check_actions, check_plan_dataset, fit_policies
 from sarl_cli.repr.stage import fit_representation
 
 POINT = "sarl_test_envs:PointGoal-v0"
@@ -54,7 +54,7 @@ def point(tmp_path_factory):
     them (2 epochs: enough to act with, not to act well)."""
     folder = tmp_path_factory.mktemp("point")
     collect(resolve_env(POINT), CollectConfig(n_samples=800, seed=0, n_envs=1), folder / "d.zarr")
-    paths = {}
+    paths = {"data": folder / "d.zarr"}
     for method in ("oracle", "sarl", "mdp-h"):
         config = ReprConfig(method=method, epochs=2, precision="fp32", patience=0)
         run = fit_representation(folder / "d.zarr", config, CPU, folder / f"{method}.pt", False)
@@ -93,6 +93,16 @@ def test_the_registry_says_which_actions_each_algorithm_takes():
     ALGORITHMS["td3"].check_actions(POINT_BOX, "PointGoal-v0")  # both kinds: no refusal
 
 
+def test_td3_raw_is_td3_with_other_actions_not_a_copy():
+    """Only how td3-raw is built differs: its updates, acting and checkpoints are TD3's."""
+    from sarl_cli.policy.td3 import TD3
+    from sarl_cli.policy.td3_raw import TD3Raw
+
+    assert issubclass(TD3Raw, TD3)
+    overridden = {name for name in vars(TD3Raw) if not name.startswith("__")}
+    assert overridden == {"build"}
+
+
 def test_fit_policy_help_explains_td3_raw():
     result = runner.invoke(app, ["fit-policy", "--help"], terminal_width=200)
     text = " ".join(result.output.split())
@@ -108,6 +118,18 @@ def test_a_representation_trained_on_other_actions_is_refused():
     with pytest.raises(UsageError, match="trained on a box of 1 floats.*has a box of 2"):
         check_actions("td3", rep, POINT_BOX, "PointGoal-v0")
     check_actions("td3-raw", rep, rep.action_space, "x")  # the same box: accepted
+
+
+def test_a_plan_dataset_of_other_actions_is_refused(point):
+    """A planner's --data must hold the env's actions: a box store's float actions would be
+    truncated into indices silently."""
+    from sarl_cli.data import read_metadata
+
+    data = point["data"]
+    env_id = read_metadata(data)["env_id"]
+    with pytest.raises(UsageError, match="holds a box of 2 floats.*not the env's 4 discrete"):
+        check_plan_dataset(data, True, "plan", env_id, ActionSpace.discrete(4))
+    check_plan_dataset(data, True, "plan", env_id, POINT_BOX)
 
 
 def test_td3_on_a_box_needs_latent_actions_and_the_decoder(point):

@@ -11,7 +11,7 @@ class ReplayBuffer:
 
     The seeds of a group step in lockstep, so their stores fill together and share one
     cursor; each is sampled with its own seed's generator, and its contents are its own.
-    ``action`` is ā (TD3) or an index (DQN).
+    ``action`` is ā (TD3), the env action rescaled to [−1, 1]^d (td3-raw) or an index (DQN).
 
     Args:
         seeds: the number of stores.

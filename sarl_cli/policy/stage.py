@@ -124,15 +124,24 @@ def check_resumable(
         raise CheckpointError(f"{path} was trained with other settings ({', '.join(changed)})")
 
 
-def check_plan_dataset(data: Path, plans: bool, algo: str, env_id: str) -> None:
-    """``--data`` is for planning algorithms, and must be a dataset of the policy's env."""
+def check_plan_dataset(
+    data: Path, plans: bool, algo: str, env_id: str, actions: ActionSpace
+) -> None:
+    """``--data`` is for planning algorithms, and must be a dataset of the policy's env and
+    its actions (env kwargs can change them: its transitions must be the env's)."""
+    from sarl_cli.checkpoint import action_space_of
     from sarl_cli.data import read_metadata
 
     if not plans:
         raise UsageError(f"--data gives a planner its prototypes; {algo} learns from the env")
-    recorded = read_metadata(data)["env_id"]
-    if recorded != env_id:
-        raise UsageError(f"--data {data} holds {recorded}, not the policy's env {env_id}")
+    meta = read_metadata(data)
+    if meta["env_id"] != env_id:
+        raise UsageError(f"--data {data} holds {meta['env_id']}, not the policy's env {env_id}")
+    if action_space_of(meta) != actions:
+        raise UsageError(
+            f"--data {data} holds {action_space_of(meta).describe()}, not the env's "
+            f"{actions.describe()}"
+        )
 
 
 def plan_jobs(
@@ -471,7 +480,7 @@ def fit_policies(
     check_actions(config.algo, rep, actions, resolved.env_id)
     plans = getattr(ALGORITHMS[config.algo].load(), "plans", False)  # no env steps to count
     if data is not None:
-        check_plan_dataset(data, plans, config.algo, resolved.env_id)
+        check_plan_dataset(data, plans, config.algo, resolved.env_id, actions)
     folder = out if out is not None else run_folder(resolved.env_id, config.algo, rep.method)
     jobs, done, replaced = plan_jobs(
         config,
