@@ -52,7 +52,7 @@ from sarl_cli.envs import resolve_env
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 from sarl_cli.provenance import same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
@@ -66,8 +66,11 @@ DISTRACTORS = (0, 1, 2, 3)
 #: without them, beside it); the plan, which costs no env step, is reported beyond the paper.
 UNSEEN_DISTRACTOR_ALGOS = ("td3", "plan")
 #: Each algorithm's representation: the paper's pairing (td3: sarl, dqn: mdp-h), and the
-#: latent plan (beyond the paper) on sarl's learned MDP.
-POLICY_METHOD = {name: entry.default_method for name, entry in ALGORITHMS.items()}
+#: latent plan (beyond the paper) on sarl's learned MDP; the paper's envs have discrete
+#: actions, so algorithms for boxes only (td3-raw) are not among them.
+POLICY_METHOD = {
+    name: entry.default_method for name, entry in ALGORITHMS.items() if DISCRETE in entry.actions
+}
 FIGURE_METHODS = LEARNED_METHODS
 #: The calibration runs: DQN on each reference representation, on every env.
 REFERENCE_ALGO = "dqn"

@@ -188,6 +188,12 @@ def test_the_robot_scale_runs_the_robot_alone(tmp_path):
     assert {m for e, m in fitted if e == "robot8"} == {*LEARNED_METHODS, *REFERENCE_METHODS}
     assert {m for e, m in fitted if e == "robot3"} == {"sarl", "mdp-h", *REFERENCE_METHODS}
     assert not [g for g in run.policy_groups() if g.role == "sensitivity"]
+    # the paper's pairings and the plan; no algorithm for box actions on a discrete env
+    assert {g.algo for g in run.policy_groups("robot3") if g.role == "paper"} == {
+        "td3",
+        "dqn",
+        "plan",
+    }
 
 
 def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
