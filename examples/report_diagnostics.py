@@ -16,6 +16,8 @@ import numpy as np
 #: sarl's action decoder must recover the env action from ψ_e(s̄, a) this often (held out): a
 #: lower value means its training has not converged.
 SARL_ACTION_ACCURACY = 0.99
+#: On continuous actions δ_d regresses the action: its held-out R² must reach this instead.
+SARL_DECODER_R2 = 0.9
 #: A representation's linear probe of the ground-truth state must reach this held-out R².
 PROBE_R2 = {"maze": 0.9, "robot": 0.5}
 #: DQN on the oracle (ground-truth state) must reach this final greedy success within the
@@ -33,7 +35,8 @@ def thresholds_text() -> str:
     return (
         f"A claim gets a verdict only when its inputs pass these diagnostics; otherwise it reads "
         f"*{NOT_DECIDED}*, with the reason. Representations: `sarl`'s held-out action-decoder "
-        f"accuracy ≥ {SARL_ACTION_ACCURACY}; held-out linear-probe R² of the ground-truth state "
+        f"accuracy ≥ {SARL_ACTION_ACCURACY} (on continuous actions its decoder R² ≥ "
+        f"{SARL_DECODER_R2}); held-out linear-probe R² of the ground-truth state "
         f"≥ {PROBE_R2['maze']} on mazes and ≥ {PROBE_R2['robot']} on the robot. Policies: DQN "
         f"on the `oracle` representation (the true state) reaches a mean final greedy success "
         f"≥ {ORACLE_SUCCESS} within the same env-step budget."
@@ -44,7 +47,11 @@ def representation_problems(env: str, method: str, metrics: dict[str, float]) ->
     """Why a representation is not yet what its claim needs (empty when it passes)."""
     problems = []
     accuracy = metrics.get("action_accuracy")
-    if method == "sarl" and (accuracy is None or accuracy < SARL_ACTION_ACCURACY):
+    if method == "sarl" and "decoder_r2" in metrics:  # continuous actions: a regression
+        r2 = metrics["decoder_r2"]
+        if not r2 >= SARL_DECODER_R2:
+            problems.append(f"sarl's decoder R² on {env} is {r2:.2f} (< {SARL_DECODER_R2})")
+    elif method == "sarl" and (accuracy is None or accuracy < SARL_ACTION_ACCURACY):
         shown = "missing" if accuracy is None else f"{accuracy:.2f}"
         problems.append(f"sarl's action accuracy on {env} is {shown} (< {SARL_ACTION_ACCURACY})")
     threshold, r2 = probe_threshold(env), metrics.get("probe_r2")
@@ -73,13 +80,15 @@ def oracle_problems(
     curves: Sequence[Sequence[tuple[int, float]]],
     budget: int,
     longer: Sequence[Sequence[tuple[int, float]]] = (),
+    agent: str = "oracle DQN",
 ) -> list[str]:
-    """Why ``budget`` env steps cannot show a difference on ``env`` (empty when oracle DQN's
+    """Why ``budget`` env steps cannot show a difference on ``env`` (empty when the oracle's
     mean final success reaches :data:`ORACLE_SUCCESS`). ``longer``, the oracle's curves from a
-    run beyond the budget where there is one, says how many steps would decide."""
+    run beyond the budget where there is one, says how many steps would decide. ``agent``
+    names the calibration (TD3 on the oracle for continuous actions)."""
     finals = [curve[-1][1] for curve in curves if curve]
     if not finals:
-        return [f"oracle DQN has no evaluations on {env}"]
+        return [f"{agent} has no evaluations on {env}"]
     final = float(np.mean(finals))
     if final >= ORACLE_SUCCESS:
         return []
@@ -92,7 +101,7 @@ def oracle_problems(
             f"than {budget} env steps per seed"
         )
     problem = (
-        f"oracle DQN's final success on {env} is {final:.2f} (< {ORACLE_SUCCESS}) in {budget} "
+        f"{agent}'s final success on {env} is {final:.2f} (< {ORACLE_SUCCESS}) in {budget} "
         f"env steps; {when}"
     )
     if longer:

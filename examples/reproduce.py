@@ -61,6 +61,13 @@ from sarl_cli.repr.stage import configure_for
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
 ROBOT_ENVS = ("robot3", "robot8")
+#: Beyond the paper (issue #26): continuous actions, the paper's footnote. On the robot with
+#: (v, ω) in a box: latent TD3 on sarl (ψ_e, δ_d regress the action), TD3 in the env's own
+#: box on mdp-h's latent states (no action representation), and TD3 on the oracle's true
+#: state (on a box the oracle's latent action is the box rescaled, so this is TD3 on raw
+#: actions too): the calibration, as oracle DQN is for discrete actions.
+CONTINUOUS_ENV = "robot-continuous"
+CONTINUOUS_GROUPS = (("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle"))
 DISTRACTORS = (0, 1, 2, 3)
 #: What runs with unseen distractors: the paper's claim is about the latent TD3 (DQN runs
 #: without them, beside it); the plan, which costs no env step, is reported beyond the paper.
@@ -98,8 +105,9 @@ class PolicyGroup:
     ``role`` is ``paper`` (the paper's pairings, and the latent plan beside them),
     ``reference`` (calibration on the oracle and random representations), ``curve`` (the
     oracle again, for ``steps`` beyond the budget: how many steps would decide), ``beyond``
-    (a remedy beyond the paper, with its extra ``settings``) or ``sensitivity`` (a paper group
-    with one setting changed, :data:`SENSITIVITY`). ``remedy`` tags the last two.
+    (a remedy beyond the paper, with its extra ``settings``), ``sensitivity`` (a paper group
+    with one setting changed, :data:`SENSITIVITY`; ``remedy`` tags it and the remedies) or
+    ``continuous`` (:data:`CONTINUOUS_GROUPS`).
     """
 
     env: str
@@ -233,6 +241,20 @@ SCALES = {
         envs=("maze14",),
         repr_envs=(),
         sensitivity=True,
+    ),
+    # Beyond the paper (issue #26): continuous actions on the robot, its own scale so the
+    # decisive one keeps its 150 minutes; the robot scale's sizes (not yet measured here).
+    "continuous": Scale(
+        samples={CONTINUOUS_ENV: 10_000},
+        epochs={CONTINUOUS_ENV: 20},
+        repr_seeds={CONTINUOUS_ENV: 1},
+        policy_seeds=10,
+        policy_steps={CONTINUOUS_ENV: 30_000},
+        evals_per_run=10,
+        eval_episodes=5,
+        expected="not run yet; estimated 1.5 hours on 2 CPU cores",
+        envs=(CONTINUOUS_ENV,),
+        repr_envs=(),
     ),
     "paper": Scale(
         samples=per_env(20_000, 50_000, 20_000, 20_000, 20_000),
@@ -456,6 +478,12 @@ class Reproduction:
         remedies', and claim 2's sensitivity groups where the scale runs them."""
         groups = []
         for name in self.scale.envs if env is None else (env,):
+            if name == CONTINUOUS_ENV:
+                groups += [
+                    PolicyGroup(name, algo, method, role="continuous")
+                    for algo, method in CONTINUOUS_GROUPS
+                ]
+                continue
             counts = DISTRACTORS if name == "maze5-distractors" else (None,)
             groups += [
                 self.group(name, algo, n)

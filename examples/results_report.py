@@ -25,6 +25,7 @@ from report_diagnostics import (
     thresholds_text,
 )
 from reproduce import (
+    CONTINUOUS_ENV,
     REFERENCE_ALGO,
     REMEDY_ENVS,
     SCALES,
@@ -324,10 +325,12 @@ def oracle_group(run, env: str, distractors=None):
     return run.group(env, REFERENCE_ALGO, distractors, method="oracle", role="reference")
 
 
-def compare_runs(td3_folder: Path, dqn_folder: Path, env: str) -> tuple[str, str]:
-    """Claim 2's statistic for two run folders: the verdict (``supported`` when TD3's curve
-    is better over all seeds at 95%, ``contradicted`` when DQN's is, else ``not shown``) and
-    the sentence with the numbers."""
+def compare_runs(
+    td3_folder: Path, dqn_folder: Path, env: str, names: tuple[str, str] = ("TD3", "DQN")
+) -> tuple[str, str]:
+    """Claim 2's statistic for two run folders: the verdict (``supported`` when the first's
+    curve is better over all seeds at 95%, ``contradicted`` when the second's is, else ``not
+    shown``) and the sentence with the numbers, which calls the two ``names``."""
     rng = np.random.default_rng(1)
     td3, td3_best3, lower = _curve_stats(td3_folder)
     dqn, dqn_best3, _ = _curve_stats(dqn_folder)
@@ -341,9 +344,10 @@ def compare_runs(td3_folder: Path, dqn_folder: Path, env: str) -> tuple[str, str
     )
     verdict = "supported" if better else ("contradicted" if worse else "not shown")
     text = (
-        f"{env}: mean {quantity} over training, TD3 − DQN = {diff:+.2f} "
+        f"{env}: mean {quantity} over training, {names[0]} − {names[1]} = {diff:+.2f} "
         f"[95% CI {low:+.2f}, {high:+.2f}] over all seeds; {best:+.2f} on the best 3 of each "
-        f"({'TD3 ahead' if best_better else 'DQN ahead or level'} on the paper's statistic)."
+        f"({f'{names[0]} ahead' if best_better else f'{names[1]} ahead or level'} on the "
+        "paper's statistic)."
     )
     return verdict, text
 
@@ -398,6 +402,43 @@ def sensitivity_lines(run) -> list[str]:
     )
     head = f"**Verdict: {evidence}**" if verdict == "decided" else f"**{verdict}.** {evidence}"
     return [intro, "", head, "", *rows]
+
+
+def continuous_lines(run) -> list[str]:
+    """Beyond the paper: latent TD3 (sarl) against TD3 on the env's own box (mdp-h's latent
+    states), with TD3 on the oracle as the calibration, gated like the discrete claims."""
+    env = CONTINUOUS_ENV
+    latent, raw, oracle = run.policy_groups(env)
+    missing = waiting_for(run, [latent, raw, oracle], [(env, "sarl"), (env, "mdp-h")])
+    intro = (
+        f"`{env}`: the robot's arena and reward, with the action (v, ω) in [−1, 1]² (the "
+        "paper's footnote: ψ_e takes the raw action, δ_d regresses it with a squared error). "
+        "Latent TD3 acts in sarl's ā and sends δ_d(ā) clipped to the box; `td3-raw` is the "
+        "same TD3 acting in the box itself on mdp-h's latent states, so it has no action "
+        "representation; TD3 on the oracle's true state is the calibration. The statistic is "
+        "the robot claims': the mean success ratio over training (higher is better), all seeds "
+        "with a 95% bootstrap interval, then on the best 3."
+    )
+    if missing:
+        verdict, evidence = pending(missing)
+    else:
+        folders = [run.policy_folder(g) for g in (latent, raw)]
+        problems = [
+            problem
+            for method in ("sarl", "mdp-h")
+            for problem in representation_problems(env, method, repr_metrics(run, env, method))
+        ]
+        problems += oracle_problems(
+            env,
+            _success_curves(run.policy_folder(oracle)),
+            run.scale.policy_steps[env],
+            agent="oracle TD3",
+        )
+        measured = compare_runs(*folders, env, names=("latent TD3", "TD3 on raw actions"))
+        verdict, evidence = gate(*measured, problems)
+    claim = "Latent TD3 learns faster than TD3 on the raw actions"
+    table = f"Its runs are tabled under [Policies](#{env})."
+    return [intro, "", f"**{claim}: {verdict}.** {evidence}", "", table]
 
 
 def distractor_claim(run) -> tuple[str, str]:
@@ -639,6 +680,8 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         lines += [f"For contrast, TD3 against DQN on maze6 ({verdict}): {maze6}", ""]
     if scale.sensitivity:
         lines += ["## Claim 2 sensitivity", "", *sensitivity_lines(run), ""]
+    if CONTINUOUS_ENV in scale.envs:
+        lines += ["## Continuous actions (beyond the paper)", "", *continuous_lines(run), ""]
     lines += [
         "## Representations (Fig. 5, 6 and 9)",
         "",
@@ -671,29 +714,34 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
     for env in scale.envs:
         picture = f"![curves {env}]({figures}/curves-{env}.png)"
         lines += [f"### {env}", "", *policy_rows(run, env), "", picture, ""]
-    lines += [
-        "## Latent-action coverage (beyond the paper)",
-        "",
-        "TD3's uniform start steps and σ = 0.35 noise rarely reach an action whose share of "
-        "the box [−1, 1]^dim ā under δ_d is small (`decoder_min_share`). The remedy "
-        "`--set latent_action_decoding=nearest-code` acts with the action whose code "
-        "ψ_e(s̄, a) lies nearest ā, which gives every action a cell in every state. These rows "
-        "are not the paper's; its rows above stay as they are.",
-        "",
-        *remedy_rows(run),
-        "",
-        "## Planning (beyond the paper)",
-        "",
-        "`sarl fit-policy --algo plan`: value iteration in an abstract MDP over the latent "
-        "prototypes of sarl's dataset, evaluated greedily from the same fixed starts at 0 env "
-        "steps. Its transitions and rewards are the dataset's own wherever it took an action "
-        "from a prototype (`plan_model=observed`, the default) and sarl's T̄ and R̄ elsewhere. "
-        "The unseen distractors are in no prototype: the plan acts through the prototypes "
-        "nearest their latents. The paper leaves planning to future work.",
-        "",
-        *planning_rows(run),
-        "",
-    ]
+    remedies, plans = remedy_rows(run), planning_rows(run)
+    if remedies:
+        lines += [
+            "## Latent-action coverage (beyond the paper)",
+            "",
+            "TD3's uniform start steps and σ = 0.35 noise rarely reach an action whose share of "
+            "the box [−1, 1]^dim ā under δ_d is small (`decoder_min_share`). The remedy "
+            "`--set latent_action_decoding=nearest-code` acts with the action whose code "
+            "ψ_e(s̄, a) lies nearest ā, which gives every action a cell in every state. These rows "
+            "are not the paper's; its rows above stay as they are.",
+            "",
+            *remedies,
+            "",
+        ]
+    if len(plans) > 2:  # a header and a rule, then a row per plan group
+        lines += [
+            "## Planning (beyond the paper)",
+            "",
+            "`sarl fit-policy --algo plan`: value iteration in an abstract MDP over the latent "
+            "prototypes of sarl's dataset, evaluated greedily from the same fixed starts at 0 env "
+            "steps. Its transitions and rewards are the dataset's own wherever it took an action "
+            "from a prototype (`plan_model=observed`, the default) and sarl's T̄ and R̄ elsewhere. "
+            "The unseen distractors are in no prototype: the plan acts through the prototypes "
+            "nearest their latents. The paper leaves planning to future work.",
+            "",
+            *plans,
+            "",
+        ]
     path.write_text("\n".join(lines) + "\n")
 
 

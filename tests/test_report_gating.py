@@ -25,6 +25,8 @@ GOOD_SARL = {"action_accuracy": 1.0, "probe_r2": 0.99}
 
 def test_a_good_representation_has_no_problems():
     assert representation_problems("maze14", "sarl", GOOD_SARL) == []
+    good_box = {"decoder_r2": 0.95, "probe_r2": 0.6}
+    assert representation_problems("robot-continuous", "sarl", good_box) == []
     assert representation_problems("robot8", "mdp-h", {"probe_r2": 0.6}) == []
 
 
@@ -36,6 +38,13 @@ def test_a_good_representation_has_no_problems():
         ("maze14", "mdp-h", {"probe_r2": 0.85}, "probe R² on maze14 is 0.85 (< 0.9)"),
         ("robot3", "mdp-h", {"probe_r2": 0.45}, "(< 0.5)"),  # the robot's own threshold
         ("robot3", "sarl", {"action_accuracy": 1.0, "probe_r2": float("nan")}, "probe R²"),
+        # continuous actions: the decoder's R² stands in for its accuracy
+        (
+            "robot-continuous",
+            "sarl",
+            {"decoder_r2": 0.7, "probe_r2": 0.6},
+            "decoder R² on robot-continuous is 0.70 (< 0.9)",
+        ),
     ],
 )
 def test_each_failing_diagnostic_is_named(env, method, metrics, fragment):

@@ -219,6 +219,48 @@ def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path)
         assert getattr(alone.scale, table)["maze14"] == getattr(run.scale, table)["maze14"]
 
 
+def test_the_continuous_scale_runs_latent_td3_against_td3_on_raw_actions(tmp_path):
+    run = _scale_run("continuous", tmp_path)
+    groups = [(g.algo, g.method) for g in run.policy_groups()]
+    assert groups == [("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle")]
+    assert {m for _, m, _ in run.repr_jobs()} == {"sarl", "mdp-h", "oracle", "random"}
+    assert len({run.policy_folder(g) for g in run.policy_groups()}) == 3
+
+
+def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp_path):
+    from results_report import continuous_lines
+
+    run = _scale_run("continuous", tmp_path)
+    env = "robot-continuous"
+    metrics = {"sarl": {"probe_r2": 0.6, "decoder_r2": 0.95}, "mdp-h": {"probe_r2": 0.55}}
+    for method, values in metrics.items():
+        _sidecar(run.representation(env, method, 0), {"metrics": values})
+    success = {"td3-sarl": 0.9, "td3-raw-mdp-h": 0.4, "td3-oracle": 0.95}
+
+    def logs(rate):
+        def episodes(seed):
+            return [
+                {"episode": k, "env_step": 3000 * (k + 1), "length": 50, "return": 0.0}
+                | {"success": k < 10 * rate}
+                for k in range(10)
+            ]
+
+        def evals(seed):
+            return [{"env_step": 30_000, "mean_length": 40.0, "success_rate": rate}]
+
+        return episodes, evals
+
+    for group in run.policy_groups():
+        rate = success[f"{group.algo}-{group.method}"]
+        _fake_run(run.policy_folder(group), "sarl/RobotContinuous-v0", group.algo, *logs(rate), 10)
+    text = "\n".join(continuous_lines(run))
+    assert "**Latent TD3 learns faster than TD3 on the raw actions: supported.**" in text
+    assert "latent TD3 − TD3 on raw actions = +" in text  # higher success is better
+    _sidecar(run.representation(env, "sarl", 0), {"metrics": {"probe_r2": 0.6, "decoder_r2": 0.5}})
+    text = "\n".join(continuous_lines(run))
+    assert "not decided at this scale" in text and "decoder R² on robot-continuous is 0.50" in text
+
+
 def _maze14_runs(run, lengths: dict[str, float]) -> None:
     """Fabricated maze14 run folders for the paper's td3 and dqn groups and the sensitivity
     groups (episode lengths from ``lengths`` by folder name, 70 otherwise), with passing
