@@ -213,17 +213,31 @@ SCALES = {
         oracle_curve_steps={"robot3": 7500},
         sensitivity=True,
     ),
-    # Claims 4 and 5 (issue #24), beside the decisive scale: the robot alone, at budgets where
-    # the diagnostics pass. ROBOT_SIZING (below) gives the measurements behind each number.
+    # Claims 4 and 5 (issue #24), beside the decisive scale: the robot alone, sized from these
+    # measurements (2 cores, Intel Xeon with AMX, 2026-12-17):
+    # - representations: at the decisive scale's 2,000 transitions x 6 epochs (about 42
+    #   updates) robot8's sarl decoder stays at chance (0.12); at 10,000 x 20 (700 updates) its
+    #   action loss leaves ln 8 after about 70 updates and ends at 0.01: action accuracy 1.00,
+    #   probe R² 0.57. mdp-h's probe R² on robot8 is 0.41 at the small budget and 0.40 here,
+    #   so more updates do not move it (its kNN probe reaches 0.71: position is encoded, but
+    #   not linearly); examples/action_identifiability.py shows the 8 actions' motions are
+    #   distinct (0.1 m / 0.075 m forward, 0 / ±8.7 / ±22.5 degrees).
+    # - policies: oracle DQN on robot3, 10 seeds x 20k steps, greedy success 0.04, 0.30, 0.34,
+    #   0.38, 0.38, 0.40, 0.48, 0.58, 0.68, 0.68 at every 2k steps: no fall after a peak
+    #   (the decisive scale's 7.5k-step fall from 0.67 to 0.47 was within its 3-episode noise),
+    #   still rising at 20k; 30k steps per seed leaves room for 0.8. On robot8 it reads 0.24
+    #   and 0.50 at 4k and 8k, ahead of robot3.
+    # - cost: a robot TD3 or DQN group of 10 seeds takes about 20-25 core-minutes per 30k steps
+    #   with its 10 evaluations of 5 episodes; the robot scale in all about 4.5 core-hours.
     "robot": Scale(
         samples=only(ROBOT_ENVS, per_env(0, 0, 0, 10_000, 10_000)),
         epochs=only(ROBOT_ENVS, per_env(0, 0, 0, 20, 20)),
         repr_seeds=only(ROBOT_ENVS, per_env(0, 0, 0, 1, 1)),
         policy_seeds=10,
-        policy_steps=only(ROBOT_ENVS, per_env(0, 0, 0, 20_000, 20_000)),
+        policy_steps=only(ROBOT_ENVS, per_env(0, 0, 0, 30_000, 30_000)),
         evals_per_run=10,
         eval_episodes=5,
-        expected="about 2-2.5 hours on 2 CPU cores (resumable: rerun the same command)",
+        expected="about 2.5 hours on 2 CPU cores (resumable: rerun the same command)",
         envs=ROBOT_ENVS,
         repr_envs=("robot8",),
     ),
