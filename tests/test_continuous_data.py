@@ -8,10 +8,9 @@ import shutil
 import numpy as np
 import pytest
 import zarr
-from typer.testing import CliRunner
+from cli_helpers import assert_one_line_error, invoke
 
 from sarl_cli.actions import ActionSpace
-from sarl_cli.cli import app
 from sarl_cli.data import load_dataset, read_metadata
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.data.schema import SCHEMA_VERSION, field_layout
@@ -21,19 +20,7 @@ from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.errors import DatasetError, UsageError
 from sarl_cli.repr.stage import env_obs
 
-runner = CliRunner()
 MOUNTAIN_CAR = ["--env", "MountainCarContinuous-v0", "--pixels", "--obs-size", "48"]
-
-
-def invoke(*args) -> object:
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def assert_one_line_error(result, fragment: str) -> None:
-    assert result.exit_code != 0, result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    lines = [line for line in result.output.splitlines() if line.strip()]
-    assert len(lines) == 1 and fragment in lines[0], result.output
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from typer.testing import CliRunner
+from cli_helpers import assert_one_line_error, invoke
 
-from sarl_cli.cli import app
 from sarl_cli.data import load_dataset, read_metadata
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
@@ -29,7 +28,6 @@ from sarl_cli.errors import UsageError
 from sarl_cli.methods.nets import PixelDecoder
 from sarl_cli.repr.api import load_representation
 
-runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
 MINIGRID = "minigrid:MiniGrid-Empty-5x5-v0"
 #: MiniGrid's dict observation made a 40x40 frame by two of its own wrappers.
@@ -47,17 +45,6 @@ MINIGRID_OBS = ObsSpec(
         WrapperSpec("minigrid.wrappers:ImgObsWrapper"),
     )
 )
-
-
-def invoke(*args) -> object:
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def assert_one_line_error(result, fragment: str) -> None:
-    assert result.exit_code != 0, result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    lines = [line for line in result.output.splitlines() if line.strip()]
-    assert len(lines) == 1 and fragment in lines[0], result.output
 
 
 def env_of(meta: dict):
