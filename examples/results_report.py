@@ -26,6 +26,7 @@ from report_diagnostics import (
 )
 from reproduce import (
     CONTINUOUS_ENV,
+    POLICY_METHOD,
     REFERENCE_ALGO,
     REMEDY_ENVS,
     SCALES,
@@ -107,6 +108,8 @@ def _mean_or_dash(values: np.ndarray) -> str:
 
 # -- representations ------------------------------------------------------------------------
 REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy", "decoder_min_share")
+#: On continuous actions the decoder is a regression: its R² stands in for the last two.
+BOX_REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "decoder_r2")
 
 
 def repr_metrics(run, env: str, method: str, seed: int = 0) -> dict[str, float]:
@@ -152,11 +155,14 @@ def pending(missing: list[str]) -> tuple[str, str]:
     )
 
 
-def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
-    """Markdown rows (mean ± std over seeds) and the means, per method; the references (one
-    seed, untrained) last."""
+def repr_table(
+    run, env: str, methods: tuple[str, ...] = LEARNED_METHODS
+) -> tuple[list[str], dict[str, dict[str, float]]]:
+    """Markdown rows (mean ± std over seeds) and the means, per method of ``methods``; the
+    references (one seed, untrained) last."""
     rows, means = [], {}
-    for method in (*LEARNED_METHODS, *REFERENCE_METHODS):
+    columns = BOX_REPR_COLUMNS if env == CONTINUOUS_ENV else REPR_COLUMNS
+    for method in (*methods, *REFERENCE_METHODS):
         seeds = 1 if method in REFERENCE_METHODS else run.scale.repr_seeds[env]
         label = f"{method} (reference)" if method in REFERENCE_METHODS else method
         fitted = [
@@ -167,7 +173,7 @@ def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
             continue
         metrics = [repr_metrics(run, env, method, seed) for seed in range(seeds)]
         cells, means[method] = [], {}
-        for column in REPR_COLUMNS:
+        for column in columns:
             values = np.array([m[column] for m in metrics if column in m])
             if len(values) == 0:
                 cells.append("–")
@@ -175,8 +181,8 @@ def repr_table(run, env: str) -> tuple[list[str], dict[str, dict[str, float]]]:
             means[method][column] = float(values.mean())
             cells.append(f"{values.mean():.3f} ± {values.std():.3f}")
         rows.append(f"| {label} | " + " | ".join(cells) + " |")
-    header = "| method | " + " | ".join(REPR_COLUMNS) + " |"
-    rule = "|---" * (len(REPR_COLUMNS) + 1) + "|"
+    header = "| method | " + " | ".join(columns) + " |"
+    rule = "|---" * (len(columns) + 1) + "|"
     return [header, rule, *rows], means
 
 
@@ -672,6 +678,9 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
             f"![PCA of {env}]({figures}/pca-{env}.png)",
             "",
         ]
+    for env in (e for e in scale.envs if e not in scale.repr_envs):
+        table, _ = repr_table(run, env, tuple(dict.fromkeys(POLICY_METHOD.values())))
+        repr_sections += [f"### {env} (the policies' representations)", "", *table, ""]
     lines += ["## The paper's claims", ""]
     for k, (claim, (verdict, evidence)) in enumerate(claim_verdicts(run, means), start=1):
         lines += [f"{k}. **{claim}: {verdict}.** {evidence}", ""]
