@@ -201,6 +201,8 @@ SCALES = {
     # training and 1.3-1.7x in evaluation (README, Performance). The representations' share
     # is unchanged, so if the policies took about half of the 106 min of its last full run,
     # the decisive scale now takes an estimated 80-100 min on 2 cores (not re-run since).
+    # Claim 2's sensitivity groups (issue #24) add 5 maze14 groups: 885 s in all on
+    # 2026-12-17 under load 5-9 (TD3 175-259 s each, DQN 70 s), so about 95-115 min in all.
     "decisive": Scale(
         samples=per_env(2000, 8000, 2000, 2000, 2000),
         epochs=per_env(30, 40, 20, 6, 6),
