@@ -24,6 +24,18 @@ from report_diagnostics import (
     representation_problems,
     thresholds_text,
 )
+from report_runs import (
+    curve_stats,
+    difference,
+    final_evals,
+    final_outcome,
+    interval,
+    mean_or_dash,
+    pending,
+    seeds_complete,
+    success_curves,
+    waiting_for,
+)
 from reproduce import (
     CONTINUOUS_ENV,
     POLICY_METHOD,
@@ -39,72 +51,10 @@ from reproduce import (
 
 from sarl_cli import __version__
 from sarl_cli.checkpoint import sidecar_path
-from sarl_cli.plotting.curves import best_of, load_group
-from sarl_cli.policy.run_folder import EVALS, seed_folders
 from sarl_cli.precision import probe_hardware
 from sarl_cli.provenance import code_version, describe_code, same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.torch_utils import resolve_device
-
-BOOTSTRAP = 4000
-
-
-def _curve_stats(folder: Path) -> tuple[np.ndarray, float, bool]:
-    """From one read of the logs: per seed, the mean of its learning curve over training; the
-    same over the best 3 seeds (the paper's statistic); and whether lower is better (mazes)."""
-    group = load_group(folder)
-    per_seed = np.nanmean(group.curves, axis=1)
-    return per_seed, float(np.nanmean(best_of(group))), group.lower_is_better
-
-
-def _seed_evals(folder: Path) -> list[list[dict]]:
-    """Per seed with evaluations, its greedy evaluations in order."""
-    runs = []
-    for seed in seed_folders(folder):
-        lines = (seed / EVALS).read_text().splitlines()
-        if lines:
-            runs.append([json.loads(line) for line in lines])
-    return runs
-
-
-def _final_evals(folder: Path) -> list[dict]:
-    return [evals[-1] for evals in _seed_evals(folder)]
-
-
-def final_outcome(finals: list[dict]) -> tuple[str, np.ndarray]:
-    """The final greedy evaluations' outcome: the success rate where the env says which
-    episodes succeed, else (most third-party envs: Acrobot, CartPole) the mean return."""
-    if finals and all("success_rate" in f for f in finals):
-        return "success", np.array([f["success_rate"] for f in finals])
-    return "return", np.array([f["mean_return"] for f in finals])
-
-
-def _success_curves(folder: Path) -> list[list[tuple[int, float]]]:
-    return [[(e["env_step"], e["success_rate"]) for e in evals] for evals in _seed_evals(folder)]
-
-
-def _interval(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
-    picks = rng.integers(len(values), size=(BOOTSTRAP, len(values)))
-    means = values[picks].mean(axis=1)
-    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
-
-
-def _difference(a: np.ndarray, b: np.ndarray, rng) -> tuple[float, float, float]:
-    """mean(a) − mean(b) and its 95% bootstrap interval, resampling seeds within each group."""
-    pa = a[rng.integers(len(a), size=(BOOTSTRAP, len(a)))].mean(axis=1)
-    pb = b[rng.integers(len(b), size=(BOOTSTRAP, len(b)))].mean(axis=1)
-    diffs = pa - pb
-    return (
-        float(a.mean() - b.mean()),
-        float(np.percentile(diffs, 2.5)),
-        float(np.percentile(diffs, 97.5)),
-    )
-
-
-def _mean_or_dash(values: np.ndarray) -> str:
-    finite = values[np.isfinite(values)]
-    return f"{finite.mean():.2f}" if len(finite) else "–"
-
 
 # -- representations ------------------------------------------------------------------------
 REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy", "decoder_min_share")
@@ -116,43 +66,6 @@ def repr_metrics(run, env: str, method: str, seed: int = 0) -> dict[str, float]:
     """The held-out metrics a representation checkpoint records."""
     checkpoint = run.representation(env, method, seed)
     return json.loads(checkpoint.with_name(checkpoint.name + ".json").read_text())["metrics"]
-
-
-#: A claim whose runs are not all finished: the report can be written (and committed) while a
-#: long scale is still running, and a rerun of ``reproduce.py`` resumes them.
-WAITING = "not decided yet"
-
-
-def seeds_complete(run, group) -> int:
-    """How many of a group's seeds have finished their budget."""
-    done = 0
-    for path in run.seed_checkpoints(group):
-        sidecar = sidecar_path(path)
-        done += sidecar.exists() and json.loads(sidecar.read_text())["progress"]["complete"]
-    return done
-
-
-def waiting_for(run, groups=(), reprs=()) -> list[str]:
-    """The representations ((env, method), seed 0) and policy groups that are not finished."""
-    missing = [
-        f"`{run.representation(env, method, 0).name}`"
-        for env, method in reprs
-        if not sidecar_path(run.representation(env, method, 0)).exists()
-    ]
-    for group in groups:
-        done = seeds_complete(run, group)
-        if done < run.scale.policy_seeds:
-            name = run.policy_folder(group).name
-            missing.append(f"`{name}` ({done} of {run.scale.policy_seeds} seeds)")
-    return missing
-
-
-def pending(missing: list[str]) -> tuple[str, str]:
-    """The verdict of a claim whose runs are not all finished."""
-    return WAITING, (
-        f"Not finished yet: {', '.join(missing)}. Rerun the same `reproduce.py` command to "
-        "resume them."
-    )
 
 
 def repr_table(
@@ -252,19 +165,19 @@ POLICY_HEADER = [
 def policy_row(folder: Path, label: str, rng: np.random.Generator) -> str:
     """One run folder's row: its final greedy outcome (success, or the return where the env
     reports none), episode length and excess steps, and its learning curve's mean."""
-    finals = _final_evals(folder)
+    finals = final_evals(folder)
     kind, outcome = final_outcome(finals)
     length = np.array([f["mean_length"] for f in finals])
     excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
-    curve, best3, _ = _curve_stats(folder)
-    low, high = _interval(outcome, rng)
-    clow, chigh = _interval(curve, rng)
+    curve, best3, _ = curve_stats(folder)
+    low, high = interval(outcome, rng)
+    clow, chigh = interval(curve, rng)
     best = np.sort(outcome)[-3:].mean()  # higher is better for a success rate and a return
     italic = "*" if kind == "return" else ""
     return (
         f"| {label} | {len(finals)} | "
         f"{italic}{outcome.mean():.2f}{italic} [{low:.2f}, {high:.2f}] | "
-        f"{italic}{best:.2f}{italic} | {_mean_or_dash(length)} | {_mean_or_dash(excess)} | "
+        f"{italic}{best:.2f}{italic} | {mean_or_dash(length)} | {mean_or_dash(excess)} | "
         f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {best3:.2f} |"
     )
 
@@ -307,11 +220,11 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
     oracle = oracle_group(run, env, distractors)
     steps = run.scale.oracle_curve_steps.get(env)
     longer = (
-        _success_curves(run.policy_folder(run.oracle_curve(env, distractors, steps)))
+        success_curves(run.policy_folder(run.oracle_curve(env, distractors, steps)))
         if steps
         else ()
     )
-    curves = _success_curves(run.policy_folder(oracle))
+    curves = success_curves(run.policy_folder(oracle))
     return oracle_problems(env, curves, run.scale.policy_steps[env], longer)
 
 
@@ -338,9 +251,9 @@ def compare_runs(
     curve is better over all seeds at 95%, ``contradicted`` when the second's is, else ``not
     shown``) and the sentence with the numbers, which calls the two ``names``."""
     rng = np.random.default_rng(1)
-    td3, td3_best3, lower = _curve_stats(td3_folder)
-    dqn, dqn_best3, _ = _curve_stats(dqn_folder)
-    diff, low, high = _difference(td3, dqn, rng)
+    td3, td3_best3, lower = curve_stats(td3_folder)
+    dqn, dqn_best3, _ = curve_stats(dqn_folder)
+    diff, low, high = difference(td3, dqn, rng)
     best = td3_best3 - dqn_best3
     better = (high < 0) if lower else (low > 0)
     worse = (low > 0) if lower else (high < 0)
@@ -436,7 +349,7 @@ def continuous_lines(run) -> list[str]:
         ]
         problems += oracle_problems(
             env,
-            _success_curves(run.policy_folder(oracle)),
+            success_curves(run.policy_folder(oracle)),
             run.scale.policy_steps[env],
             agent="oracle TD3",
         )
@@ -458,8 +371,8 @@ def distractor_claim(run) -> tuple[str, str]:
     parts, successes = [], []
     for n in (0, 1, 2, 3):
         folder = run.policy_folder(run.group("maze5-distractors", "td3", n))
-        success = np.array([f["success_rate"] for f in _final_evals(folder)])
-        low, high = _interval(success, rng)
+        success = np.array([f["success_rate"] for f in final_evals(folder)])
+        low, high = interval(success, rng)
         successes.append(success.mean())
         parts.append(
             f"{n} distractor{'s' * (n != 1)}: {success.mean():.2f} [{low:.2f}, {high:.2f}], "
@@ -492,14 +405,14 @@ def remedy_rows(run) -> list[str]:
             lines.append(f"- {env}: {pending(missing)[1]}")
             continue
         paper = np.array(
-            [f["success_rate"] for f in _final_evals(run.policy_folder(run.group(env, "td3")))]
+            [f["success_rate"] for f in final_evals(run.policy_folder(run.group(env, "td3")))]
         )
         share = repr_metrics(run, env, "sarl").get("decoder_min_share", float("nan"))
         for group in run.policy_groups(env):
             if group.role != "beyond":
                 continue
-            remedy = np.array([f["success_rate"] for f in _final_evals(run.policy_folder(group))])
-            diff, low, high = _difference(remedy, paper, rng)
+            remedy = np.array([f["success_rate"] for f in final_evals(run.policy_folder(group))])
+            diff, low, high = difference(remedy, paper, rng)
             lines.append(
                 f"- {env}, `{group.remedy}` against the paper's argmax δ_d(ā) (sarl's "
                 f"decoder_min_share {share:.3f}): final greedy success {remedy.mean():.2f} vs "
@@ -522,7 +435,7 @@ def planning_rows(run) -> list[str]:
             if waiting_for(run, [group], [(env, "sarl")]):
                 rows.append(f"| {env} | not finished yet | | | |")
                 continue
-            finals = _final_evals(run.policy_folder(group))
+            finals = final_evals(run.policy_folder(group))
             success = np.array([f["success_rate"] for f in finals])
             excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
             problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
@@ -531,7 +444,7 @@ def planning_rows(run) -> list[str]:
             tag = env if count is None else f"{env}, {count} distractor{'s' * (count != 1)}"
             rows.append(
                 f"| {tag} | {len(finals)} | {success.mean():.2f} [{success.min():.2f}, "
-                f"{success.max():.2f}] | {_mean_or_dash(excess)} | {state} |"
+                f"{success.max():.2f}] | {mean_or_dash(excess)} | {state} |"
             )
     return rows
 
