@@ -514,12 +514,14 @@ def claim_verdicts(run, means: dict[str, dict]) -> list[tuple[str, tuple[str, st
     """Each claim with its verdict and evidence; a claim whose envs this scale does not run
     says so (another scale's report decides it)."""
     scale = run.scale
-    mazes = [env for env in scale.repr_envs if env.startswith("maze")]
-    fits = [(env, method) for env in mazes for method in LEARNED_METHODS]
+
+    def grid() -> tuple[str, str]:
+        mazes = [env for env in scale.repr_envs if env.startswith("maze")]
+        missing = waiting_for(run, (), [(env, m) for env in mazes for m in LEARNED_METHODS])
+        return pending(missing) if missing else grid_claim(means)
+
     decide = [
-        lambda: (
-            pending(waiting_for(run, (), fits)) if waiting_for(run, (), fits) else grid_claim(means)
-        ),
+        grid,
         lambda: compare_claim(run, "maze14"),
         lambda: distractor_claim(run),
         lambda: compare_claim(run, "robot3"),
@@ -529,7 +531,7 @@ def claim_verdicts(run, means: dict[str, dict]) -> list[tuple[str, tuple[str, st
     for (claim, envs), verdict in zip(CLAIMS, decide, strict=True):
         needs_repr = envs == CLAIMS[0][1]
         present = set(envs) <= set(scale.repr_envs if needs_repr else scale.envs)
-        if present and (envs != ("maze14",) or "maze14" in scale.envs):
+        if present:
             out.append((claim, verdict()))
         else:
             out.append((claim, ("not run at this scale", f"needs {', '.join(envs)}.")))
