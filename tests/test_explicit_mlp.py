@@ -126,8 +126,9 @@ def make_td3(preact_penalty: float, seeds: list[int]) -> TD3:
     return TD3(config, 6, 3, ArgmaxDecoder(torch.nn.Linear(3, 4)), CPU, seeds)
 
 
-def make_dqn(seeds: list[int]) -> DQN:
-    return DQN(PolicyConfig(algo="dqn", hidden=32, lr=1e-2), 6, 4, CPU, seeds)
+def make_dqn(seeds: list[int], double_q: bool = False) -> DQN:
+    config = PolicyConfig(algo="dqn", hidden=32, lr=1e-2, double_q=double_q)
+    return DQN(config, 6, 4, CPU, seeds)
 
 
 @pytest.mark.parametrize(
@@ -136,8 +137,9 @@ def make_dqn(seeds: list[int]) -> DQN:
         (lambda seeds: make_td3(0.0, seeds), lambda: torch.rand(len(SEEDS), 64, 3) * 2 - 1),
         (lambda seeds: make_td3(0.3, seeds), lambda: torch.rand(len(SEEDS), 64, 3) * 2 - 1),
         (make_dqn, lambda: torch.randint(4, (len(SEEDS), 64))),
+        (lambda seeds: make_dqn(seeds, True), lambda: torch.randint(4, (len(SEEDS), 64))),
     ],
-    ids=["td3", "td3-preact-penalty", "dqn"],
+    ids=["td3", "td3-preact-penalty", "dqn", "double-dqn"],
 )
 def test_agent_updates_follow_the_autograd_reference(make, action):
     """Ten batched updates of a group of seeds move every member's networks, targets

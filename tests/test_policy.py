@@ -374,3 +374,16 @@ def test_a_setting_added_since_a_checkpoint_counts_at_its_default():
     older = {k: v for k, v in today.items() if k != "encoder_precision"}
     assert recorded_settings(older) == today
     assert recorded_settings({**today, "gone_setting": 1}) is None
+
+
+@pytest.mark.parametrize("double_q, expected", [(False, [5.0, 4.0]), (True, [1.0, 4.0])])
+def test_double_q_values_the_online_networks_choice_with_the_target_network(double_q, expected):
+    """The paper's DQN bootstraps from max_a' Q⁻(s̄', a'); Double DQN takes Q⁻ at the online
+    network's argmax, so where the two networks disagree it does not pick the noisiest value."""
+    from sarl_cli.policy.dqn import DQN
+
+    agent = DQN(PolicyConfig(algo="dqn", double_q=double_q), 2, 3, torch.device("cpu"), [0])
+    target = torch.tensor([[[1.0, 5.0, 2.0], [0.0, 4.0, 3.0]]])
+    online = torch.tensor([[[3.0, 0.0, 1.0], [0.0, 9.0, 1.0]]])
+    value = agent.next_value(lambda _: target, lambda _: online, torch.zeros(1, 2, 2))
+    assert value.tolist() == [expected]

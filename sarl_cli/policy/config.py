@@ -57,6 +57,13 @@ class PolicyConfig(Settings):
         "decoder",
     )
     epsilon: float = _help("DQN: ε of ε-greedy exploration (Table 2)", 0.25)
+    double_q: bool = _help(
+        "DQN: the Double DQN target (van Hasselt et al. 2016), Q⁻(s̄', argmax_a' Q(s̄', a')) in "
+        "place of max_a' Q⁻(s̄', a'). Beyond the paper: the max over K actions is biased "
+        "upward, and on robot8 the paper's DQN drifts past the largest possible value; false "
+        "is the paper's DQN",
+        False,
+    )
     eval_every: int = _help("env steps between greedy evaluations", 1_000)
     eval_episodes: int = _help("episodes per greedy evaluation", 10)
     checkpoint_every: int = _help("env steps between resumable checkpoints", 5_000)

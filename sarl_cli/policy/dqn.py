@@ -1,7 +1,8 @@
 """DQN on latent states (the paper's baseline): Q(s̄) over the K env actions.
 
 ε-greedy exploration with a constant ε (Table 2), a Polyak-averaged target network, the Huber
-loss, and one update per env step. :meth:`DQN.reference_update` is the textbook update with
+loss, and one update per env step; ``double_q`` swaps in the Double DQN target (beyond the
+paper). :meth:`DQN.reference_update` is the textbook update with
 autograd; :meth:`DQN.update`, the one training runs, computes the same gradient by hand, and a
 test holds the two to the same numbers.
 """
@@ -95,7 +96,7 @@ class DQN:
         """The textbook DQN update (Mnih et al. 2015) with autograd and Adam, per seed."""
         cfg = self.config
         with torch.no_grad():  # y = r + γ (1 − d) max_a' Q⁻(s̄', a')
-            best_next = self.q_target(batch["next_latent"]).max(-1).values
+            best_next = self.next_value(self.q_target, self.q, batch["next_latent"])
             target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
         q = self.q(batch["latent"]).gather(2, batch["action"][..., None]).squeeze(2)
         loss = F.smooth_l1_loss(q, target, reduction="none").mean(dim=1)  # (S,)
@@ -110,7 +111,11 @@ class DQN:
         """:meth:`reference_update`, with the gradient written out by hand (same numbers)."""
         cfg = self.config
         action = batch["action"][..., None]
-        best_next = self.q_target_net.forward(batch["next_latent"])[0].amax(-1)
+        best_next = self.next_value(
+            lambda x: self.q_target_net.forward(x)[0],
+            lambda x: self.q_net.forward(x)[0],
+            batch["next_latent"],
+        )
         target = torch.addcmul(batch["reward"], 1.0 - batch["terminal"], best_next, value=cfg.gamma)
         q_all, inputs = self.q_net.forward(batch["latent"])
         q = q_all.gather(2, action).squeeze(2)  # (S, B)
@@ -122,6 +127,17 @@ class DQN:
         self.updates += 1
         loss = F.smooth_l1_loss(q, target, reduction="none").mean(dim=1)
         return {"q_loss": loss, "q_mean": q.mean(dim=1)}
+
+    @torch.no_grad()
+    def next_value(self, q_target, q_online, next_latent: torch.Tensor) -> torch.Tensor:
+        """The bootstrap value of s̄': max_a' Q⁻(s̄', a'), or with ``double_q`` Q⁻ at the
+        online network's argmax, which does not pick and value an action with the same
+        noise."""
+        values = q_target(next_latent)
+        if not self.config.double_q:
+            return values.amax(-1)
+        best = q_online(next_latent).argmax(-1, keepdim=True)
+        return values.gather(-1, best).squeeze(-1)
 
     def _parts(self) -> dict[str, SeedSlices]:
         return {
