@@ -23,6 +23,10 @@ PROBE_R2 = {"maze": 0.9, "robot": 0.5}
 #: DQN on the oracle (ground-truth state) must reach this final greedy success within the
 #: budget; if it does not, the budget cannot show a difference between representations.
 ORACLE_SUCCESS = 0.8
+#: A calibration curve whose final mean success lies this far below an earlier best mean has
+#: fallen, not stalled (about 1.5 standard errors of 10 seeds × 5 episodes at success 0.5):
+#: more steps will not fix it.
+ORACLE_FALL = 0.1
 NOT_DECIDED = "not decided at this scale"
 
 
@@ -95,6 +99,11 @@ def oracle_problems(
     reached, best, best_step = first_step_reaching(curves, ORACLE_SUCCESS)
     if reached is not None:
         when = f"its mean success reached {ORACLE_SUCCESS} at step {reached} but did not stay"
+    elif best - final > ORACLE_FALL:
+        when = (
+            f"its mean success peaked at {best:.2f} at step {best_step} and fell, so more env "
+            "steps would not decide: the calibration itself is unstable"
+        )
     else:
         when = (
             f"its best mean success was {best:.2f} (step {best_step}), so deciding needs more "

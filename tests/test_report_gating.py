@@ -69,6 +69,9 @@ def test_oracle_that_learns_passes_and_one_that_does_not_gives_the_budget():
     unstable = [[(1000, 0.9), (2000, 0.5)], [(1000, 0.9), (2000, 0.6)]]
     (problem,) = oracle_problems("robot3", unstable, 2000)
     assert f"reached {ORACLE_SUCCESS} at step 1000 but did not stay" in problem
+    fallen = [[(1000, 0.7), (2000, 0.2)], [(1000, 0.6), (2000, 0.4)]]
+    (problem,) = oracle_problems("robot3", fallen, 2000)
+    assert "peaked at 0.65 at step 1000 and fell" in problem and "more env steps" in problem
     assert oracle_problems("robot3", [], 2000) == ["oracle DQN has no evaluations on robot3"]
 
 
