@@ -131,3 +131,32 @@ def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str
     if not problems:
         return verdict, evidence
     return NOT_DECIDED, f"Inputs fail the diagnostics: {'; '.join(problems)}. Measured: {evidence}"
+
+
+def double_q_finding(
+    env: str,
+    curves: Sequence[Sequence[tuple[int, float]]],
+    q_means: Sequence[float],
+    paper_q_means: Sequence[float],
+    bound: float | None = None,
+) -> str:
+    """What oracle DQN with the Double DQN target (beyond the paper) says of a failed
+    calibration: whether the budget suffices once DQN's overestimation is removed. ``q_means``
+    and ``paper_q_means`` are each seed's mean Q at its last evaluation; ``bound``, where the
+    env has one, is the largest value any state-action pair can have."""
+    final = float(np.mean([curve[-1][1] for curve in curves]))
+    values = f"mean Q at the last evaluation {np.mean(paper_q_means):.2f} (largest seed "
+    values += f"{np.max(paper_q_means):.2f}) with the paper's target, {np.mean(q_means):.2f}"
+    values += f" (largest {np.max(q_means):.2f}) with Double DQN's"
+    if bound is not None:
+        values += f"; no value on {env} can exceed {bound:g}"
+    if final >= ORACLE_SUCCESS:
+        return (
+            f"with the Double DQN target (beyond the paper) oracle DQN's final success on {env} "
+            f"is {final:.2f}, so the budget suffices and the fall is the paper's DQN's own "
+            f"overestimation ({values})"
+        )
+    return (
+        f"with the Double DQN target (beyond the paper) too, oracle DQN's final success on "
+        f"{env} is only {final:.2f} ({values})"
+    )

@@ -149,6 +149,10 @@ class Scale:
     repr_envs: tuple[str, ...] = REPR_ENVS
     #: Whether it runs claim 2's sensitivity groups (:data:`SENSITIVITY`).
     sensitivity: bool = False
+    #: Envs whose oracle calibration also runs with the Double DQN target (beyond the paper):
+    #: where the paper's DQN on the true state overestimates its values and falls after its
+    #: peak, it tells the budget's limit from DQN's own.
+    double_q_envs: tuple[str, ...] = ()
 
 
 def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
@@ -242,6 +246,7 @@ SCALES = {
         expected="about 2.5 hours on 2 CPU cores (resumable: rerun the same command)",
         envs=ROBOT_ENVS,
         repr_envs=("robot8",),
+        double_q_envs=("robot8",),
     ),
     # Claim 2's sensitivity alone (issue #24): maze14 at the decisive scale's sizes, so its
     # artifacts are the decisive scale's maze14 ones, plus the groups of SENSITIVITY.
@@ -514,6 +519,8 @@ class Reproduction:
             if name in self.scale.oracle_curve_steps:
                 steps = self.scale.oracle_curve_steps[name]
                 groups.append(self.oracle_curve(name, counts[0], steps))
+            if name in self.scale.double_q_envs:
+                groups.append(self.double_q_calibration(name, counts[0]))
             if name in REMEDY_ENVS:
                 groups += [
                     self.group(name, "td3", settings=settings, role="beyond", remedy=remedy)
@@ -534,6 +541,18 @@ class Reproduction:
         """The oracle's calibration run for ``steps`` beyond the budget."""
         return self.group(
             env, REFERENCE_ALGO, distractors, method="oracle", role="curve", steps=steps
+        )
+
+    def double_q_calibration(self, env: str, distractors: int | None) -> PolicyGroup:
+        """The oracle's calibration with the Double DQN target (beyond the paper)."""
+        return self.group(
+            env,
+            REFERENCE_ALGO,
+            distractors,
+            method="oracle",
+            settings=(("double_q", True),),
+            role="reference",
+            remedy="double-q",
         )
 
     def policy_config(self, group: PolicyGroup) -> PolicyConfig:

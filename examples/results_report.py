@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from report_diagnostics import (
+    double_q_finding,
     gate,
     oracle_problems,
     representation_problems,
@@ -51,6 +52,7 @@ from reproduce import (
 
 from sarl_cli import __version__
 from sarl_cli.checkpoint import sidecar_path
+from sarl_cli.envs.robot import RobotConfig
 from sarl_cli.precision import probe_hardware
 from sarl_cli.provenance import code_version, describe_code, same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
@@ -225,7 +227,14 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
         else ()
     )
     curves = success_curves(run.policy_folder(oracle))
-    return oracle_problems(env, curves, run.scale.policy_steps[env], longer)
+    problems = oracle_problems(env, curves, run.scale.policy_steps[env], longer)
+    double = run.double_q_calibration(env, distractors)
+    if problems and env in run.scale.double_q_envs and not waiting_for(run, [double]):
+        folders = run.policy_folder(double), run.policy_folder(oracle)
+        q_means = [[e["q_mean"] for e in final_evals(folder)] for folder in folders]
+        bound = RobotConfig.r_reached if env.startswith("robot") else None
+        problems[-1] += "; " + double_q_finding(env, success_curves(folders[0]), *q_means, bound)
+    return problems
 
 
 def compare_claim(run, env: str) -> tuple[str, str]:

@@ -13,6 +13,7 @@ from report_diagnostics import (  # noqa: E402
     ORACLE_SUCCESS,
     PROBE_R2,
     SARL_ACTION_ACCURACY,
+    double_q_finding,
     first_step_reaching,
     gate,
     oracle_problems,
@@ -88,6 +89,18 @@ def test_a_longer_oracle_run_names_the_budget_that_would_decide():
     assert "a 3000-step oracle run peaks at 0.60 (step 2000)" in problem
     assert problem.endswith("even 3000 steps per seed would not decide")
     assert oracle_problems("robot3", [[(2000, 0.9)]], 2000, never) == []  # the budget suffices
+
+
+def test_the_double_q_finding_says_whether_the_budget_suffices_without_overestimation():
+    learnt = [[(1000, 0.5), (2000, 0.9)], [(1000, 0.6), (2000, 0.8)]]
+    finding = double_q_finding("robot8", learnt, [0.6, 0.7], [0.9, 1.3], bound=1.0)
+    assert "final success on robot8 is 0.85, so the budget suffices" in finding
+    assert "1.10 (largest seed 1.30) with the paper's target, 0.65 (largest 0.70)" in finding
+    assert finding.endswith("no value on robot8 can exceed 1)")
+    still = [[(2000, 0.3)], [(2000, 0.5)]]
+    finding = double_q_finding("robot8", still, [0.6], [0.9])
+    assert "too, oracle DQN's final success on robot8 is only 0.40" in finding
+    assert "exceed" not in finding
 
 
 def test_first_step_reaching_averages_over_seeds():

@@ -196,6 +196,59 @@ def test_the_robot_scale_runs_the_robot_alone(tmp_path):
     }
 
 
+def test_the_double_q_calibration_is_the_oracle_calibration_with_one_setting_changed(tmp_path):
+    run = _scale_run("robot", tmp_path)
+    (double,) = [g for g in run.policy_groups("robot8") if g.remedy == "double-q"]
+    (paper,) = [
+        g
+        for g in run.policy_groups("robot8")
+        if g.role == "reference" and g.method == "oracle" and not g.remedy
+    ]
+    assert run.policy_folder(double) != run.policy_folder(paper)
+    assert run.policy_config(double) == run.policy_config(paper).replace(double_q=True)
+    assert not [g for g in run.policy_groups("robot3") if g.remedy == "double-q"]
+
+
+def test_a_fallen_calibration_reads_what_the_double_q_calibration_says(tmp_path):
+    """robot8's failed oracle calibration names its fall, then what the Double DQN target
+    reached on the same budget, with both runs' mean Q against the robot's bound."""
+    from results_report import oracle_calibration
+
+    run = _scale_run("robot", tmp_path)
+    double = run.double_q_calibration("robot8", None)
+    paper = run.group("robot8", "dqn", method="oracle", role="reference")
+
+    def evals(rates, q):
+        def per_seed(seed):
+            return [
+                {"env_step": 3000 * (k + 1), "success_rate": rate, "mean_return": 0.0}
+                | {"mean_length": 50.0, "q_mean": q}
+                for k, rate in enumerate(rates)
+            ]
+
+        return per_seed
+
+    def episodes(seed):
+        return [{"episode": 0, "env_step": 30_000, "length": 200, "return": 0.0, "success": 0}]
+
+    seeds = run.scale.policy_seeds
+    _fake_run(
+        run.policy_folder(paper), "sarl/Robot8-v0", "dqn", episodes, evals([0.7, 0.2], 1.3), seeds
+    )
+    (problem,) = oracle_calibration(run, "robot8")
+    assert "peaked at 0.70 at step 3000 and fell" in problem and "Double" not in problem
+    _fake_run(
+        run.policy_folder(double), "sarl/Robot8-v0", "dqn", episodes, evals([0.6, 0.9], 0.6), seeds
+    )
+    (problem,) = oracle_calibration(run, "robot8")
+    assert "and fell" in problem
+    assert (
+        "with the Double DQN target (beyond the paper) oracle DQN's final success on robot8 is 0.90"
+        in problem
+    )
+    assert "mean Q at the last evaluation 1.30" in problem and "exceed 1)" in problem
+
+
 def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
     from reproduce import SENSITIVITY
 
