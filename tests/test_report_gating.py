@@ -121,3 +121,24 @@ def test_the_header_states_every_threshold():
     for value in (SARL_ACTION_ACCURACY, *PROBE_R2.values(), ORACLE_SUCCESS):
         assert str(value) in text
     assert NOT_DECIDED in text
+
+
+def test_value_drift_tables_success_beside_mean_q_and_counts_seeds_above_the_bound(tmp_path):
+    import json
+
+    from value_drift import drift_lines
+
+    for seed, (q_final, success) in enumerate([(1.3, 0.0), (0.7, 1.0), (1.1, 0.2)]):
+        folder = tmp_path / "run" / f"seed-{seed}"
+        folder.mkdir(parents=True)
+        records = [
+            {"env_step": 1000, "success_rate": 0.5, "q_mean": 0.2},
+            {"env_step": 2000, "success_rate": success, "q_mean": q_final},
+        ]
+        (folder / "evals.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    lines = drift_lines(tmp_path / "run", bound=1.0)
+    assert lines[0] == "run (3 seeds)"
+    assert "| 1000 | 0.50 | 0.20 | 0.20 |" in lines and "| 2000 | 0.40 | 1.03 | 1.30 |" in lines
+    assert lines[-3] == "final mean Q / success per seed: 1.30/0.0, 0.70/1.0, 1.10/0.2"
+    assert lines[-2].startswith("correlation over seeds: -0.9")
+    assert lines[-1] == "seeds whose final mean Q exceeds the bound 1: 2"
