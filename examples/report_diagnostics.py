@@ -145,18 +145,20 @@ def double_q_finding(
     and ``paper_q_means`` are each seed's mean Q at its last evaluation; ``bound``, where the
     env has one, is the largest value any state-action pair can have."""
     final = float(np.mean([curve[-1][1] for curve in curves]))
-    values = f"mean Q at the last evaluation {np.mean(paper_q_means):.2f} (largest seed "
-    values += f"{np.max(paper_q_means):.2f}) with the paper's target, {np.mean(q_means):.2f}"
-    values += f" (largest {np.max(q_means):.2f}) with Double DQN's"
+    values = (
+        f"mean Q at the last evaluation is {np.mean(paper_q_means):.2f} with the paper's target "
+        f"(largest seed {np.max(paper_q_means):.2f}) and {np.mean(q_means):.2f} with Double "
+        f"DQN's (largest {np.max(q_means):.2f})"
+    )
     if bound is not None:
-        values += f"; no value on {env} can exceed {bound:g}"
+        values += f", where no value on {env} can exceed {bound:g}"
     if final >= ORACLE_SUCCESS:
         return (
             f"with the Double DQN target (beyond the paper) oracle DQN's final success on {env} "
             f"is {final:.2f}, so the budget suffices and the fall is the paper's DQN's own "
-            f"overestimation ({values})"
+            f"overestimation; {values}"
         )
     return (
         f"with the Double DQN target (beyond the paper) too, oracle DQN's final success on "
-        f"{env} is only {final:.2f} ({values})"
+        f"{env} is only {final:.2f}; {values}"
     )

@@ -387,3 +387,21 @@ def test_double_q_values_the_online_networks_choice_with_the_target_network(doub
     online = torch.tensor([[[3.0, 0.0, 1.0], [0.0, 9.0, 1.0]]])
     value = agent.next_value(lambda _: target, lambda _: online, torch.zeros(1, 2, 2))
     assert value.tolist() == [expected]
+
+
+def test_greedy_actions_replays_the_runs_own_evaluation(tiny_policy_setup, tmp_path):
+    """examples/greedy_actions.py plays the evaluation's fixed starts: a learnt tiny-maze DQN
+    reaches the goal from each, with the same mean length as its own final evaluation."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    from greedy_actions import TAIL, greedy_episodes
+
+    meta = run_seed(job(tiny_policy_setup, tmp_path, "dqn"))
+    played = greedy_episodes(tmp_path / "checkpoint.pt", PolicyConfig().eval_episodes)
+    assert all(e["success"] for e in played)
+    assert all(sum(e["counts"].values()) == e["length"] for e in played)
+    assert all(e["tail"] for e in played) and max(len(e["tail"]) for e in played) <= TAIL
+    mean_length = np.mean([e["length"] for e in played])
+    assert mean_length == pytest.approx(meta["last_eval"]["mean_length"])

@@ -95,8 +95,8 @@ def test_the_double_q_finding_says_whether_the_budget_suffices_without_overestim
     learnt = [[(1000, 0.5), (2000, 0.9)], [(1000, 0.6), (2000, 0.8)]]
     finding = double_q_finding("robot8", learnt, [0.6, 0.7], [0.9, 1.3], bound=1.0)
     assert "final success on robot8 is 0.85, so the budget suffices" in finding
-    assert "1.10 (largest seed 1.30) with the paper's target, 0.65 (largest 0.70)" in finding
-    assert finding.endswith("no value on robot8 can exceed 1)")
+    assert "is 1.10 with the paper's target (largest seed 1.30) and 0.65 with Double" in finding
+    assert finding.endswith("DQN's (largest 0.70), where no value on robot8 can exceed 1")
     still = [[(2000, 0.3)], [(2000, 0.5)]]
     finding = double_q_finding("robot8", still, [0.6], [0.9])
     assert "too, oracle DQN's final success on robot8 is only 0.40" in finding

@@ -246,7 +246,7 @@ def test_a_fallen_calibration_reads_what_the_double_q_calibration_says(tmp_path)
         "with the Double DQN target (beyond the paper) oracle DQN's final success on robot8 is 0.90"
         in problem
     )
-    assert "mean Q at the last evaluation 1.30" in problem and "exceed 1)" in problem
+    assert "mean Q at the last evaluation is 1.30" in problem and problem.endswith("exceed 1")
 
 
 def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
