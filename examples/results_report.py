@@ -153,6 +153,7 @@ ROLE_LABELS = {
     "curve": " (calibration, beyond the budget)",
     "beyond": " (beyond the paper)",
     "sensitivity": " (claim 2 sensitivity)",
+    "continuous": " (beyond the paper)",
 }
 
 

@@ -162,6 +162,20 @@ def _scale_run(scale: str, work: Path):
     return Reproduction(SCALES[scale], work, work / "figures", options)
 
 
+@pytest.mark.parametrize("scale", ["smoke", "decisive", "robot", "sensitivity", "continuous"])
+def test_a_report_before_any_run_names_what_is_missing(scale, tmp_path):
+    """Every scale's report can be written before anything has run (so it can be committed
+    while a scale runs): each policy group reads as unfinished, each claim waits."""
+    from results_report import write_report
+
+    run = _scale_run(scale, tmp_path)
+    write_report(run, scale, 0.0, tmp_path / "RESULTS.md")
+    text = (tmp_path / "RESULTS.md").read_text()
+    for group in run.policy_groups():
+        assert f"| {run.policy_folder(group).name}" in text
+        assert f"0 of {run.scale.policy_seeds} finished" in text
+
+
 def test_each_scale_sizes_exactly_the_envs_it_runs():
     from reproduce import POLICY_ENVS, SCALES, SENSITIVITY_ENV
 
