@@ -42,8 +42,8 @@ def thresholds_text() -> str:
         f"accuracy ≥ {SARL_ACTION_ACCURACY} (on continuous actions its decoder R² ≥ "
         f"{SARL_DECODER_R2}); held-out linear-probe R² of the ground-truth state "
         f"≥ {PROBE_R2['maze']} on mazes and ≥ {PROBE_R2['robot']} on the robot. Policies: DQN "
-        f"on the `oracle` representation (the true state) reaches a mean final greedy success "
-        f"≥ {ORACLE_SUCCESS} within the same env-step budget."
+        f"(TD3 on continuous actions) on the `oracle` representation (the true state) reaches "
+        f"a mean final greedy success ≥ {ORACLE_SUCCESS} within the same env-step budget."
     )
 
 

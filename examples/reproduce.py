@@ -264,7 +264,9 @@ SCALES = {
         sensitivity=True,
     ),
     # Beyond the paper (issue #26): continuous actions on the robot, its own scale so the
-    # decisive one keeps its 150 minutes; the robot scale's sizes (not yet measured here).
+    # decisive one keeps its 150 minutes; the robot scale's sizes. Measured 2026-12-17: 87 min
+    # beside other runs (20 min of representations, 25-26 min per TD3 group on sarl or mdp-h
+    # with 2 workers, 16 min on the oracle).
     "continuous": Scale(
         samples={CONTINUOUS_ENV: 10_000},
         epochs={CONTINUOUS_ENV: 20},
@@ -273,7 +275,7 @@ SCALES = {
         policy_steps={CONTINUOUS_ENV: 30_000},
         evals_per_run=10,
         eval_episodes=5,
-        expected="not run yet; estimated 1.5 hours on 2 CPU cores",
+        expected="87 minutes on 2 CPU cores (measured beside other runs)",
         envs=(CONTINUOUS_ENV,),
         repr_envs=(),
     ),

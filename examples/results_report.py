@@ -548,6 +548,22 @@ def claim_verdicts(run, means: dict[str, dict]) -> list[tuple[str, tuple[str, st
     return out
 
 
+def calibration_text(envs: tuple[str, ...]) -> str:
+    """Which runs calibrate the budget: DQN on the references for discrete actions, TD3 on
+    the oracle for continuous ones."""
+    discrete = [env for env in envs if env != CONTINUOUS_ENV]
+    parts = []
+    if discrete:
+        where = "every env" if len(discrete) == len(envs) else ", ".join(discrete)
+        parts.append(
+            "DQN on the `oracle` (the env's true state, scaled) and `random` (a frozen random "
+            f"φ_e) references, on {where}"
+        )
+    if CONTINUOUS_ENV in envs:
+        parts.append(f"TD3 on the `oracle` on {CONTINUOUS_ENV}")
+    return f"Calibration: {'; '.join(parts)}."
+
+
 def header_lines(run, scale_name: str, minutes: float) -> list[str]:
     """What made the report: command, date, code, machine, and the scale's sizes."""
     scale, envs = run.scale, run.scale.envs
@@ -575,12 +591,11 @@ def header_lines(run, scale_name: str, minutes: float) -> list[str]:
         "Representations: "
         + ", ".join(f"{scale.repr_seeds[e]} seed(s) per method on {e}" for e in scale.repr_envs)
         + (", " if scale.repr_envs else "")
-        + "sarl and mdp-h (seed 0) on the other envs (precision auto: bf16 where native, else "
-        f"fp32). Policies: {scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} "
-        f"greedy evaluations of {scale.eval_episodes} episodes "
-        "each. All other settings are the paper's (Tables 1 and 2). Calibration: DQN on the "
-        "`oracle` (the env's true state, scaled) and `random` (a frozen random φ_e) "
-        "references, on every env.",
+        + f"sarl and mdp-h (seed 0) on {'the other envs' if scale.repr_envs else 'each env'} "
+        "(precision auto: bf16 where native, else fp32). Policies: "
+        f"{scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} greedy evaluations of "
+        f"{scale.eval_episodes} episodes each. All other settings are the paper's (Tables 1 "
+        f"and 2). {calibration_text(envs)}",
         "",
         thresholds_text(),
         "",
