@@ -133,32 +133,27 @@ def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str
     return NOT_DECIDED, f"Inputs fail the diagnostics: {'; '.join(problems)}. Measured: {evidence}"
 
 
-def double_q_finding(
+def calibration_variant_finding(
     env: str,
-    curves: Sequence[Sequence[tuple[int, float]]],
-    q_means: Sequence[float],
     paper_q_means: Sequence[float],
+    variants: Sequence[tuple[str, Sequence[Sequence[tuple[int, float]]], Sequence[float]]],
     bound: float | None = None,
 ) -> str:
-    """What oracle DQN with the Double DQN target (beyond the paper) says of a failed
-    calibration: whether the budget suffices once DQN's overestimation is removed. ``q_means``
-    and ``paper_q_means`` are each seed's mean Q at its last evaluation; ``bound``, where the
-    env has one, is the largest value any state-action pair can have."""
-    final = float(np.mean([curve[-1][1] for curve in curves]))
-    values = (
-        f"mean Q at the last evaluation is {np.mean(paper_q_means):.2f} with the paper's target "
-        f"(largest seed {np.max(paper_q_means):.2f}) and {np.mean(q_means):.2f} with Double "
-        f"DQN's (largest {np.max(q_means):.2f})"
-    )
-    if bound is not None:
-        values += f", where no value on {env} can exceed {bound:g}"
-    if final >= ORACLE_SUCCESS:
-        return (
-            f"with the Double DQN target (beyond the paper) oracle DQN's final success on {env} "
-            f"is {final:.2f}, so the budget suffices and the fall is the paper's DQN's own "
-            f"overestimation; {values}"
+    """What oracle DQN with other settings (beyond the paper) says of a failed calibration:
+    whether the budget suffices once DQN's values stop drifting. ``variants`` holds, per
+    changed setting, its description, its success curves and each seed's mean Q at the last
+    evaluation (``paper_q_means`` the same at the paper's settings); ``bound``, where the env
+    has one, is the largest value any state-action pair can have."""
+    findings = [
+        f"mean Q at the last evaluation is {np.mean(paper_q_means):.2f} at the paper's settings "
+        f"(largest seed {np.max(paper_q_means):.2f})"
+        + (f", where no value on {env} can exceed {bound:g}" if bound is not None else "")
+    ]
+    for description, curves, q_means in variants:
+        final = float(np.mean([curve[-1][1] for curve in curves]))
+        verdict = "passes" if final >= ORACLE_SUCCESS else "fails"
+        findings.append(
+            f"with {description} (beyond the paper) oracle DQN's final success is {final:.2f} "
+            f"({verdict}) and its mean Q {np.mean(q_means):.2f} (largest {np.max(q_means):.2f})"
         )
-    return (
-        f"with the Double DQN target (beyond the paper) too, oracle DQN's final success on "
-        f"{env} is only {final:.2f}; {values}"
-    )
+    return "; ".join(findings)

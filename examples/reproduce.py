@@ -88,6 +88,13 @@ REMEDY_ENVS = ("maze14", "robot8")
 #: setting changed at a time; the paper's groups (σ 0.35, 1000 start steps, ε 0.25) are the
 #: baseline each is read against. λ = 0.1 puts the pre-tanh penalty of a saturated actor
 #: (pre-tanh ≈ 3) at the scale of its Q-gradient.
+#: Beyond the paper (issue #24): the oracle calibration again with one DQN setting changed,
+#: each with what it changes, on the envs a scale names (robot8's oracle DQN climbs past the
+#: largest possible value at Table 2's settings and loops in place; examples/value_drift.py).
+CALIBRATION_VARIANTS: dict[str, tuple[str, tuple[tuple[str, float | int | bool], ...]]] = {
+    "double-q": ("the Double DQN target", (("double_q", True),)),
+    "lr1e-4": ("learning rate 1e-4 (Table 2: 5e-4)", (("lr", 1e-4),)),
+}
 SENSITIVITY_ENV = "maze14"
 SENSITIVITY: dict[str, tuple[str, tuple[tuple[str, float | int], ...]]] = {
     "sigma0.1": ("td3", (("exploration_noise", 0.1),)),
@@ -149,10 +156,10 @@ class Scale:
     repr_envs: tuple[str, ...] = REPR_ENVS
     #: Whether it runs claim 2's sensitivity groups (:data:`SENSITIVITY`).
     sensitivity: bool = False
-    #: Envs whose oracle calibration also runs with the Double DQN target (beyond the paper):
-    #: where the paper's DQN on the true state overestimates its values and falls after its
-    #: peak, it tells the budget's limit from DQN's own.
-    double_q_envs: tuple[str, ...] = ()
+    #: Envs whose oracle calibration also runs with each of :data:`CALIBRATION_VARIANTS`
+    #: (beyond the paper): where the paper's DQN on the true state overestimates its values and
+    #: falls after its peak, they tell the budget's limit from the DQN settings' own.
+    calibration_variant_envs: tuple[str, ...] = ()
 
 
 def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
@@ -246,7 +253,7 @@ SCALES = {
         expected="about 2.5 hours on 2 CPU cores (resumable: rerun the same command)",
         envs=ROBOT_ENVS,
         repr_envs=("robot8",),
-        double_q_envs=("robot8",),
+        calibration_variant_envs=("robot8",),
     ),
     # Claim 2's sensitivity alone (issue #24): maze14 at the decisive scale's sizes, so its
     # artifacts are the decisive scale's maze14 ones, plus the groups of SENSITIVITY.
@@ -521,8 +528,10 @@ class Reproduction:
             if name in self.scale.oracle_curve_steps:
                 steps = self.scale.oracle_curve_steps[name]
                 groups.append(self.oracle_curve(name, counts[0], steps))
-            if name in self.scale.double_q_envs:
-                groups.append(self.double_q_calibration(name, counts[0]))
+            if name in self.scale.calibration_variant_envs:
+                groups += [
+                    self.calibration_variant(name, counts[0], tag) for tag in CALIBRATION_VARIANTS
+                ]
             if name in REMEDY_ENVS:
                 groups += [
                     self.group(name, "td3", settings=settings, role="beyond", remedy=remedy)
@@ -545,16 +554,17 @@ class Reproduction:
             env, REFERENCE_ALGO, distractors, method="oracle", role="curve", steps=steps
         )
 
-    def double_q_calibration(self, env: str, distractors: int | None) -> PolicyGroup:
-        """The oracle's calibration with the Double DQN target (beyond the paper)."""
+    def calibration_variant(self, env: str, distractors: int | None, tag: str) -> PolicyGroup:
+        """The oracle's calibration with one DQN setting changed (beyond the paper)."""
+        settings = CALIBRATION_VARIANTS[tag][1]
         return self.group(
             env,
             REFERENCE_ALGO,
             distractors,
             method="oracle",
-            settings=(("double_q", True),),
+            settings=settings,
             role="reference",
-            remedy="double-q",
+            remedy=tag,
         )
 
     def policy_config(self, group: PolicyGroup) -> PolicyConfig:

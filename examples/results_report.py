@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from report_diagnostics import (
-    double_q_finding,
+    calibration_variant_finding,
     gate,
     oracle_problems,
     representation_problems,
@@ -38,6 +38,7 @@ from report_runs import (
     waiting_for,
 )
 from reproduce import (
+    CALIBRATION_VARIANTS,
     CONTINUOUS_ENV,
     POLICY_METHOD,
     REFERENCE_ALGO,
@@ -229,12 +230,22 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
     )
     curves = success_curves(run.policy_folder(oracle))
     problems = oracle_problems(env, curves, run.scale.policy_steps[env], longer)
-    double = run.double_q_calibration(env, distractors)
-    if problems and env in run.scale.double_q_envs and not waiting_for(run, [double]):
-        folders = run.policy_folder(double), run.policy_folder(oracle)
-        q_means = [[e["q_mean"] for e in final_evals(folder)] for folder in folders]
+    variants = [
+        (tag, run.calibration_variant(env, distractors, tag)) for tag in CALIBRATION_VARIANTS
+    ]
+    finished = [(tag, group) for tag, group in variants if not waiting_for(run, [group])]
+    if problems and env in run.scale.calibration_variant_envs and finished:
+        paper_q = [e["q_mean"] for e in final_evals(run.policy_folder(oracle))]
+        found = [
+            (
+                CALIBRATION_VARIANTS[tag][0],
+                success_curves(run.policy_folder(group)),
+                [e["q_mean"] for e in final_evals(run.policy_folder(group))],
+            )
+            for tag, group in finished
+        ]
         bound = RobotConfig.r_reached if env.startswith("robot") else None
-        problems[-1] += "; " + double_q_finding(env, success_curves(folders[0]), *q_means, bound)
+        problems[-1] += "; " + calibration_variant_finding(env, paper_q, found, bound)
     return problems
 
 

@@ -13,7 +13,7 @@ from report_diagnostics import (  # noqa: E402
     ORACLE_SUCCESS,
     PROBE_R2,
     SARL_ACTION_ACCURACY,
-    double_q_finding,
+    calibration_variant_finding,
     first_step_reaching,
     gate,
     oracle_problems,
@@ -91,16 +91,22 @@ def test_a_longer_oracle_run_names_the_budget_that_would_decide():
     assert oracle_problems("robot3", [[(2000, 0.9)]], 2000, never) == []  # the budget suffices
 
 
-def test_the_double_q_finding_says_whether_the_budget_suffices_without_overestimation():
+def test_the_variant_finding_says_which_settings_let_the_budget_suffice():
     learnt = [[(1000, 0.5), (2000, 0.9)], [(1000, 0.6), (2000, 0.8)]]
-    finding = double_q_finding("robot8", learnt, [0.6, 0.7], [0.9, 1.3], bound=1.0)
-    assert "final success on robot8 is 0.85, so the budget suffices" in finding
-    assert "is 1.10 with the paper's target (largest seed 1.30) and 0.65 with Double" in finding
-    assert finding.endswith("DQN's (largest 0.70), where no value on robot8 can exceed 1")
     still = [[(2000, 0.3)], [(2000, 0.5)]]
-    finding = double_q_finding("robot8", still, [0.6], [0.9])
-    assert "too, oracle DQN's final success on robot8 is only 0.40" in finding
-    assert "exceed" not in finding
+    variants = [("a smaller step", learnt, [0.6, 0.7]), ("another target", still, [0.9, 1.1])]
+    finding = calibration_variant_finding("robot8", [0.9, 1.3], variants, bound=1.0)
+    first, smaller, other = finding.split("; ")
+    assert first == (
+        "mean Q at the last evaluation is 1.10 at the paper's settings (largest seed 1.30), "
+        "where no value on robot8 can exceed 1"
+    )
+    assert smaller == (
+        "with a smaller step (beyond the paper) oracle DQN's final success is 0.85 (passes) "
+        "and its mean Q 0.65 (largest 0.70)"
+    )
+    assert "final success is 0.40 (fails) and its mean Q 1.00 (largest 1.10)" in other
+    assert "exceed" not in calibration_variant_finding("robot8", [0.9], variants)
 
 
 def test_first_step_reaching_averages_over_seeds():

@@ -210,26 +210,32 @@ def test_the_robot_scale_runs_the_robot_alone(tmp_path):
     }
 
 
-def test_the_double_q_calibration_is_the_oracle_calibration_with_one_setting_changed(tmp_path):
+def test_each_calibration_variant_is_the_oracle_calibration_with_its_settings_changed(tmp_path):
+    from reproduce import CALIBRATION_VARIANTS
+
     run = _scale_run("robot", tmp_path)
-    (double,) = [g for g in run.policy_groups("robot8") if g.remedy == "double-q"]
     (paper,) = [
         g
         for g in run.policy_groups("robot8")
         if g.role == "reference" and g.method == "oracle" and not g.remedy
     ]
-    assert run.policy_folder(double) != run.policy_folder(paper)
-    assert run.policy_config(double) == run.policy_config(paper).replace(double_q=True)
-    assert not [g for g in run.policy_groups("robot3") if g.remedy == "double-q"]
+    variants = [g for g in run.policy_groups("robot8") if g.remedy in CALIBRATION_VARIANTS]
+    assert [g.remedy for g in variants] == list(CALIBRATION_VARIANTS)
+    folders = {run.policy_folder(g) for g in [paper, *variants]}
+    assert len(folders) == 1 + len(variants)
+    for group in variants:
+        changes = dict(CALIBRATION_VARIANTS[group.remedy][1])
+        assert run.policy_config(group) == run.policy_config(paper).replace(**changes)
+    assert not [g for g in run.policy_groups("robot3") if g.remedy in CALIBRATION_VARIANTS]
 
 
-def test_a_fallen_calibration_reads_what_the_double_q_calibration_says(tmp_path):
-    """robot8's failed oracle calibration names its fall, then what the Double DQN target
-    reached on the same budget, with both runs' mean Q against the robot's bound."""
+def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path):
+    """robot8's failed oracle calibration names its fall, then what each finished variant
+    reached on the same budget, with the mean Q of each against the robot's bound."""
     from results_report import oracle_calibration
 
     run = _scale_run("robot", tmp_path)
-    double = run.double_q_calibration("robot8", None)
+    double = run.calibration_variant("robot8", None, "double-q")
     paper = run.group("robot8", "dqn", method="oracle", role="reference")
 
     def evals(rates, q):
@@ -245,22 +251,23 @@ def test_a_fallen_calibration_reads_what_the_double_q_calibration_says(tmp_path)
     def episodes(seed):
         return [{"episode": 0, "env_step": 30_000, "length": 200, "return": 0.0, "success": 0}]
 
-    seeds = run.scale.policy_seeds
-    _fake_run(
-        run.policy_folder(paper), "sarl/Robot8-v0", "dqn", episodes, evals([0.7, 0.2], 1.3), seeds
-    )
+    def fake(group, rates, q):
+        folder = run.policy_folder(group)
+        _fake_run(folder, "sarl/Robot8-v0", "dqn", episodes, evals(rates, q), 10)
+
+    fake(paper, [0.7, 0.2], 1.3)
     (problem,) = oracle_calibration(run, "robot8")
-    assert "peaked at 0.70 at step 3000 and fell" in problem and "Double" not in problem
-    _fake_run(
-        run.policy_folder(double), "sarl/Robot8-v0", "dqn", episodes, evals([0.6, 0.9], 0.6), seeds
-    )
+    assert "peaked at 0.70 at step 3000 and fell" in problem and "beyond the paper" not in problem
+    fake(double, [0.6, 0.9], 0.6)
     (problem,) = oracle_calibration(run, "robot8")
     assert "and fell" in problem
-    assert (
-        "with the Double DQN target (beyond the paper) oracle DQN's final success on robot8 is 0.90"
-        in problem
+    assert "mean Q at the last evaluation is 1.30 at the paper's settings" in problem
+    assert "where no value on robot8 can exceed 1" in problem
+    assert problem.endswith(
+        "with the Double DQN target (beyond the paper) oracle DQN's final success is 0.90 "
+        "(passes) and its mean Q 0.60 (largest 0.60)"
     )
-    assert "mean Q at the last evaluation is 1.30" in problem and problem.endswith("exceed 1")
+    assert "learning rate" not in problem  # that variant has not run
 
 
 def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
