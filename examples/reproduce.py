@@ -93,7 +93,7 @@ REMEDY_ENVS = ("maze14", "robot8")
 #: largest possible value at Table 2's settings and loops in place; examples/value_drift.py).
 CALIBRATION_VARIANTS: dict[str, tuple[str, tuple[tuple[str, float | int | bool], ...]]] = {
     "double-q": ("the Double DQN target", (("double_q", True),)),
-    "lr1e-4": ("learning rate 1e-4 (Table 2: 5e-4)", (("lr", 1e-4),)),
+    "lr1e-4": ("a learning rate of 1e-4 in place of Table 2's 5e-4", (("lr", 1e-4),)),
 }
 SENSITIVITY_ENV = "maze14"
 SENSITIVITY: dict[str, tuple[str, tuple[tuple[str, float | int], ...]]] = {
