@@ -239,7 +239,9 @@ SCALES = {
     #   0.38, 0.38, 0.40, 0.48, 0.58, 0.68, 0.68 at every 2k steps: no fall after a peak
     #   (the decisive scale's 7.5k-step fall from 0.67 to 0.47 was within its 3-episode noise),
     #   still rising at 20k; 30k steps per seed leaves room for 0.8. On robot8 it reads 0.24
-    #   and 0.50 at 4k and 8k, ahead of robot3.
+    #   and 0.50 at 4k and 8k, ahead of robot3, but at 30k steps it peaks at 0.68 (6k) and falls
+    #   to 0.24 while its mean Q climbs past 1.0, the largest possible value; at a learning
+    #   rate of 1e-4 mean Q stays at 0.71 and success reaches 0.78 (CALIBRATION_VARIANTS).
     # - cost: a robot TD3 or DQN group of 10 seeds takes about 20-25 core-minutes per 30k steps
     #   with its 10 evaluations of 5 episodes; the robot scale in all about 4.5 core-hours.
     "robot": Scale(
