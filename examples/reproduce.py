@@ -233,7 +233,8 @@ SCALES = {
     #   action loss leaves ln 8 after about 70 updates and ends at 0.01: action accuracy 1.00,
     #   probe R² 0.57. mdp-h's probe R² on robot8 is 0.41 at the small budget and 0.40 here,
     #   so more updates do not move it (its kNN probe reaches 0.71: position is encoded, but
-    #   not linearly); examples/action_identifiability.py shows the 8 actions' motions are
+    #   not linearly); at 20,000 x 20 it passes (0.69, Hits@1 0.28; 1400 updates), the budget
+    #   robot8 needs next; examples/action_identifiability.py shows the 8 actions' motions are
     #   distinct (0.1 m / 0.075 m forward, 0 / ±8.7 / ±22.5 degrees).
     # - policies: oracle DQN on robot3, 10 seeds x 20k steps, greedy success 0.04, 0.30, 0.34,
     #   0.38, 0.38, 0.40, 0.48, 0.58, 0.68, 0.68 at every 2k steps: no fall after a peak
