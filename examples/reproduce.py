@@ -84,10 +84,6 @@ REFERENCE_ALGO = "dqn"
 #: Beyond the paper: TD3 with each remedy for latent-action coverage, on these envs.
 REMEDIES = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
 REMEDY_ENVS = ("maze14", "robot8")
-#: Claim 2's sensitivity (issue #24): the paper's maze14 comparison again with one TD3 or DQN
-#: setting changed at a time; the paper's groups (σ 0.35, 1000 start steps, ε 0.25) are the
-#: baseline each is read against. λ = 0.1 puts the pre-tanh penalty of a saturated actor
-#: (pre-tanh ≈ 3) at the scale of its Q-gradient.
 #: Beyond the paper (issue #24): the oracle calibration again with one DQN setting changed,
 #: each with what it changes, on the envs a scale names (robot8's oracle DQN climbs past the
 #: largest possible value at Table 2's settings and loops in place; examples/value_drift.py).
@@ -95,6 +91,10 @@ CALIBRATION_VARIANTS: dict[str, tuple[str, tuple[tuple[str, float | int | bool],
     "double-q": ("the Double DQN target", (("double_q", True),)),
     "lr1e-4": ("a learning rate of 1e-4 in place of Table 2's 5e-4", (("lr", 1e-4),)),
 }
+#: Claim 2's sensitivity (issue #24): the paper's maze14 comparison again with one TD3 or DQN
+#: setting changed at a time; the paper's groups (σ 0.35, 1000 start steps, ε 0.25) are the
+#: baseline each is read against. λ = 0.1 puts the pre-tanh penalty of a saturated actor
+#: (pre-tanh ≈ 3) at the scale of its Q-gradient.
 SENSITIVITY_ENV = "maze14"
 SENSITIVITY: dict[str, tuple[str, tuple[tuple[str, float | int], ...]]] = {
     "sigma0.1": ("td3", (("exploration_noise", 0.1),)),

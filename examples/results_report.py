@@ -230,23 +230,30 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
     )
     curves = success_curves(run.policy_folder(oracle))
     problems = oracle_problems(env, curves, run.scale.policy_steps[env], longer)
+    if not problems or env not in run.scale.calibration_variant_envs:
+        return problems
     variants = [
         (tag, run.calibration_variant(env, distractors, tag)) for tag in CALIBRATION_VARIANTS
     ]
-    finished = [(tag, group) for tag, group in variants if not waiting_for(run, [group])]
-    if problems and env in run.scale.calibration_variant_envs and finished:
-        paper_q = [e["q_mean"] for e in final_evals(run.policy_folder(oracle))]
-        found = [
-            (
-                CALIBRATION_VARIANTS[tag][0],
-                success_curves(run.policy_folder(group)),
-                [e["q_mean"] for e in final_evals(run.policy_folder(group))],
-            )
-            for tag, group in finished
-        ]
+    found = [
+        (
+            CALIBRATION_VARIANTS[tag][0],
+            success_curves(run.policy_folder(group)),
+            final_q_means(run.policy_folder(group)),
+        )
+        for tag, group in variants
+        if not waiting_for(run, [group])
+    ]
+    if found:
         bound = RobotConfig.r_reached if env.startswith("robot") else None
+        paper_q = final_q_means(run.policy_folder(oracle))
         problems[-1] += "; " + calibration_variant_finding(env, paper_q, found, bound)
     return problems
+
+
+def final_q_means(folder: Path) -> list[float]:
+    """Each seed's mean Q at its last evaluation (DQN runs)."""
+    return [e["q_mean"] for e in final_evals(folder)]
 
 
 def compare_claim(run, env: str) -> tuple[str, str]:
