@@ -135,25 +135,25 @@ def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str
 
 def calibration_variant_finding(
     env: str,
-    paper_q_means: Sequence[float],
+    scale_q_means: Sequence[float],
     variants: Sequence[tuple[str, Sequence[Sequence[tuple[int, float]]], Sequence[float]]],
     bound: float | None = None,
 ) -> str:
-    """What oracle DQN with other settings (beyond the paper) says of a failed calibration:
-    whether the budget suffices once DQN's values stop drifting. ``variants`` holds, per
-    changed setting, its description, its success curves and each seed's mean Q at the last
-    evaluation (``paper_q_means`` the same at the paper's settings); ``bound``, where the env
+    """What oracle DQN with other settings says of a failed calibration: whether the budget
+    suffices once DQN's values stop drifting. ``variants`` holds, per changed setting, its
+    description, its success curves and each seed's mean Q at the last evaluation
+    (``scale_q_means`` the same at the scale's settings); ``bound``, where the env
     has one, is the largest value any state-action pair can have."""
     findings = [
-        f"mean Q at the last evaluation is {np.mean(paper_q_means):.2f} at the paper's settings "
-        f"(largest seed {np.max(paper_q_means):.2f})"
+        f"mean Q at the last evaluation is {np.mean(scale_q_means):.2f} at this scale's settings "
+        f"(largest seed {np.max(scale_q_means):.2f})"
         + (f", where no value on {env} can exceed {bound:g}" if bound is not None else "")
     ]
     for description, curves, q_means in variants:
         final = float(np.mean([curve[-1][1] for curve in curves]))
         verdict = "passes" if final >= ORACLE_SUCCESS else "fails"
         findings.append(
-            f"with {description} (beyond the paper) oracle DQN's final success is {final:.2f} "
+            f"with {description} oracle DQN's final success is {final:.2f} "
             f"({verdict}) and its mean Q {np.mean(q_means):.2f} (largest {np.max(q_means):.2f})"
         )
     return "; ".join(findings)

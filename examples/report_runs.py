@@ -82,7 +82,11 @@ WAITING = "not decided yet"
 
 
 def seeds_complete(run, group) -> int:
-    """How many of a group's seeds have finished their budget."""
+    """How many of a group's seeds have finished their budget on the scale's current inputs:
+    none where any seed was made with other settings or another representation (a scale
+    resized before it reran), so old runs are never tabled under new headings."""
+    if run.group_state(group) == "restart":
+        return 0
     done = 0
     for path in run.seed_checkpoints(group):
         sidecar = sidecar_path(path)
@@ -91,11 +95,12 @@ def seeds_complete(run, group) -> int:
 
 
 def waiting_for(run, groups=(), reprs=()) -> list[str]:
-    """The representations ((env, method), seed 0) and policy groups that are not finished."""
+    """The representations ((env, method), seed 0) and policy groups that are not finished on
+    the scale's current inputs."""
     missing = [
         f"`{run.representation(env, method, 0).name}`"
         for env, method in reprs
-        if not sidecar_path(run.representation(env, method, 0)).exists()
+        if not run.repr_up_to_date(env, method, 0)
     ]
     for group in groups:
         done = seeds_complete(run, group)

@@ -58,6 +58,8 @@ from sarl_cli.provenance import same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.repr.stage import configure_for
 
+#: PolicyConfig fields and their typed values, as a run group or a scale sets them.
+Settings = tuple[tuple[str, str | float | int | bool], ...]
 REPR_ENVS = ("maze6", "maze14", "robot8")  # all five methods, several seeds (Fig. 5, 9, 11)
 POLICY_ENVS = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
 ROBOT_ENVS = ("robot3", "robot8")
@@ -82,21 +84,36 @@ FIGURE_METHODS = LEARNED_METHODS
 #: The calibration runs: DQN on each reference representation, on every env.
 REFERENCE_ALGO = "dqn"
 #: Beyond the paper: TD3 with each remedy for latent-action coverage, on these envs.
-REMEDIES = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
+REMEDIES: dict[str, Settings] = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
 REMEDY_ENVS = ("maze14", "robot8")
-#: Beyond the paper (issue #24): the oracle calibration again with one DQN setting changed,
-#: each with what it changes, on the envs a scale names (robot8's oracle DQN climbs past the
-#: largest possible value at Table 2's settings and loops in place; examples/value_drift.py).
-CALIBRATION_VARIANTS: dict[str, tuple[str, tuple[tuple[str, float | int | bool], ...]]] = {
-    "double-q": ("the Double DQN target", (("double_q", True),)),
-    "lr1e-4": ("a learning rate of 1e-4 in place of Table 2's 5e-4", (("lr", 1e-4),)),
+#: robot8's DQN setting at the robot scale (issue #24), a stated deviation from Table 2: at
+#: Table 2's 5e-4 oracle DQN on robot8's true state climbs past the largest possible value
+#: (mean Q 0.95, largest seed 1.33, where no value exceeds r_reached = 1), greedy policies loop
+#: between an action and its exact reverse, and success falls from 0.68 to 0.24 over 30k steps
+#: (examples/value_drift.py, examples/greedy_actions.py); at 1e-4 mean Q stays at 0.71 and
+#: success rises to 0.78 at 30k. Compared with a DQN that drifts on the true state, TD3 would
+#: be measured against the drift, not against the action representation.
+ROBOT8_DQN = (
+    "a learning rate of 1e-4 in place of Table 2's 5e-4, because at 5e-4 oracle DQN's values "
+    "climb past the largest possible one and its success falls after its peak",
+    (("lr", 1e-4),),
+)
+#: Beyond the paper (issue #24): the oracle calibration again with DQN's settings changed from
+#: the scale's, each with what it changes, on the envs a scale names: where a scale deviates
+#: from Table 2 (robot8), the deviation's evidence is in the report beside it.
+CALIBRATION_VARIANTS: dict[str, tuple[str, Settings]] = {
+    "table2-lr": ("Table 2's learning rate of 5e-4", (("lr", 5e-4),)),
+    "double-q": (
+        "the Double DQN target (beyond the paper) at Table 2's learning rate",
+        (("lr", 5e-4), ("double_q", True)),
+    ),
 }
 #: Claim 2's sensitivity (issue #24): the paper's maze14 comparison again with one TD3 or DQN
 #: setting changed at a time; the paper's groups (σ 0.35, 1000 start steps, ε 0.25) are the
 #: baseline each is read against. λ = 0.1 puts the pre-tanh penalty of a saturated actor
 #: (pre-tanh ≈ 3) at the scale of its Q-gradient.
 SENSITIVITY_ENV = "maze14"
-SENSITIVITY: dict[str, tuple[str, tuple[tuple[str, float | int], ...]]] = {
+SENSITIVITY: dict[str, tuple[str, Settings]] = {
     "sigma0.1": ("td3", (("exploration_noise", 0.1),)),
     "sigma0.2": ("td3", (("exploration_noise", 0.2),)),
     "start100": ("td3", (("start_steps", 100),)),
@@ -121,7 +138,7 @@ class PolicyGroup:
     algo: str
     method: str
     distractors: int | None = None
-    settings: tuple[tuple[str, str | float | int], ...] = ()  # PolicyConfig fields, typed
+    settings: Settings = ()
     role: str = "paper"
     remedy: str | None = None
     steps: int | None = None  # env steps per seed, where not the scale's budget for the env
@@ -160,6 +177,9 @@ class Scale:
     #: (beyond the paper): where the paper's DQN on the true state overestimates its values and
     #: falls after its peak, they tell the budget's limit from the DQN settings' own.
     calibration_variant_envs: tuple[str, ...] = ()
+    #: Per env, DQN settings in place of Table 2's for every DQN group of that env (the
+    #: references' included), with what they change: a deviation the report's header names.
+    dqn_settings: dict[str, tuple[str, Settings]] = field(default_factory=dict)
 
 
 def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
@@ -243,20 +263,23 @@ SCALES = {
     #   and 0.50 at 4k and 8k, ahead of robot3, but at 30k steps it peaks at 0.68 (6k) and falls
     #   to 0.24 while its mean Q climbs past 1.0, the largest possible value; at a learning
     #   rate of 1e-4 mean Q stays at 0.71 and success reaches 0.78 (CALIBRATION_VARIANTS).
+    #   So robot8 gets 20,000 transitions, DQN at 1e-4 (ROBOT8_DQN) and 40k steps per seed:
+    #   at 1e-4 its oracle's success was still rising at 30k (0.72, 0.80, 0.78 at 24k-30k).
     # - cost: a robot TD3 or DQN group of 10 seeds takes about 20-25 core-minutes per 30k steps
     #   with its 10 evaluations of 5 episodes; the robot scale in all about 4.5 core-hours.
     "robot": Scale(
-        samples=only(ROBOT_ENVS, per_env(0, 0, 0, 10_000, 10_000)),
+        samples=only(ROBOT_ENVS, per_env(0, 0, 0, 10_000, 20_000)),
         epochs=only(ROBOT_ENVS, per_env(0, 0, 0, 20, 20)),
         repr_seeds=only(ROBOT_ENVS, per_env(0, 0, 0, 1, 1)),
         policy_seeds=10,
-        policy_steps=only(ROBOT_ENVS, per_env(0, 0, 0, 30_000, 30_000)),
+        policy_steps=only(ROBOT_ENVS, per_env(0, 0, 0, 30_000, 40_000)),
         evals_per_run=10,
         eval_episodes=5,
         expected="about 2.5 hours on 2 CPU cores (resumable: rerun the same command)",
         envs=ROBOT_ENVS,
         repr_envs=("robot8",),
         calibration_variant_envs=("robot8",),
+        dqn_settings={"robot8": ROBOT8_DQN},
     ),
     # Claim 2's sensitivity alone (issue #24): maze14 at the decisive scale's sizes, so its
     # artifacts are the decisive scale's maze14 ones, plus the groups of SENSITIVITY.
@@ -459,14 +482,23 @@ class Reproduction:
         references = [(env, m, 0) for env in scale.envs for m in REFERENCE_METHODS]
         return jobs + extra + references
 
+    def repr_config(self, env: str, method: str, seed: int) -> ReprConfig:
+        return ReprConfig(
+            method=method, epochs=self.scale.epochs[env], seed=seed, precision="auto"
+        ).replace(patience=0, min_delta=0.0)  # pinned: a default change changes no run
+
+    def repr_up_to_date(self, env: str, method: str, seed: int) -> bool:
+        """Whether the representation is made, on the scale's current data and settings."""
+        out, data = self.representation(env, method, seed), self.dataset(env)
+        if not data.exists():
+            return False
+        return representation_up_to_date(out, self.repr_config(env, method, seed), data)
+
     def fit_representations(self) -> None:
         for env, method, seed in self.repr_jobs():
             out = self.representation(env, method, seed)
-            config = ReprConfig(
-                method=method, epochs=self.scale.epochs[env], seed=seed, precision="auto"
-            ).replace(patience=0, min_delta=0.0)  # pinned: a default change changes no run
-            fresh = representation_up_to_date(out, config, self.dataset(env))
-            if fresh and not self.redo_other_code(out):
+            config = self.repr_config(env, method, seed)
+            if self.repr_up_to_date(env, method, seed) and not self.redo_other_code(out):
                 self.skip(str(out))
                 continue
             self.sarl(
@@ -570,6 +602,12 @@ class Reproduction:
             remedy=tag,
         )
 
+    def settings(self, group: PolicyGroup) -> Settings:
+        """What the group changes from Table 2: the scale's DQN deviation on its env if any,
+        then the group's own changes (which win)."""
+        deviation = self.scale.dqn_settings.get(group.env) if group.algo == "dqn" else None
+        return tuple(dict((deviation[1] if deviation else ()) + group.settings).items())
+
     def policy_config(self, group: PolicyGroup) -> PolicyConfig:
         budget = self.scale.policy_steps[group.env]
         return PolicyConfig(
@@ -577,14 +615,24 @@ class Reproduction:
             steps=group.steps or budget,
             eval_every=budget // self.scale.evals_per_run,  # one grid, so curves line up
             eval_episodes=self.scale.eval_episodes,
-        ).replace(**dict(group.settings))
+        ).replace(**dict(self.settings(group)))
+
+    def group_state(self, group: PolicyGroup) -> str:
+        """:func:`policy_state` of the group on the scale's current settings and
+        representation (``restart`` where that representation is not made yet)."""
+        rep = self.representation(group.env, group.method, 0)
+        if not rep.exists():
+            return "restart"
+        config = self.policy_config(group)
+        folder = self.policy_folder(group)
+        return policy_state(folder, self.scale.policy_seeds, config, file_sha256(rep))
 
     def fit_policies(self) -> None:
         for group in self.policy_groups():
             folder = self.policy_folder(group)
             rep = self.representation(group.env, group.method, 0)
             config = self.policy_config(group)
-            state = policy_state(folder, self.scale.policy_seeds, config, file_sha256(rep))
+            state = self.group_state(group)
             if state != "restart" and self.redo_other_code(*self.seed_checkpoints(group)):
                 state = "restart"
             if state == "done":
@@ -592,7 +640,7 @@ class Reproduction:
                 continue
             distractors = group.distractors
             kwargs = [] if distractors is None else ["--env-kwarg", f"n_distractors={distractors}"]
-            kwargs += [f"--set={key}={value}" for key, value in group.settings]
+            kwargs += [f"--set={key}={value}" for key, value in self.settings(group)]
             self.sarl(
                 "fit-policy",
                 "--algo",

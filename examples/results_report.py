@@ -246,8 +246,8 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
     ]
     if found:
         bound = RobotConfig.r_reached if env.startswith("robot") else None
-        paper_q = final_q_means(run.policy_folder(oracle))
-        problems[-1] += "; " + calibration_variant_finding(env, paper_q, found, bound)
+        scale_q = final_q_means(run.policy_folder(oracle))
+        problems[-1] += "; " + calibration_variant_finding(env, scale_q, found, bound)
     return problems
 
 
@@ -582,6 +582,19 @@ def calibration_text(envs: tuple[str, ...]) -> str:
     return f"Calibration: {'; '.join(parts)}."
 
 
+def deviation_text(scale) -> str:
+    """The scale's DQN settings that are not Table 2's, and why, for the header."""
+    return "".join(
+        f", except DQN on {env} (all its groups, the calibration's too): {description}"
+        + (
+            "; the oracle calibration at Table 2's settings is in its policy table"
+            if env in scale.calibration_variant_envs
+            else ""
+        )
+        for env, (description, _) in scale.dqn_settings.items()
+    )
+
+
 def header_lines(run, scale_name: str, minutes: float) -> list[str]:
     """What made the report: command, date, code, machine, and the scale's sizes."""
     scale, envs = run.scale, run.scale.envs
@@ -613,7 +626,7 @@ def header_lines(run, scale_name: str, minutes: float) -> list[str]:
         "(precision auto: bf16 where native, else fp32). Policies: "
         f"{scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} greedy evaluations of "
         f"{scale.eval_episodes} episodes each. All other settings are the paper's (Tables 1 "
-        f"and 2). {calibration_text(envs)}",
+        f"and 2){deviation_text(scale)}. {calibration_text(envs)}",
         "",
         thresholds_text(),
         "",

@@ -98,12 +98,12 @@ def test_the_variant_finding_says_which_settings_let_the_budget_suffice():
     finding = calibration_variant_finding("robot8", [0.9, 1.3], variants, bound=1.0)
     first, smaller, other = finding.split("; ")
     assert first == (
-        "mean Q at the last evaluation is 1.10 at the paper's settings (largest seed 1.30), "
+        "mean Q at the last evaluation is 1.10 at this scale's settings (largest seed 1.30), "
         "where no value on robot8 can exceed 1"
     )
     assert smaller == (
-        "with a smaller step (beyond the paper) oracle DQN's final success is 0.85 (passes) "
-        "and its mean Q 0.65 (largest 0.70)"
+        "with a smaller step oracle DQN's final success is 0.85 (passes) and its mean Q 0.65 "
+        "(largest 0.70)"
     )
     assert "final success is 0.40 (fails) and its mean Q 1.00 (largest 1.10)" in other
     assert "exceed" not in calibration_variant_finding("robot8", [0.9], variants)

@@ -226,7 +226,35 @@ def test_each_calibration_variant_is_the_oracle_calibration_with_its_settings_ch
     for group in variants:
         changes = dict(CALIBRATION_VARIANTS[group.remedy][1])
         assert run.policy_config(group) == run.policy_config(paper).replace(**changes)
+        assert run.policy_config(group) != run.policy_config(paper)  # each variant is a change
     assert not [g for g in run.policy_groups("robot3") if g.remedy in CALIBRATION_VARIANTS]
+
+
+def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_command(
+    tmp_path, monkeypatch
+):
+    """robot8's DQN learning rate at the robot scale (a stated deviation from Table 2) is in
+    the config and the `sarl fit-policy` command of every robot8 DQN group, the references'
+    too; TD3 on robot8 and DQN on robot3 keep Table 2's; a group's own change wins."""
+    from reproduce import Reproduction
+
+    run = _scale_run("robot", tmp_path)
+    lr = {(g.env, g.name): run.policy_config(g).lr for g in run.policy_groups()}
+    for group in run.policy_groups():
+        expected = 1e-4 if (group.env, group.algo) == ("robot8", "dqn") else 5e-4
+        if group.remedy in ("table2-lr", "double-q"):
+            expected = 5e-4
+        assert lr[(group.env, group.name)] == expected, group.name
+    assert any(g.method == "random" and g.env == "robot8" for g in run.policy_groups())
+
+    commands = []
+    monkeypatch.setattr(Reproduction, "sarl", lambda self, *args: commands.append(args))
+    monkeypatch.setattr(Reproduction, "group_state", lambda self, group: "restart")
+    run.fit_policies()
+    dqn = [c for c in commands if "dqn" in c and any("Robot8" in a or a == "robot8" for a in c)]
+    assert dqn and all("--set=lr=0.0001" in c or "--set=lr=0.0005" in c for c in dqn)
+    td3 = [c for c in commands if c[c.index("--algo") + 1] == "td3"]
+    assert td3 and not any(a.startswith("--set=lr") for c in td3 for a in c)
 
 
 def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path):
@@ -252,8 +280,7 @@ def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path)
         return [{"episode": 0, "env_step": 30_000, "length": 200, "return": 0.0, "success": 0}]
 
     def fake(group, rates, q):
-        folder = run.policy_folder(group)
-        _fake_run(folder, "sarl/Robot8-v0", "dqn", episodes, evals(rates, q), 10)
+        _fake_group(run, group, "sarl/Robot8-v0", episodes, evals(rates, q))
 
     fake(paper, [0.7, 0.2], 1.3)
     (problem,) = oracle_calibration(run, "robot8")
@@ -261,13 +288,13 @@ def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path)
     fake(double, [0.6, 0.9], 0.6)
     (problem,) = oracle_calibration(run, "robot8")
     assert "and fell" in problem
-    assert "mean Q at the last evaluation is 1.30 at the paper's settings" in problem
+    assert "mean Q at the last evaluation is 1.30 at this scale's settings" in problem
     assert "where no value on robot8 can exceed 1" in problem
     assert problem.endswith(
-        "with the Double DQN target (beyond the paper) oracle DQN's final success is 0.90 "
-        "(passes) and its mean Q 0.60 (largest 0.60)"
+        "with the Double DQN target (beyond the paper) at Table 2's learning rate oracle DQN's "
+        "final success is 0.90 (passes) and its mean Q 0.60 (largest 0.60)"
     )
-    assert "learning rate" not in problem  # that variant has not run
+    assert "Table 2's learning rate of 5e-4" not in problem  # that variant has not run
 
 
 def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
@@ -301,6 +328,7 @@ def test_the_continuous_scale_runs_latent_td3_against_td3_on_raw_actions(tmp_pat
     assert len({run.policy_folder(g) for g in run.policy_groups()}) == 3
 
 
+@pytest.mark.usefixtures("fabricated_representations")
 def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp_path):
     from results_report import continuous_lines
 
@@ -326,7 +354,7 @@ def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp
 
     for group in run.policy_groups():
         rate = success[f"{group.algo}-{group.method}"]
-        _fake_run(run.policy_folder(group), "sarl/RobotContinuous-v0", group.algo, *logs(rate), 10)
+        _fake_group(run, group, "sarl/RobotContinuous-v0", *logs(rate))
     text = "\n".join(continuous_lines(run))
     assert "**Latent TD3 learns faster than TD3 on the raw actions: supported.**" in text
     assert "latent TD3 − TD3 on raw actions = +" in text  # higher success is better
@@ -361,11 +389,11 @@ def _maze14_runs(run, lengths: dict[str, float]) -> None:
     groups = [run.group("maze14", "td3"), run.group("maze14", "dqn"), *run.sensitivity_groups()]
     groups.append(run.group("maze14", "dqn", method="oracle", role="reference"))
     for group in groups:
-        folder = run.policy_folder(group)
-        length = lengths.get(folder.name, 70.0)
-        _fake_run(folder, "sarl/Maze14-v0", group.algo, logs(length), evals, run.scale.policy_seeds)
+        length = lengths.get(run.policy_folder(group).name, 70.0)
+        _fake_group(run, group, "sarl/Maze14-v0", logs(length), evals)
 
 
+@pytest.mark.usefixtures("fabricated_representations")
 def test_the_sensitivity_section_names_the_settings_under_which_td3_is_faster(tmp_path):
     from results_report import sensitivity_lines
 
@@ -381,6 +409,7 @@ def test_the_sensitivity_section_names_the_settings_under_which_td3_is_faster(tm
     assert "| contradicted | +30.00" in paper
 
 
+@pytest.mark.usefixtures("fabricated_representations")
 def test_the_sensitivity_verdict_says_when_the_contradiction_holds_everywhere(tmp_path):
     from results_report import sensitivity_lines
 
@@ -393,6 +422,7 @@ def test_the_sensitivity_verdict_says_when_the_contradiction_holds_everywhere(tm
     assert "**not decided at this scale.** Inputs fail the diagnostics" in text
 
 
+@pytest.mark.usefixtures("fabricated_representations")
 def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
     """A long scale's report can be written while it runs: unfinished runs are named, not read."""
     from results_report import compare_claim, policy_rows, sensitivity_lines
@@ -404,12 +434,35 @@ def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
     last = run.seed_checkpoints(run.group("maze14", "dqn"))[-1]
     meta = json.loads(sidecar_path(last).read_text())
     meta["progress"]["complete"] = False
+    meta["open_episode"] = {}  # as the batched engine leaves a seed it can resume
     sidecar_path(last).write_text(json.dumps(meta))
     verdict, evidence = compare_claim(run, "maze14")
     assert verdict == "not decided yet"
     assert evidence.startswith("Not finished yet: `maze14-dqn-mdp-h` (9 of 10 seeds).")
     assert "not decided yet" in "\n".join(sensitivity_lines(run))
     assert "| maze14-dqn-mdp-h | 9 of 10 finished |" in policy_rows(run, "maze14")
+
+
+@pytest.mark.usefixtures("fabricated_representations")
+def test_runs_made_with_other_settings_or_another_representation_are_not_read(tmp_path):
+    """A scale resized (or a representation refitted) before its groups rerun: the finished
+    old runs read as unfinished, so the report never tables them under the new headings."""
+    from results_report import compare_claim, policy_rows
+
+    from sarl_cli.checkpoint import sidecar_path
+
+    run = _scale_run("sensitivity", tmp_path)
+    _maze14_runs(run, {})
+    assert compare_claim(run, "maze14")[0] != "not decided yet"
+    for last in run.seed_checkpoints(run.group("maze14", "dqn"))[-1:]:
+        meta = json.loads(sidecar_path(last).read_text())
+        meta["config"]["lr"] = 1e-3
+        sidecar_path(last).write_text(json.dumps(meta))
+    verdict, evidence = compare_claim(run, "maze14")
+    assert verdict == "not decided yet" and "`maze14-dqn-mdp-h` (0 of 10 seeds)" in evidence
+    assert "| maze14-td3-sarl | 10 |" in "\n".join(policy_rows(run, "maze14"))
+    run.representation("maze14", "sarl", 0).write_bytes(b"refitted")
+    assert "`maze14-td3-sarl` (0 of 10 seeds)" in compare_claim(run, "maze14")[1]
 
 
 def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
@@ -484,9 +537,45 @@ def test_refit_other_code_redoes_only_what_other_code_made(tmp_path):
     assert refitting.redo_other_code(ours, theirs) and refitting.refit == [theirs]
 
 
-def _fake_run(folder: Path, env_id: str, algo: str, episodes, evals, seeds: int = 3) -> None:
+def _fake_group(run, group, env_id: str, episodes, evals) -> None:
+    """:func:`_fake_run` of one of ``run``'s groups, on its current settings and (a stand-in
+    file for) its representation, so the report counts its seeds as finished."""
+    from sarl_cli.checkpoint import file_sha256
+
+    rep = run.representation(group.env, group.method, 0)
+    if not rep.exists():
+        rep.parent.mkdir(parents=True, exist_ok=True)
+        rep.write_bytes(b"a stand-in representation")
+    folder, seeds = run.policy_folder(group), run.scale.policy_seeds
+    config = run.policy_config(group)
+    _fake_run(folder, env_id, group.algo, episodes, evals, seeds, config, file_sha256(rep))
+
+
+@pytest.fixture
+def fabricated_representations(monkeypatch):
+    """Representations count as made where their sidecar exists (the fabricated ones carry
+    only their metrics, not a dataset to be up to date with)."""
+    from reproduce import Reproduction
+
+    def made(run, env, method, seed):
+        return run.representation(env, method, seed).with_suffix(".pt.json").exists()
+
+    monkeypatch.setattr(Reproduction, "repr_up_to_date", made)
+
+
+def _fake_run(
+    folder: Path,
+    env_id: str,
+    algo: str,
+    episodes,
+    evals,
+    seeds: int = 3,
+    config: PolicyConfig | None = None,
+    rep_sha: str = "0",
+) -> None:
     """A run folder as fit-policy writes it: per seed, ``episodes(seed)`` and ``evals(seed)``
-    as its logs, and a complete checkpoint."""
+    as its logs, and a complete checkpoint (of ``config`` on a representation of ``rep_sha``,
+    where given)."""
     from sarl_cli.checkpoint import save_checkpoint
     from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS, seed_folder
 
@@ -497,15 +586,16 @@ def _fake_run(folder: Path, env_id: str, algo: str, episodes, evals, seeds: int 
         for name, records in logs.items():
             (path / name).write_text("".join(json.dumps(r) + "\n" for r in records))
         steps = max(e["env_step"] for e in logs[EPISODES])
+        config_of_seed = (config or PolicyConfig(algo=algo, steps=steps)).replace(seed=seed)
         meta = {
             "algo": algo,
-            "config": PolicyConfig(algo=algo, steps=steps, seed=seed).to_dict(),
+            "config": config_of_seed.to_dict(),
             "env_id": env_id,
             "env_kwargs": {},
             "seed": seed,
             "n_actions": 3,
             "latent_dim": 6,
-            "inputs": {"representation": {"path": "r.pt", "sha256": "0", "method": "oracle"}},
+            "inputs": {"representation": {"path": "r.pt", "sha256": rep_sha, "method": "oracle"}},
             "progress": {
                 "env_step": steps,
                 "episodes": len(logs[EPISODES]),
