@@ -230,25 +230,29 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
     )
     curves = success_curves(run.policy_folder(oracle))
     problems = oracle_problems(env, curves, run.scale.policy_steps[env], longer)
-    if not problems or env not in run.scale.calibration_variant_envs:
-        return problems
-    variants = [
-        (tag, run.calibration_variant(env, distractors, tag)) for tag in CALIBRATION_VARIANTS
-    ]
-    found = [
-        (
-            CALIBRATION_VARIANTS[tag][0],
-            success_curves(run.policy_folder(group)),
-            final_q_means(run.policy_folder(group)),
-        )
-        for tag, group in variants
-        if not waiting_for(run, [group])
-    ]
-    if found:
-        bound = RobotConfig.r_reached if env.startswith("robot") else None
-        scale_q = final_q_means(run.policy_folder(oracle))
-        problems[-1] += "; " + calibration_variant_finding(env, scale_q, found, bound)
+    finding = variant_finding(run, env, distractors) if problems else None
+    if finding:
+        problems[-1] += "; " + finding
     return problems
+
+
+def variant_finding(run, env: str, distractors=None) -> str | None:
+    """What the finished calibration variants on ``env`` reached beside the scale's oracle
+    calibration (None where the scale runs none, or none has finished)."""
+    if env not in run.scale.calibration_variant_envs:
+        return None
+    oracle = oracle_group(run, env, distractors)
+    found = []
+    for tag, (description, _) in CALIBRATION_VARIANTS.items():
+        group = run.calibration_variant(env, distractors, tag)
+        if not waiting_for(run, [group]):
+            folder = run.policy_folder(group)
+            found.append((description, success_curves(folder), final_q_means(folder)))
+    if not found or waiting_for(run, [oracle]):
+        return None
+    bound = RobotConfig.r_reached if env.startswith("robot") else None
+    scale_q = final_q_means(run.policy_folder(oracle))
+    return calibration_variant_finding(env, scale_q, found, bound)
 
 
 def final_q_means(folder: Path) -> list[float]:
@@ -582,17 +586,16 @@ def calibration_text(envs: tuple[str, ...]) -> str:
     return f"Calibration: {'; '.join(parts)}."
 
 
-def deviation_text(scale) -> str:
-    """The scale's DQN settings that are not Table 2's, and why, for the header."""
-    return "".join(
-        f", except DQN on {env} (all its groups, the calibration's too): {description}"
-        + (
-            "; the oracle calibration at Table 2's settings is in its policy table"
-            if env in scale.calibration_variant_envs
-            else ""
-        )
-        for env, (description, _) in scale.dqn_settings.items()
-    )
+def deviation_text(run) -> str:
+    """The scale's DQN settings that are not Table 2's, why, and (where its calibration
+    variants have run) what the oracle calibration reached with and without them."""
+    parts = []
+    for env, (description, _) in run.scale.dqn_settings.items():
+        finding = variant_finding(run, env)
+        measured = f" (measured: {finding})" if finding else ""
+        where = f"DQN on {env} (all its groups, the calibration's too)"
+        parts.append(f", except {where}: {description}{measured}")
+    return "".join(parts)
 
 
 def header_lines(run, scale_name: str, minutes: float) -> list[str]:
@@ -626,7 +629,7 @@ def header_lines(run, scale_name: str, minutes: float) -> list[str]:
         "(precision auto: bf16 where native, else fp32). Policies: "
         f"{scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} greedy evaluations of "
         f"{scale.eval_episodes} episodes each. All other settings are the paper's (Tables 1 "
-        f"and 2){deviation_text(scale)}. {calibration_text(envs)}",
+        f"and 2){deviation_text(run)}. {calibration_text(envs)}",
         "",
         thresholds_text(),
         "",

@@ -328,6 +328,40 @@ def test_the_continuous_scale_runs_latent_td3_against_td3_on_raw_actions(tmp_pat
     assert len({run.policy_folder(g) for g in run.policy_groups()}) == 3
 
 
+def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_variants_measured(
+    tmp_path,
+):
+    """The robot scale's DQN learning rate on robot8 is named in the report's header with its
+    reason, and once the oracle at the scale's settings and at Table 2's have run, with what
+    each reached and its mean Q against the robot's bound."""
+    from results_report import header_lines
+
+    run = _scale_run("robot", tmp_path)
+    text = " ".join(header_lines(run, "robot", float("nan")))
+    assert "except DQN on robot8 (all its groups, the calibration's too): a learning rate" in text
+    assert "measured:" not in text  # nothing has run
+
+    def logs(rate, q):
+        def episodes(seed):
+            return [{"episode": 0, "env_step": 40_000, "length": 90, "return": 0.0, "success": 1}]
+
+        def evals(seed):
+            return [{"env_step": 40_000, "success_rate": rate, "mean_return": 0.0, "q_mean": q}]
+
+        return episodes, evals
+
+    scale_oracle = run.group("robot8", "dqn", method="oracle", role="reference")
+    _fake_group(run, scale_oracle, "sarl/Robot8-v0", *logs(0.9, 0.7))
+    table2 = run.calibration_variant("robot8", None, "table2-lr")
+    _fake_group(run, table2, "sarl/Robot8-v0", *logs(0.2, 1.2))
+    text = " ".join(header_lines(run, "robot", float("nan")))
+    assert (
+        "(measured: mean Q at the last evaluation is 0.70 at this scale's settings (largest seed "
+        "0.70), where no value on robot8 can exceed 1; with Table 2's learning rate of 5e-4 "
+        "oracle DQN's final success is 0.20 (fails) and its mean Q 1.20 (largest 1.20))"
+    ) in text
+
+
 @pytest.mark.usefixtures("fabricated_representations")
 def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp_path):
     from results_report import continuous_lines
