@@ -135,25 +135,28 @@ def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str
 
 def calibration_variant_finding(
     env: str,
+    scale_curves: Sequence[Sequence[tuple[int, float]]],
     scale_q_means: Sequence[float],
     variants: Sequence[tuple[str, Sequence[Sequence[tuple[int, float]]], Sequence[float]]],
     bound: float | None = None,
 ) -> str:
-    """What oracle DQN with other settings says of a failed calibration: whether the budget
-    suffices once DQN's values stop drifting. ``variants`` holds, per changed setting, its
-    description, its success curves and each seed's mean Q at the last evaluation
-    (``scale_q_means`` the same at the scale's settings); ``bound``, where the env
-    has one, is the largest value any state-action pair can have."""
-    findings = [
-        f"mean Q at the last evaluation is {np.mean(scale_q_means):.2f} at this scale's settings "
-        f"(largest seed {np.max(scale_q_means):.2f})"
-        + (f", where no value on {env} can exceed {bound:g}" if bound is not None else "")
-    ]
-    for description, curves, q_means in variants:
+    """What oracle DQN reached at the scale's settings and at others: whether the budget
+    suffices once DQN's values stop drifting. ``scale_curves`` are the scale's oracle's
+    success curves and ``scale_q_means`` its seeds' mean Q at the last evaluation;
+    ``variants`` holds the same, per other setting, after its description; ``bound``, where
+    the env has one, is the largest value any state-action pair can have."""
+
+    def reached(curves, q_means) -> str:
         final = float(np.mean([curve[-1][1] for curve in curves]))
         verdict = "passes" if final >= ORACLE_SUCCESS else "fails"
-        findings.append(
-            f"with {description} oracle DQN's final success is {final:.2f} "
-            f"({verdict}) and its mean Q {np.mean(q_means):.2f} (largest {np.max(q_means):.2f})"
+        return (
+            f"oracle DQN's final success is {final:.2f} ({verdict}) and its mean Q at the last "
+            f"evaluation {np.mean(q_means):.2f} (largest seed {np.max(q_means):.2f})"
         )
+
+    findings = [
+        f"at this scale's settings {reached(scale_curves, scale_q_means)}"
+        + (f", where no value on {env} can exceed {bound:g}" if bound is not None else "")
+    ]
+    findings += [f"with {description} {reached(c, q)}" for description, c, q in variants]
     return "; ".join(findings)

@@ -173,13 +173,19 @@ class Scale:
     repr_envs: tuple[str, ...] = REPR_ENVS
     #: Whether it runs claim 2's sensitivity groups (:data:`SENSITIVITY`).
     sensitivity: bool = False
-    #: Envs whose oracle calibration also runs with each of :data:`CALIBRATION_VARIANTS`
-    #: (beyond the paper): where the paper's DQN on the true state overestimates its values and
-    #: falls after its peak, they tell the budget's limit from the DQN settings' own.
+    #: Envs whose oracle calibration also runs with each of :data:`CALIBRATION_VARIANTS`:
+    #: where the scale's DQN deviates from Table 2 on an env (``dqn_settings``), they measure
+    #: the oracle at Table 2's settings beside it, the deviation's evidence.
     calibration_variant_envs: tuple[str, ...] = ()
     #: Per env, DQN settings in place of Table 2's for every DQN group of that env (the
-    #: references' included), with what they change: a deviation the report's header names.
+    #: references' included, not the calibration variants), with what they change and why: a
+    #: deviation the report's header names.
     dqn_settings: dict[str, tuple[str, Settings]] = field(default_factory=dict)
+
+    def __post_init__(self):
+        # a variant differs from the scale's oracle calibration only where the scale deviates
+        if missing := set(self.calibration_variant_envs) - set(self.dqn_settings):
+            raise ValueError(f"calibration variants on {sorted(missing)} need a DQN deviation")
 
 
 def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
@@ -262,7 +268,7 @@ SCALES = {
     #   still rising at 20k; 30k steps per seed leaves room for 0.8. On robot8 it reads 0.24
     #   and 0.50 at 4k and 8k, ahead of robot3, but at 30k steps it peaks at 0.68 (6k) and falls
     #   to 0.24 while its mean Q climbs past 1.0, the largest possible value; at a learning
-    #   rate of 1e-4 mean Q stays at 0.71 and success reaches 0.78 (CALIBRATION_VARIANTS).
+    #   rate of 1e-4 mean Q stays at 0.71 and success reaches 0.78 (10 seeds x 30k).
     #   So robot8 gets 20,000 transitions, DQN at 1e-4 (ROBOT8_DQN) and 40k steps per seed:
     #   at 1e-4 its oracle's success was still rising at 30k (0.72, 0.80, 0.78 at 24k-30k).
     # - cost: a robot TD3 or DQN group of 10 seeds takes about 20-25 core-minutes per 30k steps
@@ -324,6 +330,12 @@ SCALES = {
         "cores, see the README",
     ),
 }
+
+
+def as_set_value(value: str | float | int | bool) -> str:
+    """A setting as ``sarl fit-policy --set`` reads it back: JSON (``true``, ``0.0001``), or
+    the text itself for a string."""
+    return value if isinstance(value, str) else json.dumps(value)
 
 
 def dataset_up_to_date(path: Path, env_id: str, samples: int, seed: int = 0) -> bool:
@@ -412,6 +424,7 @@ class Reproduction:
         #: Redo finished artifacts that other code made (default: reuse them, and say so).
         self.refit_other_code = getattr(args, "refit_other_code", False)
         self.refit: list[Path] = []  # what this run redid because other code had made it
+        self.up_to_date: dict[tuple, bool] = {}  # repr_up_to_date's answers
 
     # -- plumbing -------------------------------------------------------------------------
     def sarl(self, *args: str) -> None:
@@ -488,11 +501,19 @@ class Reproduction:
         ).replace(patience=0, min_delta=0.0)  # pinned: a default change changes no run
 
     def repr_up_to_date(self, env: str, method: str, seed: int) -> bool:
-        """Whether the representation is made, on the scale's current data and settings."""
+        """Whether the representation is made, on the scale's current data and settings (False
+        where the store or checkpoint is missing, half-written or of an older format). Cached
+        per state of the files, since a report asks for each representation many times."""
         out, data = self.representation(env, method, seed), self.dataset(env)
-        if not data.exists():
-            return False
-        return representation_up_to_date(out, self.repr_config(env, method, seed), data)
+        files = (out, sidecar_path(out), data)
+        key = (out, *(p.stat().st_mtime_ns if p.exists() else None for p in files))
+        if key not in self.up_to_date:
+            config = self.repr_config(env, method, seed)
+            try:
+                self.up_to_date[key] = representation_up_to_date(out, config, data)
+            except (SarlError, OSError, KeyError, ValueError):
+                self.up_to_date[key] = False
+        return self.up_to_date[key]
 
     def fit_representations(self) -> None:
         for env, method, seed in self.repr_jobs():
@@ -590,7 +611,8 @@ class Reproduction:
         )
 
     def calibration_variant(self, env: str, distractors: int | None, tag: str) -> PolicyGroup:
-        """The oracle's calibration with one DQN setting changed (beyond the paper)."""
+        """The oracle's calibration with :data:`CALIBRATION_VARIANTS`' settings in place of the
+        scale's (Table 2's, where the scale deviates from it)."""
         settings = CALIBRATION_VARIANTS[tag][1]
         return self.group(
             env,
@@ -619,9 +641,9 @@ class Reproduction:
 
     def group_state(self, group: PolicyGroup) -> str:
         """:func:`policy_state` of the group on the scale's current settings and
-        representation (``restart`` where that representation is not made yet)."""
+        representation (``restart`` where that representation is not up to date)."""
         rep = self.representation(group.env, group.method, 0)
-        if not rep.exists():
+        if not self.repr_up_to_date(group.env, group.method, 0):
             return "restart"
         config = self.policy_config(group)
         folder = self.policy_folder(group)
@@ -640,7 +662,7 @@ class Reproduction:
                 continue
             distractors = group.distractors
             kwargs = [] if distractors is None else ["--env-kwarg", f"n_distractors={distractors}"]
-            kwargs += [f"--set={key}={value}" for key, value in self.settings(group)]
+            kwargs += [f"--set={key}={as_set_value(value)}" for key, value in self.settings(group)]
             self.sarl(
                 "fit-policy",
                 "--algo",

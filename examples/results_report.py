@@ -239,20 +239,22 @@ def oracle_calibration(run, env: str, distractors=None) -> list[str]:
 def variant_finding(run, env: str, distractors=None) -> str | None:
     """What the finished calibration variants on ``env`` reached beside the scale's oracle
     calibration (None where the scale runs none, or none has finished)."""
-    if env not in run.scale.calibration_variant_envs:
-        return None
     oracle = oracle_group(run, env, distractors)
+    if env not in run.scale.calibration_variant_envs or waiting_for(run, [oracle]):
+        return None
     found = []
     for tag, (description, _) in CALIBRATION_VARIANTS.items():
         group = run.calibration_variant(env, distractors, tag)
         if not waiting_for(run, [group]):
             folder = run.policy_folder(group)
             found.append((description, success_curves(folder), final_q_means(folder)))
-    if not found or waiting_for(run, [oracle]):
+    if not found:
         return None
     bound = RobotConfig.r_reached if env.startswith("robot") else None
-    scale_q = final_q_means(run.policy_folder(oracle))
-    return calibration_variant_finding(env, scale_q, found, bound)
+    folder = run.policy_folder(oracle)
+    return calibration_variant_finding(
+        env, success_curves(folder), final_q_means(folder), found, bound
+    )
 
 
 def final_q_means(folder: Path) -> list[float]:
@@ -593,7 +595,7 @@ def deviation_text(run) -> str:
     for env, (description, _) in run.scale.dqn_settings.items():
         finding = variant_finding(run, env)
         measured = f" (measured: {finding})" if finding else ""
-        where = f"DQN on {env} (all its groups, the calibration's too)"
+        where = f"DQN on {env} (every DQN group, the calibration's too, but its variants)"
         parts.append(f", except {where}: {description}{measured}")
     return "".join(parts)
 

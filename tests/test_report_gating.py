@@ -94,19 +94,20 @@ def test_a_longer_oracle_run_names_the_budget_that_would_decide():
 def test_the_variant_finding_says_which_settings_let_the_budget_suffice():
     learnt = [[(1000, 0.5), (2000, 0.9)], [(1000, 0.6), (2000, 0.8)]]
     still = [[(2000, 0.3)], [(2000, 0.5)]]
+    fallen = [[(1000, 0.7), (2000, 0.2)], [(2000, 0.3)]]
     variants = [("a smaller step", learnt, [0.6, 0.7]), ("another target", still, [0.9, 1.1])]
-    finding = calibration_variant_finding("robot8", [0.9, 1.3], variants, bound=1.0)
+    finding = calibration_variant_finding("robot8", fallen, [0.9, 1.3], variants, bound=1.0)
     first, smaller, other = finding.split("; ")
     assert first == (
-        "mean Q at the last evaluation is 1.10 at this scale's settings (largest seed 1.30), "
-        "where no value on robot8 can exceed 1"
+        "at this scale's settings oracle DQN's final success is 0.25 (fails) and its mean Q at "
+        "the last evaluation 1.10 (largest seed 1.30), where no value on robot8 can exceed 1"
     )
     assert smaller == (
-        "with a smaller step oracle DQN's final success is 0.85 (passes) and its mean Q 0.65 "
-        "(largest 0.70)"
+        "with a smaller step oracle DQN's final success is 0.85 (passes) and its mean Q at the "
+        "last evaluation 0.65 (largest seed 0.70)"
     )
-    assert "final success is 0.40 (fails) and its mean Q 1.00 (largest 1.10)" in other
-    assert "exceed" not in calibration_variant_finding("robot8", [0.9], variants)
+    assert "final success is 0.40 (fails) and its mean Q at the last evaluation 1.00 " in other
+    assert "exceed" not in calibration_variant_finding("robot8", fallen, [0.9], variants)
 
 
 def test_first_step_reaching_averages_over_seeds():

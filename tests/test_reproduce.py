@@ -257,6 +257,35 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
     assert td3 and not any(a.startswith("--set=lr") for c in td3 for a in c)
 
 
+def test_every_groups_command_sets_what_its_config_says(tmp_path, monkeypatch):
+    """`sarl fit-policy` reads each group's `--set` flags back to the config reproduce.py
+    checks finished runs against (a bool written as Python's `True` was refused), on every
+    scale."""
+    from reproduce import SCALES, Reproduction
+
+    from sarl_cli.cli import parse_key_values
+
+    commands = []
+    monkeypatch.setattr(Reproduction, "sarl", lambda self, *args: commands.append(args))
+    monkeypatch.setattr(Reproduction, "group_state", lambda self, group: "restart")
+    for scale in SCALES:
+        run = _scale_run(scale, tmp_path / scale)
+        commands.clear()
+        run.fit_policies()
+        assert len(commands) == len(run.policy_groups())
+        for group, command in zip(run.policy_groups(), commands, strict=True):
+            sets = [a.removeprefix("--set=") for a in command if a.startswith("--set=")]
+            expected = run.policy_config(group)
+            base = PolicyConfig(
+                algo=group.algo,
+                steps=expected.steps,
+                eval_every=expected.eval_every,
+                eval_episodes=expected.eval_episodes,
+            )
+            assert base.replace(**parse_key_values(sets, "--set")) == expected, group.name
+
+
+@pytest.mark.usefixtures("fabricated_representations")
 def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path):
     """robot8's failed oracle calibration names its fall, then what each finished variant
     reached on the same budget, with the mean Q of each against the robot's bound."""
@@ -288,11 +317,14 @@ def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path)
     fake(double, [0.6, 0.9], 0.6)
     (problem,) = oracle_calibration(run, "robot8")
     assert "and fell" in problem
-    assert "mean Q at the last evaluation is 1.30 at this scale's settings" in problem
-    assert "where no value on robot8 can exceed 1" in problem
+    assert (
+        "at this scale's settings oracle DQN's final success is 0.20 (fails) and its mean Q at "
+        "the last evaluation 1.30 (largest seed 1.30), where no value on robot8 can exceed 1"
+    ) in problem
     assert problem.endswith(
         "with the Double DQN target (beyond the paper) at Table 2's learning rate oracle DQN's "
-        "final success is 0.90 (passes) and its mean Q 0.60 (largest 0.60)"
+        "final success is 0.90 (passes) and its mean Q at the last evaluation 0.60 (largest "
+        "seed 0.60)"
     )
     assert "Table 2's learning rate of 5e-4" not in problem  # that variant has not run
 
@@ -328,6 +360,7 @@ def test_the_continuous_scale_runs_latent_td3_against_td3_on_raw_actions(tmp_pat
     assert len({run.policy_folder(g) for g in run.policy_groups()}) == 3
 
 
+@pytest.mark.usefixtures("fabricated_representations")
 def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_variants_measured(
     tmp_path,
 ):
@@ -338,7 +371,10 @@ def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_varian
 
     run = _scale_run("robot", tmp_path)
     text = " ".join(header_lines(run, "robot", float("nan")))
-    assert "except DQN on robot8 (all its groups, the calibration's too): a learning rate" in text
+    assert (
+        "except DQN on robot8 (every DQN group, the calibration's too, but its variants): a "
+        "learning rate of 1e-4"
+    ) in text
     assert "measured:" not in text  # nothing has run
 
     def logs(rate, q):
@@ -356,9 +392,10 @@ def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_varian
     _fake_group(run, table2, "sarl/Robot8-v0", *logs(0.2, 1.2))
     text = " ".join(header_lines(run, "robot", float("nan")))
     assert (
-        "(measured: mean Q at the last evaluation is 0.70 at this scale's settings (largest seed "
-        "0.70), where no value on robot8 can exceed 1; with Table 2's learning rate of 5e-4 "
-        "oracle DQN's final success is 0.20 (fails) and its mean Q 1.20 (largest 1.20))"
+        "(measured: at this scale's settings oracle DQN's final success is 0.90 (passes) and "
+        "its mean Q at the last evaluation 0.70 (largest seed 0.70), where no value on robot8 "
+        "can exceed 1; with Table 2's learning rate of 5e-4 oracle DQN's final success is 0.20 "
+        "(fails) and its mean Q at the last evaluation 1.20 (largest seed 1.20))"
     ) in text
 
 
@@ -578,8 +615,7 @@ def _fake_group(run, group, env_id: str, episodes, evals) -> None:
 
     rep = run.representation(group.env, group.method, 0)
     if not rep.exists():
-        rep.parent.mkdir(parents=True, exist_ok=True)
-        rep.write_bytes(b"a stand-in representation")
+        _sidecar(rep, {})  # with fabricated_representations, it counts as made
     folder, seeds = run.policy_folder(group), run.scale.policy_seeds
     config = run.policy_config(group)
     _fake_run(folder, env_id, group.algo, episodes, evals, seeds, config, file_sha256(rep))
@@ -679,3 +715,15 @@ def test_the_report_tables_an_env_without_success_by_return_and_length(tmp_path)
     assert cells[3] == "*-198.00*"  # best 3 of 3
     assert cells[4] == "199.00" and cells[5] == "–"  # mean final length; no shortest path
     assert cells[6].startswith("-99.00")  # the training episodes' mean return
+
+
+def test_a_half_written_store_or_old_sidecar_reads_as_not_up_to_date(tmp_path):
+    """A report written while a scale runs meets half-written stores and checkpoints of older
+    formats: each representation reads as not made, never as an error."""
+    run = _scale_run("robot", tmp_path)
+    assert not run.repr_up_to_date("robot8", "sarl", 0)  # nothing at all
+    run.dataset("robot8").mkdir(parents=True)
+    (run.dataset("robot8") / "zarr.json").write_text("{not json")
+    _sidecar(run.representation("robot8", "sarl", 0), {"config": {"method": "sarl"}})
+    assert not run.repr_up_to_date("robot8", "sarl", 0)
+    assert run.group_state(run.group("robot8", "td3")) == "restart"
