@@ -7,6 +7,11 @@ so a looping greedy policy alternates two actions in place:
 
     python examples/greedy_actions.py \
         runs/reproduce-robot/runs/policy/robot8-dqn-oracle/seed-4/checkpoint.pt
+
+``--epsilon 0.05`` plays the same starts ε-greedily (uniform random actions with probability
+ε, as DQN's evaluations in Mnih et al. 2015): whether a policy fails by such a loop, which a
+random action breaks, or by not knowing the way. Several checkpoints print one table each and
+their success over all episodes.
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
 from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.policy.api import load_policy
 from sarl_cli.policy.evaluation import start_seed
@@ -22,20 +29,24 @@ from sarl_cli.policy.evaluation import start_seed
 TAIL = 12  # last actions shown per episode
 
 
-def greedy_episodes(checkpoint: Path, episodes: int) -> list[dict]:
+def greedy_episodes(checkpoint: Path, episodes: int, epsilon: float = 0.0) -> list[dict]:
     """Per episode from the evaluation's starts: length, return, success, action counts and
-    the last :data:`TAIL` actions."""
+    the last :data:`TAIL` actions; with ``epsilon``, a uniform random action replaces the
+    greedy one with that probability (seeded by the run's seed, so replays agree)."""
     policy = load_policy(checkpoint)
     if not policy.action_space.is_discrete:
         raise SystemExit(f"{checkpoint} acts in a box of continuous actions: nothing to count")
     meta = policy.metadata
     env = make_env(meta["env_id"], meta["env_kwargs"], ObsSpec.from_attrs(meta["env_obs"]))
+    rng = np.random.default_rng(meta["seed"])
     played = []
     for episode in range(episodes):
         obs, info = env.reset(seed=start_seed(meta["seed"], episode))
         actions, total, done = [], 0.0, False
         while not done:
             action = policy.act(obs, info.get("state"))
+            if rng.random() < epsilon:
+                action = int(rng.integers(policy.action_space.n))
             obs, reward, terminated, truncated, info = env.step(action)
             actions.append(int(action))
             total, done = total + float(reward), terminated or truncated
@@ -54,15 +65,26 @@ def greedy_episodes(checkpoint: Path, episodes: int) -> list[dict]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("checkpoint", type=Path, help="a policy seed's checkpoint.pt")
-    parser.add_argument("--episodes", type=int, default=5, help="greedy episodes to play")
+    parser.add_argument("checkpoints", type=Path, nargs="+", help="policy seeds' checkpoint.pt")
+    parser.add_argument("--episodes", type=int, default=5, help="episodes to play per policy")
+    parser.add_argument(
+        "--epsilon", type=float, default=0.0, help="probability of a random action (0: greedy)"
+    )
     args = parser.parse_args()
-    print("| episode | length | return | success | action counts | last actions |")
-    print("|---|---|---|---|---|---|")
-    for k, e in enumerate(greedy_episodes(args.checkpoint, args.episodes)):
-        counts = ", ".join(f"{a}: {n}" for a, n in sorted(e["counts"].items()))
-        tail = " ".join(map(str, e["tail"]))
-        print(f"| {k} | {e['length']} | {e['return']:.2f} | {e['success']} | {counts} | {tail} |")
+    successes = []
+    for checkpoint in args.checkpoints:
+        print(f"\n{checkpoint}")
+        print("| episode | length | return | success | action counts | last actions |")
+        print("|---|---|---|---|---|---|")
+        for k, e in enumerate(greedy_episodes(checkpoint, args.episodes, args.epsilon)):
+            counts = ", ".join(f"{a}: {n}" for a, n in sorted(e["counts"].items()))
+            tail = " ".join(map(str, e["tail"]))
+            print(
+                f"| {k} | {e['length']} | {e['return']:.2f} | {e['success']} | {counts} | {tail} |"
+            )
+            successes.append(e["success"])
+    rate = np.mean(successes)
+    print(f"\nsuccess at ε = {args.epsilon:g}: {rate:.2f} over {len(successes)} episodes")
 
 
 if __name__ == "__main__":

@@ -405,3 +405,6 @@ def test_greedy_actions_replays_the_runs_own_evaluation(tiny_policy_setup, tmp_p
     assert all(e["tail"] for e in played) and max(len(e["tail"]) for e in played) <= TAIL
     mean_length = np.mean([e["length"] for e in played])
     assert mean_length == pytest.approx(meta["last_eval"]["mean_length"])
+    random = greedy_episodes(tmp_path / "checkpoint.pt", 3, epsilon=1.0)  # uniform actions
+    assert random == greedy_episodes(tmp_path / "checkpoint.pt", 3, epsilon=1.0)  # seeded
+    assert random != played[:3] and len({a for e in random for a in e["counts"]}) > 1
