@@ -9,8 +9,9 @@ so a looping greedy policy alternates two actions in place:
         runs/reproduce-robot/runs/policy/robot8-dqn-oracle/seed-4/checkpoint.pt
 
 ``--epsilon 0.05`` plays the same starts ε-greedily (uniform random actions with probability
-ε, as DQN's evaluations in Mnih et al. 2015): whether a policy fails by such a loop, which a
-random action breaks, or by not knowing the way. Several checkpoints print one table each and
+ε, as DQN's evaluations in Mnih et al. 2015, and as ``--set eval_epsilon=0.05`` evaluates):
+whether a policy fails by such a loop, which a random action breaks, or by not knowing the
+way. Several checkpoints print one table each and
 their success over all episodes.
 """
 
@@ -32,21 +33,24 @@ TAIL = 12  # last actions shown per episode
 def greedy_episodes(checkpoint: Path, episodes: int, epsilon: float = 0.0) -> list[dict]:
     """Per episode from the evaluation's starts: length, return, success, action counts and
     the last :data:`TAIL` actions; with ``epsilon``, a uniform random action replaces the
-    greedy one with that probability (seeded by the run's seed, so replays agree)."""
+    greedy one with that probability, drawn as the run's own evaluations draw them
+    (``eval_epsilon``: a generator per episode, seeded by its start), so a run evaluated at
+    that ε is replayed exactly."""
     policy = load_policy(checkpoint)
     if not policy.action_space.is_discrete:
         raise SystemExit(f"{checkpoint} acts in a box of continuous actions: nothing to count")
     meta = policy.metadata
     env = make_env(meta["env_id"], meta["env_kwargs"], ObsSpec.from_attrs(meta["env_obs"]))
-    rng = np.random.default_rng(meta["seed"])
     played = []
     for episode in range(episodes):
-        obs, info = env.reset(seed=start_seed(meta["seed"], episode))
+        start = start_seed(meta["seed"], episode)
+        obs, info = env.reset(seed=start)
+        rng = np.random.default_rng(start)
         actions, total, done = [], 0.0, False
         while not done:
             action = policy.act(obs, info.get("state"))
-            if rng.random() < epsilon:
-                action = int(rng.integers(policy.action_space.n))
+            if epsilon and rng.random() < epsilon:
+                action = int(policy.action_space.sample(rng, 1)[0])
             obs, reward, terminated, truncated, info = env.step(action)
             actions.append(int(action))
             total, done = total + float(reward), terminated or truncated

@@ -281,6 +281,7 @@ def test_cli_seeds_in_worker_processes_and_resume(tiny_policy_setup, tmp_path):
         (["--env", "maze6"], "trained on"),
         (["--backend", "spark"], "--backend"),
         (["--set", "epsilon=2.0"], "epsilon"),
+        (["--set", "eval_epsilon=-0.1"], "eval_epsilon must lie in [0, 1]"),
     ],
 )
 def test_cli_bad_input(args, fragment, tiny_policy_setup, tmp_path):
@@ -405,6 +406,22 @@ def test_greedy_actions_replays_the_runs_own_evaluation(tiny_policy_setup, tmp_p
     assert all(e["tail"] for e in played) and max(len(e["tail"]) for e in played) <= TAIL
     mean_length = np.mean([e["length"] for e in played])
     assert mean_length == pytest.approx(meta["last_eval"]["mean_length"])
-    random = greedy_episodes(tmp_path / "checkpoint.pt", 3, epsilon=1.0)  # uniform actions
-    assert random == greedy_episodes(tmp_path / "checkpoint.pt", 3, epsilon=1.0)  # seeded
-    assert random != played[:3] and len({a for e in random for a in e["counts"]}) > 1
+
+
+def test_an_epsilon_greedy_evaluation_is_replayed_exactly(tiny_policy_setup, tmp_path):
+    """`eval_epsilon` evaluates with seeded random actions: examples/greedy_actions.py at the
+    same ε plays the run's own final evaluation again, and ε = 1 acts uniformly at random."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    from greedy_actions import greedy_episodes
+
+    meta = run_seed(job(tiny_policy_setup, tmp_path, "dqn", steps=1000, eval_epsilon=0.5))
+    checkpoint, episodes = tmp_path / "checkpoint.pt", PolicyConfig().eval_episodes
+    played = greedy_episodes(checkpoint, episodes, epsilon=0.5)
+    mean_length = np.mean([e["length"] for e in played])
+    assert mean_length == pytest.approx(meta["last_eval"]["mean_length"])
+    assert played != greedy_episodes(checkpoint, episodes)  # the random actions change episodes
+    uniform = greedy_episodes(checkpoint, 3, epsilon=1.0)
+    assert len({a for e in uniform for a in e["counts"]}) == 4  # every action of the maze

@@ -65,6 +65,13 @@ class PolicyConfig(Settings):
         False,
     )
     eval_every: int = _help("env steps between greedy evaluations", 1_000)
+    eval_epsilon: float = _help(
+        "probability of a uniformly random action at each evaluation step, drawn from each "
+        "episode's own seeded generator; 0 is greedy, the paper's. A greedy policy in a "
+        "deterministic env can loop between an action and its exact reverse forever (robot8); "
+        "DQN's evaluations in Mnih et al. (2015) use 0.05",
+        0.0,
+    )
     eval_episodes: int = _help("episodes per greedy evaluation", 10)
     checkpoint_every: int = _help("env steps between resumable checkpoints", 5_000)
     encoder_precision: str = _help(
@@ -128,8 +135,9 @@ class PolicyConfig(Settings):
                 f"unknown latent_action_decoding {self.latent_action_decoding!r}; known: {known}"
             )
         check_precision(self.encoder_precision, "encoder_precision")
-        if not 0 <= self.epsilon <= 1:
-            raise UsageError(f"epsilon must lie in [0, 1], got {self.epsilon}")
+        for name in ("epsilon", "eval_epsilon"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise UsageError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
         return self
 
 

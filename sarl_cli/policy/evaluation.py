@@ -1,11 +1,14 @@
-"""Greedy evaluation of every seed of a group as one lockstep rollout.
+"""Greedy evaluation of every seed of a group as one lockstep rollout (ε-greedy with
+``eval_epsilon``).
 
 Seed ``s`` plays ``eval_episodes`` episodes from the fixed start seeds
 ``1_000_003 * (s + 1) + k`` (the same starts at every evaluation, and whichever seeds share the
 group). All episodes of all seeds step together, so each env step costs one encoder call and
 one batched policy forward for the whole group. Envs are a pool of at most
 :data:`EVAL_ENVS`, reset for each episode, so a group of many robot seeds does not hold one
-pybullet client per episode; the episodes beyond the pool run in further waves.
+pybullet client per episode; the episodes beyond the pool run in further waves. With
+``eval_epsilon`` > 0 each episode draws its random actions from a generator seeded by its start
+seed, so an evaluation's outcome does not depend on the pool or on which seeds share it.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from sarl_cli.actions import ActionSpace
 from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.latent_env import LatentCache
 
@@ -41,6 +45,8 @@ class GroupEvaluator:
         seeds: the group's seeds, in member order.
         episodes: episodes per seed and evaluation.
         device: where the agent's networks live.
+        action_space: the env's actions, for ``epsilon``'s random ones.
+        epsilon: probability of a uniformly random action per step (0: greedy).
     """
 
     def __init__(
@@ -50,9 +56,14 @@ class GroupEvaluator:
         seeds: list[int],
         episodes: int,
         device: torch.device,
+        action_space: ActionSpace | None = None,
+        epsilon: float = 0.0,
     ) -> None:
+        if epsilon and action_space is None:
+            raise ValueError("an ε-greedy evaluation needs the env's action space")
         self.make_env, self.cache, self.seeds = make_env, cache, seeds
         self.episodes, self.device = episodes, device
+        self.action_space, self.epsilon = action_space, epsilon
         self.envs: list[gym.Env] = []
 
     def __call__(self, agent, step: int) -> list[dict[str, float]]:
@@ -72,11 +83,12 @@ class GroupEvaluator:
 
     def _rollout(self, agent, wave: list[tuple[int, int]], latents, outcome) -> None:
         """Play the episodes ``wave`` (seed index, episode) to their ends, in lockstep."""
-        frames, states = [], []
+        frames, states, rngs = [], [], []
         for env, (i, k) in zip(self.envs, wave, strict=False):
             obs, info = env.reset(seed=start_seed(self.seeds[i], k))
             frames.append(obs)
             states.append(info.get("state"))
+            rngs.append(np.random.default_rng(start_seed(self.seeds[i], k)))
             outcome.start(i, k, getattr(env.unwrapped, "shortest_path_length", lambda: None)())
         playing = list(range(len(wave)))
         while playing:
@@ -87,7 +99,10 @@ class GroupEvaluator:
             still = []
             for slot in playing:
                 i, k = wave[slot]
-                step = self.envs[slot].step(env_action(actions[i, k]))
+                action = actions[i, k]
+                if self.epsilon and rngs[slot].random() < self.epsilon:
+                    action = self.action_space.sample(rngs[slot], 1)[0]
+                step = self.envs[slot].step(env_action(action))
                 obs, reward, terminated, truncated, info = step
                 outcome.step(i, k, float(reward), info.get("is_success"))
                 if terminated or truncated:

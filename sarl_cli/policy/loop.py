@@ -141,7 +141,15 @@ class SeedGroup:
         self.replay = ReplayBuffer(
             len(jobs), capacity, self.rep.latent_dim, action_shape, action_dtype
         )
-        self.evaluate = GroupEvaluator(make, self.cache, self.seeds, cfg.eval_episodes, self.device)
+        self.evaluate = GroupEvaluator(
+            make,
+            self.cache,
+            self.seeds,
+            cfg.eval_episodes,
+            self.device,
+            self.action_space,
+            cfg.eval_epsilon,
+        )
         self.metrics = MetricMeans()
         self.rngs = [member.rng for member in self.members]
         self.step = 0
