@@ -22,6 +22,8 @@ from report_runs import seed_evals
 def drift_lines(folder: Path, bound: float | None) -> list[str]:
     """The table of one run folder: success and mean Q by evaluation, then per seed."""
     runs = [evals for evals in seed_evals(folder) if evals]
+    if not runs or any("q_mean" not in e for evals in runs for e in evals):
+        raise SystemExit(f"error: {folder} has no DQN evaluations with a mean Q to read")
     steps = min(len(evals) for evals in runs)
     success = np.array([[e["success_rate"] for e in evals[:steps]] for evals in runs])
     q_mean = np.array([[e["q_mean"] for e in evals[:steps]] for evals in runs])

@@ -149,3 +149,17 @@ def test_value_drift_tables_success_beside_mean_q_and_counts_seeds_above_the_bou
     assert lines[-3] == "final mean Q / success per seed: 1.30/0.0, 0.70/1.0, 1.10/0.2"
     assert lines[-2].startswith("correlation over seeds: -0.9")
     assert lines[-1] == "seeds whose final mean Q exceeds the bound 1: 2"
+
+
+def test_value_drift_refuses_a_run_without_q_values_in_one_line(tmp_path):
+    import json
+
+    from value_drift import drift_lines
+
+    folder = tmp_path / "plan" / "seed-0"
+    folder.mkdir(parents=True)
+    (folder / "evals.jsonl").write_text(json.dumps({"env_step": 0, "success_rate": 0.0}) + "\n")
+    with pytest.raises(SystemExit, match="has no DQN evaluations with a mean Q"):
+        drift_lines(tmp_path / "plan", bound=1.0)
+    with pytest.raises(SystemExit, match="has no DQN evaluations"):
+        drift_lines(tmp_path / "missing", bound=None)
