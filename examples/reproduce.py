@@ -271,8 +271,12 @@ SCALES = {
     #   rate of 1e-4 mean Q stays at 0.71 and success reaches 0.78 (10 seeds x 30k).
     #   So robot8 gets 20,000 transitions, DQN at 1e-4 (ROBOT8_DQN) and 40k steps per seed:
     #   at 1e-4 its oracle's success was still rising at 30k (0.72, 0.80, 0.78 at 24k-30k).
-    # - cost: a robot TD3 or DQN group of 10 seeds takes about 20-25 core-minutes per 30k steps
-    #   with its 10 evaluations of 5 episodes; the robot scale in all about 4.5 core-hours.
+    #   Measured at these sizes: oracle DQN 0.78 at 40k, level from 32k (0.76, 0.74, 0.78); its
+    #   greedy failures loop between an action and its exact reverse, and ε-greedy evaluation
+    #   at 0.05 (eval_epsilon) reads 0.89 on the same policies (examples/greedy_actions.py).
+    # - cost, measured with two commands sharing the 2 cores: robot8's td3 group 54 min, its
+    #   dqn group on mdp-h 34 min, each oracle group about 15 min, its d-mdp 36 min and jsae
+    #   13-45 min at 20,000 transitions; the robot scale in all about 4.5 hours of 2 cores.
     "robot": Scale(
         samples=only(ROBOT_ENVS, per_env(0, 0, 0, 10_000, 20_000)),
         epochs=only(ROBOT_ENVS, per_env(0, 0, 0, 20, 20)),
@@ -281,7 +285,7 @@ SCALES = {
         policy_steps=only(ROBOT_ENVS, per_env(0, 0, 0, 30_000, 40_000)),
         evals_per_run=10,
         eval_episodes=5,
-        expected="about 2.5 hours on 2 CPU cores (resumable: rerun the same command)",
+        expected="about 4.5 hours on 2 CPU cores (resumable: rerun the same command)",
         envs=ROBOT_ENVS,
         repr_envs=("robot8",),
         calibration_variant_envs=("robot8",),
