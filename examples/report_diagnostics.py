@@ -65,15 +65,21 @@ def representation_problems(env: str, method: str, metrics: dict[str, float]) ->
     return problems
 
 
-def first_step_reaching(curves: Sequence[Sequence[tuple[int, float]]], level: float):
-    """The first evaluation step at which the mean over seeds of greedy success reaches
-    ``level`` (None if never), and the best mean and its step: the oracle's learning curve
-    against the budget. ``curves`` holds, per seed, its (env step, success) evaluations."""
+def mean_curve(curves: Sequence[Sequence[tuple[int, float]]]) -> list[tuple[int, float]]:
+    """Per evaluation step, the mean over seeds of greedy success. ``curves`` holds, per seed,
+    its (env step, success) evaluations."""
     by_step: dict[int, list[float]] = {}
     for curve in curves:
         for step, success in curve:
             by_step.setdefault(step, []).append(success)
-    means = [(step, float(np.mean(values))) for step, values in sorted(by_step.items())]
+    return [(step, float(np.mean(values))) for step, values in sorted(by_step.items())]
+
+
+def first_step_reaching(curves: Sequence[Sequence[tuple[int, float]]], level: float):
+    """The first evaluation step at which the mean over seeds of greedy success reaches
+    ``level`` (None if never), and the best mean and its step: the oracle's learning curve
+    against the budget."""
+    means = mean_curve(curves)
     reached = next((step for step, mean in means if mean >= level), None)
     best_step, best = max(means, key=lambda item: item[1]) if means else (None, float("nan"))
     return reached, best, best_step
@@ -105,9 +111,10 @@ def oracle_problems(
             "steps would not decide: the calibration itself is unstable"
         )
     else:
+        last = ", ".join(f"{mean:.2f}" for _, mean in mean_curve(curves)[-3:])
         when = (
-            f"its best mean success was {best:.2f} (step {best_step}), so deciding needs more "
-            f"than {budget} env steps per seed"
+            f"its best mean success was {best:.2f} (step {best_step}) and its last evaluations "
+            f"read {last}: more than {budget} env steps per seed decide only if it still rises"
         )
     problem = (
         f"{agent}'s final success on {env} is {final:.2f} (< {ORACLE_SUCCESS}) in {budget} "

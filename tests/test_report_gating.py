@@ -65,8 +65,10 @@ def test_oracle_that_learns_passes_and_one_that_does_not_gives_the_budget():
     slow = [[(1000, 0.1), (2000, 0.5)], [(1000, 0.3), (2000, 0.7)]]
     (problem,) = oracle_problems("robot3", slow, 2000)
     assert "final success on robot3 is 0.60" in problem
-    assert "best mean success was 0.60 (step 2000)" in problem
-    assert "more than 2000 env steps" in problem
+    assert "best mean success was 0.60 (step 2000) and its last evaluations read 0.20, 0.60" in (
+        problem
+    )
+    assert problem.endswith("more than 2000 env steps per seed decide only if it still rises")
     unstable = [[(1000, 0.9), (2000, 0.5)], [(1000, 0.9), (2000, 0.6)]]
     (problem,) = oracle_problems("robot3", unstable, 2000)
     assert f"reached {ORACLE_SUCCESS} at step 1000 but did not stay" in problem
