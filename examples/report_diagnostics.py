@@ -20,7 +20,7 @@ SARL_ACTION_ACCURACY = 0.99
 SARL_DECODER_R2 = 0.9
 #: A representation's linear probe of the ground-truth state must reach this held-out R².
 PROBE_R2 = {"maze": 0.9, "robot": 0.5}
-#: DQN on the oracle (ground-truth state) must reach this final greedy success within the
+#: DQN on the oracle (ground-truth state) must reach this final success within the
 #: budget; if it does not, the budget cannot show a difference between representations.
 ORACLE_SUCCESS = 0.8
 #: A calibration curve whose final mean success lies this far below an earlier best mean has
@@ -43,7 +43,8 @@ def thresholds_text() -> str:
         f"{SARL_DECODER_R2}); held-out linear-probe R² of the ground-truth state "
         f"≥ {PROBE_R2['maze']} on mazes and ≥ {PROBE_R2['robot']} on the robot. Policies: DQN "
         f"(TD3 on continuous actions) on the `oracle` representation (the true state) reaches "
-        f"a mean final greedy success ≥ {ORACLE_SUCCESS} within the same env-step budget."
+        f"a mean final success ≥ {ORACLE_SUCCESS} within the same env-step budget, evaluated "
+        "as every group of its env is (greedy, but where the header names another protocol)."
     )
 
 

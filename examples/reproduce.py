@@ -86,6 +86,21 @@ REFERENCE_ALGO = "dqn"
 #: Beyond the paper: TD3 with each remedy for latent-action coverage, on these envs.
 REMEDIES: dict[str, Settings] = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
 REMEDY_ENVS = ("maze14", "robot8")
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """Settings in place of the paper's for every policy group of ``algos`` on an env (every
+    algorithm where None), with what they change and why: the report's header names it."""
+
+    description: str
+    settings: Settings
+    algos: tuple[str, ...] | None = None
+
+    def applies_to(self, algo: str) -> bool:
+        return self.algos is None or algo in self.algos
+
+
 #: robot8's DQN setting at the robot scale (issue #24), a stated deviation from Table 2: at
 #: Table 2's 5e-4 oracle DQN on robot8's true state climbs past the largest possible value
 #: (mean Q 0.95, largest seed 1.33, where no value exceeds r_reached = 1), greedy policies loop
@@ -93,10 +108,26 @@ REMEDY_ENVS = ("maze14", "robot8")
 #: (examples/value_drift.py, examples/greedy_actions.py); at 1e-4 mean Q stays at 0.71 and
 #: success rises to 0.78 at 30k. Compared with a DQN that drifts on the true state, TD3 would
 #: be measured against the drift, not against the action representation.
-ROBOT8_DQN = (
+ROBOT8_DQN = Deviation(
     "a learning rate of 1e-4 in place of Table 2's 5e-4, because at 5e-4 oracle DQN's values "
     "climb past the largest possible one and its success falls after its peak",
     (("lr", 1e-4),),
+    algos=("dqn",),
+)
+#: robot8's evaluation protocol at the robot scale (issue #24), fixed before the runs it
+#: decides: greedy evaluations of oracle DQN at 1e-4 level off at 0.78 from 32k steps while its
+#: own ε = 0.25 training episodes succeed 0.99 of the time over its last 10k steps, and 22 of 23
+#: failed greedy episodes alternate an action and its exact reverse until the time limit (two
+#: poses one reversible step apart whose argmaxes point at each other). Mnih et al. (2015)
+#: evaluate DQN at ε = 0.05 for this reason; every algorithm on robot8 gets the same protocol,
+#: so the comparison stays like for like. Fixed after the oracle's final checkpoints read 0.89
+#: at ε = 0.05 (examples/greedy_actions.py --epsilon 0.05), so its calibration passing is no
+#: surprise, but before any TD3 or DQN comparison had been evaluated this way.
+ROBOT8_EVAL = Deviation(
+    "ε-greedy evaluations at ε = 0.05 (Mnih et al. 2015) in place of greedy ones, because "
+    "greedy policies on robot8 loop between an action and its exact reverse (oracle DQN's "
+    "greedy success 0.78 at 40k steps, its own ε = 0.25 training episodes 0.99)",
+    (("eval_epsilon", 0.05),),
 )
 #: Beyond the paper (issue #24): the oracle calibration again with DQN's settings changed from
 #: the scale's, each with what it changes, on the envs a scale names: where a scale deviates
@@ -174,18 +205,29 @@ class Scale:
     #: Whether it runs claim 2's sensitivity groups (:data:`SENSITIVITY`).
     sensitivity: bool = False
     #: Envs whose oracle calibration also runs with each of :data:`CALIBRATION_VARIANTS`:
-    #: where the scale's DQN deviates from Table 2 on an env (``dqn_settings``), they measure
+    #: where the scale's DQN deviates from Table 2 on an env (``deviations``), they measure
     #: the oracle at Table 2's settings beside it, the deviation's evidence.
     calibration_variant_envs: tuple[str, ...] = ()
-    #: Per env, DQN settings in place of Table 2's for every DQN group of that env (the
-    #: references' included, not the calibration variants), with what they change and why: a
-    #: deviation the report's header names.
-    dqn_settings: dict[str, tuple[str, Settings]] = field(default_factory=dict)
+    #: Per env, settings in place of the paper's for the groups each names (the references'
+    #: included; a calibration variant's own settings win over them).
+    deviations: dict[str, tuple[Deviation, ...]] = field(default_factory=dict)
 
     def __post_init__(self):
         # a variant differs from the scale's oracle calibration only where the scale deviates
-        if missing := set(self.calibration_variant_envs) - set(self.dqn_settings):
+        dqn = {env for env in self.deviations if self.dqn_deviation(env)}
+        if missing := set(self.calibration_variant_envs) - dqn:
             raise ValueError(f"calibration variants on {sorted(missing)} need a DQN deviation")
+
+    def dqn_deviation(self, env: str) -> Deviation | None:
+        """The deviation of ``env``'s DQN training (``algos`` naming DQN), if any."""
+        found = [d for d in self.deviations.get(env, ()) if d.algos and REFERENCE_ALGO in d.algos]
+        return found[0] if found else None
+
+    def deviation_settings(self, env: str, algo: str) -> Settings:
+        """Every deviation's settings for ``algo`` on ``env``, in order."""
+        return tuple(
+            item for d in self.deviations.get(env, ()) if d.applies_to(algo) for item in d.settings
+        )
 
 
 def per_env(maze6, maze14, maze5_distractors, robot3, robot8) -> dict[str, int]:
@@ -289,7 +331,7 @@ SCALES = {
         envs=ROBOT_ENVS,
         repr_envs=("robot8",),
         calibration_variant_envs=("robot8",),
-        dqn_settings={"robot8": ROBOT8_DQN},
+        deviations={"robot8": (ROBOT8_DQN, ROBOT8_EVAL)},
     ),
     # Claim 2's sensitivity alone (issue #24): maze14 at the decisive scale's sizes, so its
     # artifacts are the decisive scale's maze14 ones, plus the groups of SENSITIVITY.
@@ -629,10 +671,10 @@ class Reproduction:
         )
 
     def settings(self, group: PolicyGroup) -> Settings:
-        """What the group changes from Table 2: the scale's DQN deviation on its env if any,
-        then the group's own changes (which win)."""
-        deviation = self.scale.dqn_settings.get(group.env) if group.algo == "dqn" else None
-        return tuple(dict((deviation[1] if deviation else ()) + group.settings).items())
+        """What the group changes from the paper: the scale's deviations on its env for its
+        algorithm, then the group's own changes (which win)."""
+        deviation = self.scale.deviation_settings(group.env, group.algo)
+        return tuple(dict(deviation + group.settings).items())
 
     def policy_config(self, group: PolicyGroup) -> PolicyConfig:
         budget = self.scale.policy_steps[group.env]

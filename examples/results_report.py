@@ -449,7 +449,7 @@ def remedy_rows(run) -> list[str]:
             diff, low, high = difference(remedy, paper, rng)
             lines.append(
                 f"- {env}, `{group.remedy}` against the paper's argmax δ_d(ā) (sarl's "
-                f"decoder_min_share {share:.3f}): final greedy success {remedy.mean():.2f} vs "
+                f"decoder_min_share {share:.3f}): final success {remedy.mean():.2f} vs "
                 f"{paper.mean():.2f} over {len(remedy)} and {len(paper)} seeds, difference "
                 f"{diff:+.2f} [95% CI {low:+.2f}, {high:+.2f}]."
             )
@@ -457,7 +457,7 @@ def remedy_rows(run) -> list[str]:
 
 
 def planning_rows(run) -> list[str]:
-    """Beyond the paper: the latent plan's greedy evaluation at 0 env steps, per env."""
+    """Beyond the paper: the latent plan's evaluation at 0 env steps, per env."""
     rows = [
         "| env | seeds | success [min, max] | excess steps | its sarl representation |",
         "|---|---|---|---|---|",
@@ -589,14 +589,20 @@ def calibration_text(envs: tuple[str, ...]) -> str:
 
 
 def deviation_text(run) -> str:
-    """The scale's DQN settings that are not Table 2's, why, and (where its calibration
+    """The scale's settings that are not the paper's, why, and (for DQN, where its calibration
     variants have run) what the oracle calibration reached with and without them."""
     parts = []
-    for env, (description, _) in run.scale.dqn_settings.items():
-        finding = variant_finding(run, env)
-        measured = f" (measured: {finding})" if finding else ""
-        where = f"DQN on {env} (every DQN group, the calibration's too, but its variants)"
-        parts.append(f", except {where}: {description}{measured}")
+    for env, deviations in run.scale.deviations.items():
+        for deviation in deviations:
+            is_dqn = deviation is run.scale.dqn_deviation(env)
+            finding = variant_finding(run, env) if is_dqn else None
+            measured = f" (measured: {finding})" if finding else ""
+            if is_dqn:
+                where = f"DQN on {env} (every DQN group, the calibration's too, but its variants)"
+            else:
+                algos = "every" if deviation.algos is None else " and ".join(deviation.algos)
+                where = f"{algos} group on {env} (the calibration and its variants too)"
+            parts.append(f", except {where}: {deviation.description}{measured}")
     return "".join(parts)
 
 
@@ -629,9 +635,9 @@ def header_lines(run, scale_name: str, minutes: float) -> list[str]:
         + (", " if scale.repr_envs else "")
         + f"sarl and mdp-h (seed 0) on {'the other envs' if scale.repr_envs else 'each env'} "
         "(precision auto: bf16 where native, else fp32). Policies: "
-        f"{scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} greedy evaluations of "
-        f"{scale.eval_episodes} episodes each. All other settings are the paper's (Tables 1 "
-        f"and 2){deviation_text(run)}. {calibration_text(envs)}",
+        f"{scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} evaluations of "
+        f"{scale.eval_episodes} episodes each, greedy but where named below. All other "
+        f"settings are the paper's (Tables 1 and 2){deviation_text(run)}. {calibration_text(envs)}",
         "",
         thresholds_text(),
         "",
@@ -688,7 +694,8 @@ def write_report(run, scale_name: str, minutes: float, path: Path) -> None:
         "",
         "## Policies (Fig. 7 and 10)",
         "",
-        "Final success is the last greedy evaluation from fixed starts (its mean return, in "
+        "Final success is the last evaluation from fixed starts (greedy, but where the header "
+        "names another protocol; its mean return, in "
         "italics, where the env reports no success); excess steps are over "
         "the BFS shortest path (mazes). The curve mean is the mean over training of the "
         "learning curve: steps per episode on mazes (lower is better), success ratio on the "

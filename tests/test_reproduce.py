@@ -246,6 +246,11 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
             expected = 5e-4
         assert lr[(group.env, group.name)] == expected, group.name
     assert any(g.method == "random" and g.env == "robot8" for g in run.policy_groups())
+    # its evaluation protocol reaches every algorithm on robot8, the variants too, not robot3
+    epsilon = {g.name: run.policy_config(g).eval_epsilon for g in run.policy_groups()}
+    assert {epsilon[g.name] for g in run.policy_groups("robot8")} == {0.05}
+    assert {g.algo for g in run.policy_groups("robot8")} == {"td3", "dqn", "plan"}
+    assert {epsilon[g.name] for g in run.policy_groups("robot3")} == {0.0}
 
     commands = []
     monkeypatch.setattr(Reproduction, "sarl", lambda self, *args: commands.append(args))
@@ -376,6 +381,10 @@ def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_varian
         "learning rate of 1e-4"
     ) in text
     assert "measured:" not in text  # nothing has run
+    assert (
+        "except every group on robot8 (the calibration and its variants too): ε-greedy "
+        "evaluations at ε = 0.05"
+    ) in text
 
     def logs(rate, q):
         def episodes(seed):
