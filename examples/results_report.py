@@ -37,7 +37,8 @@ from report_runs import (
     success_curves,
     waiting_for,
 )
-from reproduce import (
+from reproduce import Reproduction, artifact_code, default_report, figures_beside
+from scales import (
     CALIBRATION_VARIANTS,
     CONTINUOUS_ENV,
     POLICY_METHOD,
@@ -45,10 +46,6 @@ from reproduce import (
     REMEDY_ENVS,
     SCALES,
     SENSITIVITY_ENV,
-    Reproduction,
-    artifact_code,
-    default_report,
-    figures_beside,
 )
 
 from sarl_cli import __version__

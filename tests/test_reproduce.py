@@ -156,7 +156,8 @@ def test_smoke_reproduction_runs_end_to_end_and_a_rerun_reuses_everything(tmp_pa
 def _scale_run(scale: str, work: Path):
     import argparse
 
-    from reproduce import SCALES, Reproduction
+    from reproduce import Reproduction
+    from scales import SCALES
 
     options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
     return Reproduction(SCALES[scale], work, work / "figures", options)
@@ -177,7 +178,7 @@ def test_a_report_before_any_run_names_what_is_missing(scale, tmp_path):
 
 
 def test_each_scale_sizes_exactly_the_envs_it_runs():
-    from reproduce import POLICY_ENVS, SCALES, SENSITIVITY_ENV
+    from scales import POLICY_ENVS, SCALES, SENSITIVITY_ENV
 
     for scale in SCALES.values():
         for table in (scale.samples, scale.epochs, scale.repr_seeds, scale.policy_steps):
@@ -211,7 +212,7 @@ def test_the_robot_scale_runs_the_robot_alone(tmp_path):
 
 
 def test_each_calibration_variant_is_the_oracle_calibration_with_its_settings_changed(tmp_path):
-    from reproduce import CALIBRATION_VARIANTS
+    from scales import CALIBRATION_VARIANTS
 
     run = _scale_run("robot", tmp_path)
     (paper,) = [
@@ -266,7 +267,8 @@ def test_every_groups_command_sets_what_its_config_says(tmp_path, monkeypatch):
     """`sarl fit-policy` reads each group's `--set` flags back to the config reproduce.py
     checks finished runs against (a bool written as Python's `True` was refused), on every
     scale."""
-    from reproduce import SCALES, Reproduction
+    from reproduce import Reproduction
+    from scales import SCALES
 
     from sarl_cli.cli import parse_key_values
 
@@ -335,7 +337,7 @@ def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path)
 
 
 def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
-    from reproduce import SENSITIVITY
+    from scales import SENSITIVITY
 
     run = _scale_run("decisive", tmp_path)
     groups = [g for g in run.policy_groups("maze14") if g.role == "sensitivity"]
@@ -550,7 +552,8 @@ def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
     budget's runs, so its curve extends theirs; it gets a folder of its own."""
     import argparse
 
-    from reproduce import SCALES, Reproduction
+    from reproduce import Reproduction
+    from scales import SCALES
 
     options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
     run = Reproduction(SCALES["decisive"], tmp_path, tmp_path / "figures", options)
@@ -578,7 +581,8 @@ def test_collect_fixture_is_the_recipe_the_check_reads(tmp_path):
 def _reproduction(work: Path, **options):
     import argparse
 
-    from reproduce import SCALES, Reproduction
+    from reproduce import Reproduction
+    from scales import SCALES
 
     args = argparse.Namespace(device="cpu", workers=1, backend="local", address=None, **options)
     return Reproduction(SCALES["smoke"], work, work / "figures", args)
