@@ -4,7 +4,7 @@
     python examples/reproduce.py --scale paper --device cuda
     python examples/reproduce.py --scale paper --backend ray --address HOST:PORT
 
-What it runs (the paper's §5; sizes per scale in :data:`SCALES`):
+What it runs (the paper's §5; sizes and deviations per scale in ``scales.py``):
 
 - datasets of uniformly random interaction for maze6, maze14, maze5-distractors (without
   distractors), robot3 and robot8;
