@@ -270,6 +270,8 @@ SCALES = {
     #   Measured at these sizes: oracle DQN 0.78 at 40k, level from 32k (0.76, 0.74, 0.78); its
     #   greedy failures loop between an action and its exact reverse, and ε-greedy evaluation
     #   at 0.05 (eval_epsilon) reads 0.89 on the same policies (examples/greedy_actions.py).
+    #   So every robot8 group is evaluated at ε = 0.05 (ROBOT8_EVAL); robot3, whose greedy
+    #   calibration passes (0.88), keeps the paper's greedy evaluation.
     # - cost, measured with two commands sharing the 2 cores: robot8's td3 group 54 min, its
     #   dqn group on mdp-h 34 min, each oracle group about 15 min, its d-mdp 36 min and jsae
     #   13-45 min at 20,000 transitions; the robot scale in all about 4.5 hours of 2 cores.
