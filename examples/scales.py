@@ -68,19 +68,23 @@ ROBOT8_DQN = Deviation(
     (("lr", 1e-4),),
     algos=("dqn",),
 )
-#: robot8's evaluation protocol at the robot scale (issue #24), fixed before the runs it
-#: decides: greedy evaluations of oracle DQN at 1e-4 level off at 0.78 from 32k steps while its
-#: own ε = 0.25 training episodes succeed 0.99 of the time over its last 10k steps, and 22 of 23
-#: failed greedy episodes alternate an action and its exact reverse until the time limit (two
-#: poses one reversible step apart whose argmaxes point at each other). Mnih et al. (2015)
-#: evaluate DQN at ε = 0.05 for this reason; every algorithm on robot8 gets the same protocol,
-#: so the comparison stays like for like. Fixed after the oracle's final checkpoints read 0.89
-#: at ε = 0.05 (examples/greedy_actions.py --epsilon 0.05), so its calibration passing is no
-#: surprise, but before any TD3 or DQN comparison had been evaluated this way.
+#: robot8's evaluation protocol at the robot scale (issue #24): greedy evaluations of oracle
+#: DQN at 1e-4 level off at 0.78 from 32k steps while its own ε = 0.25 training episodes
+#: succeed 0.99 of the time over its last 10k steps, and 22 of 23 failed greedy episodes
+#: alternate an action and its exact reverse until the time limit (two poses one reversible
+#: step apart whose argmaxes point at each other). Mnih et al. (2015) evaluate DQN at ε = 0.05
+#: for this reason; every algorithm on robot8 gets the same protocol. The claims' statistic,
+#: success over training episodes (the paper's Fig. 10), reads no evaluation, so this moves
+#: only the calibration gate and the final-success columns. It was chosen after the greedy
+#: gate failed, after the oracle's final checkpoints read 0.89 at ε = 0.05
+#: (examples/greedy_actions.py --epsilon 0.05) and after claim 5's statistic was measured, so
+#: the report says so beside the verdict it lets through.
 ROBOT8_EVAL = Deviation(
     "ε-greedy evaluations at ε = 0.05 (Mnih et al. 2015) in place of greedy ones, because "
     "greedy policies on robot8 loop between an action and its exact reverse (oracle DQN's "
-    "greedy success 0.78 at 40k steps, its own ε = 0.25 training episodes 0.99)",
+    "greedy success 0.78 at 40k steps, its own ε = 0.25 training episodes 0.99 over its last "
+    "10k); chosen after the greedy calibration failed and claim 5's statistic was measured, "
+    "which that statistic (success over training episodes) does not depend on",
     (("eval_epsilon", 0.05),),
 )
 #: Beyond the paper (issue #24): the oracle calibration again with DQN's settings changed from
