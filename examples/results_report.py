@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from report_diagnostics import (
+    NOT_DECIDED,
     calibration_variant_finding,
     gate,
     oracle_problems,
@@ -267,7 +268,11 @@ def compare_claim(run, env: str) -> tuple[str, str]:
     if missing:
         return pending(missing)
     td3, dqn = (run.policy_folder(g) for g in groups[:2])
-    return gate(*compare_runs(td3, dqn, env), policy_input_problems(run, env))
+    verdict, text = gate(*compare_runs(td3, dqn, env), policy_input_problems(run, env))
+    caveats = [d.caveat for d in run.scale.deviations.get(env, ()) if d.caveat]
+    if caveats and verdict != NOT_DECIDED:
+        text += f" Note: {'; '.join(caveats)}."
+    return verdict, text
 
 
 def oracle_group(run, env: str, distractors=None):

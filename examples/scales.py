@@ -50,6 +50,8 @@ class Deviation:
     description: str
     settings: Settings
     algos: tuple[str, ...] | None = None
+    #: What a reader must weigh in a verdict it touches; stated beside each claim on its env.
+    caveat: str | None = None
 
     def applies_to(self, algo: str) -> bool:
         return self.algos is None or algo in self.algos
@@ -86,6 +88,10 @@ ROBOT8_EVAL = Deviation(
     "10k); chosen after the greedy calibration failed and claim 5's statistic was measured, "
     "which that statistic (success over training episodes) does not depend on",
     (("eval_epsilon", 0.05),),
+    caveat="this verdict passes its calibration only under the ε-greedy evaluation the header "
+    "names, chosen after the greedy calibration failed (0.78) and after this statistic was "
+    "measured; the statistic reads training episodes, not evaluations, so the protocol "
+    "decides only whether the claim gets a verdict",
 )
 #: Beyond the paper (issue #24): the oracle calibration again with DQN's settings changed from
 #: the scale's, each with what it changes, on the envs a scale names: where a scale deviates

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -755,3 +756,48 @@ def test_the_header_says_which_script_wrote_the_report(tmp_path):
     assert rewritten.startswith("Written by `python examples/results_report.py --scale robot`")
     assert "from the artifacts `python examples/reproduce.py --scale robot` made" in rewritten
     assert "reused" not in rewritten
+
+
+@pytest.mark.usefixtures("fabricated_representations")
+def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_path):
+    """Claim 5 gets a verdict only with its inputs passing, and then says beside it that its
+    calibration passed under the ε-greedy protocol chosen after the greedy one failed; robot3,
+    without that deviation, and a claim not decided say nothing of it."""
+    from results_report import compare_claim
+
+    run = _scale_run("robot", tmp_path)
+    passing = {"sarl": {"probe_r2": 0.67, "action_accuracy": 1.0}, "mdp-h": {"probe_r2": 0.69}}
+
+    def logs(rate, steps):
+        def episodes(seed):
+            return [
+                {"episode": k, "env_step": steps // 10 * (k + 1), "length": 50, "return": 0.0}
+                | {"success": k < 10 * rate}
+                for k in range(10)
+            ]
+
+        def evals(seed):
+            return [{"env_step": steps, "success_rate": rate, "mean_return": 0.0, "q_mean": 0.7}]
+
+        return episodes, evals
+
+    for env, env_id in (("robot8", "sarl/Robot8-v0"), ("robot3", "sarl/Robot3-v0")):
+        for method, values in passing.items():
+            _sidecar(run.representation(env, method, 0), {"metrics": values})
+        steps = run.scale.policy_steps[env]
+        for group, rate in ((run.group(env, "td3"), 0.3), (run.group(env, "dqn"), 0.6)):
+            _fake_group(run, group, env_id, *logs(rate, steps))
+        oracle = run.group(env, "dqn", method="oracle", role="reference")
+        _fake_group(run, oracle, env_id, *logs(0.9, steps))
+
+    verdict, text = compare_claim(run, "robot8")
+    assert verdict == "contradicted"
+    assert "Note: this verdict passes its calibration only under the ε-greedy evaluation" in text
+    verdict, text = compare_claim(run, "robot3")
+    assert verdict == "contradicted" and "Note:" not in text
+
+    oracle = run.group("robot8", "dqn", method="oracle", role="reference")
+    shutil.rmtree(run.policy_folder(oracle))
+    _fake_group(run, oracle, "sarl/Robot8-v0", *logs(0.5, run.scale.policy_steps["robot8"]))
+    verdict, text = compare_claim(run, "robot8")
+    assert verdict == "not decided at this scale" and "Note:" not in text
