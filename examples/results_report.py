@@ -739,7 +739,8 @@ def write_report(run, scale_name: str, minutes: float | None, path: Path) -> Non
             "## Planning (beyond the paper)",
             "",
             "`sarl fit-policy --algo plan`: value iteration in an abstract MDP over the latent "
-            "prototypes of sarl's dataset, evaluated greedily from the same fixed starts at 0 env "
+            "prototypes of sarl's dataset, evaluated from the same fixed starts as the other "
+            "groups of its env (greedily, but where the header names another protocol) at 0 env "
             "steps. Its transitions and rewards are the dataset's own wherever it took an action "
             "from a prototype (`plan_model=observed`, the default) and sarl's T̄ and R̄ elsewhere. "
             "The unseen distractors are in no prototype: the plan acts through the prototypes "
