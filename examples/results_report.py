@@ -596,11 +596,11 @@ def deviation_text(run) -> str:
     parts = []
     for env, deviations in run.scale.deviations.items():
         for deviation in deviations:
-            is_dqn = deviation is run.scale.dqn_deviation(env)
-            finding = variant_finding(run, env) if is_dqn else None
-            measured = f" (measured: {finding})" if finding else ""
-            if is_dqn:
+            measured = ""
+            if deviation is run.scale.dqn_deviation(env):
                 where = f"DQN on {env} (every DQN group, the calibration's too, but its variants)"
+                finding = variant_finding(run, env)
+                measured = f" (measured: {finding})" if finding else ""
             else:
                 algos = "every" if deviation.algos is None else " and ".join(deviation.algos)
                 where = f"{algos} group on {env} (the calibration and its variants too)"
