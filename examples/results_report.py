@@ -632,8 +632,9 @@ def header_lines(run, scale_name: str, minutes: float | None) -> list[str]:
     return [
         f"# Reproduction results: `--scale {scale_name}`",
         "",
-        f"{origin} Every number is read from the artifacts in `{run.work}`; `commands.log` "
-        "there lists each `sarl` command that made them, with its seconds.",
+        f"{origin} The scale's cost: {scale.expected}. Every number is read from the "
+        f"artifacts in `{run.work}`; `commands.log` there lists each `sarl` command that made "
+        "them, with its seconds.",
         "",
         *code_lines(run),
         "| setting | " + " | ".join(envs) + " |",

@@ -756,6 +756,7 @@ def test_the_header_says_which_script_wrote_the_report(tmp_path):
     assert rewritten.startswith("Written by `python examples/results_report.py --scale robot`")
     assert "from the artifacts `python examples/reproduce.py --scale robot` made" in rewritten
     assert "reused" not in rewritten
+    assert f"The scale's cost: {run.scale.expected}." in rewritten
 
 
 @pytest.mark.usefixtures("fabricated_representations")
