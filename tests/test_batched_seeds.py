@@ -106,30 +106,3 @@ def test_groups_split_seeds_evenly(tiny_policy_setup, tmp_path):
     sizes = [[job.config.seed for job in group] for group in seed_groups(fresh, 2)]
     assert sizes == [[0, 1, 2], [3, 4]]
     assert len(seed_groups(fresh, 8)) == 5 and len(seed_groups(fresh, 1)) == 1
-
-
-def test_a_frozen_representation_encodes_a_frame_the_same_in_any_batch(tiny_policy_setup):
-    """Latents, decoded actions and the conv map the encoder starts from are bit-identical
-    whether a frame is encoded alone or among others (a plain GEMM's are not)."""
-    import numpy as np
-    import torch
-
-    import sarl_cli
-    from sarl_cli.methods.nets import to_input
-
-    rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])
-    frames = np.random.default_rng(0).integers(0, 256, (7, *rep.model.obs_shape), np.uint8)
-    together = rep.encode(frames)
-    alone = np.stack([rep.encode(frame) for frame in frames])
-    assert np.array_equal(together, alone)
-    assert np.array_equal(rep.encode(frames[2:5]), together[2:5])
-    codes = np.random.default_rng(1).uniform(-1, 1, (7, rep.model.config.action_dim))
-    decoded = rep.decode_actions(codes.astype(np.float32))
-    assert all(
-        rep.decode_actions(c[None].astype(np.float32))[0] == d
-        for c, d in zip(codes, decoded, strict=True)
-    )
-    with torch.no_grad():
-        convs = rep.model.encoder.convs(to_input(torch.from_numpy(frames)))
-        first = rep.model.encoder.convs(to_input(torch.from_numpy(frames[3:4])))
-    assert torch.equal(convs[3:4], first)

@@ -74,31 +74,6 @@ def test_a_subset_of_members_gives_input_gradients_only():
         firsts.backward(inputs, torch.ones_like(out))
 
 
-@pytest.mark.parametrize("out_features", [1, 5])
-def test_a_member_computes_the_same_bits_alone_or_among_others(out_features):
-    """Forward, weight and input gradients of member 3 of 8 equal those of the same layer
-    with that member alone: batching seeds changes no seed's numbers (one-column products
-    take torch's other kernel unless padded, see member_baddbmm)."""
-    torch.manual_seed(0)
-    group = ensemble_mlp(8, (12, 64, out_features))
-    alone = ensemble_mlp(1, (12, 64, out_features))
-    for layer, single in zip(group, alone, strict=True):
-        if isinstance(layer, EnsembleLinear):
-            with torch.no_grad():
-                single.weight.copy_(layer.weight[3:4])
-                single.bias.copy_(layer.bias[3:4])
-    x = torch.randn(8, 64, 12)
-    grad = torch.randn(8, 64, out_features)
-    results = []
-    for net, inputs, grads in ((group, x, grad), (alone, x[3:4], grad[3:4])):
-        explicit = ExplicitMLP(net)
-        out, saved = explicit.forward(inputs)
-        grad_x = explicit.backward(saved, grads, input_grad=True)
-        results.append([out, grad_x] + [p.grad for p in net.parameters()])
-    for batched, single in zip(*results, strict=True):
-        assert torch.equal(batched[3:4], single)
-
-
 def test_unsupported_stacks_are_refused():
     with pytest.raises(TypeError, match="cannot run Tanh"):
         ExplicitMLP(torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.Tanh()))

@@ -88,7 +88,7 @@ def shortest_path_optimal(planner: LatentPlanner, maze: MazeConfig) -> bool:
     one (a move into a wall or off the grid stays put, as in the env)."""
     steps = maze.shortest_path_lengths()
     cells = np.argwhere(steps > 0)
-    actions = planner.greedy(torch.as_tensor(cells, dtype=torch.float32)).numpy()
+    actions = planner.greedy(torch.as_tensor(cells, dtype=torch.float32)[None])[0].numpy()
     for cell, action in zip(cells, actions, strict=True):
         row, col = cell + MOVES[action]
         inside = 0 <= row < maze.size and 0 <= col < maze.size and not maze.walls[row, col]

@@ -345,9 +345,10 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
         config = PolicyConfig(policy_delay=1, preact_penalty=penalty)
         decode = ArgmaxDecoder(torch.nn.Linear(2, 3))
         agent = TD3(config, 4, 2, decode, torch.device("cpu"), [0])
+        (member,) = agent.members
         with torch.no_grad():
-            agent.actor[0][-1].bias.fill_(4.0)  # tanh(4) = 0.9993: a saturated corner
-            for p in agent.critic.parameters():
+            member.actor[0][-1].bias.fill_(4.0)  # tanh(4) = 0.9993: a saturated corner
+            for p in member.critic.parameters():
                 p.zero_()
         s = torch.randn(1, 64, 4)
         batch = {
@@ -357,10 +358,10 @@ def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
             "next_latent": s,
             "terminal": torch.zeros(1, 64),
         }
-        before = agent.actor[0](s).abs().mean().item()
+        before = member.actor[0](s).abs().mean().item()
         for _ in range(50):
             agent.update(batch)
-        return before, agent.actor[0](s).abs().mean().item()
+        return before, member.actor[0](s).abs().mean().item()
 
     before, after = pre_tanh_size(0.1)
     assert after < 0.5 * before

@@ -1,11 +1,18 @@
-"""What a latent agent provides to the training loop, and helpers shared by TD3 and DQN."""
+"""What a latent agent provides to the training loop, and helpers shared by TD3 and DQN.
+
+Seed isolation holds by construction: a group's agent is a list of one-seed agents, and every
+computation on a seed's numbers is a call on that seed's tensors only, with the shapes,
+strides and 64-byte alignment it has when the seed runs alone (:func:`seed_parts`). A BLAS or
+oneDNN kernel may choose its blocking, vector tails and reduction order from a call's shapes
+(it does, differently on every CPU), but the calls a seed makes are the same calls whatever
+group it is in, so they round alike. What the group shares is Python control flow and exact
+data movement (slicing, stacking, copies), never arithmetic.
+"""
 
 from __future__ import annotations
 
-import copy
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol
+from collections.abc import Callable, Sequence
+from typing import Protocol, TypeVar
 
 import numpy as np
 import torch
@@ -13,15 +20,15 @@ from torch import nn
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import under_prefix, with_prefix
-from sarl_cli.policy.explicit_mlp import EnsembleLinear
 
 
 class Agent(Protocol):
-    """A learner on latent states for a group of seeds: one member per seed, batched.
+    """A learner on latent states for a group of seeds: one member per seed.
 
     Every tensor carries a leading seed axis S: latents are (S, B, dim s̄), replay batches
     (S, B, ...), update metrics (S,). Member i's numbers depend on ``seeds[i]`` only, never on
-    the other members (tests hold a member to the same agent built for its seed alone).
+    the other members: each member computes in calls of its own (tests hold a member to the
+    same agent built for its seed alone, bit for bit).
     Registered in :data:`sarl_cli.policy.registry.ALGORITHMS`; the training loop, the policy
     API and the tests use nothing else of an agent.
     """
@@ -61,6 +68,64 @@ class Agent(Protocol):
 
     def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
         """Every member's state at once (one per seed, as :meth:`member_state_dict` gave)."""
+
+
+# -- seed isolation ----------------------------------------------------------------------------
+
+
+def seed_parts(tensor: torch.Tensor) -> list[torch.Tensor]:
+    """Each seed's part of an (S, ...) tensor as a tensor of its own: contiguous, in a fresh
+    allocation (64-byte aligned, as torch's CPU allocator gives), exactly what the seed is
+    handed when it runs alone. A view into the group's tensor would start at an offset that
+    depends on the seed's position, and some kernels peel unaligned heads off differently."""
+    return [part.clone(memory_format=torch.contiguous_format) for part in tensor.unbind(0)]
+
+
+def seed_batches(batch: dict[str, torch.Tensor]) -> list[dict[str, torch.Tensor]]:
+    """A group's (S, B, ...) replay batch as one (B, ...) batch per seed (:func:`seed_parts`)."""
+    parts = {name: seed_parts(value) for name, value in batch.items()}
+    return [dict(zip(parts, row, strict=True)) for row in zip(*parts.values(), strict=True)]
+
+
+M = TypeVar("M")
+
+
+def per_seed(
+    members: Sequence[M], call: Callable[..., torch.Tensor], *tensors: torch.Tensor
+) -> torch.Tensor:
+    """``call(member, *its parts)`` for every member on its own parts of the (S, ...)
+    ``tensors``, the results stacked on a new seed axis."""
+    parts = [seed_parts(t) for t in tensors]
+    return torch.stack([call(m, *row) for m, *row in zip(members, *parts, strict=True)])
+
+
+def stacked_metrics(metrics: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """The members' scalar metrics as (S,) tensors, name by name."""
+    return {name: torch.stack([m[name] for m in metrics]) for name in metrics[0]}
+
+
+def seeded(build: Callable[[], nn.Module], seed: int) -> nn.Module:
+    """``build()`` under ``torch.manual_seed(seed)`` (a member's initial weights are those of
+    its seed, whatever else is built), without disturbing the global RNG."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return build()
+
+
+def noise_generator(seed: int, device) -> torch.Generator:
+    """A torch generator for an agent's own noise (TD3's target smoothing), on a stream apart
+    from the one that initialised its weights."""
+    generator = torch.Generator(device=device)
+    stream = np.random.SeedSequence([seed, NOISE_STREAM]).generate_state(1)[0]
+    generator.manual_seed(int(stream))
+    return generator
+
+
+#: The SeedSequence key that sets an agent's noise generators apart from its seed's others.
+NOISE_STREAM = 0x7D3
+
+
+# -- one member's networks ---------------------------------------------------------------------
 
 
 class SoftUpdate:
@@ -113,24 +178,50 @@ def load_optimizer_state(optimizer: torch.optim.Optimizer, flat: dict[str, torch
     optimizer.load_state_dict(full)
 
 
+def member_state(
+    modules: dict[str, nn.Module], optimizers: dict[str, torch.optim.Optimizer], updates: int
+) -> dict[str, torch.Tensor]:
+    """One member's flat state: ``name.<key>`` of each module, ``name_opt.<slot>.<field>`` of
+    each module's optimizer, and its update count (copies, not the live tensors)."""
+    state: dict[str, torch.Tensor] = {}
+    for name, module in modules.items():
+        state |= with_prefix(name, module.state_dict())
+    for name, optimizer in optimizers.items():
+        state |= with_prefix(f"{name}_opt", optimizer_state(optimizer))
+    state = {key: value.detach().clone() for key, value in state.items()}
+    state["updates"] = torch.tensor(updates)
+    return state
+
+
+def load_member_state(
+    modules: dict[str, nn.Module],
+    optimizers: dict[str, torch.optim.Optimizer],
+    state: dict[str, torch.Tensor],
+) -> int:
+    """Inverse of :func:`member_state`; returns the update count. A policy saved for acting
+    only may leave the optimizers out."""
+    for name, module in modules.items():
+        module.load_state_dict(under_prefix(name, state))
+    for name, optimizer in optimizers.items():
+        flat = under_prefix(f"{name}_opt", state)
+        if flat:
+            load_optimizer_state(optimizer, flat)
+    return int(state["updates"])
+
+
 class FusedAdamStep:
-    """``optimizer.step()`` of a fused torch Adam, without its per-call Python bookkeeping, and
-    with each seed's part of every parameter as a tensor of its own.
+    """``optimizer.step()`` of a fused torch Adam, without its per-call Python bookkeeping.
 
     On networks this small the bookkeeping (~0.2 ms) costs as much as the fused kernel itself,
     so this calls the same kernel, ``torch._fused_adam_``, on the optimizer's own state: the
     update is bitwise identical to ``optimizer.step()`` (a test checks it) and ``state_dict``
-    keeps working. The kernel treats the last elements of a tensor apart from the rest (its
-    vector loop's tail), so on a whole ensemble parameter a seed's last-layer bias would be
-    rounded differently among other seeds than alone; handing it each seed's contiguous block
-    (``blocks`` per parameter, split along the member axis) gives every seed the bits it gets
-    alone. The state is created up front so that the first step takes this path too. Should a
-    torch release change that private kernel, it falls back to ``optimizer.step()``.
+    keeps working. The state is created up front so that the first step takes this path too.
+    Should a torch release change that private kernel, it falls back to ``optimizer.step()``.
     """
 
-    def __init__(self, optimizer: torch.optim.Optimizer, blocks: int = 1) -> None:
+    def __init__(self, optimizer: torch.optim.Optimizer) -> None:
         (group,) = optimizer.param_groups
-        self.optimizer, self.blocks = optimizer, blocks
+        self.optimizer = optimizer
         self.params = list(group["params"])
         self.fast = (
             hasattr(torch, "_fused_adam_")
@@ -148,23 +239,6 @@ class FusedAdamStep:
                 },
             )
         self._ones: list[torch.Tensor] = []  # the step increments, a tensor per parameter
-        self._views: tuple = ()  # the kernel's tensor lists, and what they were cut from
-
-    def _blocks(self, tensor: torch.Tensor) -> list[torch.Tensor]:
-        return list(tensor.view(self.blocks, -1).unbind(0))
-
-    def _kernel_lists(self, states: list[dict]) -> tuple[list, ...]:
-        """Params, grads, moments and steps cut into seed blocks, rebuilt only when the
-        optimizer's state or a gradient buffer was replaced (a load, a ``zero_grad``)."""
-        sources = [t for p, s in zip(self.params, states, strict=True) for t in _sources(p, s)]
-        if not self._views or any(a is not b for a, b in zip(self._views[0], sources, strict=True)):
-            lists: tuple[list, ...] = ([], [], [], [], [])
-            for param, state in zip(self.params, states, strict=True):
-                for i, tensor in enumerate((param, *_sources(param, state))):
-                    lists[i].extend(self._blocks(tensor))
-                lists[4].extend([state["step"]] * self.blocks)
-            self._views = (sources, lists)
-        return self._views[1]
 
     def step(self) -> None:
         states = [self.optimizer.state[p] for p in self.params]
@@ -176,15 +250,14 @@ class FusedAdamStep:
         if not self._ones:  # adding tensors, not a Python scalar, skips a slow foreach path
             self._ones = [torch.ones_like(steps[0])] * len(steps)
         torch._foreach_add_(steps, self._ones)
-        params, grads, exp_avgs, exp_avg_sqs, block_steps = self._kernel_lists(states)
         try:
             torch._fused_adam_(
-                params,
-                grads,
-                exp_avgs,
-                exp_avg_sqs,
+                self.params,
+                [p.grad for p in self.params],
+                [s["exp_avg"] for s in states],
+                [s["exp_avg_sq"] for s in states],
                 [],
-                block_steps,
+                steps,
                 amsgrad=False,
                 lr=group["lr"],
                 beta1=group["betas"][0],
@@ -197,125 +270,3 @@ class FusedAdamStep:
             torch._foreach_sub_(steps, self._ones)
             self.fast = False
             self.optimizer.step()
-
-
-def _sources(param: torch.Tensor, state: dict) -> tuple[torch.Tensor, ...]:
-    """What Adam reads besides the parameter: its gradient and its two moments."""
-    return param.grad, state["exp_avg"], state["exp_avg_sq"]
-
-
-@dataclass(frozen=True)
-class SeedSlices:
-    """Where one seed's part of a module lies in the group's ensemble module, and how its
-    one-seed checkpoint lays it out.
-
-    Attributes:
-        module: the group's module (its ensemble layers hold ``per_seed`` members per seed).
-        per_seed: members per seed (1 for an actor or a Q-network, 2 for twin critics).
-        as_linear: the one-seed layout is ``nn.Linear``'s (weight (out, in), bias (out,)),
-            as for a one-member network; otherwise the ensemble's own (per_seed, in, out).
-        optimizer: the module's optimizer, whose moments are laid out like its parameters.
-    """
-
-    module: nn.Module
-    per_seed: int
-    as_linear: bool
-    optimizer: torch.optim.Optimizer | None = None
-
-    def seed_part(self, key: str, tensor: torch.Tensor, index: int) -> torch.Tensor:
-        """Seed ``index``'s part of a parameter-shaped tensor, in the one-seed layout."""
-        if tensor.dim() == 0:  # Adam's step count: the same for every seed of a group
-            return tensor.clone()
-        part = tensor[index * self.per_seed : (index + 1) * self.per_seed]
-        if self.as_linear:
-            part = part[0, 0] if key.endswith("bias") else part[0].T
-        return part.clone()
-
-    def group_tensor(self, key: str, parts: list[torch.Tensor]) -> torch.Tensor:
-        """The inverse of :meth:`seed_part` over every seed of the group, in order."""
-        if parts[0].dim() == 0:
-            return parts[0].clone()
-        if self.as_linear:
-            parts = [p[None, None] if key.endswith("bias") else p.T[None] for p in parts]
-        return torch.cat(parts).contiguous()
-
-    def param_keys(self) -> list[str]:
-        """The module's parameter names in the optimizer's order."""
-        return [name for name, _ in self.module.named_parameters()]
-
-
-def member_state(parts: dict[str, SeedSlices], index: int, updates: int) -> dict:
-    """One seed's flat state (modules and optimizers) from the group's ensembles."""
-    state: dict[str, torch.Tensor] = {}
-    for name, part in parts.items():
-        for key, value in part.module.state_dict().items():
-            state[f"{name}.{key}"] = part.seed_part(key, value, index)
-        if part.optimizer is not None:
-            keys = part.param_keys()
-            for flat, value in optimizer_state(part.optimizer).items():
-                slot, field = flat.split(".", 1)
-                state[f"{name}_opt.{flat}"] = part.seed_part(keys[int(slot)], value, index)
-    state["updates"] = torch.tensor(updates)
-    return state
-
-
-def load_member_states(parts: dict[str, SeedSlices], states: list[dict]) -> int:
-    """Inverse of :func:`member_state` for every seed at once; returns the update count."""
-    for name, part in parts.items():
-        module_state = {
-            key: part.group_tensor(key, [s[f"{name}.{key}"] for s in states])
-            for key in part.module.state_dict()
-        }
-        part.module.load_state_dict(module_state)
-        if part.optimizer is not None:
-            keys = part.param_keys()
-            flats = [under_prefix(f"{name}_opt", s) for s in states]
-            merged = {
-                flat: part.group_tensor(keys[int(flat.split(".", 1)[0])], [f[flat] for f in flats])
-                for flat in flats[0]
-            }
-            if merged:
-                load_optimizer_state(part.optimizer, merged)
-    counts = {int(s["updates"]) for s in states}
-    if len(counts) != 1:
-        raise ValueError(f"the seeds of one group have made different numbers of updates: {counts}")
-    return counts.pop()
-
-
-def stacked(build: Callable[[], nn.Module], seeds: list[int]) -> list[nn.Module]:
-    """``build()`` once per seed, each under ``torch.manual_seed(seed)`` (so a member's initial
-    weights are those of its seed alone), without disturbing the global RNG."""
-    modules = []
-    for seed in seeds:
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            modules.append(build())
-    return modules
-
-
-def ensemble_of(networks: list[nn.Sequential]) -> nn.Sequential:
-    """One Sequential whose linear layers hold every network's layers as members, in order:
-    the networks (``nn.Linear`` or ``EnsembleLinear`` stacks of one shape) side by side."""
-    layers = []
-    for position, layer in enumerate(networks[0]):
-        if isinstance(layer, nn.Linear | EnsembleLinear):
-            layers.append(EnsembleLinear.stack([net[position] for net in networks]))
-        else:
-            layers.append(copy.deepcopy(layer))
-    return nn.Sequential(*layers)
-
-
-def noise_generators(seeds: list[int], device) -> list[torch.Generator]:
-    """One torch generator per seed for an agent's own noise (TD3's target smoothing), on a
-    stream apart from the one that initialised its weights."""
-    generators = []
-    for seed in seeds:
-        generator = torch.Generator(device=device)
-        stream = np.random.SeedSequence([seed, NOISE_STREAM]).generate_state(1)[0]
-        generator.manual_seed(int(stream))
-        generators.append(generator)
-    return generators
-
-
-#: The SeedSequence key that sets an agent's noise generators apart from its seed's others.
-NOISE_STREAM = 0x7D3

@@ -4,7 +4,8 @@
 loss, and one update per env step; ``double_q`` swaps in the Double DQN target (beyond the
 paper). :meth:`DQN.reference_update` is the textbook update with
 autograd; :meth:`DQN.update`, the one training runs, computes the same gradient by hand, and a
-test holds the two to the same numbers.
+test holds the two to the same numbers. A group holds a :class:`DQNMember` per seed, each
+computing in calls of its own (:mod:`~sarl_cli.policy.agents`).
 """
 
 from __future__ import annotations
@@ -15,17 +16,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.policy.agents import (
     FusedAdamStep,
-    SeedSlices,
     SoftUpdate,
-    ensemble_of,
-    load_member_states,
+    load_member_state,
     member_state,
+    per_seed,
+    seed_batches,
+    seeded,
     soft_update_params,
-    stacked,
+    stacked_metrics,
 )
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.explicit_mlp import ExplicitMLP
@@ -35,8 +38,83 @@ if TYPE_CHECKING:
     from sarl_cli.repr.api import Representation
 
 
+class DQNMember:
+    """One seed's Q-network, its Polyak-averaged target and its optimizer; batches are (B, ...)
+    transitions of this seed alone."""
+
+    def __init__(
+        self, config: PolicyConfig, latent_dim: int, n_actions: int, device, seed: int
+    ) -> None:
+        self.config = config
+        hidden = (config.hidden,) * 2
+        self.q = seeded(lambda: mlp(latent_dim, n_actions, hidden), seed).to(device)
+        self.q_target = copy.deepcopy(self.q).requires_grad_(False)
+        self.q_opt = torch.optim.Adam(self.q.parameters(), lr=config.lr, fused=True)
+        self.q_step = FusedAdamStep(self.q_opt)
+        self.sync_target = SoftUpdate(self.q_target, self.q)
+        self.q_net, self.q_target_net = ExplicitMLP(self.q), ExplicitMLP(self.q_target)
+        self.updates = 0
+
+    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The textbook DQN update (Mnih et al. 2015) with autograd and Adam."""
+        cfg = self.config
+        with torch.no_grad():  # y = r + γ (1 − d) max_a' Q⁻(s̄', a')
+            best_next = self.next_value(self.q_target, self.q, batch["next_latent"])
+            target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
+        q = self.q(batch["latent"]).gather(1, batch["action"][:, None]).squeeze(1)
+        loss = F.smooth_l1_loss(q, target)
+        self.q_opt.zero_grad()
+        loss.backward()
+        self.q_opt.step()
+        soft_update_params(self.q, self.q_target, cfg.tau)
+        self.updates += 1
+        return {"q_loss": loss.detach(), "q_mean": q.detach().mean()}
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """:meth:`reference_update`, with the gradient written out by hand (same numbers)."""
+        cfg = self.config
+        action = batch["action"][:, None]
+        best_next = self.next_value(
+            lambda x: self.q_target_net.forward(x)[0],
+            lambda x: self.q_net.forward(x)[0],
+            batch["next_latent"],
+        )
+        target = torch.addcmul(batch["reward"], 1.0 - batch["terminal"], best_next, value=cfg.gamma)
+        q_all, inputs = self.q_net.forward(batch["latent"])
+        q = q_all.gather(1, action).squeeze(1)  # (B,)
+        # Huber loss (δ = 1), mean over the batch: its gradient is the clipped error / B.
+        grad_q = (q - target).clamp_(-1.0, 1.0).div_(len(q))
+        self.q_net.backward(inputs, torch.zeros_like(q_all).scatter_(1, action, grad_q[:, None]))
+        self.q_step.step()
+        self.sync_target(cfg.tau)
+        self.updates += 1
+        return {"q_loss": F.smooth_l1_loss(q, target), "q_mean": q.mean()}
+
+    @torch.no_grad()
+    def next_value(self, q_target, q_online, next_latent: torch.Tensor) -> torch.Tensor:
+        """The bootstrap value of s̄': max_a' Q⁻(s̄', a'), or with ``double_q`` Q⁻ at the
+        online network's argmax, which does not pick and value an action with the same
+        noise."""
+        values = q_target(next_latent)
+        if not self.config.double_q:
+            return values.amax(-1)
+        best = q_online(next_latent).argmax(-1, keepdim=True)
+        return values.gather(-1, best).squeeze(-1)
+
+    def _parts(self) -> tuple[dict[str, nn.Module], dict[str, torch.optim.Optimizer]]:
+        return {"q": self.q, "q_target": self.q_target}, {"q": self.q_opt}
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """The one-seed checkpoint layout: ``nn.Linear`` weights (out, in), Adam's moments
+        alike, and the update count."""
+        return member_state(*self._parts(), self.updates)
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        self.updates = load_member_state(*self._parts(), state)
+
+
 class DQN:
-    """Q-networks of a group of seeds, one ensemble member each.
+    """DQN for a group of seeds: a :class:`DQNMember` per seed, each computing on its own.
 
     Args: config, latent_dim, n_actions, device, seeds (one member per seed, initialised from
     it).
@@ -50,15 +128,7 @@ class DQN:
         self, config: PolicyConfig, latent_dim: int, n_actions: int, device, seeds: list[int]
     ):
         self.config, self.n_actions, self.device = config, n_actions, device
-        hidden = (config.hidden,) * 2
-        networks = stacked(lambda: mlp(latent_dim, n_actions, hidden), list(seeds))
-        self.q = ensemble_of(networks).to(device)
-        self.q_target = copy.deepcopy(self.q).requires_grad_(False)
-        self.q_opt = torch.optim.Adam(self.q.parameters(), lr=config.lr, fused=True)
-        self.q_step = FusedAdamStep(self.q_opt, len(seeds))
-        self.sync_target = SoftUpdate(self.q_target, self.q)
-        self.q_net, self.q_target_net = ExplicitMLP(self.q), ExplicitMLP(self.q_target)
-        self.updates = 0
+        self.members = [DQNMember(config, latent_dim, n_actions, device, s) for s in seeds]
 
     @classmethod
     def build(
@@ -79,7 +149,7 @@ class DQN:
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
-        return self.q(latents).argmax(-1)
+        return per_seed(self.members, lambda member, s: member.q(s).argmax(-1), latents)
 
     def act(self, latents: torch.Tensor, mode: str, rngs: list[np.random.Generator]):
         """ε-greedy: with probability ε (or always, in the start steps) a uniformly random
@@ -93,60 +163,20 @@ class DQN:
         return actions, actions.copy()
 
     def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """The textbook DQN update (Mnih et al. 2015) with autograd and Adam, per seed."""
-        cfg = self.config
-        with torch.no_grad():  # y = r + γ (1 − d) max_a' Q⁻(s̄', a')
-            best_next = self.next_value(self.q_target, self.q, batch["next_latent"])
-            target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
-        q = self.q(batch["latent"]).gather(2, batch["action"][..., None]).squeeze(2)
-        loss = F.smooth_l1_loss(q, target, reduction="none").mean(dim=1)  # (S,)
-        self.q_opt.zero_grad()
-        loss.sum().backward()  # seeds share no weights: each gets its own gradient
-        self.q_opt.step()
-        soft_update_params(self.q, self.q_target, cfg.tau)
-        self.updates += 1
-        return {"q_loss": loss.detach(), "q_mean": q.detach().mean(dim=1)}
+        """:meth:`DQNMember.reference_update` of every member on its row of the batch."""
+        parts = seed_batches(batch)
+        return stacked_metrics(
+            [m.reference_update(b) for m, b in zip(self.members, parts, strict=True)]
+        )
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """:meth:`reference_update`, with the gradient written out by hand (same numbers)."""
-        cfg = self.config
-        action = batch["action"][..., None]
-        best_next = self.next_value(
-            lambda x: self.q_target_net.forward(x)[0],
-            lambda x: self.q_net.forward(x)[0],
-            batch["next_latent"],
-        )
-        target = torch.addcmul(batch["reward"], 1.0 - batch["terminal"], best_next, value=cfg.gamma)
-        q_all, inputs = self.q_net.forward(batch["latent"])
-        q = q_all.gather(2, action).squeeze(2)  # (S, B)
-        # Huber loss (δ = 1), mean over each seed's batch: its gradient is the clipped error / B.
-        grad_q = (q - target).clamp_(-1.0, 1.0).div_(q.shape[1])
-        self.q_net.backward(inputs, torch.zeros_like(q_all).scatter_(2, action, grad_q[..., None]))
-        self.q_step.step()
-        self.sync_target(cfg.tau)
-        self.updates += 1
-        loss = F.smooth_l1_loss(q, target, reduction="none").mean(dim=1)
-        return {"q_loss": loss, "q_mean": q.mean(dim=1)}
-
-    @torch.no_grad()
-    def next_value(self, q_target, q_online, next_latent: torch.Tensor) -> torch.Tensor:
-        """The bootstrap value of s̄': max_a' Q⁻(s̄', a'), or with ``double_q`` Q⁻ at the
-        online network's argmax, which does not pick and value an action with the same
-        noise."""
-        values = q_target(next_latent)
-        if not self.config.double_q:
-            return values.amax(-1)
-        best = q_online(next_latent).argmax(-1, keepdim=True)
-        return values.gather(-1, best).squeeze(-1)
-
-    def _parts(self) -> dict[str, SeedSlices]:
-        return {
-            "q": SeedSlices(self.q, 1, True, self.q_opt),
-            "q_target": SeedSlices(self.q_target, 1, True),
-        }
+        """:meth:`DQNMember.update` of every member on its row of the (S, B, ...) batch."""
+        parts = seed_batches(batch)
+        return stacked_metrics([m.update(b) for m, b in zip(self.members, parts, strict=True)])
 
     def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
-        return member_state(self._parts(), index, self.updates)
+        return self.members[index].state_dict()
 
     def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
-        self.updates = load_member_states(self._parts(), states)
+        for member, state in zip(self.members, states, strict=True):
+            member.load_state_dict(state)

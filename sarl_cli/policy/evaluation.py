@@ -3,8 +3,8 @@
 
 Seed ``s`` plays ``eval_episodes`` episodes from the fixed start seeds
 ``1_000_003 * (s + 1) + k`` (the same starts at every evaluation, and whichever seeds share the
-group). All episodes of all seeds step together, so each env step costs one encoder call and
-one batched policy forward for the whole group. Envs are a pool of at most
+group). All episodes of all seeds step together in one loop (each seed's policy still acts
+in calls of its own, :mod:`~sarl_cli.policy.isolation`). Envs are a pool of at most
 :data:`EVAL_ENVS`, reset for each episode, so a group of many robot seeds does not hold one
 pybullet client per episode; the episodes beyond the pool run in further waves. With
 ``eval_epsilon`` > 0 each episode draws its random actions from a generator seeded by its start
@@ -94,7 +94,7 @@ class GroupEvaluator:
         while playing:
             self._encode(playing, wave, frames, states, latents)
             inputs = torch.from_numpy(latents).to(self.device)
-            # Every row of every seed, finished or not: the forward's shape stays fixed.
+            # Every row of every seed, finished or not: a seed's forward keeps one shape.
             actions = agent.env_actions(inputs, agent.greedy(inputs)).cpu().numpy()
             still = []
             for slot in playing:

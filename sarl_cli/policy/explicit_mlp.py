@@ -13,45 +13,22 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from sarl_cli.torch_utils import member_baddbmm
-
 
 class EnsembleLinear(nn.Module):
     """``members`` independent linear layers as one batched matmul: (E, B, in) -> (E, B, out).
 
-    Each member is initialised like ``nn.Linear``. Batching the twin critics, and the networks
-    of every seed a group trains, turns many small matmuls into a few larger ones, which is
-    what a CPU spends most of a small network's update on.
+    Each member is initialised like ``nn.Linear``. A seed's twin critics are one such layer
+    of two members, so both critics update in the matrix products of one.
     """
 
     def __init__(self, members: int, in_features: int, out_features: int) -> None:
         super().__init__()
-        self._set([nn.Linear(in_features, out_features) for _ in range(members)])
-
-    @classmethod
-    def stack(cls, layers: list[nn.Module]) -> EnsembleLinear:
-        """One ensemble of the members of ``layers`` (``nn.Linear`` or ``EnsembleLinear``), in
-        order, holding copies of their weights."""
-        ensemble = cls.__new__(cls)
-        nn.Module.__init__(ensemble)
-        ensemble._set(layers)
-        return ensemble
-
-    def _set(self, layers: list[nn.Module]) -> None:
-        weights = [_members(layer)[0] for layer in layers]
-        biases = [_members(layer)[1] for layer in layers]
-        self.weight = nn.Parameter(torch.cat(weights).detach().clone())
-        self.bias = nn.Parameter(torch.cat(biases).detach().clone())
+        layers = [nn.Linear(in_features, out_features) for _ in range(members)]
+        self.weight = nn.Parameter(torch.stack([layer.weight.T for layer in layers]).detach())
+        self.bias = nn.Parameter(torch.stack([layer.bias[None] for layer in layers]).detach())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return member_baddbmm(self.bias, x, self.weight)
-
-
-def _members(layer: nn.Module) -> tuple[torch.Tensor, torch.Tensor]:
-    """A layer's weight (E, in, out) and bias (E, 1, out), E = 1 for an ``nn.Linear``."""
-    if isinstance(layer, EnsembleLinear):
-        return layer.weight, layer.bias
-    return layer.weight.T[None], layer.bias[None, None]
+        return torch.baddbmm(self.bias, x, self.weight)
 
 
 class _Layer:
@@ -85,8 +62,8 @@ class _Linear(_Layer):
 class _Ensemble(_Layer):
     """Members of an :class:`EnsembleLinear`: weight (E, in, out), inputs (E, B, in).
 
-    ``members`` selects some of them as a strided view, e.g. ``slice(0, None, 2)`` for the
-    first critic of every seed's twin pair; those are used for input gradients only.
+    ``members`` selects some of them as a view, e.g. ``slice(0, 1)`` for the first critic of
+    a seed's twin pair; those are used for input gradients only.
     """
 
     def __init__(self, layer: EnsembleLinear, members: slice | None = None) -> None:
@@ -97,16 +74,12 @@ class _Ensemble(_Layer):
         self.weight_t = self.weight.transpose(1, 2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return member_baddbmm(self.bias, x, self.weight)
+        return torch.baddbmm(self.bias, x, self.weight)
 
     def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
         if self.subset:
             raise TypeError("a subset of ensemble members has no weight gradients of its own")
-        weight_grad = _grad_buffer(self.weight_param)
-        if grad.shape[-1] == 1:  # see member_baddbmm: keep one column on the batched gemm
-            weight_grad.copy_(torch.bmm(x.transpose(1, 2), grad.expand(-1, -1, 2))[..., :1])
-        else:
-            torch.bmm(x.transpose(1, 2), grad, out=weight_grad)
+        torch.bmm(x.transpose(1, 2), grad, out=_grad_buffer(self.weight_param))
         torch.sum(grad, 1, keepdim=True, out=_grad_buffer(self.bias_param))
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
@@ -119,8 +92,8 @@ class ExplicitMLP:
     Args:
         module: an ``nn.Sequential`` of ``nn.Linear`` or :class:`EnsembleLinear` layers with an
             ``nn.ReLU`` between consecutive ones and a linear output.
-        members: evaluate only these members of every ensemble layer (a strided slice), for
-            input gradients; all of them by default.
+        members: evaluate only these members of every ensemble layer (a slice), for input
+            gradients; all of them by default.
 
     :meth:`backward` overwrites each parameter's ``.grad`` buffer in place (allocated on first
     use), so no zeroing between updates is needed.

@@ -2,7 +2,10 @@
 
 The encoder is frozen and frames are deterministic functions of the state, so latents are
 cached by frame bytes: on a grid maze every distinct frame is encoded once per run, which
-makes the encoder's cost vanish from the loop (on the robot the cache simply misses).
+makes the encoder's cost vanish from the loop (on the robot the cache simply misses). Each
+frame is encoded in a call of its own, so its latent is the same bits whichever frames (of
+which seeds) missed the cache beside it, on any CPU: a batched call's rounding may depend on
+its row count and a row's position in it.
 """
 
 from __future__ import annotations
@@ -33,30 +36,27 @@ class LatentCache:
         return self.encode(frame[None], None if state is None else np.asarray(state)[None])[0]
 
     def encode(self, frames, states=None) -> np.ndarray:
-        """Frames (N, H, W, C) -> latents (N, dim s̄), the ones not cached in one encoder call.
+        """Frames (N, H, W, C) -> latents (N, dim s̄), each one not cached encoded alone.
 
         ``states`` are the frames' ground-truth states (``info["state"]``, an entry None where
-        the env gives none), which only a representation that reads the state uses. The
-        representation encodes each frame as it would alone, so what the cache holds does not
-        depend on which frames happened to be encoded together.
+        the env gives none), which only a representation that reads the state uses (its
+        encoding, one affine map of a state, is not cached, but also taken one at a time).
         """
-        frames = np.stack(frames) if isinstance(frames, list) else frames
+        encode = self.representation.encode
         if self.representation.reads_state:
-            known = None if states is None or any(s is None for s in states) else states
-            return self.representation.encode(
-                None, state=None if known is None else np.stack(known)
-            )
+            if states is None or any(s is None for s in states):
+                return encode(None, state=None)  # refused in one line: the env gives no state
+            return np.stack([encode(None, state=state) for state in states])
         if len(frames) == 0:
             return np.zeros((0, self.representation.latent_dim), np.float32)
         keys = [frame.tobytes() for frame in frames]
         latents: list[np.ndarray | None] = [self._latents.get(key) for key in keys]
-        missing = [i for i, latent in enumerate(latents) if latent is None]
-        if missing:
-            encoded = self.representation.encode(np.asarray(frames)[missing])
-            for i, latent in zip(missing, encoded, strict=True):
-                latents[i] = self._latents[keys[i]] = latent
-        self.misses += len(missing)
-        self.hits += len(keys) - len(missing)
+        for i, latent in enumerate(latents):
+            if latent is None:
+                latents[i] = self._latents[keys[i]] = encode(np.asarray(frames[i]))
+                self.misses += 1
+            else:
+                self.hits += 1
         for key in keys:
             self._latents.move_to_end(key)
         while self._latents and len(self._latents) * len(keys[0]) > self.max_bytes:

@@ -2,12 +2,11 @@
 update, evaluate, log, checkpoint.
 
 The S seeds of a group step S envs in lockstep (each resets on its own when its episode
-ends), encode their S frames in one encoder call, update their agents as the members of one
-ensemble (:mod:`~sarl_cli.policy.agents`) and evaluate them in one rollout
-(:mod:`~sarl_cli.policy.evaluation`). A seed's numbers depend on its seed alone: each draws
-from its own generators, the ensemble's members share no weights, and every batched op gives
-a member the bits it would compute alone (tests hold a seed run alone, among others and in a
-worker process to identical logs). One seed is a group of one: there is no other loop.
+ends), share one latent cache, one replay store, one loop of Python and one evaluation
+rollout (:mod:`~sarl_cli.policy.evaluation`). A seed's numbers depend on its seed alone: each
+draws from its own generators, and every computation on its numbers is a call of its own
+(:mod:`~sarl_cli.policy.isolation`), so tests hold a seed run alone, among others and in a
+worker process to identical logs. One seed is a group of one: there is no other loop.
 
 Logs are JSON lines in each seed's folder (:mod:`~sarl_cli.policy.run_folder`):
 ``episodes.jsonl`` (episode, env_step, length, return, success) and ``evals.jsonl`` (greedy
@@ -38,6 +37,7 @@ from sarl_cli.errors import SarlError, WriteError
 from sarl_cli.policy.config import PolicyConfig, recorded_settings
 from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.evaluation import GroupEvaluator
+from sarl_cli.policy.isolation import numerics_record
 from sarl_cli.policy.latent_env import LatentCache
 from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.policy.replay import ReplayBuffer
@@ -366,6 +366,7 @@ class SeedGroup:
                 "complete": complete,
             },
             "last_eval": member.last_eval,
+            "numerics": numerics_record(self.device),
             "rng": {
                 "numpy": member.rng.bit_generator.state,
                 "env": member.env.unwrapped.np_random.bit_generator.state,

@@ -44,6 +44,7 @@ from sarl_cli.actions import ActionSpace
 from sarl_cli.data import Dataset
 from sarl_cli.data.frames import distinct_frames
 from sarl_cli.errors import SarlError
+from sarl_cli.policy.agents import seed_parts
 from sarl_cli.policy.config import PolicyConfig
 
 if TYPE_CHECKING:
@@ -225,14 +226,15 @@ class LatentPlanner:
         return q.view(*latents.shape[:-1], -1)
 
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
-        return self.q_values(latents).argmax(-1)
+        """(S, B, dim s̄) -> (S, B) actions, each seed's rows weighed in a call of their own."""
+        return torch.stack([self.q_values(part).argmax(-1) for part in seed_parts(latents)])
 
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         return greedy
 
     def act(self, latents: torch.Tensor, mode: str, rngs: list[np.random.Generator]):
         """The plan's greedy action (planning does not explore)."""
-        actions = self.greedy(latents).cpu().numpy()
+        actions = self.greedy(latents[:, None, :])[:, 0].cpu().numpy()
         return actions, actions.copy()
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

@@ -18,7 +18,6 @@ from sarl_cli.envs.registry import probe_targets
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.precision import Precision, resolve_encoder_precision
-from sarl_cli.torch_utils import make_rows_independent
 
 
 class Representation:
@@ -27,10 +26,10 @@ class Representation:
     Attributes:
         metadata: the checkpoint's metadata (method, config, env, dataset fingerprint, metrics).
         model: the underlying :class:`RepresentationMethod`, in eval mode, its parameters
-            out of autograd: it is not to be trained further. Its linear layers are row-
-            independent (:func:`~sarl_cli.torch_utils.make_rows_independent`), so an input's
-            output never depends on the other inputs of its batch: seeds that share encoder calls
-            stay as independent as seeds run alone.
+            out of autograd: it is not to be trained further. A batch is one computation:
+            an input's last bits may depend on the batch it shares (kernels block by shape),
+            so where that matters a caller encodes inputs one per call, as the policy
+            engine's :class:`~sarl_cli.policy.latent_env.LatentCache` does.
         precision: what φ_e encodes in (:func:`~sarl_cli.precision.resolve_encoder_precision`
             of the ``precision`` asked for: ``fp32``, ``bf16`` or ``auto``). In bf16 the
             encoder's weights are held in bf16 and run under bf16 autocast; latents are
@@ -43,7 +42,7 @@ class Representation:
         metadata: dict[str, Any],
         precision: str | Precision = "fp32",
     ) -> None:
-        self.model = make_rows_independent(model.eval().requires_grad_(False))
+        self.model = model.eval().requires_grad_(False)
         self.metadata = metadata
         self.device = next(iter(model.state_dict().values())).device
         if not isinstance(precision, Precision):
@@ -70,7 +69,10 @@ class Representation:
         return self.model.action_space
 
     def _tensor(self, array: np.ndarray, dtype=None) -> torch.Tensor:
-        return torch.as_tensor(np.asarray(array), dtype=dtype, device=self.device)
+        array = np.asarray(array)
+        if not array.flags.writeable:  # an env's read-only frame: torch shares only writable
+            array = array.copy()
+        return torch.as_tensor(array, dtype=dtype, device=self.device)
 
     def __repr__(self) -> str:
         action = f", action_dim={self.model.config.action_dim}" if self.has_action_encoder else ""
