@@ -103,7 +103,9 @@ def trace(name: str, seeds: list[int]) -> list[torch.Tensor]:
         evals = torch.stack([i["eval"][step] for i in inputs])
         greedy = agent.greedy(evals)
         out += [greedy[me], agent.env_actions(evals, greedy)[me]]
-        batch = {k: torch.stack([i["batches"][step][k] for i in inputs]) for k in inputs[0]["batches"][0]}
+        batch = {
+            k: torch.stack([i["batches"][step][k] for i in inputs]) for k in inputs[0]["batches"][0]
+        }
         out += [value[me] for _, value in sorted(agent.update(batch).items())]
     out += [value for _, value in sorted(agent.member_state_dict(me).items())]
     return out
@@ -126,7 +128,9 @@ def main() -> int:
                 continue
             differ = differences(name, size)
             failed += bool(differ)
-            print(f"{name} alone vs {size} seeds: {'identical' if not differ else f'{differ} differ'}")
+            print(
+                f"{name} alone vs {size} seeds: {'identical' if not differ else f'{differ} differ'}"
+            )
     print(f"cpu capability {torch.backends.cpu.get_cpu_capability()}")
     return 1 if failed else 0
 

@@ -385,10 +385,10 @@ def test_double_q_values_the_online_networks_choice_with_the_target_network(doub
     from sarl_cli.policy.dqn import DQN
 
     agent = DQN(PolicyConfig(algo="dqn", double_q=double_q), 2, 3, torch.device("cpu"), [0])
-    target = torch.tensor([[[1.0, 5.0, 2.0], [0.0, 4.0, 3.0]]])
-    online = torch.tensor([[[3.0, 0.0, 1.0], [0.0, 9.0, 1.0]]])
-    value = agent.next_value(lambda _: target, lambda _: online, torch.zeros(1, 2, 2))
-    assert value.tolist() == [expected]
+    target = torch.tensor([[1.0, 5.0, 2.0], [0.0, 4.0, 3.0]])
+    online = torch.tensor([[3.0, 0.0, 1.0], [0.0, 9.0, 1.0]])
+    value = agent.members[0].next_value(lambda _: target, lambda _: online, torch.zeros(2, 2))
+    assert value.tolist() == expected
 
 
 def test_greedy_actions_replays_the_runs_own_evaluation(tiny_policy_setup, tmp_path):

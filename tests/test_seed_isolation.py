@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from seed_isolation_check import AGENTS, GROUPS, differences
 
 CHECK = Path(__file__).with_name("seed_isolation_check.py")

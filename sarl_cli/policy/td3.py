@@ -293,7 +293,9 @@ class TD3:
         """:meth:`TD3Member.reference_update` of every member on its row of the (S, B, ...)
         batch."""
         parts = seed_batches(batch)
-        return stacked_metrics([m.reference_update(b) for m, b in zip(self.members, parts, strict=True)])
+        return stacked_metrics(
+            [m.reference_update(b) for m, b in zip(self.members, parts, strict=True)]
+        )
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """:meth:`TD3Member.update` of every member on its row of the (S, B, ...) batch."""
