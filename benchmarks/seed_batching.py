@@ -8,11 +8,13 @@ representation, with the same settings, one after the other and alternating over
 median total env steps/s of both and their ratio in two phases: ``train`` (``--steps`` per
 seed, no evaluation) and ``eval`` (the random start steps, then one greedy evaluation of
 ``--eval-episodes`` per seed, whose episodes are the same in both engines: each seed's
-initial weights are drawn alike). Beside ``train`` it prints stable-baselines3's rate on the
-same latent env (one SB3 run; 10 seeds would run one after another at that rate), and at the
-end the CPU and the host's stolen CPU share. Needs git and ``pip install stable-baselines3``.
+initial weights are drawn alike). With ``--previous COMMIT`` a third engine, an earlier
+batched one, runs beside them, with the working tree's rate over it (what a change to the
+engine cost or gained). Beside ``train`` it prints stable-baselines3's rate on the same latent
+env (one SB3 run; 10 seeds would run one after another at that rate), and at the end the CPU
+and the host's stolen CPU share. Needs git and ``pip install stable-baselines3``.
 
-    python benchmarks/seed_batching.py --steps 1200 --repeats 1
+    python benchmarks/seed_batching.py --steps 1200 --repeats 1 [--previous cc0a770]
 """
 
 from __future__ import annotations
@@ -110,6 +112,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--repeats", type=int, default=1, help="alternating runs per engine")
     parser.add_argument("--baseline", default=PER_SEED_COMMIT, help="commit of the per-seed loop")
+    parser.add_argument("--previous", help="commit of an earlier batched engine to run beside")
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -118,15 +121,21 @@ def main() -> None:
         f"{args.seeds} seeds, --workers 1, median of {args.repeats}; train: {args.steps} "
         f"steps per seed, no evaluation; eval: {args.eval_episodes} greedy episodes per seed"
     )
-    print(f"{'env':7s} {'algo':4s} {'phase':5s} {'per-seed':>9s} {'batched':>9s} {'ratio':>6s} "
-          f"{'sb3':>7s} {'vs sb3':>7s}   (total env steps/s)")  # fmt: skip
+    previous = f" {'previous':>9s} {'vs prev':>7s}" if args.previous else ""
+    print(f"{'env':7s} {'algo':4s} {'phase':5s} {'per-seed':>9s} {'batched':>9s} {'ratio':>6s}"
+          f"{previous} {'sb3':>7s} {'vs sb3':>7s}   (total env steps/s)")  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         baseline = tmp / "per-seed"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(baseline), args.baseline],
-            check=True, capture_output=True,
-        )  # fmt: skip
+        trees = {"per-seed": (baseline, args.baseline)}
+        if args.previous:
+            trees["previous"] = (tmp / "previous", args.previous)
+        for tree, commit in trees.values():
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), commit],
+                check=True, capture_output=True,
+            )  # fmt: skip
+        engines = {name: tree for name, (tree, _) in trees.items()} | {"batched": ROOT}
         try:
             for env in args.envs:
                 repr_path = representation(env, baseline, tmp)
@@ -134,9 +143,9 @@ def main() -> None:
                     # SB3 runs its seeds one after another: its total rate is one run's
                     sb3 = 1.0 / sb3_seconds_per_step(ENVS[env], repr_path, algo, args)
                     for phase in ("train", "eval"):
-                        rates: dict[str, list[float]] = {"per-seed": [], "batched": []}
-                        for r in range(args.repeats):  # alternating, so slow drifts hit both
-                            for name, tree in (("per-seed", baseline), ("batched", ROOT)):
+                        rates: dict[str, list[float]] = {name: [] for name in engines}
+                        for r in range(args.repeats):  # alternating, so slow drifts hit all
+                            for name, tree in engines.items():
                                 out = tmp / f"{env}-{algo}-{phase}-{name}-{r}"
                                 seconds, steps = fit_policy_seconds(
                                     tree, repr_path, algo, phase, args, out
@@ -146,16 +155,22 @@ def main() -> None:
                         ratio = rate["batched"] / rate["per-seed"]
                         versus = f"{rate['batched'] / sb3:6.2f}x" if phase == "train" else ""
                         shown = f"{sb3:7.0f}" if phase == "train" else ""
+                        earlier = ""
+                        if "previous" in rate:
+                            gain = rate["batched"] / rate["previous"]
+                            earlier = f" {rate['previous']:9.0f} {gain:6.2f}x"
                         print(
                             f"{env:7s} {algo:4s} {phase:5s} {rate['per-seed']:9.0f} "
-                            f"{rate['batched']:9.0f} {ratio:5.2f}x {shown:>7s} {versus:>7s}",
+                            f"{rate['batched']:9.0f} {ratio:5.2f}x{earlier} {shown:>7s} "
+                            f"{versus:>7s}",
                             flush=True,
                         )
         finally:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)],
-                check=False, capture_output=True,
-            )  # fmt: skip
+            for tree, _ in trees.values():
+                subprocess.run(
+                    ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
+                    check=False, capture_output=True,
+                )  # fmt: skip
     print(describe(since))
 
 

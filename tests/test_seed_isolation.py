@@ -16,7 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from seed_isolation_check import AGENTS, GROUPS, differences
+
+from sarl_cli.repr.row_blocks import BLOCK_ROWS, RowBlocks
 
 CHECK = Path(__file__).with_name("seed_isolation_check.py")
 
@@ -62,11 +65,43 @@ def test_the_latent_cache_encodes_each_frame_as_alone(tiny_policy_setup):
     from sarl_cli.policy.latent_env import LatentCache
 
     rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])
-    frames = np.random.default_rng(0).integers(0, 256, (7, *rep.model.obs_shape), np.uint8)
-    alone = np.stack([rep.encode(frame) for frame in frames])
-    together = LatentCache(rep).encode(frames)
-    assert np.array_equal(together, alone)
+    frames = np.random.default_rng(0).integers(0, 256, (20, *rep.model.obs_shape), np.uint8)
+    alone = np.stack([rep.encode_apart(frame[None])[0] for frame in frames])
+    assert np.array_equal(LatentCache(rep).encode(frames), alone)  # 20 rows: two blocks
     cache = LatentCache(rep)
     cache.encode(frames[4:1:-1])
     assert np.array_equal(cache.encode(frames), alone)
-    assert (cache.hits, cache.misses) == (3, 7)
+    assert (cache.hits, cache.misses) == (3, 20)
+    # the batch form is the same computation up to rounding
+    np.testing.assert_allclose(rep.encode(frames), alone, rtol=1e-4, atol=1e-5)
+
+
+class Counted(torch.nn.Module):
+    """A module that counts its calls; ``leaky`` adds the block's mean row to every row, the
+    way a kernel whose rounding depends on its neighbours would leak them."""
+
+    def __init__(self, leaky: bool) -> None:
+        super().__init__()
+        self.linear, self.leaky, self.calls = torch.nn.Linear(6, 3), leaky, 0
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        self.calls += 1
+        out = self.linear(x)
+        return out + 1e-3 * out.mean(0) if self.leaky else out
+
+
+@pytest.mark.parametrize("leaky", [False, True])
+def test_row_blocks_share_a_block_only_where_the_probe_finds_rows_independent(leaky):
+    """Rows go 16 to a call when the probe finds the block row-independent, else one per call;
+    either way a row's output is the bits of that row alone at the head of a block."""
+    torch.manual_seed(0)
+    module = Counted(leaky).requires_grad_(False)
+    blocks = RowBlocks(module)
+    rows = torch.randn(20, 6)
+    blocks(rows[:1])  # the probe runs on first use
+    module.calls = 0
+    out = blocks(rows)
+    assert module.calls == (20 if leaky else -(-20 // BLOCK_ROWS))
+    for i in (0, 7, 19):
+        assert torch.equal(out[i], blocks(rows[i : i + 1])[0])
+    assert blocks._shared == {next(iter(blocks._shared)): not leaky}

@@ -2,10 +2,9 @@
 
 The encoder is frozen and frames are deterministic functions of the state, so latents are
 cached by frame bytes: on a grid maze every distinct frame is encoded once per run, which
-makes the encoder's cost vanish from the loop (on the robot the cache simply misses). Each
-frame is encoded in a call of its own, so its latent is the same bits whichever frames (of
-which seeds) missed the cache beside it, on any CPU: a batched call's rounding may depend on
-its row count and a row's position in it.
+makes the encoder's cost vanish from the loop (on the robot the cache simply misses). Frames
+are encoded by :meth:`~sarl_cli.repr.api.Representation.encode_apart`, so a latent is the same
+bits whichever frames (of which seeds) missed the cache beside it, on any CPU.
 """
 
 from __future__ import annotations
@@ -36,7 +35,8 @@ class LatentCache:
         return self.encode(frame[None], None if state is None else np.asarray(state)[None])[0]
 
     def encode(self, frames, states=None) -> np.ndarray:
-        """Frames (N, H, W, C) -> latents (N, dim s̄), each one not cached encoded alone.
+        """Frames (N, H, W, C) -> latents (N, dim s̄), the ones not cached in one call of
+        :meth:`~sarl_cli.repr.api.Representation.encode_apart`.
 
         ``states`` are the frames' ground-truth states (``info["state"]``, an entry None where
         the env gives none), which only a representation that reads the state uses (its
@@ -51,12 +51,13 @@ class LatentCache:
             return np.zeros((0, self.representation.latent_dim), np.float32)
         keys = [frame.tobytes() for frame in frames]
         latents: list[np.ndarray | None] = [self._latents.get(key) for key in keys]
-        for i, latent in enumerate(latents):
-            if latent is None:
-                latents[i] = self._latents[keys[i]] = encode(np.asarray(frames[i]))
-                self.misses += 1
-            else:
-                self.hits += 1
+        missing = [i for i, latent in enumerate(latents) if latent is None]
+        if missing:
+            encoded = self.representation.encode_apart(np.stack([frames[i] for i in missing]))
+            for i, latent in zip(missing, encoded, strict=True):
+                latents[i] = self._latents[keys[i]] = latent
+        self.misses += len(missing)
+        self.hits += len(keys) - len(missing)
         for key in keys:
             self._latents.move_to_end(key)
         while self._latents and len(self._latents) * len(keys[0]) > self.max_bytes:

@@ -17,7 +17,9 @@ from sarl_cli.checkpoint import CheckpointError, action_space_of, load_checkpoin
 from sarl_cli.envs.registry import probe_targets
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
+from sarl_cli.methods.nets import to_input
 from sarl_cli.precision import Precision, resolve_encoder_precision
+from sarl_cli.repr.row_blocks import RowBlocks
 
 
 class Representation:
@@ -28,8 +30,8 @@ class Representation:
         model: the underlying :class:`RepresentationMethod`, in eval mode, its parameters
             out of autograd: it is not to be trained further. A batch is one computation:
             an input's last bits may depend on the batch it shares (kernels block by shape),
-            so where that matters a caller encodes inputs one per call, as the policy
-            engine's :class:`~sarl_cli.policy.latent_env.LatentCache` does.
+            so where that matters a caller encodes through :meth:`encode_apart`, as the
+            policy engine does.
         precision: what φ_e encodes in (:func:`~sarl_cli.precision.resolve_encoder_precision`
             of the ``precision`` asked for: ``fp32``, ``bf16`` or ``auto``). In bf16 the
             encoder's weights are held in bf16 and run under bf16 autocast; latents are
@@ -43,6 +45,7 @@ class Representation:
         precision: str | Precision = "fp32",
     ) -> None:
         self.model = model.eval().requires_grad_(False)
+        self._head: RowBlocks | None = None  # encode_apart's linear head, built on first use
         self.metadata = metadata
         self.device = next(iter(model.state_dict().values())).device
         if not isinstance(precision, Precision):
@@ -106,20 +109,42 @@ class Representation:
         return 1 if self.reads_state else len(self.model.obs_shape)
 
     @torch.no_grad()
-    def encode_tensor(
-        self, obs: np.ndarray | None, state: np.ndarray | None = None
-    ) -> torch.Tensor:
-        """As :meth:`encode` on a batch, but the latents stay a tensor on the model's device."""
-        if self.reads_state:
-            return self.model.encode_state(self._tensor(self._state_features(state)))
+    def encode_apart(self, frames: np.ndarray) -> np.ndarray:
+        """uint8 frames (N, H, W, C) -> latents (N, latent_dim), each the same bits whichever
+        frames share the call, on any CPU: each frame's convolutions run in a call of their
+        own, and the linear head in fixed blocks of rows (:mod:`~sarl_cli.repr.row_blocks`).
+        The policy engine encodes through this, so a seed's latents do not depend on the
+        seeds beside it; :meth:`encode` is the faster batch form, for everything else."""
+        frames = self._frames(frames)
+        encoder = self.model.encoder
+        if self._head is None:
+            self._head = RowBlocks(encoder.head)
+        with self.precision.autocast():
+            maps = torch.cat(
+                [encoder.convs(to_input(frames[i : i + 1])) for i in range(len(frames))]
+            )
+            return self._head(maps).float().cpu().numpy()
+
+    def _frames(self, obs: np.ndarray) -> torch.Tensor:
+        """uint8 (B, H, W, C) frames as a tensor, or one line saying what was passed."""
         obs = np.asarray(obs)
         if obs.dtype != np.uint8 or obs.shape[1:] != self.model.obs_shape:
             expected = ", ".join(map(str, self.model.obs_shape))
             raise SarlError(
                 f"encode expects uint8 (B, {expected}) frames, got {obs.dtype} {obs.shape}"
             )
+        return self._tensor(obs)
+
+    @torch.no_grad()
+    def encode_tensor(
+        self, obs: np.ndarray | None, state: np.ndarray | None = None
+    ) -> torch.Tensor:
+        """As :meth:`encode` on a batch, but the latents stay a tensor on the model's device."""
+        if self.reads_state:
+            return self.model.encode_state(self._tensor(self._state_features(state)))
+        frames = self._frames(obs)
         with self.precision.autocast():
-            return self.model.encode_many(self._tensor(obs))
+            return self.model.encode_many(frames)
 
     def _state_features(self, state: np.ndarray | None) -> np.ndarray:
         """The probe features the oracle was calibrated on, from raw env states."""
