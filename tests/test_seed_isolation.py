@@ -105,3 +105,34 @@ def test_row_blocks_share_a_block_only_where_the_probe_finds_rows_independent(le
     for i in (0, 7, 19):
         assert torch.equal(out[i], blocks(rows[i : i + 1])[0])
     assert blocks._shared == {next(iter(blocks._shared)): not leaky}
+
+
+def test_a_policy_checkpoint_records_its_numerics_and_info_shows_them(
+    tiny_policy_setup, tmp_path, monkeypatch
+):
+    """The CPU, ATen's capability, the libraries, the thread count the seeds ran on, the
+    kernel settings in force and the calls that kept the seeds apart."""
+    from typer.testing import CliRunner
+
+    from sarl_cli.checkpoint import load_checkpoint
+    from sarl_cli.cli import app
+    from sarl_cli.policy.config import PolicyConfig
+    from sarl_cli.policy.isolation import CALLS
+    from sarl_cli.policy.stage import fit_policies
+    from sarl_cli.precision import cpu_model
+
+    monkeypatch.setenv("MKL_CBWR", "AUTO")
+    config = PolicyConfig(algo="dqn", steps=60, start_steps=20, eval_every=60, eval_episodes=1)
+    env = ("sarl/Maze-v0", {"size": 3})
+    fit_policies(config, [0], tiny_policy_setup["mdp-h"], *env, tmp_path, workers=1)
+    checkpoint = tmp_path / "seed-0" / "checkpoint.pt"
+    numerics = load_checkpoint(checkpoint, "policy")[0]["numerics"]
+    assert numerics["processor"] == cpu_model()
+    assert numerics["aten_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert numerics["torch_threads"] == 1
+    assert numerics["kernel_settings"]["MKL_CBWR"] == "AUTO"
+    assert numerics["libraries"]["torch"] == torch.__version__
+    assert numerics["seed_isolation"] == CALLS
+    shown = CliRunner().invoke(app, ["info", str(checkpoint)], env={"COLUMNS": "400"})
+    assert shown.exit_code == 0 and "numerics" in shown.output
+    assert cpu_model() in shown.output
