@@ -261,7 +261,10 @@ def fit_repr(
     data: Annotated[Path, typer.Option(help="Dataset store from `sarl collect`.")] = DATASET_DIR
     / "maze6.zarr",
     epochs: Annotated[int, typer.Option(help=_repr_help("epochs"))] = _REPR.epochs,
-    patience: Annotated[int, typer.Option(help=_repr_help("patience"))] = _REPR.patience,
+    patience: Annotated[int | None, typer.Option(help=_repr_help("patience"))] = None,
+    min_rel_delta: Annotated[
+        float, typer.Option(help=_repr_help("min_rel_delta"))
+    ] = _REPR.min_rel_delta,
     min_delta: Annotated[float, typer.Option(help=_repr_help("min_delta"))] = _REPR.min_delta,
     batch_size: Annotated[int, typer.Option(help=_repr_help("batch_size"))] = _REPR.batch_size,
     lr: Annotated[float, typer.Option(help=_repr_help("lr"))] = _REPR.lr,
@@ -315,7 +318,8 @@ def fit_repr(
     """Learn a state (and action) representation from a dataset; prints held-out metrics.
 
     Off a terminal (a log file, a pipe) it prints one line per epoch to stderr: the mean
-    training losses, the held-out total, the time elapsed and left (to the epoch limit).
+    training losses, the held-out total, the time elapsed and left (to where early stopping
+    would end the run if the loss improved no further).
     """
     from sarl_cli.data import read_metadata
     from sarl_cli.validation import device_name
@@ -325,6 +329,7 @@ def fit_repr(
             method=method,
             epochs=epochs,
             patience=patience,
+            min_rel_delta=min_rel_delta,
             min_delta=min_delta,
             batch_size=batch_size,
             lr=lr,
@@ -370,6 +375,11 @@ def fit_repr(
         skipped = ", ".join(run.metadata["skipped_metrics"])
         say(f"note: the dataset has no ground-truth state, so {skipped} are not computed")
     say(f"wrote {run.path}")
+    from sarl_cli.repr.train import early_stop_summary
+
+    stopped = early_stop_summary(run.metadata["history"], config, run.metadata["best_epoch"])
+    if stopped:
+        say(stopped)  # the last line: how this run differs from the paper's schedule
 
 
 def _precision_option(precision: str, bf16: bool | None) -> str:

@@ -71,6 +71,8 @@ class StageProgress:
     start: Callable[[str, int], None] = _ignore
     advance: Callable[[int], None] = _ignore
     log: Callable[[str], None] = _ignore
+    #: The run's total moved (fit-repr: to where early stopping would now end it).
+    retotal: Callable[[int], None] = _ignore
 
 
 #: A stage run without a display (tests, library use).
@@ -116,7 +118,10 @@ def terminal_progress(target: Console = err_console) -> Iterator[StageProgress]:
             if target.is_terminal:
                 bar.console.print(text, markup=False, emoji=False, highlight=False, overflow="fold")
 
-        yield StageProgress(start, advance, log)
+        def retotal(total: int) -> None:
+            bar.update(tasks[-1], total=total)
+
+        yield StageProgress(start, advance, log, retotal)
 
 
 def clock_time(seconds: float) -> str:
@@ -127,8 +132,9 @@ def clock_time(seconds: float) -> str:
 
 class RunClock:
     """Elapsed time and time left of the run a :class:`StageProgress` reports, from its
-    ``start`` and ``advance`` calls. Time left assumes the rest goes at the mean rate so far
-    and runs to ``total`` (for ``fit-repr``, the epoch limit: early stopping may end it sooner).
+    ``start``, ``advance`` and ``retotal`` calls. Time left assumes the rest goes at the mean
+    rate so far and runs to ``total`` (for ``fit-repr``, where early stopping would end the
+    run if the loss improved no further).
     """
 
     def __init__(self, now: Callable[[], float] = time.monotonic) -> None:
@@ -163,7 +169,11 @@ class RunClock:
         def log(text: str) -> None:
             shown.log(f"{text}  [{self.describe()}]")
 
-        return StageProgress(start, advance, log)
+        def retotal(total: int) -> None:
+            self.total = total
+            shown.retotal(total)
+
+        return StageProgress(start, advance, log, retotal)
 
 
 def plain_lines(target: Console = err_console) -> StageProgress:

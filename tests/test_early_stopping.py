@@ -83,12 +83,24 @@ def test_a_negative_patience_is_one_clear_line(tiny_maze_store):
 def test_a_margin_stops_on_a_slow_crawl_but_keeps_the_lowest_loss(monkeypatch, tiny_maze_store):
     losses = [1.0, 0.9, 0.895, 0.893, 0.892, 0.5]  # after epoch 2, less than 0.05 per epoch
     result, snapshots = _scripted_run(
-        monkeypatch, tiny_maze_store, losses, epochs=6, patience=2, min_delta=0.05
+        monkeypatch,
+        tiny_maze_store,
+        losses,
+        epochs=6,
+        patience=2,
+        min_delta=0.05,
+        min_rel_delta=0.0,
     )
     assert result.epochs_run == 4 and result.best_epoch == 4  # the lowest loss seen
     assert _same_weights(result.model, snapshots[3])
     strict, _ = _scripted_run(
-        monkeypatch, tiny_maze_store, losses, epochs=6, patience=2, min_delta=0.0
+        monkeypatch,
+        tiny_maze_store,
+        losses,
+        epochs=6,
+        patience=2,
+        min_delta=0.0,
+        min_rel_delta=0.0,
     )
     assert strict.epochs_run == 6 and strict.best_epoch == 6
 
@@ -100,3 +112,70 @@ def test_a_negative_margin_is_one_clear_line(tiny_maze_store):
     assert result.exit_code != 0
     assert "min_delta" in result.output and "-0.1" in result.output
     assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.01])
+def test_the_relative_margin_stops_a_crawl_at_the_same_epoch_on_any_loss_scale(
+    monkeypatch, tiny_maze_store, scale
+):
+    """sarl's loss and jsae's differ a hundredfold: a crawl of 2% an epoch after a fall stops
+    at the same epoch on both scales (an absolute margin would not)."""
+    curve = [2.0, 1.0, 0.6, 0.5, 0.49, 0.48, 0.47, 0.46, 0.45, 0.44]
+    losses = [scale * loss for loss in curve]
+    result, _ = _scripted_run(
+        monkeypatch, tiny_maze_store, losses, epochs=10, patience=3, min_rel_delta=0.15
+    )
+    assert result.epochs_run == 7 and result.best_epoch == 7
+
+
+def test_each_method_has_its_own_default_patience_and_an_explicit_one_wins():
+    from sarl_cli.repr.config import PATIENCE
+
+    assert ReprConfig().patience == PATIENCE["sarl"] == 5
+    assert ReprConfig(method="jsae-c").patience == 0  # the paper's schedule: see PATIENCE
+    assert ReprConfig(method="jsae", patience=3).patience == 3
+    assert {ReprConfig(method=m).patience for m in ("mdp-h", "d-mdp")} == {5}
+
+
+def test_the_time_left_follows_where_early_stopping_would_end_the_run(
+    monkeypatch, tiny_maze_store
+):
+    """After each epoch the run hears the epoch it would end at without further improvement,
+    and the clock's time left counts to it."""
+    from sarl_cli.console import RunClock, StageProgress
+
+    horizons = []
+    scripted = iter([3.0, 2.0, 2.5, 2.0])
+    monkeypatch.setattr(train, "held_out_losses", lambda *a, **k: {"loss_total": next(scripted)})
+    config = ReprConfig(method="mdp-h", batch_size=128, epochs=9, patience=2)
+    train.train_representation(
+        load_dataset(tiny_maze_store), config, torch.device("cpu"), on_horizon=horizons.append
+    )
+    assert horizons == [3, 4, 4, 4]
+    now = iter([0.0, 0.0, 10.0])  # built, started, described
+    clock = RunClock(lambda: next(now))
+    shown = clock.wrap(StageProgress())
+    shown.start("fit-repr", 900)
+    shown.advance(100)
+    shown.retotal(400)
+    assert clock.describe() == "elapsed 0:00:10, left 0:00:30"
+
+
+def test_the_last_line_says_a_run_stopped_early_and_that_its_loss_still_fell(tiny_maze_store):
+    history = [{"held_out_total": x} for x in (2.0, 1.0, 0.95, 0.92)]
+    config = ReprConfig(method="sarl", epochs=100, patience=2)
+    line = train.early_stop_summary(history, config, best_epoch=4)
+    assert line.startswith("stopped early after epoch 4 of 100 (weights of epoch 4)")
+    assert "less than 15% in 2 epochs" in line and "still falling (4.0% an epoch)" in line
+    assert "--patience 0" in line
+    assert train.early_stop_summary(history, config.replace(epochs=4), 4) is None
+    assert train.early_stop_summary(history, config.replace(patience=0), 4) is None
+    result = CliRunner().invoke(
+        app,
+        [
+            "fit-repr", "--data", str(tiny_maze_store), "--method", "mdp-h", "--epochs", "6",
+            "--patience", "1", "--min-rel-delta", "0.99", "--out", "r.pt", "--quiet",
+        ],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert result.output.strip().splitlines()[-1].startswith("stopped early after epoch 2 of 6")

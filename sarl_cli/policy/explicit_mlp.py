@@ -60,7 +60,9 @@ class _Linear(_Layer):
 
 
 class _Ensemble(_Layer):
-    """Members of an :class:`EnsembleLinear`: weight (E, in, out), inputs (E, B, in).
+    """Members of an :class:`EnsembleLinear`: weight (E, in, out), inputs (E, B, in), one
+    matrix product per member (on CPUs a batched product of two members was slower than two
+    plain ones; a twin critic's members may share one input, expanded).
 
     ``members`` selects some of them as a view, e.g. ``slice(0, 1)`` for the first critic of
     a seed's twin pair; those are used for input gradients only.
@@ -74,16 +76,21 @@ class _Ensemble(_Layer):
         self.weight_t = self.weight.transpose(1, 2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.baddbmm(self.bias, x, self.weight)
+        out = x.new_empty(len(self.weight), x.shape[1], self.weight.shape[2])
+        for k in range(len(self.weight)):
+            torch.addmm(self.bias[k], x[k], self.weight[k], out=out[k])
+        return out
 
     def weight_grads(self, x: torch.Tensor, grad: torch.Tensor) -> None:
         if self.subset:
             raise TypeError("a subset of ensemble members has no weight gradients of its own")
-        torch.bmm(x.transpose(1, 2), grad, out=_grad_buffer(self.weight_param))
+        weight_grad = _grad_buffer(self.weight_param)
+        for k in range(len(self.weight)):
+            torch.mm(x[k].t(), grad[k], out=weight_grad[k])
         torch.sum(grad, 1, keepdim=True, out=_grad_buffer(self.bias_param))
 
     def input_grad(self, grad: torch.Tensor) -> torch.Tensor:
-        return torch.bmm(grad, self.weight_t)
+        return torch.stack([torch.mm(grad[k], self.weight_t[k]) for k in range(len(grad))])
 
 
 class ExplicitMLP:

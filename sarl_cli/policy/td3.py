@@ -326,5 +326,5 @@ def latent_decoding(config: PolicyConfig, rep: Representation) -> LatentDecoding
 
 
 def _pair(latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-    """[s̄, ā] (B, in) as the (2, B, in) input of a seed's twin critics."""
-    return torch.cat([latent, action], dim=-1).repeat(2, 1, 1)
+    """[s̄, ā] (B, in) as the (2, B, in) input of a seed's twin critics (one copy, expanded)."""
+    return torch.cat([latent, action], dim=-1).expand(2, -1, -1)

@@ -21,17 +21,14 @@ LEARNED_METHODS = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
 #: Reference representations that need no training, to calibrate every policy result: the
 #: env's ground-truth state (``oracle``) and a frozen random encoder (``random``).
 REFERENCE_METHODS = ("oracle", "random")
-#: Early stopping's default patience, in epochs. Chosen so the card's quickstart finishes in
-#: minutes on a small CPU (see the README's "Early stopping"); 0 gives the paper's fixed count.
-PATIENCE = 5
-#: Early stopping's default margin on the held-out total loss (absolute, as Keras' and
-#: Lightning's ``min_delta``). sarl's held-out loss creeps down for 100+ epochs after its
-#: diagnostics pass (maze6: action accuracy 1.00 and probe R² 0.9998 by epoch 10 of 5k
-#: transitions, the loss still falling by 0.005 an epoch at 60), so with any decrease counting
-#: the quickstart never stops; 0.03 stopped seeds 0-2 at epochs 20-27. It is on sarl's loss
-#: scale: jsae and jsae-c, whose losses are 100x smaller, stop in a plateau with it, so compare
-#: methods on a fixed schedule (``--patience 0``; see the README).
-MIN_DELTA = 0.03
+#: Early stopping's default patience per method, in epochs (0: all epochs, the paper's fixed
+#: schedule). jsae's and jsae-c's held-out loss sits on a plateau for up to 25 epochs before
+#: the next-frame reconstruction is learned and it falls a hundredfold, so no loss-watching
+#: rule short of the paper's schedule keeps them out of it; the others' losses fall steadily.
+PATIENCE = {"sarl": 5, "mdp-h": 5, "d-mdp": 5, "jsae": 0, "jsae-c": 0, "oracle": 0, "random": 0}
+#: Early stopping's default relative margin: an epoch improves when its held-out total loss is
+#: more than this fraction below the last improvement's (any method's loss scale alike).
+MIN_REL_DELTA = 0.15
 
 #: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
 #: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
@@ -50,14 +47,20 @@ class ReprConfig(Settings):
     epochs: int = _help("passes over the training split (Table 1)", 100)
     patience: int = _help(
         "stop once the held-out total loss has not improved for this many epochs, keeping the "
-        "best epoch's weights; 0 runs all epochs (the paper)",
-        PATIENCE,
+        "best epoch's weights; 0 runs all epochs (the paper). Default: the method's own, 5 for "
+        "sarl, mdp-h and d-mdp, 0 for jsae and jsae-c (their loss plateaus for up to 25 "
+        "epochs before it falls)",
+        None,  # type: ignore[assignment]  # resolved to the method's own in __post_init__
+    )
+    min_rel_delta: float = _help(
+        "early stopping counts an epoch as an improvement only when its held-out total loss is "
+        "more than this fraction below the last improvement's (0: any decrease)",
+        MIN_REL_DELTA,
     )
     min_delta: float = _help(
-        "early stopping counts an epoch as an improvement only when its held-out total loss is "
-        "more than this below the last improvement's (0: any decrease; a margin can stop a "
-        "run in a plateau: jsae and jsae-c need 0, see the README)",
-        MIN_DELTA,
+        "an improvement must also beat the last one by more than this absolute amount "
+        "(Keras' and Lightning's min_delta; 0: the relative margin alone decides)",
+        0.0,
     )
     seed: int = _help("seed of initialisation, split, shuffling and negatives", 0)
     hinge: float = _help("ε of the contrastive hinge loss L_c", 1.0)
@@ -77,14 +80,19 @@ class ReprConfig(Settings):
         "auto",
     )
 
+    def __post_init__(self) -> None:
+        if self.patience is None:  # the method's own (an unknown method is refused later)
+            object.__setattr__(self, "patience", PATIENCE.get(self.method, 0))
+
     @classmethod
     def from_checkpoint(cls, recorded: dict[str, Any]) -> ReprConfig:
         """The config a checkpoint recorded, in today's fields: a setting added since counts
-        at its default (``min_delta`` at 0, its value before it existed), and the retired
-        ``bf16`` flag (before ``precision``) becomes ``precision`` bf16 or fp32. A setting
-        that no longer exists is a TypeError."""
+        at its value before it existed (``min_delta`` and ``min_rel_delta`` at 0: any decrease
+        counted), and the retired ``bf16`` flag (before ``precision``) becomes ``precision``
+        bf16 or fp32. A setting that no longer exists is a TypeError."""
         recorded = dict(recorded)
         recorded.setdefault("min_delta", 0.0)  # before it existed any decrease counted
+        recorded.setdefault("min_rel_delta", 0.0)
         if "bf16" in recorded:
             bf16 = recorded.pop("bf16")
             recorded.setdefault("precision", "bf16" if bf16 else "fp32")
@@ -102,6 +110,9 @@ class ReprConfig(Settings):
         integer("patience", self.patience, minimum=0)
         check_precision(self.precision)
         non_negative("min_delta", self.min_delta)
+        non_negative("min_rel_delta", self.min_rel_delta)
+        if self.min_rel_delta >= 1:
+            raise UsageError(f"min_rel_delta must be below 1, got {self.min_rel_delta}")
         weights = ("w_transition", "w_reward", "w_contrastive", "w_action", "w_reconstruction")
         for name in ("hinge", *weights):
             non_negative(name, getattr(self, name))

@@ -153,7 +153,10 @@ def _fit(
     method = get_method(config.method)
     started = time.perf_counter()
 
+    steps: list[int] = []  # per epoch, once training starts
+
     def on_start(steps_per_epoch: int) -> None:
+        steps.append(steps_per_epoch)
         progress.start(f"fit-repr {config.method}", config.epochs * steps_per_epoch)
 
     def on_epoch(epoch: int, means: dict[str, float]) -> None:
@@ -178,6 +181,7 @@ def _fit(
             on_start,
             compile=options.compile_on(device),
             on_note=options.note,
+            on_horizon=lambda epochs: progress.retotal(epochs * steps[0]),
         )
     else:
         result = build_reference(dataset, config, features, device)

@@ -54,18 +54,32 @@ class TrainResult:
 
 class EarlyStopping:
     """Tracks the held-out total loss, keeps a copy of the best epoch's weights, and says when
-    ``patience`` epochs (0: never) have passed without an improvement of more than
-    ``min_delta`` on the loss of the last such improvement (Keras' and Lightning's rule).
+    ``patience`` epochs (0: never) have passed without an improvement on the loss of the last
+    improvement (the mark) by more than ``min_rel_delta`` of it and more than ``min_delta``.
 
-    The weights kept are those of the lowest loss, whether or not that epoch improved by the
-    margin: the margin decides only when to stop. With ``min_delta`` 0 any strict
-    improvement counts.
+    The relative margin makes the rule the same on every method's loss scale (as
+    ``ReduceLROnPlateau``'s relative threshold). The weights kept are those of the lowest
+    loss, whether or not that epoch improved by the margins: they decide only when to stop.
     """
 
-    def __init__(self, model: RepresentationMethod, patience: int, min_delta: float = 0.0) -> None:
-        self.model, self.patience, self.min_delta = model, patience, min_delta
+    def __init__(
+        self,
+        model: RepresentationMethod,
+        patience: int,
+        min_delta: float = 0.0,
+        min_rel_delta: float = 0.0,
+    ) -> None:
+        self.model, self.patience = model, patience
+        self.min_delta, self.min_rel_delta = min_delta, min_rel_delta
         self.best_loss, self.best_epoch, self.best_state = math.inf, 0, None
-        self.mark_loss, self.mark_epoch = math.inf, 0  # the last improvement by the margin
+        self.mark_loss, self.mark_epoch = math.inf, 0  # the last improvement by the margins
+
+    def improves(self, loss: float) -> bool:
+        """Whether ``loss`` beats the mark by both margins (any finite loss beats none)."""
+        if math.isinf(self.mark_loss):
+            return True
+        margin = max(self.min_delta, self.min_rel_delta * abs(self.mark_loss))
+        return loss < self.mark_loss - margin
 
     def update(self, epoch: int, loss: float) -> bool:
         """Record epoch ``epoch``'s (0-based) held-out loss; True when training should stop."""
@@ -74,14 +88,41 @@ class EarlyStopping:
             if self.patience:
                 state = self.model.state_dict()
                 self.best_state = {k: v.detach().clone() for k, v in state.items()}
-        if loss < self.mark_loss - self.min_delta:
+        if self.improves(loss):
             self.mark_loss, self.mark_epoch = loss, epoch + 1
         return bool(self.patience) and epoch + 1 - self.mark_epoch >= self.patience
+
+    def horizon(self, limit: int) -> int:
+        """The epoch the run ends at if the loss improves no further (``limit`` at most)."""
+        return min(limit, self.mark_epoch + self.patience) if self.patience else limit
 
     def restore(self) -> None:
         """Load the best epoch's weights (with patience 0 the model keeps its last ones)."""
         if self.best_state is not None:
             self.model.load_state_dict(self.best_state)
+
+
+def early_stop_summary(
+    history: list[dict[str, float]], config: ReprConfig, best_epoch: int
+) -> str | None:
+    """One line on a run that early stopping ended before ``config.epochs``, and whether its
+    held-out loss was still falling then (None for a run that went the whole way)."""
+    run = len(history)
+    if not config.patience or run >= config.epochs:
+        return None
+    losses = [h["held_out_total"] for h in history]
+    window = losses[-config.patience - 1 :]  # the mark and the epochs without improvement
+    margin = f"{config.min_rel_delta:.0%}" + (
+        f" (and {config.min_delta:g})" if config.min_delta else ""
+    )
+    line = (
+        f"stopped early after epoch {run} of {config.epochs} (weights of epoch {best_epoch}): "
+        f"the held-out total loss fell by less than {margin} in {config.patience} epochs"
+    )
+    fall = (window[0] - min(window[1:])) / abs(window[0]) if window[0] else 0.0
+    if fall > 0:
+        line += f", but was still falling ({fall / config.patience:.1%} an epoch)"
+    return line + f"; the paper trains all {config.epochs} epochs: --patience 0"
 
 
 def check_finite(losses: dict[str, torch.Tensor], epoch: int, step: int) -> None:
@@ -112,13 +153,15 @@ def train_representation(
     compile: bool = False,
     precision: Precision | None = None,
     on_note: Callable[[str], None] | None = None,
+    on_horizon: Callable[[int], None] | None = None,
 ) -> TrainResult:
     """Fit ``config.method`` on ``dataset``; returns the model, data and per-epoch mean losses.
 
     After every epoch the held-out total loss is measured (fp32, fixed negatives: the same
     :func:`~sarl_cli.repr.evaluate.held_out_losses` the final evaluation reports); with
-    ``config.patience`` > 0 training stops once it has not improved by ``min_delta``
-    for that many epochs, and the model gets the best epoch's weights back.
+    ``config.patience`` > 0 training stops once it has not improved by its margins
+    (:class:`EarlyStopping`) for that many epochs, and the model gets the best epoch's
+    weights back.
     ``on_start(steps_per_epoch)``, ``on_step(epoch, losses)`` and ``on_epoch(epoch,
     mean_losses)`` report progress.
 
@@ -127,7 +170,8 @@ def train_representation(
     step and of the held-out evaluation go through torch.compile
     (:class:`~sarl_cli.repr.compiled.LossFunction`). ``on_note(line)`` hears the one-line
     notes: a warning about emulated bf16, the compile time after the first epoch, a failed
-    compilation.
+    compilation. ``on_horizon(epochs)`` hears, after every epoch, how many epochs the run
+    takes if the loss improves no further (what a time-left estimate should aim at).
     """
     config.validate()
     note = on_note or (lambda line: None)
@@ -145,7 +189,7 @@ def train_representation(
     steps_per_epoch = math.ceil(len(data.train) / config.batch_size)
     losses_of = LossFunction(model, compile, note)
     result = TrainResult(model, data, precision=precision, losses=losses_of)
-    stopping = EarlyStopping(model, config.patience, config.min_delta)
+    stopping = EarlyStopping(model, config.patience, config.min_delta, config.min_rel_delta)
     if on_start:
         on_start(steps_per_epoch)
     model.train()
@@ -175,9 +219,12 @@ def train_representation(
             )
         result.history.append(means)
         result.epochs_run = epoch + 1
+        stop = stopping.update(epoch, means["held_out_total"])
+        if on_horizon:
+            on_horizon(stopping.horizon(config.epochs))
         if on_epoch:
             on_epoch(epoch, means)
-        if stopping.update(epoch, means["held_out_total"]):
+        if stop:
             break
     stopping.restore()
     result.best_epoch = stopping.best_epoch if config.patience else result.epochs_run
