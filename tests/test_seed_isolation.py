@@ -136,3 +136,15 @@ def test_a_policy_checkpoint_records_its_numerics_and_info_shows_them(
     shown = CliRunner().invoke(app, ["info", str(checkpoint)], env={"COLUMNS": "400"})
     assert shown.exit_code == 0 and "numerics" in shown.output
     assert cpu_model() in shown.output
+
+
+def test_fresh_allocations_are_aligned_as_the_seed_parts_assume():
+    """seed_parts hands a seed a view only where it is aligned like a fresh allocation, which
+    is what a seed alone is handed; that holds if torch aligns every CPU allocation so."""
+    from sarl_cli.policy.agents import ALIGNMENT, seed_parts
+
+    assert all(torch.empty(n).data_ptr() % ALIGNMENT == 0 for n in (1, 5, 7, 64, 1000))
+    group = torch.arange(3 * 5, dtype=torch.float32).view(3, 5)  # rows 20 bytes apart
+    parts = seed_parts(group)
+    assert all(p.data_ptr() % ALIGNMENT == 0 and p.is_contiguous() for p in parts)
+    assert [p.tolist() for p in parts] == group.tolist()

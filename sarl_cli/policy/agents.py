@@ -73,12 +73,22 @@ class Agent(Protocol):
 # -- seed isolation ----------------------------------------------------------------------------
 
 
+#: The alignment of torch's CPU allocations, and so of every tensor a seed alone is handed.
+ALIGNMENT = 64
+
+
 def seed_parts(tensor: torch.Tensor) -> list[torch.Tensor]:
-    """Each seed's part of an (S, ...) tensor as a tensor of its own: contiguous, in a fresh
-    allocation (64-byte aligned, as torch's CPU allocator gives), exactly what the seed is
-    handed when it runs alone. A view into the group's tensor would start at an offset that
-    depends on the seed's position, and some kernels peel unaligned heads off differently."""
-    return [part.clone(memory_format=torch.contiguous_format) for part in tensor.unbind(0)]
+    """Each seed's part of an (S, ...) tensor as a tensor a seed alone could be handed:
+    contiguous and 64-byte aligned, as a fresh allocation of torch's is. A part that already
+    is (a contiguous row whose offset is a multiple of 64 bytes) is passed as a view, any
+    other is copied: a view at another offset could make a kernel peel an unaligned head
+    off, and round differently."""
+    return [
+        part
+        if part.is_contiguous() and part.data_ptr() % ALIGNMENT == 0
+        else part.clone(memory_format=torch.contiguous_format)
+        for part in tensor.unbind(0)
+    ]
 
 
 def seed_batches(batch: dict[str, torch.Tensor]) -> list[dict[str, torch.Tensor]]:
