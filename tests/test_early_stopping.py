@@ -137,9 +137,7 @@ def test_each_method_has_its_own_default_patience_and_an_explicit_one_wins():
     assert {ReprConfig(method=m).patience for m in ("mdp-h", "d-mdp")} == {5}
 
 
-def test_the_time_left_follows_where_early_stopping_would_end_the_run(
-    monkeypatch, tiny_maze_store
-):
+def test_the_time_left_follows_where_early_stopping_would_end_the_run(monkeypatch, tiny_maze_store):
     """After each epoch the run hears the epoch it would end at without further improvement,
     and the clock's time left counts to it."""
     from sarl_cli.console import RunClock, StageProgress

@@ -58,22 +58,29 @@ def test_seed_isolation_holds_on_emulated_kernel_paths(name):
         assert f"cpu capability {EMULATED[name]['ATEN_CPU_CAPABILITY'].upper()}" in done.stdout
 
 
-def test_the_latent_cache_encodes_each_frame_as_alone(tiny_policy_setup):
-    """A frame's cached latent is the bits of encoding it alone, whichever frames missed the
-    cache beside it and in whatever order (the frames of a group's seeds share the cache)."""
+def test_a_frame_encodes_to_the_same_bits_alone_in_any_batch_and_from_the_cache(
+    tiny_policy_setup,
+):
+    """A frame's latent is the bits of encoding it alone, whichever frames share the call or
+    missed the cache beside it, in whatever order (the frames of a group's seeds share the
+    cache)."""
     import sarl_cli
     from sarl_cli.policy.latent_env import LatentCache
 
     rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])
     frames = np.random.default_rng(0).integers(0, 256, (20, *rep.model.obs_shape), np.uint8)
-    alone = np.stack([rep.encode_apart(frame[None])[0] for frame in frames])
-    assert np.array_equal(LatentCache(rep).encode(frames), alone)  # 20 rows: two blocks
+    alone = np.stack([rep.encode(frame) for frame in frames])
+    assert np.array_equal(rep.encode(frames), alone)  # 20 rows: two blocks
+    assert np.array_equal(rep.encode(frames[3:9]), alone[3:9])
+    assert np.array_equal(LatentCache(rep).encode(frames), alone)
     cache = LatentCache(rep)
     cache.encode(frames[4:1:-1])
     assert np.array_equal(cache.encode(frames), alone)
     assert (cache.hits, cache.misses) == (3, 20)
-    # the batch form is the same computation up to rounding
-    np.testing.assert_allclose(rep.encode(frames), alone, rtol=1e-4, atol=1e-5)
+    # the model's own batch forward is the same computation up to rounding
+    with torch.no_grad():
+        batched = rep.model.encode_many(torch.from_numpy(frames)).numpy()
+    np.testing.assert_allclose(batched, alone, rtol=1e-4, atol=1e-5)
 
 
 class Counted(torch.nn.Module):

@@ -2,9 +2,9 @@
 
 The encoder is frozen and frames are deterministic functions of the state, so latents are
 cached by frame bytes: on a grid maze every distinct frame is encoded once per run, which
-makes the encoder's cost vanish from the loop (on the robot the cache simply misses). Frames
-are encoded by :meth:`~sarl_cli.repr.api.Representation.encode_apart`, so a latent is the same
-bits whichever frames (of which seeds) missed the cache beside it, on any CPU.
+makes the encoder's cost vanish from the loop (on the robot the cache simply misses). A
+frame's latent from :meth:`~sarl_cli.repr.api.Representation.encode` is the same bits
+whichever frames (of which seeds) missed the cache beside it, on any CPU.
 """
 
 from __future__ import annotations
@@ -35,8 +35,7 @@ class LatentCache:
         return self.encode(frame[None], None if state is None else np.asarray(state)[None])[0]
 
     def encode(self, frames, states=None) -> np.ndarray:
-        """Frames (N, H, W, C) -> latents (N, dim s̄), the ones not cached in one call of
-        :meth:`~sarl_cli.repr.api.Representation.encode_apart`.
+        """Frames (N, H, W, C) -> latents (N, dim s̄), the ones not cached in one encoder call.
 
         ``states`` are the frames' ground-truth states (``info["state"]``, an entry None where
         the env gives none), which only a representation that reads the state uses (its
@@ -53,7 +52,7 @@ class LatentCache:
         latents: list[np.ndarray | None] = [self._latents.get(key) for key in keys]
         missing = [i for i, latent in enumerate(latents) if latent is None]
         if missing:
-            encoded = self.representation.encode_apart(np.stack([frames[i] for i in missing]))
+            encoded = encode(np.stack([frames[i] for i in missing]))
             for i, latent in zip(missing, encoded, strict=True):
                 latents[i] = self._latents[keys[i]] = latent
         self.misses += len(missing)

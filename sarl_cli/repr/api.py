@@ -19,7 +19,7 @@ from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.methods.nets import to_input
 from sarl_cli.precision import Precision, resolve_encoder_precision
-from sarl_cli.repr.row_blocks import RowBlocks
+from sarl_cli.repr.row_blocks import BLOCK_ROWS, RowBlocks
 
 
 class Representation:
@@ -28,10 +28,9 @@ class Representation:
     Attributes:
         metadata: the checkpoint's metadata (method, config, env, dataset fingerprint, metrics).
         model: the underlying :class:`RepresentationMethod`, in eval mode, its parameters
-            out of autograd: it is not to be trained further. A batch is one computation:
-            an input's last bits may depend on the batch it shares (kernels block by shape),
-            so where that matters a caller encodes through :meth:`encode_apart`, as the
-            policy engine does.
+            out of autograd: it is not to be trained further. :meth:`encode` gives a frame
+            the same bits whatever frames share its call (the policy engine's seeds rely on
+            it); a batch of ``model`` itself need not.
         precision: what φ_e encodes in (:func:`~sarl_cli.precision.resolve_encoder_precision`
             of the ``precision`` asked for: ``fp32``, ``bf16`` or ``auto``). In bf16 the
             encoder's weights are held in bf16 and run under bf16 autocast; latents are
@@ -45,7 +44,7 @@ class Representation:
         precision: str | Precision = "fp32",
     ) -> None:
         self.model = model.eval().requires_grad_(False)
-        self._head: RowBlocks | None = None  # encode_apart's linear head, built on first use
+        self._head: RowBlocks | None = None  # the encoder's linear head, built on first use
         self.metadata = metadata
         self.device = next(iter(model.state_dict().values())).device
         if not isinstance(precision, Precision):
@@ -108,23 +107,6 @@ class Representation:
     def _single_ndim(self) -> int:
         return 1 if self.reads_state else len(self.model.obs_shape)
 
-    @torch.no_grad()
-    def encode_apart(self, frames: np.ndarray) -> np.ndarray:
-        """uint8 frames (N, H, W, C) -> latents (N, latent_dim), each the same bits whichever
-        frames share the call, on any CPU: each frame's convolutions run in a call of their
-        own, and the linear head in fixed blocks of rows (:mod:`~sarl_cli.repr.row_blocks`).
-        The policy engine encodes through this, so a seed's latents do not depend on the
-        seeds beside it; :meth:`encode` is the faster batch form, for everything else."""
-        frames = self._frames(frames)
-        encoder = self.model.encoder
-        if self._head is None:
-            self._head = RowBlocks(encoder.head)
-        with self.precision.autocast():
-            maps = torch.cat(
-                [encoder.convs(to_input(frames[i : i + 1])) for i in range(len(frames))]
-            )
-            return self._head(maps).float().cpu().numpy()
-
     def _frames(self, obs: np.ndarray) -> torch.Tensor:
         """uint8 (B, H, W, C) frames as a tensor, or one line saying what was passed."""
         obs = np.asarray(obs)
@@ -142,9 +124,26 @@ class Representation:
         """As :meth:`encode` on a batch, but the latents stay a tensor on the model's device."""
         if self.reads_state:
             return self.model.encode_state(self._tensor(self._state_features(state)))
-        frames = self._frames(obs)
+        return self._encode_frames(self._frames(obs))
+
+    def _encode_frames(self, frames: torch.Tensor) -> torch.Tensor:
+        """φ_e of uint8 frames, each frame's latent the same bits whichever frames share the
+        call, on any CPU: its convolutions run in a call of their own, and the linear head
+        in fixed 16-row blocks (:mod:`~sarl_cli.repr.row_blocks`). So a policy seed's latents
+        do not depend on the seeds encoded beside it, and a frame encodes alike in a batch,
+        alone, through a wrapper or in a dataset's PCA."""
+        encoder = self.model.encoder
+        if self._head is None:
+            self._head = RowBlocks(encoder.head)
+        latents = []
         with self.precision.autocast():
-            return self.model.encode_many(frames)
+            for start in range(0, len(frames), BLOCK_ROWS):
+                block = frames[start : start + BLOCK_ROWS]
+                maps = [encoder.convs(to_input(block[i : i + 1])) for i in range(len(block))]
+                latents.append(self._head(torch.cat(maps)).float())
+        if not latents:
+            return torch.zeros(0, self.latent_dim, device=frames.device)
+        return torch.cat(latents)
 
     def _state_features(self, state: np.ndarray | None) -> np.ndarray:
         """The probe features the oracle was calibrated on, from raw env states."""
