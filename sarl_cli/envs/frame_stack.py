@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 
-class FrameStack(gym.Wrapper):
+class FrameStack(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """The last ``k`` (H, W, C) uint8 frames of ``env`` as one (H, W, C*k) frame, oldest first.
 
     Args:
@@ -25,7 +25,8 @@ class FrameStack(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, k: int) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, k=k)
+        gym.Wrapper.__init__(self, env)
         height, width, channels = env.observation_space.shape
         self.k = k
         self._frames: deque[np.ndarray] = deque(maxlen=k)

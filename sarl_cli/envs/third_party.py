@@ -248,12 +248,13 @@ def _vector_state(space: gym.Space) -> bool:
     )
 
 
-class RenderedFrames(gym.Wrapper):
+class RenderedFrames(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """``--pixels``: observations become ``render()`` frames; a vector observation of the env
     becomes ``info["state"]`` (float32), the ground truth the probe metrics read."""
 
     def __init__(self, env: gym.Env, frame_shape: tuple[int, ...]) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, frame_shape=tuple(frame_shape))
+        gym.Wrapper.__init__(self, env)
         self.vector_state = _vector_state(env.observation_space)
         self.observation_space = gym.spaces.Box(0, 255, tuple(frame_shape), np.uint8)
 
@@ -272,11 +273,12 @@ class RenderedFrames(gym.Wrapper):
         return frame, reward, terminated, truncated, info
 
 
-class ImageFrames(gym.ObservationWrapper):
+class ImageFrames(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """(H, W) grey frames get their channel axis; ``obs_size`` resizes every frame."""
 
     def __init__(self, env: gym.Env, obs_size: tuple[int, int] | None) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, obs_size=obs_size)
+        gym.ObservationWrapper.__init__(self, env)
         shape = env.observation_space.shape
         channels = shape[2] if len(shape) == 3 else 1
         self.obs_size = obs_size
