@@ -13,20 +13,7 @@ from __future__ import annotations
 import argparse
 
 import sarl_cli
-
-
-def greedy_success(model, env, episodes: int) -> float:
-    """Greedy episodes from the reset seeds 0..episodes-1: the share that reach the goal."""
-    reached = 0
-    for seed in range(episodes):
-        obs, _ = env.reset(seed=seed)
-        while True:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                reached += bool(info.get("is_success", terminated))
-                break
-    return reached / episodes
+from sarl_cli.wrappers import greedy_success
 
 
 def main() -> None:
@@ -43,7 +30,9 @@ def main() -> None:
     model = PPO("MlpPolicy", env, seed=args.seed, verbose=0)
     model.learn(args.steps)
     evaluation = sarl_cli.make_env(args.representation, latent_actions=args.latent_actions)
-    success = greedy_success(model, evaluation, args.episodes)
+    success = greedy_success(
+        lambda obs: model.predict(obs, deterministic=True)[0], evaluation, args.episodes
+    )
     print(f"PPO, {args.steps} steps: greedy success {success:.2f} over {args.episodes} starts")
 
 

@@ -166,3 +166,18 @@ def make_env(
     env = make_frames_env(meta["env_id"], kwargs, ObsSpec.from_attrs(meta.get("env_obs", {})))
     env = LatentObservation(env, rep)
     return LatentActions(env, rep, decoding) if latent_actions else env
+
+
+def greedy_success(predict, env: gym.Env, episodes: int = 20, max_steps: int = 10_000) -> float:
+    """The share of ``episodes`` episodes, from the reset seeds 0, 1, ..., that reach the goal
+    (the env's ``info["is_success"]``, else termination) when ``predict(obs)`` picks every
+    action: e.g. ``lambda obs: model.predict(obs, deterministic=True)[0]`` for an SB3 model."""
+    reached = 0
+    for seed in range(episodes):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(max_steps):
+            obs, _, terminated, truncated, info = env.step(predict(obs))
+            if terminated or truncated:
+                reached += bool(info.get("is_success", terminated))
+                break
+    return reached / episodes

@@ -21,7 +21,7 @@ from sarl_cli.errors import UsageError
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.latent_decoding import NearestCode
 from sarl_cli.repr.stage import fit_representation
-from sarl_cli.wrappers import LatentActions, LatentObservation
+from sarl_cli.wrappers import LatentActions, LatentObservation, greedy_success
 
 
 def frames_env(rep):
@@ -120,20 +120,6 @@ def test_a_representation_without_latent_actions_refuses_them(tiny_policy_setup)
     check_env(env, skip_render_check=True)
 
 
-def greedy_success(model, env, starts: int = 20) -> float:
-    """Greedy episodes of an SB3 model from the reset seeds 0..starts-1."""
-    successes = 0
-    for seed in range(starts):
-        obs, _ = env.reset(seed=seed)
-        for _ in range(50):
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                successes += bool(info.get("is_success", terminated))
-                break
-    return successes / starts
-
-
 def test_sb3_ppo_learns_the_tiny_maze_in_the_latent_mdp(tiny_policy_setup):
     """The paper's "any policy gradient algorithm": SB3's PPO, untouched, on sarl's latent
     states (env actions), reaches the goal of the 3x3 maze from 20 fixed starts."""
@@ -143,7 +129,9 @@ def test_sb3_ppo_learns_the_tiny_maze_in_the_latent_mdp(tiny_policy_setup):
     torch.manual_seed(0)
     model = PPO("MlpPolicy", env, n_steps=256, batch_size=64, learning_rate=3e-3, seed=0)
     model.learn(6_000)
-    assert greedy_success(model, sarl_cli.make_env(tiny_policy_setup["sarl"])) >= 0.9
+    evaluation = sarl_cli.make_env(tiny_policy_setup["sarl"])
+    predict = lambda obs: model.predict(obs, deterministic=True)[0]  # noqa: E731
+    assert greedy_success(predict, evaluation, episodes=20, max_steps=50) >= 0.9
 
 
 @pytest.mark.parametrize("freeze", [True, False])

@@ -114,6 +114,33 @@ def stacked_metrics(metrics: list[dict[str, torch.Tensor]]) -> dict[str, torch.T
     return {name: torch.stack([m[name] for m in metrics]) for name in metrics[0]}
 
 
+class MemberGroup:
+    """The group side of TD3 and DQN: ``members``, one one-seed agent per seed, each updated
+    on its own row of the (S, B, ...) batch, their scalar metrics stacked to (S,) tensors,
+    and each member's checkpoint state its own."""
+
+    members: list
+
+    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Every member's textbook update (autograd), the documentation and test oracle."""
+        parts = seed_batches(batch)
+        return stacked_metrics(
+            [m.reference_update(b) for m, b in zip(self.members, parts, strict=True)]
+        )
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Every member's update, the one training runs."""
+        parts = seed_batches(batch)
+        return stacked_metrics([m.update(b) for m, b in zip(self.members, parts, strict=True)])
+
+    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
+        return self.members[index].state_dict()
+
+    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
+        for member, state in zip(self.members, states, strict=True):
+            member.load_state_dict(state)
+
+
 def seeded(build: Callable[[], nn.Module], seed: int) -> nn.Module:
     """``build()`` under ``torch.manual_seed(seed)`` (a member's initial weights are those of
     its seed, whatever else is built), without disturbing the global RNG."""

@@ -21,14 +21,13 @@ from torch import nn
 from sarl_cli.actions import ActionSpace
 from sarl_cli.policy.agents import (
     FusedAdamStep,
+    MemberGroup,
     SoftUpdate,
     load_member_state,
     member_state,
     per_seed,
-    seed_batches,
     seeded,
     soft_update_params,
-    stacked_metrics,
 )
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.explicit_mlp import ExplicitMLP
@@ -113,7 +112,7 @@ class DQNMember:
         self.updates = load_member_state(*self._parts(), state)
 
 
-class DQN:
+class DQN(MemberGroup):
     """DQN for a group of seeds: a :class:`DQNMember` per seed, each computing on its own.
 
     Args: config, latent_dim, n_actions, device, seeds (one member per seed, initialised from
@@ -161,22 +160,3 @@ class DQN:
             explores = mode == "random" or (mode == "explore" and rng.random() < epsilon)
             actions[i] = rng.integers(self.n_actions) if explores else greedy[i]
         return actions, actions.copy()
-
-    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """:meth:`DQNMember.reference_update` of every member on its row of the batch."""
-        parts = seed_batches(batch)
-        return stacked_metrics(
-            [m.reference_update(b) for m, b in zip(self.members, parts, strict=True)]
-        )
-
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """:meth:`DQNMember.update` of every member on its row of the (S, B, ...) batch."""
-        parts = seed_batches(batch)
-        return stacked_metrics([m.update(b) for m, b in zip(self.members, parts, strict=True)])
-
-    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
-        return self.members[index].state_dict()
-
-    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
-        for member, state in zip(self.members, states, strict=True):
-            member.load_state_dict(state)

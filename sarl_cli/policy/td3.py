@@ -24,15 +24,14 @@ from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import SarlError
 from sarl_cli.policy.agents import (
     FusedAdamStep,
+    MemberGroup,
     SoftUpdate,
     load_member_state,
     member_state,
     noise_generator,
     per_seed,
-    seed_batches,
     seeded,
     soft_update_params,
-    stacked_metrics,
 )
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
@@ -213,7 +212,7 @@ class TD3Member:
             self.noise.set_state(state["noise_rng"])
 
 
-class TD3:
+class TD3(MemberGroup):
     """TD3 for a group of seeds: a :class:`TD3Member` per seed, each computing on its own.
 
     Args:
@@ -288,26 +287,6 @@ class TD3:
         actions = actions.astype(np.float32)
         stored = torch.from_numpy(actions).to(self.device)[:, None, :]
         return actions, self.env_actions(latents[:, None, :], stored)[:, 0].cpu().numpy()
-
-    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """:meth:`TD3Member.reference_update` of every member on its row of the (S, B, ...)
-        batch."""
-        parts = seed_batches(batch)
-        return stacked_metrics(
-            [m.reference_update(b) for m, b in zip(self.members, parts, strict=True)]
-        )
-
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """:meth:`TD3Member.update` of every member on its row of the (S, B, ...) batch."""
-        parts = seed_batches(batch)
-        return stacked_metrics([m.update(b) for m, b in zip(self.members, parts, strict=True)])
-
-    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
-        return self.members[index].state_dict()
-
-    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
-        for member, state in zip(self.members, states, strict=True):
-            member.load_state_dict(state)
 
 
 def latent_decoding(config: PolicyConfig, rep: Representation) -> LatentDecoding:
