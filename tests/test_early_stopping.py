@@ -132,9 +132,10 @@ def test_each_method_has_its_own_default_patience_and_an_explicit_one_wins():
     from sarl_cli.repr.config import PATIENCE
 
     assert ReprConfig().patience == PATIENCE["sarl"] == 5
-    assert ReprConfig(method="jsae-c").patience == 0  # the paper's schedule: see PATIENCE
+    assert ReprConfig(method="mdp-h").patience == 5
+    # the paper's schedule for the methods whose loss plateaus before it falls: see PATIENCE
+    assert {ReprConfig(method=m).patience for m in ("d-mdp", "jsae", "jsae-c")} == {0}
     assert ReprConfig(method="jsae", patience=3).patience == 3
-    assert {ReprConfig(method=m).patience for m in ("mdp-h", "d-mdp")} == {5}
 
 
 def test_the_time_left_follows_where_early_stopping_would_end_the_run(monkeypatch, tiny_maze_store):

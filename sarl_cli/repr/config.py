@@ -22,10 +22,11 @@ LEARNED_METHODS = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
 #: env's ground-truth state (``oracle``) and a frozen random encoder (``random``).
 REFERENCE_METHODS = ("oracle", "random")
 #: Early stopping's default patience per method, in epochs (0: all epochs, the paper's fixed
-#: schedule). jsae's and jsae-c's held-out loss sits on a plateau for up to 25 epochs before
-#: the next-frame reconstruction is learned and it falls a hundredfold, so no loss-watching
-#: rule short of the paper's schedule keeps them out of it; the others' losses fall steadily.
-PATIENCE = {"sarl": 5, "mdp-h": 5, "d-mdp": 5, "jsae": 0, "jsae-c": 0, "oracle": 0, "random": 0}
+#: schedule). The held-out loss of d-mdp, jsae and jsae-c sits on a plateau for about 25
+#: epochs before it falls (maze6, 5k transitions: d-mdp at 0.163-0.166 for epochs 6-30, then
+#: to 0.039 by 100), so no rule that watches the loss short of the paper's schedule keeps them
+#: out of it; sarl's and mdp-h's fall steadily and then creep.
+PATIENCE = {"sarl": 5, "mdp-h": 5, "d-mdp": 0, "jsae": 0, "jsae-c": 0, "oracle": 0, "random": 0}
 #: Early stopping's default relative margin: an epoch improves when its held-out total loss is
 #: more than this fraction below the last improvement's (any method's loss scale alike).
 MIN_REL_DELTA = 0.15
@@ -48,8 +49,8 @@ class ReprConfig(Settings):
     patience: int = _help(
         "stop once the held-out total loss has not improved for this many epochs, keeping the "
         "best epoch's weights; 0 runs all epochs (the paper). Default: the method's own, 5 for "
-        "sarl, mdp-h and d-mdp, 0 for jsae and jsae-c (their loss plateaus for up to 25 "
-        "epochs before it falls)",
+        "sarl and mdp-h, 0 for d-mdp, jsae and jsae-c (their held-out loss plateaus for "
+        "about 25 epochs before it falls)",
         None,  # type: ignore[assignment]  # resolved to the method's own in __post_init__
     )
     min_rel_delta: float = _help(
