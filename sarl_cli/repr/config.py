@@ -23,7 +23,7 @@ LEARNED_METHODS = ("sarl", "mdp-h", "d-mdp", "jsae", "jsae-c")
 REFERENCE_METHODS = ("oracle", "random")
 #: Early stopping's default patience per method, in epochs (0: all epochs, the paper's fixed
 #: schedule). The held-out loss of d-mdp, jsae and jsae-c sits on a plateau for about 25
-#: epochs before it falls (maze6, 5k transitions: d-mdp at 0.163-0.166 for epochs 6-30, then
+#: epochs before it falls (maze6, 5k transitions: d-mdp at 0.16-0.18 for epochs 6-30, then
 #: to 0.039 by 100), so no rule that watches the loss short of the paper's schedule keeps them
 #: out of it; sarl's and mdp-h's fall steadily and then creep.
 PATIENCE = {"sarl": 5, "mdp-h": 5, "d-mdp": 0, "jsae": 0, "jsae-c": 0, "oracle": 0, "random": 0}
