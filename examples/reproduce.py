@@ -241,7 +241,7 @@ class Reproduction:
     def repr_config(self, env: str, method: str, seed: int) -> ReprConfig:
         return ReprConfig(
             method=method, epochs=self.scale.epochs[env], seed=seed, precision="auto"
-        ).replace(patience=0, min_delta=0.0)  # pinned: a default change changes no run
+        ).replace(patience=0, min_delta=0.0, min_rel_delta=0.0)  # pinned: a default changes no run
 
     def repr_up_to_date(self, env: str, method: str, seed: int) -> bool:
         """Whether the representation is made, on the scale's current data and settings (False
@@ -277,6 +277,8 @@ class Reproduction:
                 str(config.patience),
                 "--min-delta",
                 str(config.min_delta),
+                "--min-rel-delta",
+                str(config.min_rel_delta),
                 "--seed",
                 str(seed),
                 "--precision",  # auto: bf16 only where the CPU or GPU computes it natively

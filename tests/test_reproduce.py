@@ -74,7 +74,7 @@ def test_a_reference_checkpoint_is_reused(tiny_maze_store, tmp_path):
     assert fit.exit_code == 0, fit.output
     recorded = json.loads((tmp_path / "o.pt.json").read_text())["config"]
     assert recorded != ReprConfig(method="oracle").to_dict()  # the data fixed some sizes
-    config = ReprConfig(method="oracle").replace(patience=5)
+    config = ReprConfig(method="oracle")  # the CLI's defaults, the method's own patience
     assert representation_up_to_date(tmp_path / "o.pt", config, tiny_maze_store)
     assert not representation_up_to_date(tmp_path / "o.pt", config.replace(seed=1), tiny_maze_store)
 
@@ -89,8 +89,9 @@ def test_a_checkpoint_from_before_a_setting_existed_counts_at_its_default(
     assert CliRunner().invoke(app, args).exit_code == 0
     sidecar = tmp_path / "o.pt.json"
     meta = json.loads(sidecar.read_text())
-    config = ReprConfig(method="oracle", min_delta=0.0)  # as reproduce pins it
-    del meta["config"]["min_delta"]  # as written before it existed: any decrease counted
+    config = ReprConfig(method="oracle", min_delta=0.0, min_rel_delta=0.0)  # as reproduce pins
+    del meta["config"]["min_delta"]  # as written before they existed: any decrease counted
+    del meta["config"]["min_rel_delta"]
     sidecar.write_text(json.dumps(meta))
     assert representation_up_to_date(path, config, tiny_maze_store)
     meta["config"]["retired_setting"] = 1
