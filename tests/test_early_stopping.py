@@ -160,20 +160,25 @@ def test_the_time_left_follows_where_early_stopping_would_end_the_run(monkeypatc
     assert clock.describe() == "elapsed 0:00:10, left 0:00:30"
 
 
-def test_the_last_line_says_a_run_stopped_early_and_that_its_loss_still_fell(tiny_maze_store):
+def test_the_last_line_says_a_run_stopped_early_and_that_its_loss_still_fell(
+    tiny_maze_store, tmp_path
+):
     history = [{"held_out_total": x} for x in (2.0, 1.0, 0.95, 0.92)]
     config = ReprConfig(method="sarl", epochs=100, patience=2)
     line = train.early_stop_summary(history, config, best_epoch=4)
     assert line.startswith("stopped early after epoch 4 of 100 (weights of epoch 4)")
     assert "less than 15% in 2 epochs" in line and "still falling (4.0% an epoch)" in line
     assert "--patience 0" in line
+    levelled = train.early_stop_summary(history[:3] + [{"held_out_total": 0.97}], config, 3)
+    assert "less than 15% in 2 epochs" in levelled and "still falling" not in levelled
     assert train.early_stop_summary(history, config.replace(epochs=4), 4) is None
     assert train.early_stop_summary(history, config.replace(patience=0), 4) is None
     result = CliRunner().invoke(
         app,
         [
             "fit-repr", "--data", str(tiny_maze_store), "--method", "mdp-h", "--epochs", "6",
-            "--patience", "1", "--min-rel-delta", "0.99", "--out", "r.pt", "--quiet",
+            "--patience", "1", "--min-rel-delta", "0.99", "--out", str(tmp_path / "r.pt"),
+            "--quiet",
         ],
     )  # fmt: skip
     assert result.exit_code == 0, result.output

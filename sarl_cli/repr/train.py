@@ -106,7 +106,8 @@ def early_stop_summary(
     history: list[dict[str, float]], config: ReprConfig, best_epoch: int
 ) -> str | None:
     """One line on a run that early stopping ended before ``config.epochs``, and whether its
-    held-out loss was still falling then (None for a run that went the whole way)."""
+    held-out loss was still falling then, its last epoch its lowest (None for a run that went
+    the whole way)."""
     run = len(history)
     if not config.patience or run >= config.epochs:
         return None
@@ -119,8 +120,8 @@ def early_stop_summary(
         f"stopped early after epoch {run} of {config.epochs} (weights of epoch {best_epoch}): "
         f"the held-out total loss fell by less than {margin} in {config.patience} epochs"
     )
-    fall = (window[0] - min(window[1:])) / abs(window[0]) if window[0] else 0.0
-    if fall > 0:
+    fall = (window[0] - window[-1]) / abs(window[0]) if window[0] else 0.0
+    if best_epoch == run and fall > 0:  # its last epoch was its lowest: it had not levelled
         line += f", but was still falling ({fall / config.patience:.1%} an epoch)"
     return line + f"; the paper trains all {config.epochs} epochs: --patience 0"
 
