@@ -46,7 +46,14 @@ def test_a_seed_computes_the_same_bits_alone_and_among_others(agent, size):
     assert differences(agent, size) == 0
 
 
-@pytest.mark.parametrize("name", list(EMULATED))
+#: The one emulated path the default suite runs (the others: ``pytest -m slow``).
+DEFAULT_EMULATED = "all-avx2"
+
+
+@pytest.mark.parametrize(
+    "name",
+    [n if n == DEFAULT_EMULATED else pytest.param(n, marks=pytest.mark.slow) for n in EMULATED],
+)
 def test_seed_isolation_holds_on_emulated_kernel_paths(name):
     env = {**os.environ, **EMULATED[name]}
     done = subprocess.run(

@@ -132,7 +132,13 @@ class Representation:
         in fixed 16-row blocks (:mod:`~sarl_cli.repr.row_blocks`). So a policy seed's latents
         do not depend on the seeds encoded beside it, and a frame encodes alike in a batch,
         alone, through a wrapper or in a dataset's PCA."""
-        encoder = self.model.encoder
+        if len(frames) == 0:
+            return torch.zeros(0, self.latent_dim, device=frames.device)
+        encoder = getattr(self.model, "encoder", None)
+        if not (hasattr(encoder, "convs") and hasattr(encoder, "head")):  # not sarl's φ_e
+            with self.precision.autocast():  # so no split is known: one frame per call
+                parts = [self.model.encode_many(frames[i : i + 1]) for i in range(len(frames))]
+                return torch.cat(parts)
         if self._head is None:
             self._head = RowBlocks(encoder.head)
         latents = []
@@ -141,8 +147,6 @@ class Representation:
                 block = frames[start : start + BLOCK_ROWS]
                 maps = [encoder.convs(to_input(block[i : i + 1])) for i in range(len(block))]
                 latents.append(self._head(torch.cat(maps)).float())
-        if not latents:
-            return torch.zeros(0, self.latent_dim, device=frames.device)
         return torch.cat(latents)
 
     def _state_features(self, state: np.ndarray | None) -> np.ndarray:
