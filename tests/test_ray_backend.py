@@ -72,10 +72,11 @@ def ray_address(tmp_path_factory):
         if ray.is_initialized():
             ray.shutdown()
         os.killpg(head.pid, signal.SIGTERM)
-        try:
-            head.wait(timeout=60)
+        try:  # a throwaway head: a graceful stop took 33 s, the group's SIGKILL takes none
+            head.wait(timeout=5)
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
+            head.wait()
 
 
 def fit_policy_on_ray(repr_path, address: str, out, *extra: str):
