@@ -20,7 +20,7 @@ from sarl_cli.console import console, say
 from sarl_cli.envs.registry import PRESETS
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.paths import DATASET_DIR, FIGURE_DIR, REPR_DIR
-from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.config import PolicyConfig, with_settings
 from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.repr.config import ReprConfig
 from sarl_cli.settings import setting_help
@@ -465,7 +465,11 @@ def fit_policy(
     force: Annotated[bool, typer.Option(help="Replace existing seed folders.")] = False,
     set_: Annotated[
         list[str] | None,
-        typer.Option("--set", help="Any other PolicyConfig setting as key=value, repeatable."),
+        typer.Option(
+            "--set",
+            help="Any other PolicyConfig setting as key=value, repeatable; for sb3:NAME, "
+            "its run settings or the SB3 algorithm's keyword arguments (n_steps=256).",
+        ),
     ] = None,
     data: Annotated[
         Path | None,
@@ -494,7 +498,7 @@ def fit_policy(
     config = PolicyConfig(
         algo=algo, steps=steps, eval_every=eval_every, encoder_precision=precision
     )
-    config = config.replace(**parse_key_values(set_, "--set")).validate()
+    config = with_settings(config.validate(), parse_key_values(set_, "--set")).validate()
     if seeds is not None and seed is not None:
         raise UsageError("give --seeds K or --seed S, not both")
     if seed is not None:

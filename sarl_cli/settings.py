@@ -14,7 +14,7 @@ from sarl_cli.errors import UsageError
 from sarl_cli.validation import finite_float
 
 T = TypeVar("T")
-_TYPES = {"int": int, "float": float, "bool": bool, "str": str}
+_TYPES = {"int": int, "float": float, "bool": bool, "str": str, "dict[str, Any]": dict}
 
 
 class Settings:

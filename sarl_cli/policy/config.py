@@ -5,11 +5,11 @@ The dataclass is the one source of these numbers; it is written into every polic
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from sarl_cli.errors import UsageError
-from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.policy.registry import ALGORITHMS, algorithm, is_sb3
 from sarl_cli.precision import PRECISIONS, check_precision
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
@@ -25,7 +25,12 @@ PLAN_MODELS = ("observed", "learned")
 class PolicyConfig(Settings):
     """Everything that determines one seed's policy run, apart from env and representation."""
 
-    algo: str = _help("; ".join(entry.help() for entry in ALGORITHMS.values()), "td3")
+    algo: str = _help(
+        "; ".join(entry.help() for entry in ALGORITHMS.values())
+        + "; sb3:NAME (the sb3 extra): the stable-baselines3 algorithm class NAME (PPO, SAC, "
+        "TD3, A2C, DQN, ...) on latent states and, but for DQN, latent actions",
+        "td3",
+    )
     steps: int = _help("env steps of training per seed", 20_000)
     seed: int = _help("seed of the env, exploration and initialisation", 0)
     gamma: float = _help("discount factor", 0.99)
@@ -98,10 +103,18 @@ class PolicyConfig(Settings):
         "and T̄ and R̄ only where it did not",
         "observed",
     )
+    sb3_kwargs: dict[str, Any] = field(
+        default_factory=dict,
+        metadata={
+            "help": "sb3:NAME: the algorithm's keyword arguments (SB3's names and defaults), "
+            "given as --set key=value"
+        },
+    )
 
     def validate(self) -> PolicyConfig:
-        if self.algo not in ALGORITHMS:
-            raise UsageError(f"unknown algo {self.algo!r}; known: {', '.join(ALGORITHMS)}")
+        algorithm(self.algo)  # one line for an unknown algo, or sb3:NAME without the extra
+        if self.sb3_kwargs and not is_sb3(self.algo):
+            raise UsageError(f"sb3_kwargs are for --algo sb3:NAME, not {self.algo}")
         self.check_finite()
         integer("seed", self.seed, minimum=0)
         integer("start_steps", self.start_steps, minimum=0)
@@ -139,6 +152,17 @@ class PolicyConfig(Settings):
             if not 0 <= getattr(self, name) <= 1:
                 raise UsageError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
         return self
+
+
+def with_settings(config: PolicyConfig, changes: dict[str, Any]) -> PolicyConfig:
+    """``--set key=value`` for ``config.algo``: sarl's settings, or for ``sb3:NAME`` its run
+    settings and the SB3 algorithm's own keyword arguments (one line for a key of neither)."""
+    if not is_sb3(config.algo):
+        return config.replace(**changes)
+    from sarl_cli.policy.sb3_agent import split_settings
+
+    run, kwargs = split_settings(config.algo, changes)
+    return config.replace(**run, sb3_kwargs={**config.sb3_kwargs, **kwargs})
 
 
 def recorded_settings(recorded: dict[str, Any]) -> dict[str, Any] | None:

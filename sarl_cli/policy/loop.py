@@ -39,7 +39,7 @@ from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.evaluation import GroupEvaluator
 from sarl_cli.policy.isolation import numerics_record
 from sarl_cli.policy.latent_env import LatentCache
-from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.policy.registry import algorithm, is_sb3
 from sarl_cli.policy.replay import ReplayBuffer
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS
 from sarl_cli.policy.seed_state import MetricMeans, SeedState
@@ -73,7 +73,7 @@ def make_agent(config: PolicyConfig, rep: Representation, action_space: ActionSp
     """The registered agent of ``config.algo``, built on ``rep`` to act in the env's
     ``action_space`` (one line if the algorithm cannot take those actions), a member per
     seed."""
-    entry = ALGORITHMS[config.algo]
+    entry = algorithm(config.algo)
     entry.check_actions(action_space, rep.metadata["env_id"])
     return entry.load().build(config, rep, action_space, device, list(seeds))
 
@@ -95,6 +95,10 @@ def run_group(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
+        if is_sb3(jobs[0].config.algo):  # SB3 runs its own loop, one model per seed
+            from sarl_cli.policy.sb3_run import run_sb3_seed
+
+            return [run_sb3_seed(job, on_progress, on_eval) for job in jobs]
         group = SeedGroup(jobs)
         try:
             if group.plans:
@@ -308,25 +312,10 @@ class SeedGroup:
 
     def save(self, complete: bool) -> list[dict[str, Any]]:
         """Flush every seed's logs and write its checkpoint (one line on a write failure)."""
-        metas = []
-        for index, member in enumerate(self.members):
-            try:
-                member.logs.flush()
-                metas.append(
-                    save_checkpoint(
-                        member.folder / CHECKPOINT,
-                        "policy",
-                        self._state(index),
-                        self._metadata(member, complete),
-                        True,
-                    )
-                )
-            except WriteError as exc:
-                raise WriteError(
-                    f"{exc}; seed {member.seed}'s last checkpoint, if any, is intact: "
-                    "`--resume` continues from it once the disk has room"
-                ) from None
-        return metas
+        return [
+            save_seed(member, self._state(index), lambda m=member: self._metadata(m, complete))
+            for index, member in enumerate(self.members)
+        ]
 
     def _state(self, index: int) -> dict[str, torch.Tensor]:
         state = with_prefix("agent", self.agent.member_state_dict(index))
@@ -337,41 +326,74 @@ class SeedGroup:
         return state
 
     def _metadata(self, member: SeedState, complete: bool) -> dict[str, Any]:
-        cfg, job = member.job.config, member.job
-        meta = {
-            "algo": cfg.algo,
-            "config": cfg.to_dict(),
-            "env_id": job.env_id,
-            "env_kwargs": job.env_kwargs,
-            "env_obs": job.env_obs,
-            "seed": member.seed,
-            "n_actions": self.action_space.n,
-            "action_space": self.action_space.to_attr(),
-            "latent_dim": self.rep.latent_dim,
-            "action_dim": self.agent.action_dim,
-            "inputs": {
-                "representation": {
-                    "path": job.repr_path,
-                    "sha256": job.repr_sha256,
-                    "method": self.rep.method,
-                    "dataset_fingerprint": self.rep.metadata["inputs"]["dataset"]["fingerprint"],
-                },
-                **({"plan_dataset": self.plan_dataset} if self.plan_dataset else {}),
-            },
-            "progress": {
-                "env_step": self.step,
-                "episodes": member.episode,
-                "episode_lines": member.logs.written[EPISODES],
-                "eval_lines": member.logs.written[EVALS],
-                "complete": complete,
-            },
-            "last_eval": member.last_eval,
-            "numerics": numerics_record(self.device),
-            "rng": {
-                "numpy": member.rng.bit_generator.state,
-                "env": member.env.unwrapped.np_random.bit_generator.state,
-            },
-        }
+        plan = {"plan_dataset": self.plan_dataset} if self.plan_dataset else {}
+        meta = seed_metadata(
+            member, self.rep, self.action_space, self.agent.action_dim, self.step, complete, plan
+        )
         if not self.plans:
             meta["open_episode"] = member.open_episode()
         return meta
+
+
+def save_seed(
+    member: SeedState, state: dict[str, torch.Tensor], metadata: Callable[[], dict[str, Any]]
+) -> dict[str, Any]:
+    """Flush a seed's logs, then write its checkpoint with ``metadata()`` (which counts the
+    lines just flushed); one line on a write failure."""
+    try:
+        member.logs.flush()
+        return save_checkpoint(member.folder / CHECKPOINT, "policy", state, metadata(), True)
+    except WriteError as exc:
+        raise WriteError(
+            f"{exc}; seed {member.seed}'s last checkpoint, if any, is intact: "
+            "`--resume` continues from it once the disk has room"
+        ) from None
+
+
+def seed_metadata(
+    member: SeedState,
+    rep: Representation,
+    action_space: ActionSpace,
+    action_dim: int | None,
+    step: int,
+    complete: bool,
+    inputs: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """A seed's policy checkpoint metadata: its settings, env, spaces, inputs (the
+    representation's path and hash, and ``inputs``), progress, last evaluation, numerics and
+    generator states."""
+    cfg, job = member.job.config, member.job
+    return {
+        "algo": cfg.algo,
+        "config": cfg.to_dict(),
+        "env_id": job.env_id,
+        "env_kwargs": job.env_kwargs,
+        "env_obs": job.env_obs,
+        "seed": member.seed,
+        "n_actions": action_space.n,
+        "action_space": action_space.to_attr(),
+        "latent_dim": rep.latent_dim,
+        "action_dim": action_dim,
+        "inputs": {
+            "representation": {
+                "path": job.repr_path,
+                "sha256": job.repr_sha256,
+                "method": rep.method,
+                "dataset_fingerprint": rep.metadata["inputs"]["dataset"]["fingerprint"],
+            },
+            **(inputs or {}),
+        },
+        "progress": {
+            "env_step": step,
+            "episodes": member.episode,
+            "episode_lines": member.logs.written[EPISODES],
+            "eval_lines": member.logs.written[EVALS],
+            "complete": complete,
+        },
+        "last_eval": member.last_eval,
+        "numerics": numerics_record(rep.device),
+        "rng": {
+            "numpy": member.rng.bit_generator.state,
+            "env": member.env.unwrapped.np_random.bit_generator.state,
+        },
+    }

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from importlib import import_module
+from importlib.util import find_spec
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import UsageError
@@ -87,3 +88,42 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
         ),
     )
 }
+
+
+#: ``--algo sb3:NAME``: the stable-baselines3 algorithm class NAME on the latent MDP.
+SB3_PREFIX = "sb3:"
+#: What ``--algo sb3:NAME`` says when stable-baselines3 is not installed.
+SB3_MISSING = "needs stable-baselines3: pip install 'sarl[sb3]'"
+#: SB3 algorithms that pick among discrete env actions themselves (no latent actions).
+SB3_ENV_ACTION_ALGOS = frozenset({"DQN", "QRDQN"})
+
+
+def is_sb3(name: str) -> bool:
+    return name.startswith(SB3_PREFIX)
+
+
+def picks_env_actions(name: str) -> bool:
+    """An SB3 algorithm that takes the env's discrete actions, not latent ones (DQN)."""
+    return name.removeprefix(SB3_PREFIX) in SB3_ENV_ACTION_ALGOS
+
+
+def algorithm(name: str) -> AlgorithmEntry:
+    """The entry of ``--algo name``: a registered algorithm, or ``sb3:NAME`` (refused in one
+    line when stable-baselines3 is not installed, before any work)."""
+    if name in ALGORITHMS:
+        return ALGORITHMS[name]
+    if not is_sb3(name):
+        known = ", ".join([*ALGORITHMS, SB3_PREFIX + "NAME"])
+        raise UsageError(f"unknown algo {name!r}; known: {known}")
+    if not name.removeprefix(SB3_PREFIX).isidentifier():
+        raise UsageError(f"--algo {name}: NAME must be an SB3 algorithm class, e.g. sb3:PPO")
+    if find_spec("stable_baselines3") is None:
+        raise UsageError(f"--algo {name} {SB3_MISSING}")
+    env_actions = picks_env_actions(name)
+    return AlgorithmEntry(
+        name,
+        "sarl_cli.policy.sb3_agent:SB3Agent",
+        "mdp-h" if env_actions else "sarl",
+        "stable-baselines3's " + name.removeprefix(SB3_PREFIX),
+        (DISCRETE,) if env_actions else (DISCRETE, BOX),
+    )

@@ -30,7 +30,7 @@ from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
 from sarl_cli.policy.config import PolicyConfig, recorded_settings
 from sarl_cli.policy.loop import SeedJob, run_group
-from sarl_cli.policy.registry import ALGORITHMS
+from sarl_cli.policy.registry import algorithm, is_sb3
 from sarl_cli.policy.run_folder import (
     CHECKPOINT,
     SEED_FOLDER,
@@ -50,7 +50,7 @@ FREE_KWARGS = {"n_distractors"}
 
 def default_representation(algo: str, env: str | None) -> Path:
     """The newest checkpoint in runs/repr of ``algo``'s default method, for ``env``."""
-    method = ALGORITHMS[algo].default_method
+    method = algorithm(algo).default_method
     prefix = short_name(env) if env else "*"
     try:
         return newest_checkpoint(REPR_DIR, f"{prefix}-{method}-s*.pt")
@@ -87,7 +87,11 @@ def check_env_builds(env: ResolvedEnv, env_kwargs: dict, env_obs: dict | None = 
 def check_actions(algo: str, rep: Representation, actions: ActionSpace, env_id: str) -> None:
     """Refuse, in one line, an algorithm that cannot take the env's actions, or a
     representation trained on other actions than the env takes."""
-    ALGORITHMS[algo].check_actions(actions, env_id)
+    algorithm(algo).check_actions(actions, env_id)
+    if is_sb3(algo):  # latent actions need an action encoder; one line before any work
+        from sarl_cli.policy.sb3_agent import latent_spaces
+
+        latent_spaces(algo, rep, actions)
     if rep.action_space != actions:
         raise UsageError(
             f"the representation was trained on {rep.action_space.describe()}, but {env_id} "
@@ -96,7 +100,8 @@ def check_actions(algo: str, rep: Representation, actions: ActionSpace, env_id: 
 
 
 def run_folder(env_id: str, algo: str, method: str) -> Path:
-    return POLICY_DIR / f"{short_name(env_id)}-{algo}-{method}"
+    """``runs/policy/<env>-<algo>-<method>`` (``sb3:PPO`` is spelled ``sb3-ppo`` there)."""
+    return POLICY_DIR / f"{short_name(env_id)}-{algo.replace(':', '-').lower()}-{method}"
 
 
 def seed_state(folder: Path) -> str:
@@ -183,6 +188,11 @@ def plan_jobs(
         if state == "complete" and resume:
             done.append(seed)
             continue
+        if state == "partial" and resume and is_sb3(config.algo):
+            raise UsageError(
+                f"{folder} is an unfinished {config.algo} seed, and SB3 runs cannot resume "
+                "(SB3 saves no rollout in progress); pass --force to run it again"
+            )
         if force and not resume and folder.exists():
             atomic.check_replaceable(folder, SEED_FOLDER)
             to_replace.append(folder)
@@ -478,7 +488,7 @@ def fit_policies(
     actions = check_env_builds(resolved, kwargs, env_obs)  # bad values first, named as such
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
     check_actions(config.algo, rep, actions, resolved.env_id)
-    plans = getattr(ALGORITHMS[config.algo].load(), "plans", False)  # no env steps to count
+    plans = getattr(algorithm(config.algo).load(), "plans", False)  # no env steps to count
     if data is not None:
         check_plan_dataset(data, plans, config.algo, resolved.env_id, actions)
     folder = out if out is not None else run_folder(resolved.env_id, config.algo, rep.method)
@@ -510,10 +520,14 @@ def fit_policies(
 
 
 def summarise(metas: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per seed: its last greedy evaluation."""
+    """One row per seed: its last greedy evaluation (what it measures; the update metrics
+    beside it are in ``evals.jsonl``)."""
+    from sarl_cli.policy.evaluation import EVAL_FIELDS
+
     rows = []
     for meta in sorted(metas, key=lambda m: m["seed"]):
         row = {"seed": meta["seed"], "env_steps": meta["progress"]["env_step"]}
-        row.update({k: v for k, v in (meta.get("last_eval") or {}).items() if k != "env_step"})
+        last = meta.get("last_eval") or {}
+        row.update({k: last[k] for k in EVAL_FIELDS if k in last and k != "env_step"})
         rows.append(row)
     return rows

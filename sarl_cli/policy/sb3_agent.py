@@ -1,0 +1,204 @@
+"""Any stable-baselines3 algorithm as a sarl policy (``--algo sb3:NAME``, the ``sb3`` extra).
+
+An SB3 algorithm is found by its class name (``sb3:PPO``, ``sb3:SAC``; sb3-contrib's too when
+it is installed) and trained on the representation's latent MDP
+(:mod:`~sarl_cli.policy.sb3_run`): latent observations, and latent actions ā ∈ [−1, 1]^dim ā
+decoded by δ_d for every algorithm but the ones that pick discrete actions themselves (DQN,
+QR-DQN), which take the env's actions. :class:`SB3Agent` is the trained policies seen as a
+sarl :class:`~sarl_cli.policy.agents.Agent`, so sarl's evaluation, ``load_policy`` and the run
+folder treat them as they treat TD3 or DQN. Its checkpoint state is the SB3 policy's
+``state_dict`` (tensors only, loadable with ``weights_only=True``).
+
+The algorithm's own hyperparameters are its keyword arguments under SB3's names, with SB3's
+defaults (``PolicyConfig.sb3_kwargs``); of sarl's settings only :data:`RUN_SETTINGS` apply.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from sarl_cli.actions import ActionSpace
+from sarl_cli.errors import SarlError, UsageError
+from sarl_cli.policy.agents import per_seed
+from sarl_cli.policy.registry import SB3_MISSING, SB3_PREFIX, picks_env_actions
+
+#: The PolicyConfig settings an SB3 run uses: its budget, seed, evaluation protocol, and how
+#: the representation serves it. Every other key of ``--set`` is the algorithm's own.
+RUN_SETTINGS = (
+    "steps",
+    "seed",
+    "eval_every",
+    "eval_episodes",
+    "eval_epsilon",
+    "encoder_precision",
+    "latent_action_decoding",
+)
+#: Keyword arguments sarl sets itself for every SB3 algorithm.
+_SET_BY_SARL = ("self", "policy", "env", "seed", "device", "verbose", "_init_setup_model")
+
+
+def require_sb3() -> Any:
+    """The ``stable_baselines3`` module, or one line on how to install it."""
+    try:
+        import stable_baselines3
+    except ImportError:
+        raise UsageError(f"--algo sb3:NAME {SB3_MISSING}") from None
+    return stable_baselines3
+
+
+def algorithm_class(algo: str) -> type:
+    """The SB3 (or sb3-contrib) algorithm class ``sb3:NAME`` names."""
+    sb3 = require_sb3()
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+    name = algo.removeprefix(SB3_PREFIX)
+    modules = [sb3]
+    try:
+        import sb3_contrib
+
+        modules.append(sb3_contrib)
+    except ImportError:
+        pass
+    for module in modules:
+        found = getattr(module, name, None)
+        if isinstance(found, type) and issubclass(found, BaseAlgorithm):
+            return found
+    known = sorted(
+        name
+        for module in modules
+        for name, value in vars(module).items()
+        if isinstance(value, type) and issubclass(value, BaseAlgorithm)
+    )
+    raise UsageError(f"no SB3 algorithm {name!r}; known: {', '.join(known)}")
+
+
+def algorithm_kwargs(algo: str) -> list[str]:
+    """The keyword arguments of ``algo``'s class that ``--set`` may give (sarl sets the env,
+    seed, device and verbosity itself)."""
+    params = inspect.signature(algorithm_class(algo).__init__).parameters
+    return [name for name in params if name not in _SET_BY_SARL]
+
+
+def split_settings(algo: str, changes: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``--set`` for an SB3 algorithm: (sarl run settings, the algorithm's keyword arguments);
+    a key that is neither is refused in one line naming both lists. A name both share (SB3's
+    ``gamma``, ``batch_size``) is the algorithm's."""
+    own_kwargs = algorithm_kwargs(algo)
+    run = {k: v for k, v in changes.items() if k in RUN_SETTINGS and k not in own_kwargs}
+    kwargs = {k: v for k, v in changes.items() if k in own_kwargs}
+    unknown = sorted(set(changes) - set(run) - set(kwargs))
+    if unknown:
+        name = algo.removeprefix(SB3_PREFIX)
+        raise UsageError(
+            f"{algo} has no setting {unknown[0]!r}; sarl's run settings: "
+            f"{', '.join(RUN_SETTINGS)}; {name}'s: {', '.join(own_kwargs)}"
+        )
+    return run, kwargs
+
+
+def latent_spaces(algo: str, rep, action_space: ActionSpace) -> tuple[gym.Space, gym.Space]:
+    """The observation and action spaces ``algo`` learns in: latents, and latent actions in
+    [−1, 1]^dim ā (refused for a representation without them) or the env's discrete ones."""
+    observation = gym.spaces.Box(-np.inf, np.inf, (rep.latent_dim,), np.float32)
+    if picks_env_actions(algo):
+        return observation, gym.spaces.Discrete(action_space.n)
+    if not rep.has_action_encoder:
+        raise SarlError(
+            f"{algo} acts in a latent action space; the {rep.method} representation has none "
+            "(use sarl, jsae, jsae-c, oracle or random, or --algo sb3:DQN)"
+        )
+    dim = rep.model.config.action_dim
+    return observation, gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
+
+
+def new_model(config, env: gym.Env, device, **overrides: Any):
+    """``config.algo``'s SB3 model on ``env`` (an MLP policy), seeded with ``config.seed``."""
+    cls = algorithm_class(config.algo)
+    kwargs = {**config.sb3_kwargs, **overrides}
+    try:
+        return cls("MlpPolicy", env, seed=config.seed, device=device, verbose=0, **kwargs)
+    except (TypeError, ValueError, AssertionError) as exc:
+        raise UsageError(f"{config.algo} refused its settings {kwargs}: {exc}") from None
+
+
+class _SpacesOnly(gym.Env):
+    """An env of two spaces and no dynamics: what an SB3 model needs to build its policy
+    networks when only the weights are loaded (``load_policy``)."""
+
+    def __init__(self, observation_space: gym.Space, action_space: gym.Space) -> None:
+        self.observation_space, self.action_space = observation_space, action_space
+
+    def reset(self, *, seed=None, options=None):
+        raise SarlError("a loaded SB3 policy acts through Policy.act; it has no env to reset")
+
+    def step(self, action):
+        raise SarlError("a loaded SB3 policy acts through Policy.act; it has no env to step")
+
+
+class SB3Agent:
+    """Trained SB3 policies, one per seed, seen as a sarl agent (greedy actions, env actions,
+    checkpoint state); SB3 itself trains them (:mod:`~sarl_cli.policy.sb3_run`).
+
+    Args:
+        policies: each seed's SB3 policy (``model.policy``).
+        decode: how a latent action becomes an env action
+            (:func:`~sarl_cli.policy.td3.latent_decoding`); None for an algorithm that picks
+            env actions.
+        box: the policies output boxed actions (clipped to [−1, 1], as SB3's ``predict`` does).
+        device: where the latents arrive.
+    """
+
+    plans = False
+
+    def __init__(self, policies: list, decode, box: bool, device) -> None:
+        self.policies, self.decode, self.box, self.device = policies, decode, box, device
+        self.action_dim = None if decode is None else policies[0].action_space.shape[0]
+        self.replay_action = ((), np.int64) if decode is None else ((self.action_dim,), np.float32)
+
+    @classmethod
+    def wrap(cls, config, rep, policies: list, device) -> SB3Agent:
+        """The agent of SB3 policies trained on ``rep``'s latent MDP under ``config``."""
+        from sarl_cli.policy.td3 import latent_decoding
+
+        decode = None if picks_env_actions(config.algo) else latent_decoding(config, rep)
+        box = isinstance(policies[0].action_space, gym.spaces.Box)
+        return cls(policies, decode, box, device)
+
+    @classmethod
+    def build(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]) -> SB3Agent:
+        """Untrained policies of ``config.algo``'s networks, one per seed (``load_policy`` then
+        loads their weights)."""
+        spaces = _SpacesOnly(*latent_spaces(config.algo, rep, action_space))
+        params = algorithm_kwargs(config.algo)
+        small = {"buffer_size": 1} if "buffer_size" in params else {}  # no replay to fill
+        models = [new_model(config.replace(seed=seed), spaces, device, **small) for seed in seeds]
+        return cls.wrap(config, rep, [model.policy for model in models], device)
+
+    @torch.no_grad()
+    def greedy(self, latents: torch.Tensor) -> torch.Tensor:
+        """Each seed's deterministic action (SB3's ``predict(deterministic=True)``)."""
+
+        def act(policy, rows: torch.Tensor) -> torch.Tensor:
+            actions = policy._predict(rows.to(policy.device), deterministic=True)
+            return actions.clamp(-1.0, 1.0).to(rows.device) if self.box else actions.to(rows.device)
+
+        return per_seed(self.policies, act, latents)
+
+    @torch.no_grad()
+    def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
+        if self.decode is None:
+            return greedy.long()
+        return per_seed(self.policies, lambda _, s, a: self.decode(s, a), latents, greedy)
+
+    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
+        state = self.policies[index].state_dict()
+        return {name: tensor.detach().cpu() for name, tensor in state.items()}
+
+    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
+        for policy, state in zip(self.policies, states, strict=True):
+            policy.load_state_dict(state)
