@@ -128,3 +128,20 @@ class PointGoal(gym.Env):
 
 if "PointGoal-v0" not in gym.registry:
     gym.register("PointGoal-v0", entry_point=PointGoal, max_episode_steps=25)
+
+
+class LegacyRandomPointGoal(PointGoal):
+    """PointGoal drawing its starts from a legacy ``RandomState``, as dm_control's tasks do
+    (shimmy hands theirs on as ``np_random``)."""
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None or not isinstance(self._np_random, np.random.RandomState):
+            self._np_random = np.random.RandomState(seed)
+        self.position = self.np_random.uniform(0.0, 1.0, 2)
+        return self._frame(), self._info(False)
+
+
+if "LegacyRandomPointGoal-v0" not in gym.registry:
+    gym.register(
+        "LegacyRandomPointGoal-v0", entry_point=LegacyRandomPointGoal, max_episode_steps=25
+    )

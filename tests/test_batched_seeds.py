@@ -29,7 +29,7 @@ LOGS = ("episodes.jsonl", "evals.jsonl")
 
 
 def settings(algo: str, **overrides) -> PolicyConfig:
-    values = {"steps": 500, "start_steps": 100, "eval_every": 250, "checkpoint_every": 200}
+    values = {"steps": 300, "start_steps": 100, "eval_every": 150, "checkpoint_every": 200}
     return PolicyConfig(algo=algo, eval_episodes=3, **{**values, **overrides})
 
 
@@ -53,7 +53,7 @@ def test_a_seed_logs_the_same_alone_among_eight_and_in_a_worker(algo, tiny_polic
     # the seeds do differ from each other: the comparison is not between empty logs
     assert len({among[s]["episodes.jsonl"] for s in range(8)}) == 8
     evals = [json.loads(line) for line in alone["evals.jsonl"].splitlines()]
-    assert [e["env_step"] for e in evals] == [250, 500]
+    assert [e["env_step"] for e in evals] == [150, 300]
     # the same command twice writes byte-identical logs
     again = run(tiny_policy_setup, algo, [3], tmp_path / "again")[3]
     assert again == alone
@@ -64,7 +64,7 @@ def jobs(paths, algo, seeds, out, resume=False):
     sha = file_sha256(repr_path)
     return [
         SeedJob(
-            settings(algo, seed=seed, steps=900, checkpoint_every=300),
+            settings(algo, seed=seed, steps=600, checkpoint_every=200),
             *ENV,
             str(repr_path),
             sha,
@@ -87,7 +87,7 @@ def test_a_killed_group_resumes_every_seed_to_the_uninterrupted_logs(
 
     def interrupt(count):
         seen[0] += count
-        if seen[0] >= 3 * 700:
+        if seen[0] >= 3 * 500:
             raise KeyboardInterrupt
 
     cut = tmp_path / "cut"

@@ -33,6 +33,7 @@ from sarl_cli.policy.stage import check_actions, check_plan_dataset, fit_policie
 from sarl_cli.repr.stage import fit_representation
 
 POINT = "sarl_test_envs:PointGoal-v0"
+LEGACY = "sarl_test_envs:LegacyRandomPointGoal-v0"
 POINT_BOX = ActionSpace.box([-1.0, -2.0], [1.0, 2.0])
 CPU = torch.device("cpu")
 LOGS = ("episodes.jsonl", "evals.jsonl")
@@ -241,12 +242,12 @@ def test_td3_raw_and_td3_on_the_oracle_reach_the_goal(point, tmp_path):
 # -- the batched engine on box actions ------------------------------------------------------
 
 
-def jobs(path, algo, seeds, out, resume=False, **overrides):
+def jobs(path, algo, seeds, out, resume=False, env=POINT, **overrides):
     config = settings(algo, steps=600, checkpoint_every=200, **overrides)
     sha = file_sha256(path)
     return [
         SeedJob(
-            config.replace(seed=seed), POINT, {}, str(path), sha, str(out / f"seed-{seed}"), resume
+            config.replace(seed=seed), env, {}, str(path), sha, str(out / f"seed-{seed}"), resume
         )
         for seed in seeds
     ]
@@ -261,12 +262,16 @@ def test_a_box_seed_logs_the_same_alone_and_among_others(algo, method, point, tm
     assert logs(tmp_path / "among" / "seed-0") != alone  # the seeds do differ
 
 
-@pytest.mark.parametrize("algo, method", [("td3", "sarl"), ("td3-raw", "oracle")])
-def test_a_killed_box_run_resumes_to_the_uninterrupted_logs(algo, method, point, tmp_path):
+@pytest.mark.parametrize(
+    "algo, method, env",
+    [("td3", "sarl", POINT), ("td3-raw", "oracle", POINT), ("td3-raw", "oracle", LEGACY)],
+)
+def test_a_killed_box_run_resumes_to_the_uninterrupted_logs(algo, method, env, point, tmp_path):
     """Checkpoints fall mid-episode: the resume replays the recorded float actions, reaches
-    the recorded latent (the oracle's is the env's exact state) and goes on identically."""
+    the recorded latent (the oracle's is the env's exact state) and goes on identically; also
+    for an env whose generator is a legacy RandomState (dm_control's), recorded as JSON."""
     seeds = [0, 1]
-    run_group(jobs(point[method], algo, seeds, tmp_path / "full"))
+    run_group(jobs(point[method], algo, seeds, tmp_path / "full", env=env))
     seen = [0]
 
     def interrupt(count):
@@ -276,12 +281,13 @@ def test_a_killed_box_run_resumes_to_the_uninterrupted_logs(algo, method, point,
 
     cut = tmp_path / "cut"
     with pytest.raises(KeyboardInterrupt):
-        run_group(jobs(point[method], algo, seeds, cut), interrupt)
+        run_group(jobs(point[method], algo, seeds, cut, env=env), interrupt)
     metas = [load_checkpoint(cut / f"seed-{s}" / "checkpoint.pt", "policy")[0] for s in seeds]
     assert {m["progress"]["env_step"] for m in metas} == {400}
+    assert all(("legacy" in m["rng"]["env"]) == (env == LEGACY) for m in metas)
     open_actions = [a for m in metas for a in m["open_episode"]["actions"]]
     assert open_actions and all(len(a) == 2 and POINT_BOX.contains([a]) for a in open_actions)
-    run_group(jobs(point[method], algo, seeds, cut, resume=True))
+    run_group(jobs(point[method], algo, seeds, cut, resume=True, env=env))
     for seed in seeds:
         assert logs(cut / f"seed-{seed}") == logs(tmp_path / "full" / f"seed-{seed}")
 

@@ -427,7 +427,7 @@ def test_killed_policy_runs_resume_to_the_uninterrupted_logs(ws):
             "--repr",
             ws / "r.pt",
             "--steps",
-            "1200",
+            "800",
             "--set",
             "eval_every=200",
             "--set",

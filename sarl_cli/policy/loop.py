@@ -37,6 +37,7 @@ from sarl_cli.errors import SarlError, WriteError
 from sarl_cli.policy.config import PolicyConfig, recorded_settings
 from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.evaluation import GroupEvaluator
+from sarl_cli.policy.generators import generator_state, restore_env_generator
 from sarl_cli.policy.isolation import numerics_record
 from sarl_cli.policy.latent_env import LatentCache
 from sarl_cli.policy.registry import algorithm, is_sb3
@@ -211,7 +212,7 @@ class SeedGroup:
         member.rng.bit_generator.state = meta["rng"]["numpy"]
         obs, info = member.replay(episode["started"], episode["actions"])
         member.ep_return, member.ep_length = episode["return"], len(episode["actions"])
-        member.env.unwrapped.np_random.bit_generator.state = meta["rng"]["env"]
+        restore_env_generator(member.env.unwrapped, meta["rng"]["env"])
         latent = self._encode([obs], [info])[0]
         if not np.array_equal(latent, state["latent"].numpy()):
             raise SarlError(
@@ -394,6 +395,6 @@ def seed_metadata(
         "numerics": numerics_record(rep.device),
         "rng": {
             "numpy": member.rng.bit_generator.state,
-            "env": member.env.unwrapped.np_random.bit_generator.state,
+            "env": generator_state(member.env.unwrapped.np_random),
         },
     }

@@ -17,6 +17,7 @@ from sarl_cli.checkpoint import under_prefix, with_prefix
 from sarl_cli.errors import SarlError, WriteError
 from sarl_cli.policy.env_actions import recorded, replayed
 from sarl_cli.policy.evaluation import EVAL_FIELDS
+from sarl_cli.policy.generators import generator_state, restore_env_generator
 from sarl_cli.policy.run_folder import EPISODES, EVALS
 from sarl_cli.tensorboard import RunWriter, event_folder, open_writer
 
@@ -140,7 +141,7 @@ class SeedState:
         """Begin an episode, remembering how (its reset seed, or the generator state before
         it), so a resume can replay it."""
         if seed is None:
-            self.started = {"rng": self.env.unwrapped.np_random.bit_generator.state}
+            self.started = {"rng": generator_state(self.env.unwrapped.np_random)}
         else:
             self.started = {"seed": seed}
         self.actions, self.ep_return, self.ep_length = [], 0.0, 0
@@ -156,7 +157,7 @@ class SeedState:
         """Rebuild an open episode from a checkpoint: the same reset, then its actions (as
         :meth:`open_episode` recorded them)."""
         if "rng" in started:
-            self.env.unwrapped.np_random.bit_generator.state = started["rng"]
+            restore_env_generator(self.env.unwrapped, started["rng"])
         obs, info = self.env.reset(seed=started.get("seed"))
         self.started = started
         self.actions = [replayed(action) for action in actions]

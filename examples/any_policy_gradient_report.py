@@ -1,0 +1,161 @@
+"""The report of ``any_policy_gradient.sh``: does claim 2's contradiction belong to TD3, or to
+the latent action space?
+
+Reads the work folder the script filled and prints Markdown: the representations' held-out
+metrics, each run folder's policy row (as RESULTS.md writes them), and claim 2's statistic
+(mean steps per training episode, all seeds with a 95% bootstrap interval, and the best 3) for
+every algorithm against DQN on mdp-h, and on the true state against DQN on it. Every number is
+read from the artifacts; nothing is typed in.
+
+    python examples/any_policy_gradient_report.py runs-any-policy-gradient \
+        > examples/RESULTS-any-policy-gradient.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from report_runs import curve_stats
+from results_report import POLICY_HEADER, compare_runs, policy_row
+
+from sarl_cli.checkpoint import sidecar_path
+from sarl_cli.precision import probe_hardware
+from sarl_cli.provenance import describe_code
+
+ENV = "maze14"
+#: (label, algorithm, what it acts in) of each learner, in report order.
+LEARNERS = (
+    ("TD3", "td3", "latent actions"),
+    ("PPO", "sb3-ppo", "latent actions"),
+    ("SAC", "sb3-sac", "latent actions"),
+)
+BASELINE = ("DQN", "dqn")
+REPR_COLUMNS = ("probe_r2", "knn_cell_accuracy", "hits_at_1", "action_accuracy")
+
+
+def metadata(path: Path) -> dict:
+    return json.loads(sidecar_path(path).read_text())
+
+
+def repr_lines(work: Path) -> list[str]:
+    lines = ["| representation | " + " | ".join(REPR_COLUMNS) + " |"]
+    lines.append("|---" * (len(REPR_COLUMNS) + 1) + "|")
+    for path in sorted((work / "runs" / "repr").glob(f"{ENV}-*-s0.pt")):
+        metrics = metadata(path)["metrics"]
+        cells = [f"{metrics[c]:.3f}" if c in metrics else "–" for c in REPR_COLUMNS]
+        lines.append(f"| `{path.name}` | " + " | ".join(cells) + " |")
+    return lines
+
+
+def folder(work: Path, algo: str, method: str) -> Path:
+    return work / "runs" / "policy" / f"{ENV}-{algo}-{method}"
+
+
+def comparison_lines(work: Path) -> list[str]:
+    """Each learner against DQN, on the learned representations and on the true state."""
+    lines = [
+        "| comparison | claim 2's statistic | reading |",
+        "|---|---|---|",
+    ]
+    pairs = [
+        (f"{label} on sarl vs DQN on mdp-h", folder(work, algo, "sarl"), folder(work, "dqn", "mdp-h"), label)
+        for label, algo, _ in LEARNERS
+    ] + [
+        (f"{label} on the oracle vs DQN on the oracle", folder(work, algo, "oracle"), folder(work, "dqn", "oracle"), label)
+        for label, algo, _ in LEARNERS
+    ]  # fmt: skip
+    for title, learner, dqn, label in pairs:
+        verdict, text = compare_runs(learner, dqn, ENV, (label, BASELINE[0]))
+        reading = {"supported": f"{label} faster", "contradicted": "DQN faster"}.get(
+            verdict, "no difference at 95%"
+        )
+        lines.append(f"| {title} | {text.removeprefix(f'{ENV}: ')} | {reading} |")
+    return lines
+
+
+def header_lines(work: Path) -> list[str]:
+    td3 = metadata(folder(work, "td3", "sarl") / "seed-0" / "checkpoint.pt")
+    ppo = metadata(folder(work, "sb3-ppo", "sarl") / "seed-0" / "checkpoint.pt")
+    numerics, config = td3["numerics"], td3["config"]
+    evals = config["steps"] // config["eval_every"]
+    return [
+        "# Any policy gradient algorithm? PPO and SAC in sarl's latent action space",
+        "",
+        "The paper's Discussion says the learned MDP \"can be quickly and efficiently optimised "
+        "by any policy gradient algorithm\". Claim 2 (TD3 in the latent action space converges "
+        "faster than DQN as mazes grow) is contradicted on maze14. This report asks whether "
+        "that belongs to TD3 or to the latent action space: stable-baselines3's PPO and SAC "
+        "learn in the same latent MDP (φ_e's states, ā ∈ [−1, 1]^5 decoded by argmax δ_d) "
+        "as sarl's TD3, against the paper's DQN on mdp-h's states. Each algorithm also runs on "
+        "the true state (the `oracle` representation, whose latent actions are fixed codes "
+        "with an exact decoder), the calibration that separates the state space from the "
+        "action space.",
+        "",
+        f"Made by `examples/any_policy_gradient.sh` ({describe_code(td3.get('code'))}), on "
+        f"{numerics['processor']} ({numerics['capability']}, ATen {numerics['aten_cpu_capability']}), "
+        f"torch {numerics['libraries'].get('torch', '?')}, SB3 {ppo['sb3']['version']}.",
+        "",
+        f"Sizes: the decisive scale's maze14 — 8000 random transitions, representations of 40 "
+        f"epochs (seed 0), {len(list(folder(work, 'td3', 'sarl').glob('seed-*')))} policy seeds "
+        f"× {config['steps']} env steps, {evals} greedy evaluations of "
+        f"{config['eval_episodes']} episodes from fixed starts. TD3 and DQN at the paper's "
+        "Table 2; PPO and SAC at SB3's defaults, but PPO collects rollouts of 256 steps in "
+        "minibatches of 64 (SB3's 2048 would leave two updates in 6000 steps). Statistic: "
+        "claim 2's, the mean steps per training episode (lower is better), all seeds with a "
+        "95% bootstrap interval, and the best 3 (the paper's).",
+    ]
+
+
+def verdict_lines(work: Path) -> list[str]:
+    """The means of the learners' curves, to say in one place who is ahead."""
+    rows = []
+    for label, algo, _ in (*LEARNERS, (BASELINE[0], BASELINE[1], "")):
+        for method in ("mdp-h" if algo == "dqn" else "sarl", "oracle"):
+            curve, best3, _ = curve_stats(folder(work, algo, method))
+            rows.append(f"| {label} | {method} | {np.mean(curve):.1f} | {best3:.1f} |")
+    return [
+        "| algorithm | states | mean steps per episode, all seeds | best 3 |",
+        "|---|---|---|---|",
+        *rows,
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("work", type=Path, help="the folder any_policy_gradient.sh filled")
+    work = parser.parse_args().work
+    rng = np.random.default_rng(0)
+    policies = [
+        policy_row(path, path.name, rng)
+        for path in sorted((work / "runs" / "policy").iterdir())
+        if path.is_dir()
+    ]
+    hardware = probe_hardware("cpu")
+    sections = [
+        *header_lines(work),
+        "",
+        "## Representations (held-out metrics)",
+        "",
+        *repr_lines(work),
+        "",
+        "## Policies",
+        "",
+        *POLICY_HEADER,
+        *policies,
+        "",
+        "## Claim 2's statistic, each learner against DQN",
+        "",
+        *verdict_lines(work),
+        "",
+        *comparison_lines(work),
+        "",
+        f"Report written on {hardware.name}.",
+    ]
+    print("\n".join(sections))
+
+
+if __name__ == "__main__":
+    main()
