@@ -32,34 +32,19 @@ from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.evaluation import start_seed
-from sarl_cli.policy.latent_env import LatentCache, LatentObservation
 from sarl_cli.policy.loop import SeedJob, run_seed
 from sarl_cli.policy.run_folder import CHECKPOINT
 from sarl_cli.repr.stage import fit_representation
 
 
-class DecodedActions(gym.ActionWrapper):
-    """Box(−1, 1, dim ā) actions decoded to env actions by the representation's δ_d (the
-    frozen decoder sarl's TD3 uses)."""
-
-    def __init__(self, env: gym.Env, rep) -> None:
-        super().__init__(env)
-        self.rep = rep
-        dim = rep.model.config.action_dim
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
-
-    def action(self, action):
-        return int(self.rep.decode_actions(np.asarray(action, np.float32)[None])[0])
-
-
-def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int, env_id: str = "sarl/Maze6-v0"):
-    """An SB3 model trained ``cfg.steps`` steps on ``env_id`` seen through ``rep``, and the
-    seconds it took."""
+def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int):
+    """An SB3 model trained ``cfg.steps`` steps on the env of ``rep`` seen through it (latent
+    actions for TD3), and the seconds it took."""
     from stable_baselines3 import DQN, TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
     start = time.perf_counter()  # like sarl's run, the time includes building env and model
-    env = LatentObservation(gym.make(env_id), LatentCache(rep))
+    env = sarl_cli.make_env(rep, latent_actions=algo == "td3")
     common = dict(
         learning_rate=cfg.lr,
         batch_size=cfg.batch_size,
@@ -75,7 +60,6 @@ def sb3_run(algo: str, rep, cfg: PolicyConfig, seed: int, env_id: str = "sarl/Ma
         verbose=0,
     )
     if algo == "td3":
-        env = DecodedActions(env, rep)
         dim = env.action_space.shape[0]
         noise = NormalActionNoise(np.zeros(dim), cfg.exploration_noise * np.ones(dim))
         model = TD3(
@@ -204,7 +188,7 @@ def main() -> None:
         cpu = torch.device("cpu")
         ckpt = fit_representation(tmp / "maze6.zarr", config, cpu, tmp / "r.pt", False).path
         rep = sarl_cli.load_representation(ckpt)
-        eval_env = LatentObservation(gym.make("sarl/Maze6-v0"), LatentCache(rep))
+        eval_env = sarl_cli.make_env(rep)
         print(f"maze6, {args.steps} env steps per run, median of {args.repeats}, 1 torch thread")
         print(f"{'algo':5s} {'library':8s} {'steps/s':>9s} {'success':>8s} {'excess steps':>13s}")
         for algo in ("td3", "dqn"):

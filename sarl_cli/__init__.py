@@ -12,7 +12,7 @@ except PackageNotFoundError:  # running from a source tree that was not installe
 
 from sarl_cli import envs  # noqa: E402,F401  (registers the environments)
 
-__all__ = ["__version__", "load_policy", "load_representation", "make_env"]
+__all__ = ["__version__", "load_policy", "load_representation", "make_env", "make_vector_env"]
 
 
 def __dir__() -> list[str]:
@@ -29,8 +29,8 @@ def __getattr__(name: str):
         from sarl_cli.policy.api import load_policy
 
         return load_policy
-    if name == "make_env":
-        from sarl_cli.wrappers import make_env
+    if name in ("make_env", "make_vector_env"):
+        from sarl_cli import wrappers
 
-        return make_env
+        return getattr(wrappers, name)
     raise AttributeError(f"module 'sarl_cli' has no attribute {name!r}")

@@ -8,7 +8,9 @@ does (preset or gymnasium id, env kwargs, the dataset's recorded wrappers, ``--p
   ``oracle``), float32 vectors; ``info`` keeps the env's ground truth;
 - :class:`LatentActions`: actions are latent actions ā ∈ [−1, 1]^dim ā, which δ_d decodes
   to env actions as ``fit-policy --algo td3`` does (argmax δ_d(ā), or the nearest code, for
-  discrete actions; δ_d(ā) clipped into the box for continuous ones).
+  discrete actions; δ_d(ā) clipped into the box for continuous ones);
+- :func:`make_vector_env`, :class:`VectorLatentObservation` and :class:`VectorLatentActions`:
+  the same for a gymnasium vector env, every env's frames encoded in one call a step.
 
 A latent is :meth:`~sarl_cli.repr.api.Representation.encode` of the frame, bit for bit (cached
 by frame, as in ``fit-policy``: on a maze each distinct frame is encoded once), so a policy
@@ -72,6 +74,39 @@ class LatentObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs)
         return self.latent
 
 
+class _Decoder:
+    """Latent actions (N, dim ā) in latent states (N, dim s̄) -> N env actions, as
+    ``fit-policy --algo td3`` decodes them; checks that the representation can."""
+
+    def __init__(self, representation: Representation, decoding: str) -> None:
+        if not representation.has_action_encoder:
+            raise UsageError(
+                f"the {representation.method} representation has no latent actions "
+                "(use sarl, jsae, jsae-c, oracle or random)"
+            )
+        if decoding not in DECODINGS:
+            raise UsageError(f"decoding must be one of {', '.join(DECODINGS)}, got {decoding!r}")
+        if decoding == "nearest-code" and not representation.action_space.is_discrete:
+            raise UsageError("nearest-code decoding picks among discrete actions; this is a box")
+        self.representation, self.decoding = representation, decoding
+        self.nearest = None
+        if decoding == "nearest-code":
+            from sarl_cli.policy.latent_decoding import NearestCode
+
+            self.nearest = NearestCode(representation.model)
+        dim = representation.model.config.action_dim
+        self.space = gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
+
+    def __call__(self, latents: np.ndarray | None, actions) -> np.ndarray:
+        latent_actions = np.clip(np.asarray(actions, np.float32), -1.0, 1.0)
+        if self.nearest is None:
+            return self.representation.decode_actions(latent_actions)
+        import torch
+
+        chosen = self.nearest(torch.from_numpy(latents), torch.from_numpy(latent_actions))
+        return chosen.numpy()
+
+
 class LatentActions(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """Latent actions ā in ``Box(-1, 1, (action_dim,))`` -> env actions, through the
     representation's frozen δ_d.
@@ -92,45 +127,89 @@ class LatentActions(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             self, representation=representation, decoding=decoding
         )
         gym.ActionWrapper.__init__(self, env)
-        if not representation.has_action_encoder:
-            raise UsageError(
-                f"the {representation.method} representation has no latent actions "
-                "(use sarl, jsae, jsae-c, oracle or random)"
-            )
-        if decoding not in DECODINGS:
-            raise UsageError(f"decoding must be one of {', '.join(DECODINGS)}, got {decoding!r}")
-        if decoding == "nearest-code" and not representation.action_space.is_discrete:
-            raise UsageError("nearest-code decoding picks among discrete actions; this is a box")
-        self.representation, self.decoding = representation, decoding
-        self.latents, self.nearest = None, None
-        if decoding == "nearest-code":
-            from sarl_cli.policy.latent_decoding import NearestCode
-
-            self.latents, self.nearest = _latent_source(env), NearestCode(representation.model)
-        dim = representation.model.config.action_dim
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
+        self.decode = _Decoder(representation, decoding)
+        self.latents = _latent_source(env) if decoding == "nearest-code" else None
+        self.action_space = self.decode.space
 
     def action(self, action):
-        latent_action = np.clip(np.asarray(action, np.float32), -1.0, 1.0)[None]
-        rep = self.representation
-        if self.nearest is not None:
-            import torch
-
-            latent = torch.from_numpy(self.latents.latent[None])
-            chosen = self.nearest(latent, torch.from_numpy(latent_action))[0].item()
-        else:
-            chosen = rep.decode_actions(latent_action)[0]
-        return int(chosen) if rep.action_space.is_discrete else chosen
+        latent = None if self.latents is None else self.latents.latent[None]
+        chosen = self.decode(latent, np.asarray(action)[None])[0]
+        return int(chosen) if self.decode.representation.action_space.is_discrete else chosen
 
 
-def _latent_source(env: gym.Env) -> LatentObservation:
-    """The :class:`LatentObservation` ``env`` is or wraps (nearest-code decoding needs the
-    current latent state)."""
-    while isinstance(env, gym.Wrapper):
-        if isinstance(env, LatentObservation):
+class VectorLatentObservation(gym.vector.VectorObservationWrapper):
+    """A vector env's frames -> latents, all its envs' frames in one encoder call a step
+    (:class:`LatentObservation`'s latents, bit for bit, as ``encode`` gives a frame the same
+    bits in any batch); ``infos`` keep the ground truth.
+
+    Args:
+        env: a vector env of the frames ``representation`` was trained on.
+        representation: a loaded :class:`~sarl_cli.repr.api.Representation`.
+    """
+
+    def __init__(self, env: gym.vector.VectorEnv, representation: Representation) -> None:
+        from sarl_cli.policy.latent_env import LatentCache
+
+        super().__init__(env)
+        self.representation, self.cache = representation, LatentCache(representation)
+        dim = representation.latent_dim
+        self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
+        self.observation_space = gym.vector.utils.batch_space(
+            self.single_observation_space, env.num_envs
+        )
+        #: The latents of the latest observations (what nearest-code decoding acts in).
+        self.latents: np.ndarray | None = None
+
+    def reset(self, *, seed=None, options=None):
+        obs, infos = self.env.reset(seed=seed, options=options)
+        return self._latents(obs, infos), infos
+
+    def step(self, actions):
+        obs, rewards, terminations, truncations, infos = self.env.step(actions)
+        return self._latents(obs, infos), rewards, terminations, truncations, infos
+
+    def observations(self, observations):
+        return self._latents(observations, {})
+
+    def _latents(self, obs, infos: dict) -> np.ndarray:
+        states = infos.get("state") if self.representation.reads_state else None
+        states = None if states is None else list(states)
+        self.latents = self.cache.encode(np.asarray(obs), states)
+        return self.latents
+
+
+class VectorLatentActions(gym.vector.VectorActionWrapper):
+    """:class:`LatentActions` for a vector env: every env's latent action decoded in one
+    call a step.
+
+    Args:
+        env: a :class:`VectorLatentObservation` env (or one that wraps it).
+        representation, decoding: as for :class:`LatentActions`.
+    """
+
+    def __init__(
+        self, env: gym.vector.VectorEnv, representation: Representation, decoding: str = "decoder"
+    ) -> None:
+        super().__init__(env)
+        self.decode = _Decoder(representation, decoding)
+        self.source = _latent_source(env, VectorLatentObservation)
+        self.single_action_space = self.decode.space
+        self.action_space = gym.vector.utils.batch_space(self.decode.space, env.num_envs)
+
+    def actions(self, actions):
+        chosen = self.decode(self.source.latents, actions)
+        return chosen.astype(np.int64) if chosen.ndim == 1 else chosen
+
+
+def _latent_source(env, kind: type = None):
+    """The :class:`LatentObservation` (or ``kind``) ``env`` is or wraps (nearest-code
+    decoding needs the current latent state)."""
+    kind = kind or LatentObservation
+    while isinstance(env, gym.Wrapper | gym.vector.VectorWrapper):
+        if isinstance(env, kind):
             return env
         env = env.env
-    raise UsageError("nearest-code decoding needs a LatentObservation env beneath it")
+    raise UsageError(f"nearest-code decoding needs a {kind.__name__} env beneath it")
 
 
 def make_env(
@@ -150,6 +229,29 @@ def make_env(
         env_kwargs: env arguments over the recorded ones; only ``n_distractors`` may differ
             (the paper evaluates with distractors the representation never saw).
     """
+    rep, make_frames = _recipe(representation, env_kwargs)
+    env = LatentObservation(make_frames(), rep)
+    return LatentActions(env, rep, decoding) if latent_actions else env
+
+
+def make_vector_env(
+    representation: str | Path | Representation,
+    num_envs: int,
+    latent_actions: bool = False,
+    decoding: str = "decoder",
+    **env_kwargs: Any,
+) -> gym.vector.VectorEnv:
+    """:func:`make_env` as a gymnasium ``SyncVectorEnv`` of ``num_envs`` envs, whose frames
+    are encoded together, in one call a step (:class:`VectorLatentObservation`), and whose
+    latent actions are decoded together (:class:`VectorLatentActions`)."""
+    rep, make_frames = _recipe(representation, env_kwargs)
+    env = VectorLatentObservation(gym.vector.SyncVectorEnv([make_frames] * num_envs), rep)
+    return VectorLatentActions(env, rep, decoding) if latent_actions else env
+
+
+def _recipe(representation, env_kwargs: dict[str, Any]):
+    """The loaded representation, and a function that builds its env's frames env from the
+    recorded recipe (with ``env_kwargs`` over the recorded kwargs, checked)."""
     from sarl_cli.envs.third_party import ObsSpec
     from sarl_cli.envs.third_party import make_env as make_frames_env
     from sarl_cli.policy.stage import check_env_matches
@@ -163,9 +265,8 @@ def make_env(
     meta = rep.metadata
     kwargs = {**meta["env_kwargs"], **env_kwargs}
     check_env_matches(meta, meta["env_id"], kwargs)
-    env = make_frames_env(meta["env_id"], kwargs, ObsSpec.from_attrs(meta.get("env_obs", {})))
-    env = LatentObservation(env, rep)
-    return LatentActions(env, rep, decoding) if latent_actions else env
+    spec = ObsSpec.from_attrs(meta.get("env_obs", {}))
+    return rep, lambda: make_frames_env(meta["env_id"], kwargs, spec)
 
 
 def greedy_success(predict, env: gym.Env, episodes: int = 20, max_steps: int = 10_000) -> float:

@@ -15,7 +15,7 @@ from sarl_cli.policy import registry
 from sarl_cli.policy.evaluation import EVAL_FIELDS, GroupEvaluator
 from sarl_cli.policy.latent_env import LatentCache
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS
-from tests.cli_helpers import assert_one_line_error, invoke
+from cli_helpers import assert_one_line_error, invoke
 
 pytest.importorskip("stable_baselines3")
 

@@ -166,3 +166,30 @@ def test_the_sb3_extractor_gives_encodes_latents(tiny_policy_setup, freeze):
         extractor(observation).sum().backward()
         assert all(p.grad is not None for p in extractor.parameters())  # the copy trains
         assert all(p.grad is None for p in rep.model.encoder.parameters())  # not the original
+
+
+@pytest.mark.parametrize("decoding", ["decoder", "nearest-code"])
+def test_a_vector_env_encodes_and_decodes_as_its_envs_one_by_one(tiny_policy_setup, decoding):
+    """make_vector_env encodes all its envs' frames in one call a step and decodes all their
+    latent actions in one; each env's latents and env actions are the single env's."""
+    rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])
+    vector = sarl_cli.make_vector_env(rep, 4, latent_actions=True, decoding=decoding)
+    singles = [sarl_cli.make_env(rep, latent_actions=True, decoding=decoding) for _ in range(4)]
+    assert vector.single_observation_space == singles[0].observation_space
+    assert vector.single_action_space == singles[0].action_space
+    latents, _ = vector.reset(seed=3)  # env i is reset with seed 3 + i
+    alone = [env.reset(seed=3 + i)[0] for i, env in enumerate(singles)]
+    rng = np.random.default_rng(0)
+    ended = np.zeros(4, bool)
+    for _ in range(40):
+        assert np.array_equal(latents, np.stack(alone))
+        actions = rng.uniform(-1, 1, (4, rep.model.config.action_dim)).astype(np.float32)
+        latents, rewards, terminated, truncated, _ = vector.step(actions)
+        # gymnasium's next-step autoreset: an env that ended resets on the next step instead
+        outcomes = [
+            (env.reset()[0], 0.0) if done else env.step(action)[:2]
+            for env, action, done in zip(singles, actions, ended, strict=True)
+        ]
+        alone = [latent for latent, _ in outcomes]
+        assert np.array_equal(rewards, [reward for _, reward in outcomes])
+        ended = terminated | truncated

@@ -1,4 +1,4 @@
-"""An env seen through a frozen representation: observations become latent states.
+"""Latent states of frames, cached (the public wrappers: :mod:`sarl_cli.wrappers`).
 
 The encoder is frozen and frames are deterministic functions of the state, so latents are
 cached by frame bytes: on a grid maze every distinct frame is encoded once per run, which
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-import gymnasium as gym
 import numpy as np
 
 from sarl_cli.repr.api import Representation
@@ -62,22 +61,3 @@ class LatentCache:
         while self._latents and len(self._latents) * len(keys[0]) > self.max_bytes:
             self._latents.popitem(last=False)
         return np.stack(latents)
-
-
-class LatentObservation(gym.Wrapper):
-    """``obs`` -> φ_e(obs) as a float32 Box (φ of ``info["state"]`` for the oracle); ``info``
-    keeps the env's ground truth."""
-
-    def __init__(self, env: gym.Env, cache: LatentCache) -> None:
-        super().__init__(env)
-        self.cache = cache
-        dim = cache.representation.latent_dim
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return self.cache(obs, info.get("state")), info
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return self.cache(obs, info.get("state")), reward, terminated, truncated, info
