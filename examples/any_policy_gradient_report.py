@@ -60,13 +60,13 @@ def comparison_lines(work: Path) -> list[str]:
         "| comparison | claim 2's statistic | reading |",
         "|---|---|---|",
     ]
-    pairs = [
-        (f"{label} on sarl vs DQN on mdp-h", folder(work, algo, "sarl"), folder(work, "dqn", "mdp-h"), label)
-        for label, algo, _ in LEARNERS
-    ] + [
-        (f"{label} on the oracle vs DQN on the oracle", folder(work, algo, "oracle"), folder(work, "dqn", "oracle"), label)
-        for label, algo, _ in LEARNERS
-    ]  # fmt: skip
+    pairs = []
+    for states, baseline in (("sarl", "mdp-h"), ("oracle", "oracle")):
+        where = "on the oracle" if states == "oracle" else "on sarl"
+        against = "DQN on the oracle" if states == "oracle" else "DQN on mdp-h"
+        for label, algo, _ in LEARNERS:
+            learner, dqn = folder(work, algo, states), folder(work, "dqn", baseline)
+            pairs.append((f"{label} {where} vs {against}", learner, dqn, label))
     for title, learner, dqn, label in pairs:
         verdict, text = compare_runs(learner, dqn, ENV, (label, BASELINE[0]))
         reading = {"supported": f"{label} faster", "contradicted": "DQN faster"}.get(
@@ -85,7 +85,7 @@ def header_lines(work: Path) -> list[str]:
         "# Any policy gradient algorithm? PPO and SAC in sarl's latent action space",
         "",
         "The paper's Discussion says the learned MDP \"can be quickly and efficiently optimised "
-        "by any policy gradient algorithm\". Claim 2 (TD3 in the latent action space converges "
+        'by any policy gradient algorithm". Claim 2 (TD3 in the latent action space converges '
         "faster than DQN as mazes grow) is contradicted on maze14. This report asks whether "
         "that belongs to TD3 or to the latent action space: stable-baselines3's PPO and SAC "
         "learn in the same latent MDP (φ_e's states, ā ∈ [−1, 1]^5 decoded by argmax δ_d) "
@@ -95,8 +95,9 @@ def header_lines(work: Path) -> list[str]:
         "action space.",
         "",
         f"Made by `examples/any_policy_gradient.sh` ({describe_code(td3.get('code'))}), on "
-        f"{numerics['processor']} ({numerics['capability']}, ATen {numerics['aten_cpu_capability']}), "
-        f"torch {numerics['libraries'].get('torch', '?')}, SB3 {ppo['sb3']['version']}.",
+        f"{numerics['processor']} ({numerics['capability']}, ATen "
+        f"{numerics['aten_cpu_capability']}), torch {numerics['libraries'].get('torch', '?')}, "
+        f"SB3 {ppo['sb3']['version']}.",
         "",
         f"Sizes: the decisive scale's maze14 — 8000 random transitions, representations of 40 "
         f"epochs (seed 0), {len(list(folder(work, 'td3', 'sarl').glob('seed-*')))} policy seeds "

@@ -70,6 +70,7 @@ from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
+from sarl_cli.policy.seed_status import COMPLETE, STALE, seed_status
 from sarl_cli.provenance import same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.repr.stage import configure_for
@@ -108,12 +109,12 @@ def representation_up_to_date(path: Path, config: ReprConfig, dataset: Path) -> 
     return inputs == (what_it_computes(configured), data.meta["fingerprint"])
 
 
-#: Settings of how a run computes, not what: like ``--device``, never a reason to redo a
-#: finished artifact (a bf16 representation is as good as an fp32 one; each machine picks).
-EXECUTION_SETTINGS = ("precision", "encoder_precision")
+#: Settings of how a representation computes, not what: like ``--device``, never a reason to
+#: redo a finished one (a bf16 representation is as good as an fp32 one; each machine picks).
+EXECUTION_SETTINGS = ("precision",)
 
 
-def what_it_computes(config: ReprConfig | PolicyConfig) -> dict:
+def what_it_computes(config: ReprConfig) -> dict:
     """``config`` as a dict without :data:`EXECUTION_SETTINGS`."""
     return {k: v for k, v in config.to_dict().items() if k not in EXECUTION_SETTINGS}
 
@@ -130,25 +131,16 @@ def artifact_code(path: Path) -> dict | None:
 
 
 def policy_state(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) -> str:
-    """``done`` when every seed finished on these inputs; ``restart`` when any seed was trained
-    on other settings or another representation; else ``resume``."""
-    finished = 0
-    for seed in range(seeds):
-        sidecar = sidecar_path(seed_folder(folder, seed) / CHECKPOINT)
-        if not sidecar.exists():
-            continue
-        meta = json.loads(sidecar.read_text())
-        try:  # as for representations: a setting added since counts at its default
-            trained = what_it_computes(PolicyConfig(**meta["config"]))
-        except TypeError:  # a setting that no longer exists
-            return "restart"
-        same_settings = trained == what_it_computes(config.replace(seed=seed))
-        if not same_settings or meta["inputs"]["representation"]["sha256"] != repr_sha:
-            return "restart"
-        if not meta["progress"]["complete"] and "open_episode" not in meta:
-            return "restart"  # left by the per-seed loop, which the batched engine cannot resume
-        finished += bool(meta["progress"]["complete"])
-    return "done" if finished == seeds else "resume"
+    """``done`` when every seed finished on these inputs; ``restart`` when any seed is stale
+    for them (other settings, another representation, a partial run sarl cannot resume); else
+    ``resume``. sarl's own rule, the one ``fit-policy --resume`` applies (:func:`seed_status`)."""
+    states = [
+        seed_status(seed_folder(folder, seed), config.replace(seed=seed), repr_sha).state
+        for seed in range(seeds)
+    ]
+    if STALE in states:
+        return "restart"
+    return "done" if all(state == COMPLETE for state in states) else "resume"
 
 
 class Reproduction:

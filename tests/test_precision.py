@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from policy_checkpoints import write_policy_checkpoint
 from typer.testing import CliRunner
 
 import sarl_cli
@@ -162,9 +163,7 @@ def test_reproduce_reuses_policies_from_before_encoder_precision(tmp_path):
         "inputs": {"representation": {"sha256": "r"}},
         "progress": {"complete": True},
     }
-    sidecar = tmp_path / "seed-0" / "checkpoint.pt.json"
-    sidecar.parent.mkdir()
-    sidecar.write_text(json.dumps(meta))
+    write_policy_checkpoint(tmp_path / "seed-0" / "checkpoint.pt", meta)
     assert policy_state(tmp_path, 1, config, "r") == "done"
     assert policy_state(tmp_path, 1, config.replace(encoder_precision="bf16"), "r") == "done"
     assert policy_state(tmp_path, 1, config.replace(steps=50), "r") == "restart"

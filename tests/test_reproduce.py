@@ -9,8 +9,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from policy_checkpoints import write_policy_checkpoint
 from typer.testing import CliRunner
 
+from sarl_cli.checkpoint import CheckpointError
 from sarl_cli.cli import app
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
@@ -110,7 +112,7 @@ def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):
         }
         if batched:  # the batched engine records the open episode a resume replays
             meta["open_episode"] = {"started": {"seed": seed}, "actions": [], "return": 0.0}
-        _sidecar(tmp_path / f"seed-{seed}" / "checkpoint.pt", meta)
+        write_policy_checkpoint(tmp_path / f"seed-{seed}" / "checkpoint.pt", meta)
 
     assert policy_state(tmp_path, 2, config, "r1") == "resume"  # nothing yet
     write(0, True)
@@ -125,6 +127,38 @@ def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):
     assert policy_state(tmp_path, 2, config, "r1") == "restart"  # the per-seed loop's partial
     write(1, True, batched=False)
     assert policy_state(tmp_path, 2, config, "r1") == "done"  # a finished one is still reused
+
+
+def test_sarl_and_the_reproduction_judge_a_seed_by_one_rule(tiny_policy_setup, tmp_path):
+    """A half-finished seed with another encoder precision cannot resume (its replayed frame
+    would encode to other bits): fit-policy refuses it and the reproduction restarts it. A
+    finished one is kept by both: the precision says how it computed, not what."""
+    from sarl_cli.checkpoint import file_sha256
+    from sarl_cli.policy.stage import fit_policies, plan_jobs
+
+    repr_path = tiny_policy_setup["mdp-h"]
+    config = PolicyConfig(algo="dqn", steps=200, start_steps=50, eval_every=100)
+    bf16 = config.replace(encoder_precision="bf16")
+    sha = file_sha256(repr_path)
+
+    def fit_policy(cfg, resume=False):
+        return plan_jobs(
+            cfg, [0], "sarl/Maze-v0", {"size": 3}, repr_path, out, resume, False, "cpu"
+        )
+
+    out = tmp_path / "run"
+    fit_policies(config, [0], repr_path, out=out)
+    assert policy_state(out, 1, bf16, sha) == "done"
+    jobs, done, _ = fit_policy(bf16, resume=True)
+    assert (jobs, done) == ([], [0])
+    meta = json.loads((out / "seed-0" / "checkpoint.pt.json").read_text())
+    meta["progress"]["complete"] = False  # as if killed after its first checkpoint
+    write_policy_checkpoint(out / "seed-0" / "checkpoint.pt", meta)
+    assert policy_state(out, 1, config, sha) == "resume"
+    assert fit_policy(config, resume=True)[0][0].resume
+    assert policy_state(out, 1, bf16, sha) == "restart"
+    with pytest.raises(CheckpointError, match=r"other settings \(encoder_precision\)"):
+        fit_policy(bf16, resume=True)
 
 
 @pytest.mark.slow

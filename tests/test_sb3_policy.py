@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from cli_helpers import assert_one_line_error, invoke
 
 import sarl_cli
 from sarl_cli.errors import UsageError
@@ -15,7 +16,6 @@ from sarl_cli.policy import registry
 from sarl_cli.policy.evaluation import EVAL_FIELDS, GroupEvaluator
 from sarl_cli.policy.latent_env import LatentCache
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS
-from cli_helpers import assert_one_line_error, invoke
 
 pytest.importorskip("stable_baselines3")
 

@@ -28,7 +28,7 @@ from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.envs.registry import BATCHED_FACTORIES, ResolvedEnv, env_action_space, short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
-from sarl_cli.policy.config import PolicyConfig, recorded_settings
+from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.loop import SeedJob, run_group
 from sarl_cli.policy.registry import algorithm, is_sb3
 from sarl_cli.policy.run_folder import (
@@ -36,6 +36,14 @@ from sarl_cli.policy.run_folder import (
     SEED_FOLDER,
     check_run_folder,
     seed_folder,
+)
+from sarl_cli.policy.seed_status import (
+    COMPLETE,
+    NEW,
+    RESUMABLE,
+    STALE,
+    EnvRecipe,
+    seed_status,
 )
 
 if TYPE_CHECKING:
@@ -104,31 +112,6 @@ def run_folder(env_id: str, algo: str, method: str) -> Path:
     return POLICY_DIR / f"{short_name(env_id)}-{algo.replace(':', '-').lower()}-{method}"
 
 
-def seed_state(folder: Path) -> str:
-    """``new``, ``partial`` or ``complete`` for one seed's folder."""
-    path = folder / CHECKPOINT
-    if not path.exists():
-        return "partial" if folder.exists() and any(folder.iterdir()) else "new"
-    meta, _ = load_checkpoint(path, "policy")
-    return "complete" if meta["progress"]["complete"] else "partial"
-
-
-def check_resumable(
-    path: Path, config: PolicyConfig, env_id: str, env_kwargs: dict, sha: str, env_obs: dict
-):
-    """Refuse to resume a seed with another representation, env or configuration."""
-    meta, _ = load_checkpoint(path, "policy")
-    if meta["inputs"]["representation"]["sha256"] != sha:
-        raise CheckpointError(f"{path} was trained on another representation; use --force")
-    same_obs = meta.get("env_obs", {}) == env_obs
-    if meta["env_id"] != env_id or meta["env_kwargs"] != env_kwargs or not same_obs:
-        raise CheckpointError(f"{path} was trained on another env or env kwargs; use --force")
-    recorded = recorded_settings(meta["config"]) or {}
-    if recorded != config.to_dict():
-        changed = sorted(k for k, v in config.to_dict().items() if recorded.get(k) != v)
-        raise CheckpointError(f"{path} was trained with other settings ({', '.join(changed)})")
-
-
 def check_plan_dataset(
     data: Path, plans: bool, algo: str, env_id: str, actions: ActionSpace
 ) -> None:
@@ -176,19 +159,18 @@ def plan_jobs(
     sha = file_sha256(repr_path)
     env_obs = dict(env_obs or {})
     jobs, done, to_replace = [], [], []
+    recipe = EnvRecipe(env_id, env_kwargs, env_obs)
     for seed in seeds:
         folder = seed_folder(out, seed)
-        state = seed_state(folder)
-        if state != "new" and not (resume or force):
+        status = seed_status(folder, replace(config, seed=seed), sha, recipe)
+        if status.state != NEW and not (resume or force):
             raise OutputExistsError(f"{folder} already exists; pass --resume or --force")
-        if state != "new" and resume and (folder / CHECKPOINT).exists():
-            check_resumable(
-                folder / CHECKPOINT, replace(config, seed=seed), env_id, env_kwargs, sha, env_obs
-            )
-        if state == "complete" and resume:
+        if resume and status.state == STALE:
+            raise CheckpointError(f"{folder / CHECKPOINT} was {status.reason}; use --force")
+        if resume and status.state == COMPLETE:
             done.append(seed)
             continue
-        if state == "partial" and resume and is_sb3(config.algo):
+        if resume and status.state == RESUMABLE and is_sb3(config.algo):
             raise UsageError(
                 f"{folder} is an unfinished {config.algo} seed, and SB3 runs cannot resume "
                 "(SB3 saves no rollout in progress); pass --force to run it again"
@@ -203,7 +185,7 @@ def plan_jobs(
             str(repr_path.resolve()),
             sha,
             str(folder.resolve()),
-            resume=resume and state == "partial",
+            resume=resume and status.state == RESUMABLE,
             device=device,
             env_obs=env_obs,
             data_path=str(data_path.resolve()) if data_path else None,
@@ -234,8 +216,9 @@ def replacing(folders: list[Path]) -> Iterator[None]:
 
 
 def _completed(folder: Path) -> bool:
+    """Whether a seed folder holds a finished run (whatever its inputs)."""
     try:
-        return seed_state(folder) == "complete"
+        return load_checkpoint(folder / CHECKPOINT, "policy")[0]["progress"]["complete"]
     except SarlError:
         return False
 

@@ -1,0 +1,77 @@
+"""Whether a policy seed folder is new, complete, resumable or stale for a run's inputs: the one
+rule that ``fit-policy --resume`` and the reproduction both ask.
+
+A seed's checkpoint (its ``.pt``, never the sidecar) records the settings, representation and
+env it was trained with. Against the inputs of a run:
+
+- **complete**: finished on the same representation and env, and with the same settings up to
+  :data:`EXECUTION_SETTINGS`, which say how a run computes, not what (a finished bf16-encoder
+  policy is kept by a run that asks for fp32, as a finished run on another device is);
+- **resumable**: unfinished, with exactly the same settings (an execution setting too: a
+  resume replays the open episode and must reach the recorded latent), and recording its open
+  episode; a folder with logs but no checkpoint yet is resumable from its start;
+- **stale**: anything else, with the reason in words.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sarl_cli.checkpoint import load_checkpoint
+from sarl_cli.policy.config import PolicyConfig, recorded_settings
+from sarl_cli.policy.run_folder import CHECKPOINT
+
+#: Settings of how a run computes, not what: never a reason to redo a finished seed.
+EXECUTION_SETTINGS = ("encoder_precision",)
+NEW, COMPLETE, RESUMABLE, STALE = "new", "complete", "resumable", "stale"
+
+
+@dataclass(frozen=True)
+class SeedStatus:
+    """A seed folder's :data:`NEW`, :data:`COMPLETE`, :data:`RESUMABLE` or :data:`STALE`, and
+    for a stale one, why (``"trained with other settings (steps)"``)."""
+
+    state: str
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class EnvRecipe:
+    """The env a policy runs in: id, kwargs and the dataset's frames recipe."""
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+    env_obs: dict[str, Any]
+
+
+def seed_status(
+    folder: Path, config: PolicyConfig, repr_sha: str, env: EnvRecipe | None = None
+) -> SeedStatus:
+    """The status of the seed folder ``folder`` for a run of ``config`` (its seed included) on
+    the representation whose SHA-256 is ``repr_sha`` and, where given, ``env``."""
+    folder = Path(folder)
+    path = folder / CHECKPOINT
+    if not path.exists():
+        started = folder.exists() and any(folder.iterdir())
+        return SeedStatus(RESUMABLE if started else NEW)
+    meta, _ = load_checkpoint(path, "policy")
+    if meta["inputs"]["representation"]["sha256"] != repr_sha:
+        return SeedStatus(STALE, "trained on another representation")
+    if env is not None:
+        recorded = EnvRecipe(meta["env_id"], meta["env_kwargs"], meta.get("env_obs", {}))
+        if recorded != env:
+            return SeedStatus(STALE, "trained on another env or env kwargs")
+    settings = recorded_settings(meta["config"])
+    if settings is None:
+        return SeedStatus(STALE, "trained with settings that no longer exist")
+    changed = sorted(k for k, v in config.to_dict().items() if settings.get(k) != v)
+    complete = meta["progress"]["complete"]
+    if complete and set(changed) <= set(EXECUTION_SETTINGS):
+        return SeedStatus(COMPLETE)
+    if changed:
+        return SeedStatus(STALE, f"trained with other settings ({', '.join(changed)})")
+    if "open_episode" not in meta:
+        return SeedStatus(STALE, "written by an older sarl, which recorded no open episode")
+    return SeedStatus(RESUMABLE)
