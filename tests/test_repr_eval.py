@@ -8,7 +8,12 @@ import torch
 
 from sarl_cli.errors import SarlError
 from sarl_cli.repr.batching import split_by_episode
-from sarl_cli.repr.evaluate import ranking_metrics, uniform_decoding_shares
+from sarl_cli.repr.evaluate import (
+    ground_truth_correlation,
+    knn_mse,
+    ranking_metrics,
+    uniform_decoding_shares,
+)
 
 
 def test_perfect_predictions_rank_first():
@@ -55,3 +60,27 @@ def test_uniform_decoding_shares_measure_the_decoders_regions():
     )
     assert lopsided[1] == pytest.approx(0.05, abs=0.01) and lopsided[2] == 0.0
     assert lopsided.sum() == pytest.approx(1.0)
+
+
+def test_knn_mse_and_gtc_tell_a_faithful_latent_from_a_scrambled_one():
+    """srl-zoo's continuous ground-truth measures: a latent that is the state, rotated and
+    scaled, keeps KNN-MSE near 0 and a GTC near 1 where its axes stay the state's; random
+    latents do neither."""
+    rng = np.random.default_rng(0)
+    states = rng.uniform(0, 1, (600, 2))
+    faithful = np.column_stack([3 * states[:, 0], -2 * states[:, 1], np.zeros(600)])
+    noise = rng.normal(size=(600, 3))
+    train, test = slice(0, 400), slice(400, None)
+    good = knn_mse(faithful[train], states[train], faithful[test], states[test])
+    bad = knn_mse(noise[train], states[train], noise[test], states[test])
+    assert good < 0.01 < 0.1 < bad  # uniform states in [0, 1]²: random pairs are ~1/3 apart
+    assert ground_truth_correlation(faithful, states) == pytest.approx(
+        {"gtc_mean": 1.0, "gtc_min": 1.0}
+    )
+    scrambled = ground_truth_correlation(noise, states)
+    assert scrambled["gtc_mean"] < 0.2 and scrambled["gtc_min"] <= scrambled["gtc_mean"]
+    # a ground-truth dimension that never varies (a fixed goal) is left out
+    with_goal = np.column_stack([states, np.full(600, 5.0)])
+    assert ground_truth_correlation(faithful, with_goal) == pytest.approx(
+        {"gtc_mean": 1.0, "gtc_min": 1.0}
+    )

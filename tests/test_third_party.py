@@ -27,6 +27,7 @@ from sarl_cli.envs.third_party import (
 from sarl_cli.errors import UsageError
 from sarl_cli.methods.nets import PixelDecoder
 from sarl_cli.repr.api import load_representation
+from sarl_cli.repr.stage import NEEDS_GROUND_TRUTH
 
 ROOT = Path(__file__).resolve().parents[1]
 MINIGRID = "minigrid:MiniGrid-Empty-5x5-v0"
@@ -224,7 +225,7 @@ def test_minigrid_representation_skips_ground_truth_metrics(minigrid_run):
     rep = load_representation(root / "s.pt")
     meta = rep.metadata
     assert "probe_r2" not in meta["metrics"] and "knn_cell_accuracy" not in meta["metrics"]
-    assert meta["skipped_metrics"] == ["probe_r2", "knn_cell_accuracy"]
+    assert meta["skipped_metrics"] == list(NEEDS_GROUND_TRUTH)
     assert 0 <= meta["metrics"]["hits_at_1"] <= 1 and meta["metrics"]["n_train"] > 0
     assert meta["env_obs"]["wrappers"][0]["kwargs"] == {"tile_size": 8}
     assert "no ground-truth state" in " ".join(outputs[1].split())

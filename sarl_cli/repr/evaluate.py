@@ -7,7 +7,11 @@
   try);
 - ranking of 1-step latent predictions among the distinct held-out next frames' latents:
   Hits@1 and MRR, with ties counted against the model (a collapsed encoder scores 0);
-- a linear probe from s̄ to the ground-truth state (R² on held-out transitions);
+- a linear probe from s̄ to the ground-truth state (R² on held-out transitions), and two
+  measures of continuous ground truth from srl-zoo (Raffin et al.): KNN-MSE, the mean squared
+  ground-truth distance from a held-out state to the states of its latent's k nearest
+  training latents (low is better), and GTC, for each varying ground-truth dimension the
+  largest absolute correlation with any latent dimension (its mean and minimum; 1 is best);
 - reference representations (untrained) get the probe and action-space metrics only;
 - for grid mazes, k-NN accuracy of the agent's cell.
 
@@ -21,12 +25,14 @@ import numpy as np
 import torch
 from sklearn.linear_model import LinearRegression
 from sklearn.metrics import r2_score
-from sklearn.neighbors import KNeighborsClassifier
+from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
 
 from sarl_cli.methods import RepresentationMethod
 from sarl_cli.repr.batching import TrainingData, make_batch
 
 RANK_CHUNK = 256
+#: Neighbours of the k-NN metrics (cell accuracy, KNN-MSE).
+NEIGHBOURS = 5
 
 
 def ranking_metrics(
@@ -119,6 +125,41 @@ def transition_latents(
     return frame_latents[torch.from_numpy(data.obs_id).to(device)], frame_latents
 
 
+def knn_mse(
+    train_latents: np.ndarray,
+    train_states: np.ndarray,
+    latents: np.ndarray,
+    states: np.ndarray,
+    k: int = NEIGHBOURS,
+) -> float:
+    """KNN-MSE: the mean over ``latents`` of the squared ground-truth distance from each one's
+    state to the states of its ``k`` nearest ``train_latents`` (in the env's own units): low
+    where latent neighbours are neighbours in the world."""
+    k = min(k, len(train_latents))
+    index = NearestNeighbors(n_neighbors=k).fit(train_latents)
+    neighbours = index.kneighbors(latents, return_distance=False)
+    gaps = train_states[neighbours] - states[:, None, :]
+    return float((gaps**2).sum(-1).mean())
+
+
+def ground_truth_correlation(latents: np.ndarray, states: np.ndarray) -> dict[str, float]:
+    """GTC: for each ground-truth dimension that varies, the largest absolute Pearson
+    correlation with any latent dimension; ``gtc_mean`` and ``gtc_min`` over them (none where
+    no dimension varies). A latent dimension that never varies correlates with nothing."""
+    varying = states.std(0) > 0
+    if not varying.any() or len(latents) < 2:
+        return {}
+    centred_states = states[:, varying] - states[:, varying].mean(0)
+    centred_latents = latents - latents.mean(0)
+    scale = np.outer(
+        np.linalg.norm(centred_states, axis=0), np.linalg.norm(centred_latents, axis=0)
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        corr = np.where(scale > 0, centred_states.T @ centred_latents / scale, 0.0)
+    best = np.abs(corr).max(1)
+    return {"gtc_mean": float(best.mean()), "gtc_min": float(best.min())}
+
+
 def probe_metrics(
     latents: np.ndarray,
     features: np.ndarray | None,
@@ -131,8 +172,10 @@ def probe_metrics(
     if features is not None:
         probe = LinearRegression().fit(latents[train], features[train])
         metrics["probe_r2"] = float(r2_score(features[test], probe.predict(latents[test])))
+        metrics["knn_mse"] = knn_mse(latents[train], features[train], latents[test], features[test])
+        metrics.update(ground_truth_correlation(latents[test], features[test]))
     if grid_cells is not None:
-        knn = KNeighborsClassifier(n_neighbors=5).fit(latents[train], grid_cells[train])
+        knn = KNeighborsClassifier(n_neighbors=NEIGHBOURS).fit(latents[train], grid_cells[train])
         metrics["knn_cell_accuracy"] = float(knn.score(latents[test], grid_cells[test]))
     return metrics
 

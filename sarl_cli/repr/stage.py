@@ -44,7 +44,7 @@ def grid_cell_labels(env_id: str, states: np.ndarray) -> np.ndarray | None:
 #: The prefix of the held-out loss terms in each epoch's record (``held_out_total``).
 HELD_OUT = "held_out_"
 #: Held-out metrics that need the dataset's ground-truth state.
-NEEDS_GROUND_TRUTH = ("probe_r2", "knn_cell_accuracy")
+NEEDS_GROUND_TRUTH = ("probe_r2", "knn_mse", "gtc_mean", "gtc_min", "knn_cell_accuracy")
 #: The largest first FC layer of φ_e that fit-repr builds (weights): 64 × 64·(H−6)·(W−6).
 MAX_ENCODER_FC_WEIGHTS = 100_000_000
 
