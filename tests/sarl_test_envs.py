@@ -105,7 +105,7 @@ class PointGoal(gym.Env):
         self.position = np.zeros(2)
 
     def _frame(self) -> np.ndarray:
-        frame = np.zeros(self.observation_space.shape, np.uint8)
+        frame = np.zeros((self.SIZE, self.SIZE, 3), np.uint8)
         row, col = np.rint(self.position * (self.SIZE - 2)).astype(int)
         frame[row : row + 2, col : col + 2] = (255, 128, 0)
         return frame
@@ -145,3 +145,41 @@ if "LegacyRandomPointGoal-v0" not in gym.registry:
     gym.register(
         "LegacyRandomPointGoal-v0", entry_point=LegacyRandomPointGoal, max_episode_steps=25
     )
+
+
+class DictPointGoal(PointGoal):
+    """PointGoal whose observation is a Dict of vectors, as dm_control's through shimmy is
+    (``velocity`` first: the state's order is the space's, not the insertion's), rendering its
+    frames for ``--pixels``."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        super().__init__()
+        self.render_mode = render_mode
+        box = gym.spaces.Box(-np.inf, np.inf, (2,), np.float64)
+        self.observation_space = gym.spaces.Dict(
+            {"position": box, "velocity": box, "time": gym.spaces.Box(0, 25, (), np.float64)}
+        )
+        self.velocity, self.t = np.zeros(2), 0
+
+    def _obs(self) -> dict:
+        return {"position": self.position, "velocity": self.velocity, "time": float(self.t)}
+
+    def render(self):
+        return np.repeat(np.repeat(self._frame(), 2, 0), 2, 1)  # 24x24
+
+    def reset(self, *, seed=None, options=None):
+        _, info = super().reset(seed=seed)
+        self.velocity, self.t = np.zeros(2), 0
+        return self._obs(), info
+
+    def step(self, action):
+        before = self.position.copy()
+        _, reward, terminated, truncated, info = super().step(action)
+        self.velocity, self.t = self.position - before, self.t + 1
+        return self._obs(), reward, terminated, truncated, info
+
+
+if "DictPointGoal-v0" not in gym.registry:
+    gym.register("DictPointGoal-v0", entry_point=DictPointGoal, max_episode_steps=25)

@@ -295,6 +295,26 @@ def test_cartpole_pixels_keeps_the_vector_as_ground_truth(tmp_path):
     assert np.isfinite(metrics["probe_r2"]) and "knn_cell_accuracy" not in metrics
 
 
+def test_a_dict_observation_becomes_the_ground_truth_in_a_fixed_order(tmp_path):
+    """dm_control's observations are Dicts of vectors: under --pixels they are flattened
+    in the space's key order into the state, and the dataset names the pieces."""
+    out = tmp_path / "dict.zarr"
+    env = ("--env", "sarl_test_envs:DictPointGoal-v0", "--pixels")
+    result = invoke("collect", *env, "--samples", 120, "--n-envs", 2, "--out", out)
+    assert result.exit_code == 0, result.output
+    data = load_dataset(out)
+    meta = data.meta
+    assert meta["state_dim"] == 5 and meta["state_source"] == "observation"
+    assert meta["state_keys"] == [["position", 2], ["time", 1], ["velocity", 2]]
+    states = data["state"]
+    assert np.all((states[:, :2] >= 0) & (states[:, :2] <= 1))  # the dot's position first
+    assert np.array_equal(np.unique(states[:, 2]), np.arange(states[:, 2].max() + 1))  # steps
+    fit = invoke("fit-repr", "--data", out, "--epochs", 1, "--out", tmp_path / "r.pt")
+    assert fit.exit_code == 0, fit.output
+    metrics = load_representation(tmp_path / "r.pt").metadata["metrics"]
+    assert {"probe_r2", "knn_mse", "gtc_mean"} <= set(metrics)
+
+
 def test_full_size_render_frames_are_refused_by_fit_repr(tmp_path):
     out = tmp_path / "big.zarr"
     args = ["--env", "CartPole-v1", "--pixels", "--samples", 8, "--n-envs", 2]

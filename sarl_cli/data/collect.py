@@ -191,7 +191,7 @@ def collect(
     if env.uses_batched_core:
         batch = env.make_batched(config.n_envs, rng)
         obs_shape, state_dim, actions = batch.obs_shape, batch.state().shape[1], batch.action_space
-        state_source = "info"
+        state_source, state_keys = "info", None
 
         def run(writer, advance) -> int:
             return _run_random_policy(batch, env.max_episode_steps, rng, writer, advance)
@@ -202,7 +202,7 @@ def collect(
         source = VectorSource(env, config.n_envs, config.seed)
         facts = source.facts
         obs_shape, state_dim, actions = facts.obs_shape, facts.state_dim, facts.action_space
-        state_source = facts.state_source
+        state_source, state_keys = facts.state_source, facts.state_keys
 
         def run(writer, advance) -> int:
             return source.run(rng, writer, advance)
@@ -233,6 +233,8 @@ def collect(
             "state_dim": state_dim,
             **env.obs.to_attrs(),
             "state_source": state_source,
+            # the named pieces of a state flattened from a Dict observation, in order
+            **({"state_keys": [list(key) for key in state_keys]} if state_keys else {}),
             "sarl_version": __version__,
             "code": code_version(),  # not fingerprinted: the same recipe gives the same data
             "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),

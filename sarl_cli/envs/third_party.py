@@ -241,26 +241,57 @@ def resize_frame(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return np.stack(channels, axis=-1)
 
 
-def _vector_state(space: gym.Space) -> bool:
-    """Whether observations of ``space`` serve as a ground-truth state vector under --pixels."""
-    return isinstance(space, gym.spaces.Discrete) or (
-        isinstance(space, gym.spaces.Box) and len(space.shape) <= 1
-    )
+def state_layout(space: gym.Space) -> list[tuple[str, int]] | None:
+    """The named pieces (name, size) of the ground-truth state vector that observations of
+    ``space`` give under --pixels: one unnamed piece for a flat Box or a Discrete, one per
+    leaf of a Dict or Tuple in the space's own (fixed) order, ``"position"`` or
+    ``"arm/velocity"``; None where an observation is no state (an image, a leaf of images)."""
+    if isinstance(space, gym.spaces.Discrete):
+        return [("", 1)]
+    if isinstance(space, gym.spaces.Box):
+        return [("", int(np.prod(space.shape)))] if len(space.shape) <= 1 else None
+    if isinstance(space, gym.spaces.Dict):
+        items = list(space.spaces.items())
+    elif isinstance(space, gym.spaces.Tuple):
+        items = list(enumerate(space.spaces))
+    else:
+        return None
+    layout = []
+    for key, subspace in items:
+        inner = state_layout(subspace)
+        if inner is None:
+            return None
+        layout += [(f"{key}/{name}" if name else str(key), size) for name, size in inner]
+    return layout
+
+
+def flatten_state(space: gym.Space, obs: Any) -> np.ndarray:
+    """An observation of ``space`` as the float32 state vector :func:`state_layout` names."""
+    if isinstance(space, gym.spaces.Dict):
+        return np.concatenate([flatten_state(sub, obs[key]) for key, sub in space.spaces.items()])
+    if isinstance(space, gym.spaces.Tuple):
+        parts = zip(space.spaces, obs, strict=True)
+        return np.concatenate([flatten_state(sub, part) for sub, part in parts])
+    return np.asarray(obs, dtype=np.float32).reshape(-1)
 
 
 class RenderedFrames(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """``--pixels``: observations become ``render()`` frames; a vector observation of the env
-    becomes ``info["state"]`` (float32), the ground truth the probe metrics read."""
+    """``--pixels``: observations become ``render()`` frames; a vector observation of the env,
+    or a Dict or Tuple of them (dm_control's positions and velocities), becomes
+    ``info["state"]`` (float32, flattened in :func:`state_layout`'s order), the ground truth
+    the probe metrics read."""
 
     def __init__(self, env: gym.Env, frame_shape: tuple[int, ...]) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, frame_shape=tuple(frame_shape))
         gym.Wrapper.__init__(self, env)
-        self.vector_state = _vector_state(env.observation_space)
+        self.state_layout = state_layout(env.observation_space)
+        self.vector_state = self.state_layout is not None
+        self.state_space = env.observation_space
         self.observation_space = gym.spaces.Box(0, 255, tuple(frame_shape), np.uint8)
 
     def _frame(self, obs, info: dict) -> tuple[np.ndarray, dict]:
         if self.vector_state:
-            info = {**info, "state": np.asarray(obs, dtype=np.float32).reshape(-1)}
+            info = {**info, "state": flatten_state(self.state_space, obs)}
         return np.asarray(self.env.render(), dtype=np.uint8), info
 
     def reset(self, **kwargs):
@@ -401,6 +432,8 @@ class EnvFacts:
     state_dim: int
     state_source: str
     frame_shape: tuple[int, ...] | None
+    #: The named pieces of a state flattened from a Dict or Tuple observation (else None).
+    state_keys: list[tuple[str, int]] | None = None
 
 
 def probe(env_id: str, kwargs: dict[str, Any], obs: ObsSpec, seed: int = 0) -> EnvFacts:
@@ -413,17 +446,25 @@ def probe(env_id: str, kwargs: dict[str, Any], obs: ObsSpec, seed: int = 0) -> E
         _, info = env.reset(seed=seed)
     except Exception as exc:
         raise UsageError(f"{env_id} fails to reset: {_first_line(exc)}") from None
-    state = info.get("state")
+    state, keys = info.get("state"), None
     if state is None:
         source, dim = "none", 0
     else:
-        vector = isinstance(env, RenderedFrames) and env.vector_state
-        wrapped = env
-        while not vector and isinstance(wrapped, gym.Wrapper):
-            vector = isinstance(wrapped, RenderedFrames) and wrapped.vector_state
-            wrapped = wrapped.env
+        rendered = _rendered_frames(env)
+        vector = rendered is not None and rendered.vector_state
         source, dim = ("observation" if vector else "info"), int(np.asarray(state).size)
+        if vector and rendered.state_layout != [("", dim)]:
+            keys = rendered.state_layout
     actions = ActionSpace.from_gym(env.action_space, env_id)
     shape = tuple(int(d) for d in env.observation_space.shape)
     env.close()
-    return EnvFacts(shape, actions, dim, source, frame_shape)
+    return EnvFacts(shape, actions, dim, source, frame_shape, keys)
+
+
+def _rendered_frames(env: gym.Env) -> RenderedFrames | None:
+    """The :class:`RenderedFrames` wrapper in ``env``'s stack, if any."""
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, RenderedFrames):
+            return env
+        env = env.env
+    return None
