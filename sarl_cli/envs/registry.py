@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from sarl_cli.actions import ActionSpace
+from sarl_cli.envs import dmc
 from sarl_cli.envs.batched import BatchedEnv
 from sarl_cli.envs.third_party import ObsSpec, gym_spec, make_env, split_module
 from sarl_cli.errors import UsageError
@@ -172,6 +173,8 @@ def resolve_env(
         steps = entry.max_episode_steps
         return ResolvedEnv(name, env_id, kwargs, steps, entry.entry_point, preset, obs)
     module, bare = split_module(env_id)
+    if dmc.is_dmc(env_id):
+        dmc.prepare()  # registers the suite's ids
     if module is None and (env_id.startswith("sarl/") or bare not in gym.registry):
         known = ", ".join([*PRESETS, *(e.env_id for e in ENV_ENTRIES)])
         raise UsageError(

@@ -32,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from sarl_cli.actions import ActionSpace
+from sarl_cli.envs import dmc
 from sarl_cli.envs.frame_stack import FrameStack
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.validation import integer
@@ -125,6 +126,8 @@ def gym_spec(env_id: str) -> gym.envs.registration.EnvSpec:
     module, name = split_module(env_id)
     if module:
         _import(module, f"--env {env_id}")
+    if dmc.is_dmc(env_id):
+        dmc.prepare()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -335,11 +338,15 @@ def _is_image(space: gym.Space) -> bool:
 def make_base(env_id: str, kwargs: dict[str, Any], obs: ObsSpec) -> gym.Env:
     """``gymnasium.make`` (in ``rgb_array`` render mode under ``--pixels``) and the user's
     wrappers; bad kwargs and failing constructors are one line."""
+    if dmc.is_dmc(env_id):  # also in worker processes, which never asked for the spec
+        dmc.prepare()
     make_kwargs = dict(kwargs)
     if obs.pixels:
         if make_kwargs.get("render_mode", "rgb_array") != "rgb_array":
             raise UsageError("--pixels renders in render_mode='rgb_array'; drop render_mode")
         make_kwargs["render_mode"] = "rgb_array"
+        if dmc.is_dmc(env_id):  # render at the size asked, not 240x320 then resized
+            make_kwargs = dmc.render_kwargs(make_kwargs, obs.obs_size)
         # Off-screen frames need no display: without this, pygame's SDL (classic control)
         # looks for one and prints "error: XDG_RUNTIME_DIR is invalid" among sarl's lines.
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -394,7 +401,10 @@ def _rendered_shape(env: gym.Env, env_id: str) -> tuple[int, ...]:
         env.reset(seed=0)
         frame = env.render()
     except Exception as exc:
-        raise UsageError(f"{env_id} fails to render for --pixels: {_first_line(exc)}") from None
+        hint = dmc.render_hint() if dmc.is_dmc(env_id) else ""
+        raise UsageError(
+            f"{env_id} fails to render for --pixels: {_first_line(exc)}{hint}"
+        ) from None
     if not isinstance(frame, np.ndarray) or frame.ndim != 3 or frame.shape[2] not in (1, 3, 4):
         got = type(frame).__name__ if not isinstance(frame, np.ndarray) else frame.shape
         raise UsageError(

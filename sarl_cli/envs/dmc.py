@@ -1,0 +1,68 @@
+"""The DeepMind Control Suite from pixels, through shimmy (the ``dmc`` extra).
+
+``--env dm_control/cartpole-swingup-v0`` works as typed: :func:`prepare` imports shimmy (which
+registers the ``dm_control/`` ids) after choosing a headless OpenGL backend (``MUJOCO_GL=egl``
+where there is no display and none is set) and checking that mujoco is a version dm_control
+runs on. Under ``--pixels --obs-size HxW`` the suite renders at that size
+(:func:`render_kwargs`, camera 0 unless ``--env-kwarg render_kwargs=...`` says otherwise)
+instead of rendering 240x320 and resizing. The env keeps a legacy ``RandomState`` as its
+generator, which policy checkpoints record (:mod:`sarl_cli.policy.generators`).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from sarl_cli.errors import UsageError
+
+NAMESPACE = "dm_control/"
+EXTRA = "pip install 'sarl[dmc]'"
+#: The mujoco major versions dm_control's suite runs on (4.x lacks fields it reads).
+MUJOCO_MAJORS = (3,)
+
+
+def is_dmc(env_id: str) -> bool:
+    """An id of the suite, ``dm_control/<domain>-<task>-v0`` (with or without ``shimmy:``)."""
+    return env_id.partition(":")[2 if ":" in env_id else 0].startswith(NAMESPACE)
+
+
+def prepare() -> None:
+    """Make the ``dm_control/`` ids usable: a headless GL backend, a working mujoco, shimmy
+    imported; one line where any is missing."""
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        import mujoco
+    except ImportError:
+        raise UsageError(f"dm_control ids need the dmc extra: {EXTRA}") from None
+    major = int(mujoco.__version__.split(".")[0])
+    if major not in MUJOCO_MAJORS:
+        raise UsageError(
+            f"dm_control needs mujoco 3.x, this environment has mujoco {mujoco.__version__}: "
+            f"{EXTRA}"
+        )
+    try:
+        import shimmy  # noqa: F401  (registers the dm_control/ ids)
+        from dm_control import suite  # noqa: F401
+    except ImportError as exc:
+        if "dm_control" in str(exc) or "shimmy" in str(exc):
+            raise UsageError(f"dm_control ids need the dmc extra: {EXTRA}") from None
+        raise UsageError(f"dm_control cannot start: {exc}{render_hint()}") from None
+    except Exception as exc:  # an OpenGL backend that does not load here
+        raise UsageError(f"dm_control cannot start: {exc}{render_hint()}") from None
+
+
+def render_kwargs(kwargs: dict[str, Any], obs_size: tuple[int, int] | None) -> dict[str, Any]:
+    """``kwargs`` with frames rendered at ``obs_size`` (camera 0), unless they choose their
+    own ``render_kwargs``."""
+    if obs_size is None or "render_kwargs" in kwargs:
+        return kwargs
+    height, width = obs_size
+    return {**kwargs, "render_kwargs": {"width": width, "height": height, "camera_id": 0}}
+
+
+def render_hint() -> str:
+    """What to try when the suite cannot render: the backend in use and the others."""
+    backend = os.environ.get("MUJOCO_GL", "unset")
+    return f" (MUJOCO_GL={backend}; the backends are egl, osmesa and glfw)"

@@ -1,0 +1,96 @@
+"""The DeepMind Control Suite through shimmy: ids as typed, headless rendering at the size
+asked, the physical state as ground truth, and one line for a missing extra or a mujoco it
+cannot run on. The end-to-end test needs the ``dmc`` extra and an OpenGL backend."""
+
+from __future__ import annotations
+
+import sys
+import types
+
+import numpy as np
+import pytest
+from cli_helpers import assert_one_line_error, invoke
+
+from sarl_cli.envs import dmc
+from sarl_cli.errors import UsageError
+
+CARTPOLE = "dm_control/cartpole-swingup-v0"
+
+
+def test_dmc_ids_with_or_without_the_shimmy_module():
+    assert dmc.is_dmc(CARTPOLE) and dmc.is_dmc("shimmy:" + CARTPOLE)
+    assert not dmc.is_dmc("CartPole-v1") and not dmc.is_dmc("minigrid:MiniGrid-Empty-8x8-v0")
+
+
+def test_frames_are_rendered_at_the_size_asked_unless_the_user_chose():
+    sized = dmc.render_kwargs({}, (84, 64))
+    assert sized == {"render_kwargs": {"width": 64, "height": 84, "camera_id": 0}}
+    chosen = {"render_kwargs": {"width": 100, "height": 100, "camera_id": 2}}
+    assert dmc.render_kwargs(chosen, (84, 84)) == chosen
+    assert dmc.render_kwargs({}, None) == {}
+
+
+def fake_mujoco(monkeypatch, version: str) -> None:
+    monkeypatch.setitem(sys.modules, "mujoco", types.SimpleNamespace(__version__=version))
+
+
+def test_a_mujoco_dm_control_cannot_run_on_is_named_in_one_line(monkeypatch):
+    fake_mujoco(monkeypatch, "4.2.0")
+    with pytest.raises(UsageError, match=r"needs mujoco 3\.x, .* has mujoco 4\.2\.0"):
+        dmc.prepare()
+    result = invoke("collect", "--env", CARTPOLE, "--pixels", "--samples", 8)
+    assert_one_line_error(result, "pip install 'sarl[dmc]'")
+
+
+def test_without_the_extra_a_dmc_id_is_one_line(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco raises ImportError
+    assert_one_line_error(invoke("collect", "--env", CARTPOLE), "need the dmc extra")
+
+
+def test_headless_rendering_is_chosen_where_there_is_no_display(monkeypatch):
+    pytest.importorskip("dm_control")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    dmc.prepare()
+    import os
+
+    assert os.environ["MUJOCO_GL"] == "egl"
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")  # the user's choice stands
+    dmc.prepare()
+    assert os.environ["MUJOCO_GL"] == "osmesa"
+
+
+def test_cartpole_from_pixels_through_every_stage(tmp_path, monkeypatch):
+    pytest.importorskip("dm_control")
+    monkeypatch.chdir(tmp_path)
+    env = ["--env", CARTPOLE, "--env-kwarg", "max_episode_steps=20"]
+    collect = invoke(
+        "collect", *env, "--pixels", "--obs-size", "24x24", "--frame-stack", 2,
+        "--samples", 80, "--n-envs", 2, "--out", "c.zarr",
+    )  # fmt: skip
+    if collect.exit_code and "MUJOCO_GL" in collect.output:
+        pytest.skip(f"no OpenGL backend here: {collect.output.strip()}")
+    assert collect.exit_code == 0, collect.output
+    from sarl_cli.data import load_dataset
+
+    data = load_dataset(tmp_path / "c.zarr")
+    assert data.meta["obs_shape"] == [24, 24, 6]  # rendered at 24x24, two frames stacked
+    assert data.meta["state_keys"] == [["position", 3], ["velocity", 2]]
+    assert data.meta["state_source"] == "observation" and data["state"].shape[1] == 5
+    assert np.ptp(data["state"], axis=0).max() > 0  # the cart moves
+    fit = invoke("fit-repr", "--data", "c.zarr", "--epochs", 1, "--out", "r.pt")
+    assert fit.exit_code == 0, fit.output
+    policy = invoke(
+        "fit-policy", "--repr", "r.pt", "--algo", "td3", "--steps", 40, "--eval-every", 40,
+        "--set", "start_steps=20", "--set", "eval_episodes=1", "--out", "p", "--quiet",
+    )  # fmt: skip
+    assert policy.exit_code == 0, policy.output
+    assert (tmp_path / "p" / "seed-0" / "checkpoint.pt").exists()
+    resumed = invoke(
+        "fit-policy", "--repr", "r.pt", "--algo", "td3", "--steps", 40, "--eval-every", 40,
+        "--set", "start_steps=20", "--set", "eval_episodes=1", "--out", "p", "--quiet",
+        "--resume",
+    )  # fmt: skip
+    assert resumed.exit_code == 0, resumed.output
+    curves = invoke("plot", "curves", "p", "--out", "figures")
+    assert curves.exit_code == 0, curves.output
