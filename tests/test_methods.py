@@ -168,3 +168,33 @@ def test_the_torch_free_method_names_match_the_registry():
     from sarl_cli.repr.config import METHOD_NAMES
 
     assert sorted(METHODS) == sorted(METHOD_NAMES)
+
+
+def test_the_strided_encoder_learns_and_keeps_a_frames_bits_in_any_batch(tiny, tmp_path):
+    """``encoder=strided`` (SAC-AE's shape, for 84x84 frames) trains like the paper's φ_e,
+    its first FC layer is a tenth of the paper's on 84x84 frames, and it loads back as
+    itself, encoding a frame alone and in a batch to the same bits."""
+    from sarl_cli.methods.nets import ENCODERS, StridedEncoder, encoder_fc_weights
+    from sarl_cli.repr.api import load_representation
+    from sarl_cli.repr.config import ENCODER_NAMES
+    from sarl_cli.repr.stage import fit_representation
+
+    assert tuple(ENCODERS) == ENCODER_NAMES
+    assert encoder_fc_weights("paper", 84, 84) > 9 * encoder_fc_weights("strided", 84, 84)
+    dataset, data = tiny
+    model = _model("sarl", dataset, encoder="strided")
+    assert isinstance(model.encoder, StridedEncoder)
+    fixed = make_batch(data, data.train[:128], torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        before = float(model.losses(fixed)["total"])
+    _train(model, data, steps=25)
+    with torch.no_grad():
+        assert float(model.losses(fixed)["total"]) < 0.8 * before
+    config = ReprConfig(method="sarl", encoder="strided", epochs=1, patience=0)
+    run = fit_representation(dataset.path, config, torch.device("cpu"), tmp_path / "s.pt", False)
+    rep = load_representation(run.path)
+    assert rep.metadata["config"]["encoder"] == "strided"
+    assert isinstance(rep.model.encoder, StridedEncoder)
+    frames = dataset.arrays["obs"][:20]
+    batch = rep.encode(frames)
+    assert all(np.array_equal(batch[i], rep.encode(frames[i])) for i in (0, 7, 19))

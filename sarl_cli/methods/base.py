@@ -16,7 +16,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.actions import ActionSpace
-from sarl_cli.methods.nets import StateEncoder
+from sarl_cli.methods.nets import ENCODERS
 from sarl_cli.repr.config import ReprConfig
 
 
@@ -79,7 +79,7 @@ class RepresentationMethod(nn.Module):
         self.action_space = action_space
         self.n_actions = action_space.n
         if not self.reads_state:
-            self.encoder = StateEncoder(self.obs_shape, config.latent_dim)
+            self.encoder = ENCODERS[config.encoder](self.obs_shape, config.latent_dim)
 
     @classmethod
     def configure(cls, config: ReprConfig, state_dim: int, action_space: ActionSpace) -> ReprConfig:

@@ -46,6 +46,46 @@ class StateEncoder(nn.Module):
         return self.head(self.convs(to_input(frames)))
 
 
+class StridedEncoder(nn.Module):
+    """φ_e for larger frames (84×84), in the shape SAC-AE and CURL use: four 3×3 convolutions
+    of 32 filters, the first at stride 2, then FC 64, LayerNorm, ReLU, FC 32, FC → latent.
+
+    The paper's stride-1 encoder would hold 78·78·64·64 ≈ 25M weights in its first FC layer
+    on 84×84 frames; this one holds 35·35·32·64 ≈ 2.5M there, and a quarter of the conv work.
+    """
+
+    def __init__(self, obs_shape: tuple[int, int, int], latent_dim: int) -> None:
+        super().__init__()
+        height, width, channels = obs_shape
+        layers = [nn.Conv2d(channels, 32, 3, stride=2), nn.ReLU(True)]
+        for _ in range(3):
+            layers += [nn.Conv2d(32, 32, 3), nn.ReLU(True)]
+        self.convs = nn.Sequential(*layers)
+        first = FeatureMapLinear((32, *strided_map(height, width)), 64)
+        self.head = nn.Sequential(first, nn.LayerNorm(64), nn.ReLU(), *mlp(64, latent_dim, (32,)))
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        """uint8 (B, H, W, C) frames -> (B, latent_dim) latent states."""
+        return self.head(self.convs(to_input(frames)))
+
+
+def strided_map(height: int, width: int) -> tuple[int, int]:
+    """The (H, W) of :class:`StridedEncoder`'s last feature map for (height, width) frames."""
+    return (height - 3) // 2 + 1 - 6, (width - 3) // 2 + 1 - 6
+
+
+#: φ_e's architectures (``ReprConfig.encoder``): the paper's, and one for larger frames.
+ENCODERS = {"paper": StateEncoder, "strided": StridedEncoder}
+
+
+def encoder_fc_weights(encoder: str, height: int, width: int) -> int:
+    """Weights of ``encoder``'s first FC layer on (height, width) frames."""
+    if encoder == "strided":
+        map_height, map_width = strided_map(height, width)
+        return 32 * map_height * map_width * 64
+    return 64 * (height - 6) * (width - 6) * 64
+
+
 class FeatureMapLinear(nn.Linear):
     """``nn.Linear`` on a flattened (B, C, H, W) feature map, its weight stored (H, W, C)-major.
 

@@ -34,6 +34,8 @@ MIN_REL_DELTA = 0.15
 #: The registered methods' names (``sarl_cli.methods`` registers a class for each, and refuses
 #: one not named here), kept torch-free so the CLI can refuse an unknown one at once.
 METHOD_NAMES = LEARNED_METHODS + REFERENCE_METHODS
+#: φ_e's architectures (:data:`sarl_cli.methods.nets.ENCODERS` builds them).
+ENCODER_NAMES = ("paper", "strided")
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,12 @@ class ReprConfig(Settings):
     """Everything that determines a representation run, apart from the dataset."""
 
     method: str = _help(f"representation method: {', '.join(METHOD_NAMES)}", "sarl")
+    encoder: str = _help(
+        "φ_e's architecture: 'paper' (§4.4: two stride-1 convolutions, FC 64, 32, latent) or "
+        "'strided' (for frames of 84x84 and up: four 3x3 convolutions of 32 filters, the "
+        "first at stride 2, FC 64 with LayerNorm, 32, latent; SAC-AE's and CURL's shape)",
+        "paper",
+    )
     latent_dim: int = _help("dimension of the latent state s̄ (Table 1)", 10)
     action_dim: int = _help("dimension of the latent action ā (Table 1)", 5)
     lr: float = _help("Adam learning rate (Table 1)", 5e-4)
@@ -110,6 +118,9 @@ class ReprConfig(Settings):
         integer("seed", self.seed, minimum=0)
         integer("patience", self.patience, minimum=0)
         check_precision(self.precision)
+        if self.encoder not in ENCODER_NAMES:
+            known = ", ".join(ENCODER_NAMES)
+            raise UsageError(f"unknown encoder {self.encoder!r}; known: {known}")
         non_negative("min_delta", self.min_delta)
         non_negative("min_rel_delta", self.min_rel_delta)
         if self.min_rel_delta >= 1:

@@ -57,15 +57,24 @@ def env_obs(meta: dict[str, Any]) -> dict[str, Any]:
     return {k: meta[k] for k in OBS_DEFAULTS if meta[k] != OBS_DEFAULTS[k]}
 
 
-def check_encoder_size(obs_shape: list[int], data_path: Path) -> None:
-    """Refuse frames so large that φ_e's first FC layer would not fit in memory."""
+def check_encoder_size(obs_shape: list[int], data_path: Path, encoder: str = "paper") -> None:
+    """Refuse frames so large that φ_e's first FC layer would not fit in memory, or too small
+    for the strided encoder's convolutions."""
+    from sarl_cli.methods.nets import encoder_fc_weights, strided_map
+
     height, width, _ = obs_shape
-    weights = 64 * 64 * (height - 6) * (width - 6)
-    if weights > MAX_ENCODER_FC_WEIGHTS:
+    if encoder == "strided" and min(strided_map(height, width)) < 1:
         raise UsageError(
-            f"{data_path} holds {height}x{width} frames: the paper's encoder (stride 1) would "
-            f"need {weights / 1e6:.0f}M weights in its first FC layer; collect it again with "
-            "--obs-size 48 (or up to about 160)"
+            f"{data_path} holds {height}x{width} frames, too small for the strided encoder "
+            "(15x15 at least); use --set encoder=paper"
+        )
+    weights = encoder_fc_weights(encoder, height, width)
+    if weights > MAX_ENCODER_FC_WEIGHTS:
+        fix = "--set encoder=strided, or " if encoder == "paper" else ""
+        raise UsageError(
+            f"{data_path} holds {height}x{width} frames: the {encoder} encoder would need "
+            f"{weights / 1e6:.0f}M weights in its first FC layer; use {fix}collect it again "
+            "with a smaller --obs-size"
         )
 
 
@@ -157,7 +166,10 @@ def _fit(
 
     def on_start(steps_per_epoch: int) -> None:
         steps.append(steps_per_epoch)
-        progress.start(f"fit-repr {config.method}", config.epochs * steps_per_epoch)
+        what = f"fit-repr {config.method}" + (
+            "" if method.reads_state else f", {config.encoder} φ_e"
+        )
+        progress.start(what, config.epochs * steps_per_epoch)
 
     def on_epoch(epoch: int, means: dict[str, float]) -> None:
         train = {k: v for k, v in means.items() if not k.startswith(HELD_OUT)}
@@ -170,7 +182,7 @@ def _fit(
             writer.scalars(epoch + 1, "held_out", held_out)
 
     if not method.reads_state:
-        check_encoder_size(meta["obs_shape"], data_path)
+        check_encoder_size(meta["obs_shape"], data_path, config.encoder)
     if method.trainable:
         result = train_representation(
             dataset,
