@@ -163,6 +163,16 @@ def collect(
             "shows them. Recorded in the dataset; every later stage stacks the same way."
         ),
     ] = 1,
+    action_repeat: Annotated[
+        int | None,
+        typer.Option(
+            help="Hold each action for N env steps, summing their rewards and rendering "
+            "once (DMC's pixel protocol). Recorded in the dataset; every later stage repeats "
+            "the same way, and budgets and curves count env steps. Default: the field's repeat "
+            "for a dm_control domain (cartpole 8, reacher 4, finger 2, cheetah 4, walker 2, "
+            "ball_in_cup 4), else 1."
+        ),
+    ] = None,
     quiet: Annotated[
         bool, typer.Option(help="Print no progress: no bar, only the summary.")
     ] = False,
@@ -179,6 +189,7 @@ def collect(
     from sarl_cli.data.collect import CollectConfig
     from sarl_cli.data.collect import collect as run_collect
     from sarl_cli.envs import resolve_env
+    from sarl_cli.envs.action_repeat import default_repeat
     from sarl_cli.envs.third_party import ObsSpec, import_wrapper, parse_obs_size, wrapper_specs
     from sarl_cli.validation import parse_bytes
 
@@ -187,6 +198,7 @@ def collect(
         pixels,
         parse_obs_size(obs_size),
         frame_stack,
+        default_repeat(env) if action_repeat is None else action_repeat,
     )
     for spec in obs.wrappers:  # each a gymnasium.Wrapper subclass, before any env is built
         import_wrapper(spec.path)

@@ -64,7 +64,7 @@ def stacked_store(request):
 def test_box_actions_round_trip_as_float32_vectors_with_their_bounds(robot_box_store):
     data = load_dataset(robot_box_store)
     meta = data.meta
-    assert meta["schema_version"] == SCHEMA_VERSION == 4
+    assert meta["schema_version"] == SCHEMA_VERSION  # box actions: v4 and later
     assert meta["n_actions"] == 0 and meta["frame_stack"] == 1
     assert meta["action_space"] == {"type": "box", "low": [-1.0, -1.0], "high": [1.0, 1.0]}
     assert data.action_space == ActionSpace.box([-1, -1], [1, 1])

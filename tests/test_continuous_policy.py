@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from cli_helpers import assert_one_line_error, invoke
 from typer.testing import CliRunner
 
 import sarl_cli
@@ -354,3 +355,34 @@ def test_td3_raw_refuses_a_discrete_env_in_one_line(tmp_path):
     fit_representation(data, ReprConfig(method="oracle"), CPU, rep, False)
     args = ["fit-policy", "--algo", "td3-raw", "--repr", str(rep), "--out", str(out)]
     _one_line_refusal(runner.invoke(app, args), out, "--algo td3-raw takes box actions")
+
+
+def test_an_action_repeat_holds_actions_and_counts_env_steps(tmp_path):
+    """``--action-repeat 2``: each agent step is two env steps with their rewards summed, and
+    fit-policy's budget, evaluations and episode records count env steps."""
+    data = tmp_path / "r2.zarr"
+    collect = invoke(
+        "collect", "--env", POINT, "--action-repeat", 2, "--samples", 200, "--n-envs", 1,
+        "--out", data,
+    )  # fmt: skip
+    assert collect.exit_code == 0, collect.output
+    from sarl_cli.data import load_dataset
+
+    dataset = load_dataset(data)
+    assert dataset.meta["action_repeat"] == 2
+    lengths = np.bincount(dataset["episode"])[:-1]  # the last episode may be cut by the budget
+    # 25 env steps a PointGoal episode: at most 13 agent steps, and truncated ones end at 13
+    assert lengths.max() <= 13 and dataset["truncated"].any()
+    fit = invoke("fit-repr", "--data", data, "--method", "oracle", "--out", tmp_path / "o.pt")
+    assert fit.exit_code == 0, fit.output
+    base = ("fit-policy", "--algo", "td3-raw", "--repr", tmp_path / "o.pt", "--quiet")
+    odd = invoke(*base, "--steps", 301, "--out", tmp_path / "odd")
+    assert_one_line_error(odd, "steps counts env steps and must be a multiple of 2, got 301")
+    run = invoke(*base, "--steps", 300, "--eval-every", 100, "--set", "start_steps=100",
+                 "--set", "eval_episodes=2", "--out", tmp_path / "p")  # fmt: skip
+    assert run.exit_code == 0, run.output
+    evals = read_jsonl(tmp_path / "p" / "seed-0" / "evals.jsonl")
+    assert [e["env_step"] for e in evals] == [100, 200, 300]
+    episodes = read_jsonl(tmp_path / "p" / "seed-0" / "episodes.jsonl")
+    assert all(e["env_step"] % 2 == 0 for e in episodes) and episodes[-1]["env_step"] <= 300
+    assert all(e["length"] <= 13 for e in episodes)  # lengths count agent steps

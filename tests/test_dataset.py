@@ -105,6 +105,9 @@ def test_preset_fingerprints_are_those_of_schema_v2(recipe, tmp_path, maze6_stor
 
 def test_v2_stores_read_as_plain_v3_and_v1_is_refused(store_copy):
     group = zarr.open_group(str(store_copy), mode="r+")
+    del group.attrs["action_repeat"]
+    group.attrs["schema_version"] = 4
+    assert load_dataset(store_copy).meta["action_repeat"] == 1  # a v4 store: one step an action
     for name in ("wrappers", "pixels", "obs_size", "state_source", "frame_stack", "action_space"):
         del group.attrs[name]
     group.attrs["schema_version"] = 2

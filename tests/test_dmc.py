@@ -4,6 +4,7 @@ cannot run on. The end-to-end test needs the ``dmc`` extra and an OpenGL backend
 
 from __future__ import annotations
 
+import json
 import sys
 import types
 
@@ -77,18 +78,20 @@ def test_cartpole_from_pixels_through_every_stage(tmp_path, monkeypatch):
     assert data.meta["obs_shape"] == [24, 24, 6]  # rendered at 24x24, two frames stacked
     assert data.meta["state_keys"] == [["position", 3], ["velocity", 2]]
     assert data.meta["state_source"] == "observation" and data["state"].shape[1] == 5
+    assert data.meta["action_repeat"] == 8  # the field's repeat for cartpole
     assert np.ptp(data["state"], axis=0).max() > 0  # the cart moves
     fit = invoke("fit-repr", "--data", "c.zarr", "--epochs", 1, "--out", "r.pt")
     assert fit.exit_code == 0, fit.output
     policy = invoke(
-        "fit-policy", "--repr", "r.pt", "--algo", "td3", "--steps", 40, "--eval-every", 40,
-        "--set", "start_steps=20", "--set", "eval_episodes=1", "--out", "p", "--quiet",
+        "fit-policy", "--repr", "r.pt", "--algo", "td3", "--steps", 48, "--eval-every", 48,
+        "--set", "start_steps=24", "--set", "eval_episodes=1", "--out", "p", "--quiet",
     )  # fmt: skip
     assert policy.exit_code == 0, policy.output
-    assert (tmp_path / "p" / "seed-0" / "checkpoint.pt").exists()
+    evals = (tmp_path / "p" / "seed-0" / "evals.jsonl").read_text().splitlines()
+    assert [json.loads(line)["env_step"] for line in evals] == [48]  # env steps, 6 agent steps
     resumed = invoke(
-        "fit-policy", "--repr", "r.pt", "--algo", "td3", "--steps", 40, "--eval-every", 40,
-        "--set", "start_steps=20", "--set", "eval_episodes=1", "--out", "p", "--quiet",
+        "fit-policy", "--repr", "r.pt", "--algo", "td3", "--steps", 48, "--eval-every", 48,
+        "--set", "start_steps=24", "--set", "eval_episodes=1", "--out", "p", "--quiet",
         "--resume",
     )  # fmt: skip
     assert resumed.exit_code == 0, resumed.output

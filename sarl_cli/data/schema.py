@@ -1,4 +1,4 @@
-"""The dataset schema (``sarl.dataset``, version 4), documented in ``datasets/README.md``.
+"""The dataset schema (``sarl.dataset``, version 5), documented in ``datasets/README.md``.
 
 A store is a zarr v3 group with one array per field below (first axis: transition) and the
 group attributes in :data:`REQUIRED_ATTRS`. The fingerprint covers the arrays and the
@@ -6,7 +6,7 @@ attributes in :data:`FINGERPRINTED_ATTRS`, the ones later stages rely on, so an 
 ``n_actions`` fails verification like an edited array. Bump :data:`SCHEMA_VERSION` on any
 change readers must know about (v2: attributes under the fingerprint; v3: the frames recipe
 of third-party envs, :data:`OBS_ATTRS`, and optional ground truth; v4: box actions, the
-``action_space`` attribute, and ``frame_stack``).
+``action_space`` attribute, and ``frame_stack``; v5: ``action_repeat``).
 
 Attributes added since v2 enter the fingerprint only where they differ from a sarl env used
 as it is (:data:`OBS_DEFAULTS`; ``action_space`` only for a box), so a preset's v4 store has
@@ -30,7 +30,7 @@ from sarl_cli.atomic import ArtifactKind
 from sarl_cli.errors import UsageError
 
 SCHEMA_NAME = "sarl.dataset"
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 #: The oldest version this sarl reads (v2 and v3 stores are v4 stores of discrete actions).
 OLDEST_READABLE_VERSION = 2
 
@@ -58,6 +58,7 @@ REQUIRED_ATTRS = (
     "obs_size",
     "state_source",
     "frame_stack",
+    "action_repeat",
 )
 
 #: The frames recipe (v3; ``frame_stack`` v4) and ground-truth source, with the values of a
@@ -68,6 +69,7 @@ OBS_DEFAULTS: dict[str, Any] = {
     "obs_size": None,
     "state_source": "info",
     "frame_stack": 1,
+    "action_repeat": 1,
 }
 OBS_ATTRS = tuple(OBS_DEFAULTS)
 
@@ -150,6 +152,7 @@ ATTR_CHECKS = {
         '"info", "observation" or "none"',
     ),
     "frame_stack": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "action_repeat": (lambda v: _is_int(v, 1), "an integer >= 1"),
     "fingerprint": (lambda v: isinstance(v, str) and v.startswith("sha256:"), "a sha256: digest"),
 }
 
@@ -175,6 +178,8 @@ def upgrade(attrs: Mapping[str, Any], version: int) -> dict[str, Any]:
     attrs = dict(attrs)
     if version == 2:
         attrs = {**copy.deepcopy(OBS_DEFAULTS), **attrs}
+    if version < 5:
+        attrs.setdefault("action_repeat", 1)
     if version < 4:
         attrs.setdefault("frame_stack", 1)
         attrs.setdefault("action_space", {"type": "discrete", "n": attrs.get("n_actions")})

@@ -33,6 +33,7 @@ import numpy as np
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.envs import dmc
+from sarl_cli.envs.action_repeat import ActionRepeat
 from sarl_cli.envs.frame_stack import FrameStack
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.validation import integer
@@ -63,9 +64,12 @@ class ObsSpec:
     obs_size: tuple[int, int] | None = None
     #: Frames per observation (:class:`~sarl_cli.envs.frame_stack.FrameStack`); 1: one.
     frame_stack: int = 1
+    #: Env steps per agent step (:class:`~sarl_cli.envs.action_repeat.ActionRepeat`); 1: one.
+    action_repeat: int = 1
 
     def __post_init__(self) -> None:
         integer("--frame-stack", self.frame_stack, minimum=1)
+        integer("--action-repeat", self.action_repeat, minimum=1)
 
     @property
     def is_plain(self) -> bool:
@@ -75,15 +79,18 @@ class ObsSpec:
             and not self.pixels
             and self.obs_size is None
             and self.frame_stack == 1
+            and self.action_repeat == 1
         )
 
     def to_attrs(self) -> dict[str, Any]:
-        """The dataset attributes ``wrappers``, ``pixels``, ``obs_size`` and ``frame_stack``."""
+        """The dataset attributes ``wrappers``, ``pixels``, ``obs_size``, ``frame_stack`` and
+        ``action_repeat``."""
         return {
             "wrappers": [w.to_attr() for w in self.wrappers],
             "pixels": self.pixels,
             "obs_size": list(self.obs_size) if self.obs_size else None,
             "frame_stack": self.frame_stack,
+            "action_repeat": self.action_repeat,
         }
 
     @classmethod
@@ -99,6 +106,7 @@ class ObsSpec:
             bool(attrs.get("pixels", False)),
             tuple(size) if size else None,
             attrs.get("frame_stack", 1),
+            attrs.get("action_repeat", 1),
         )
 
 
@@ -379,6 +387,8 @@ def make_env(
     ``frame_stack`` channels), discrete or box actions. ``frame_shape`` is the rendered frame's
     shape under ``--pixels`` (found by :func:`probe` when not given)."""
     env = make_base(env_id, kwargs, obs)
+    if obs.action_repeat > 1:  # beneath the renderer: one frame per agent step
+        env = ActionRepeat(env, obs.action_repeat)
     if obs.pixels:
         if frame_shape is None:
             frame_shape = _rendered_shape(env, env_id)

@@ -133,6 +133,8 @@ class SeedGroup:
         self.rep = load_representation(first.repr_path, self.device, cfg.encoder_precision)
         self.cache = LatentCache(self.rep)
         spec = ObsSpec.from_attrs(first.env_obs)
+        #: Env steps per agent step (``--action-repeat``): the step count is in env steps.
+        self.repeat = spec.action_repeat
 
         def make() -> gym.Env:
             return make_env(first.env_id, first.env_kwargs, spec)
@@ -142,7 +144,7 @@ class SeedGroup:
         self.agent = make_agent(cfg, self.rep, self.action_space, self.device, self.seeds)
         self.plans = getattr(self.agent, "plans", False)  # learns from no env interaction
         action_shape, action_dtype = self.agent.replay_action
-        capacity = 0 if self.plans else min(cfg.buffer_size, cfg.steps)
+        capacity = 0 if self.plans else min(cfg.buffer_size, cfg.steps // self.repeat)
         self.replay = ReplayBuffer(
             len(jobs), capacity, self.rep.latent_dim, action_shape, action_dtype
         )
@@ -262,7 +264,7 @@ class SeedGroup:
         reported = self.step
         while self.step < cfg.steps:
             self._group_step(on_eval)
-            if on_progress and self.step % 100 == 0:
+            if on_progress and self.step - reported >= 100:
                 on_progress(len(self.members) * (self.step - reported))
                 reported = self.step
             if self.step % cfg.checkpoint_every == 0 and self.step < cfg.steps:
@@ -284,10 +286,10 @@ class SeedGroup:
         terminated = np.array([o[2] for o in outcomes], np.float32)
         self.replay.add(self.latents, stored, rewards, next_latents, terminated)
         self.latents = next_latents
-        self.step += 1
+        self.step += self.repeat
         if self.step >= cfg.start_steps and self.replay.size >= cfg.batch_size:
             metrics = self.agent.update(self.replay.sample(cfg.batch_size, self.rngs, self.device))
-            if self.step % METRICS_EVERY == 0:
+            if (self.step // self.repeat) % METRICS_EVERY == 0:
                 self.metrics.add(metrics)
         if self.step % cfg.eval_every == 0:
             self._evaluate(on_eval)

@@ -44,16 +44,16 @@ class _Recorded(gym.Wrapper):
     """A seed's env with sarl's episode records: every step goes through its
     :class:`~sarl_cli.policy.seed_state.SeedState`, and each episode's end is logged."""
 
-    def __init__(self, member: SeedState) -> None:
+    def __init__(self, member: SeedState, repeat: int) -> None:
         super().__init__(member.env)
-        self.member, self.env_step = member, 0
+        self.member, self.env_step, self.repeat = member, 0, repeat
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         return self.member.reset(seed=seed)
 
     def step(self, action):
         outcome = self.member.step(env_action(action))
-        self.env_step += 1
+        self.env_step += self.repeat
         if outcome[2] or outcome[3]:
             record = self.member.episode_record(self.env_step, outcome[4])
             self.member.logs.add(EPISODES, record)
@@ -61,17 +61,18 @@ class _Recorded(gym.Wrapper):
 
 
 class _Books(BaseCallback):
-    """Stops SB3 at ``steps`` env steps; evaluates every ``eval_every``, reports progress."""
+    """Stops SB3 at ``steps`` env steps; evaluates every ``eval_every``, reports progress
+    (SB3 counts agent steps, each ``repeat`` env steps)."""
 
-    def __init__(self, steps: int, eval_every: int, evaluate, on_progress) -> None:
+    def __init__(self, steps: int, eval_every: int, repeat: int, evaluate, on_progress) -> None:
         super().__init__()
-        self.steps, self.eval_every = steps, eval_every
+        self.steps, self.eval_every, self.repeat = steps, eval_every, repeat
         self.evaluate, self.on_progress = evaluate, on_progress
 
     def _on_step(self) -> bool:
-        step = self.num_timesteps
-        if self.on_progress and step % PROGRESS_EVERY == 0:
-            self.on_progress(PROGRESS_EVERY)
+        step = self.num_timesteps * self.repeat
+        if self.on_progress and self.num_timesteps % PROGRESS_EVERY == 0:
+            self.on_progress(PROGRESS_EVERY * self.repeat)
         if step % self.eval_every == 0:
             self.evaluate(step, train_metrics(self.model.logger))
         return step < self.steps
@@ -105,7 +106,8 @@ def run_sb3_seed(
     member = SeedState(job, make)
     member.logs.truncate_to({EPISODES: 0, EVALS: 0})
     action_space = ActionSpace.from_gym(member.env.action_space, job.env_id)
-    latent = LatentObservation(_Recorded(member), rep)
+    repeat = spec.action_repeat
+    latent = LatentObservation(_Recorded(member, repeat), rep)
     env = latent
     if not picks_env_actions(cfg.algo):
         env = LatentActions(latent, rep, cfg.latent_action_decoding)
@@ -122,16 +124,16 @@ def run_sb3_seed(
         if on_eval:
             on_eval(member.seed, member.last_eval)
 
-    books = _Books(cfg.steps, cfg.eval_every, evaluate, on_progress)
+    books = _Books(cfg.steps, cfg.eval_every, repeat, evaluate, on_progress)
     try:
-        model.learn(cfg.steps, callback=books, log_interval=None)
+        model.learn(cfg.steps // repeat, callback=books, log_interval=None)
         if on_progress and model.num_timesteps % PROGRESS_EVERY:
-            on_progress(model.num_timesteps % PROGRESS_EVERY)
+            on_progress(model.num_timesteps % PROGRESS_EVERY * repeat)
         cls = algorithm_class(cfg.algo)
         sb3 = {"version": sb3_version, "class": f"{cls.__module__}.{cls.__name__}"}
 
         def metadata() -> dict[str, Any]:
-            step = model.num_timesteps
+            step = model.num_timesteps * repeat
             return seed_metadata(member, rep, action_space, agent.action_dim, step, True) | {
                 "sb3": sb3
             }

@@ -112,6 +112,20 @@ def run_folder(env_id: str, algo: str, method: str) -> Path:
     return POLICY_DIR / f"{short_name(env_id)}-{algo.replace(':', '-').lower()}-{method}"
 
 
+def check_repeat_multiples(config: PolicyConfig, repeat: int) -> None:
+    """With ``--action-repeat N`` the budgets count env steps, N to an agent step: each must be
+    a multiple of N (one line naming the first that is not)."""
+    if repeat == 1:
+        return
+    for name in ("steps", "eval_every", "checkpoint_every", "start_steps"):
+        value = getattr(config, name)
+        if value % repeat:
+            raise UsageError(
+                f"the dataset repeats each action {repeat} times, so {name} counts env steps "
+                f"and must be a multiple of {repeat}, got {value}"
+            )
+
+
 def check_plan_dataset(
     data: Path, plans: bool, algo: str, env_id: str, actions: ActionSpace
 ) -> None:
@@ -468,6 +482,7 @@ def fit_policies(
     inherit = not env or resolved.entry_point not in BATCHED_FACTORIES
     kwargs = {**rep.metadata["env_kwargs"], **resolved.kwargs} if inherit else resolved.kwargs
     env_obs = rep.metadata.get("env_obs", {})  # the frames recipe of the dataset
+    check_repeat_multiples(config, env_obs.get("action_repeat", 1))
     actions = check_env_builds(resolved, kwargs, env_obs)  # bad values first, named as such
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
     check_actions(config.algo, rep, actions, resolved.env_id)
