@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # "Any policy gradient algorithm" (the paper's Discussion), put to the test on maze14 at the
 # decisive scale's sizes: SB3's PPO and SAC in sarl's latent action space, beside the paper's
-# TD3 (latent actions) and DQN (env actions, on mdp-h), and each algorithm on the true state
-# (the oracle) as its calibration. Needs the sb3 extra. Every command is a plain sarl command;
+# TD3 (latent actions) and DQN (env actions, on mdp-h), PPO in the env's own actions on the
+# same states (the control for the action space), and each on the true state (the oracle) as
+# its calibration. Needs the sb3 extra. Every command is a plain sarl command;
 # rerun with --resume to keep what has finished. Then:
 #   python examples/any_policy_gradient_report.py WORK > examples/RESULTS-any-policy-gradient.md
 set -euo pipefail
@@ -32,6 +33,8 @@ for method in sarl oracle; do
   policy td3 "$method" "maze14-td3-$method"
   policy sb3:PPO "$method" "maze14-sb3-ppo-$method" "${PPO[@]}"
   policy sb3:SAC "$method" "maze14-sb3-sac-$method"
+  # the control: PPO on the same states, in the env's 8 actions instead of the latent box
+  policy sb3:PPO "$method" "maze14-sb3-ppo-env-$method" "${PPO[@]}" --set sb3_actions=env
 done
 for method in mdp-h oracle; do
   policy dqn "$method" "maze14-dqn-$method"

@@ -31,6 +31,7 @@ LEARNERS = (
     ("TD3", "td3", "latent actions"),
     ("PPO", "sb3-ppo", "latent actions"),
     ("SAC", "sb3-sac", "latent actions"),
+    ("PPO (env actions)", "sb3-ppo-env", "the env's 8 actions"),
 )
 BASELINE = ("DQN", "dqn")
 REPR_COLUMNS = ("probe_r2", "knn_cell_accuracy", "hits_at_1", "action_accuracy")
@@ -57,7 +58,7 @@ def folder(work: Path, algo: str, method: str) -> Path:
 def comparison_lines(work: Path) -> list[str]:
     """Each learner against DQN, on the learned representations and on the true state."""
     lines = [
-        "| comparison | claim 2's statistic | reading |",
+        "| comparison | claim 2's statistic (first − second) | reading |",
         "|---|---|---|",
     ]
     pairs = []
@@ -67,9 +68,13 @@ def comparison_lines(work: Path) -> list[str]:
         for label, algo, _ in LEARNERS:
             learner, dqn = folder(work, algo, states), folder(work, "dqn", baseline)
             pairs.append((f"{label} {where} vs {against}", learner, dqn, label))
+    for states in ("sarl", "oracle"):  # the action-space control: one algorithm, two spaces
+        latent, env = folder(work, "sb3-ppo", states), folder(work, "sb3-ppo-env", states)
+        pairs.append((f"PPO latent vs PPO env actions, {states} states", latent, env, "PPO"))
     for title, learner, dqn, label in pairs:
-        verdict, text = compare_runs(learner, dqn, ENV, (label, BASELINE[0]))
-        reading = {"supported": f"{label} faster", "contradicted": "DQN faster"}.get(
+        other = "PPO (env actions)" if "PPO env" in title else BASELINE[0]
+        verdict, text = compare_runs(learner, dqn, ENV, (label, other))
+        reading = {"supported": f"{label} faster", "contradicted": f"{other} faster"}.get(
             verdict, "no difference at 95%"
         )
         lines.append(f"| {title} | {text.removeprefix(f'{ENV}: ')} | {reading} |")

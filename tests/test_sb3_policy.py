@@ -141,3 +141,21 @@ def test_without_stable_baselines3_the_flag_fails_before_any_work(monkeypatch):
         registry.algorithm("sb3:PPO")
     result = invoke("fit-policy", "--algo", "sb3:PPO", "--repr", "missing.pt")
     assert_one_line_error(result, "needs stable-baselines3")
+
+
+def test_sb3_actions_env_gives_ppo_the_envs_own_actions(tiny_policy_setup, tmp_path):
+    """The control of the latent action space: PPO on sarl's states, the K env actions."""
+    result = invoke(
+        "fit-policy", "--algo", "sb3:PPO", "--repr", tiny_policy_setup["sarl"], "--seed", 1,
+        "--steps", 256, "--eval-every", 256, "--out", tmp_path / "p", "--quiet",
+        "--set", "sb3_actions=env", *PPO_SETTINGS,
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    policy = sarl_cli.load_policy(tmp_path / "p" / "seed-1" / CHECKPOINT)
+    assert policy.metadata["action_dim"] is None
+    assert policy.metadata["config"]["sb3_actions"] == "env"
+    latents = torch.zeros(1, 5, policy.representation.latent_dim)
+    greedy = policy.agent.greedy(latents)
+    assert greedy.dtype == torch.int64 and set(greedy.flatten().tolist()) <= set(range(4))
+    bad = invoke("fit-policy", "--algo", "sb3:PPO", "--set", "sb3_actions=both")
+    assert_one_line_error(bad, "unknown sb3_actions 'both'")

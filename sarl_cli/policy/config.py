@@ -17,6 +17,8 @@ from sarl_cli.validation import integer, non_negative
 
 #: TD3's ways from a latent action to an env action (``latent_action_decoding``).
 LATENT_ACTION_DECODINGS = ("decoder", "nearest-code")
+#: What an SB3 algorithm acts in (``sb3_actions``).
+SB3_ACTIONS = ("latent", "env")
 #: Sources of the latent plan's abstract MDP (see :mod:`sarl_cli.policy.plan`).
 PLAN_MODELS = ("observed", "learned")
 
@@ -103,6 +105,12 @@ class PolicyConfig(Settings):
         "and T̄ and R̄ only where it did not",
         "observed",
     )
+    sb3_actions: str = _help(
+        "sb3:NAME: 'latent', latent actions ā decoded by δ_d (every algorithm but DQN), or "
+        "'env', the env's own actions (PPO or A2C on the K discrete actions, SAC in the env's "
+        "box): the control that tells the latent action space from the algorithm",
+        "latent",
+    )
     sb3_kwargs: dict[str, Any] = field(
         default_factory=dict,
         metadata={
@@ -115,6 +123,9 @@ class PolicyConfig(Settings):
         algorithm(self.algo)  # one line for an unknown algo, or sb3:NAME without the extra
         if self.sb3_kwargs and not is_sb3(self.algo):
             raise UsageError(f"sb3_kwargs are for --algo sb3:NAME, not {self.algo}")
+        if self.sb3_actions not in SB3_ACTIONS:
+            known = ", ".join(SB3_ACTIONS)
+            raise UsageError(f"unknown sb3_actions {self.sb3_actions!r}; known: {known}")
         self.check_finite()
         integer("seed", self.seed, minimum=0)
         integer("start_steps", self.start_steps, minimum=0)

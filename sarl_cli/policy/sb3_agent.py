@@ -4,7 +4,9 @@ An SB3 algorithm is found by its class name (``sb3:PPO``, ``sb3:SAC``; sb3-contr
 it is installed) and trained on the representation's latent MDP
 (:mod:`~sarl_cli.policy.sb3_run`): latent observations, and latent actions ā ∈ [−1, 1]^dim ā
 decoded by δ_d for every algorithm but the ones that pick discrete actions themselves (DQN,
-QR-DQN), which take the env's actions. :class:`SB3Agent` is the trained policies seen as a
+QR-DQN), which take the env's actions; ``sb3_actions=env`` gives any algorithm the env's own
+actions instead (PPO on the K discrete actions: the control that tells the latent action
+space from the algorithm). :class:`SB3Agent` is the trained policies seen as a
 sarl :class:`~sarl_cli.policy.agents.Agent`, so sarl's evaluation, ``load_policy`` and the run
 folder treat them as they treat TD3 or DQN. Its checkpoint state is the SB3 policy's
 ``state_dict`` (tensors only, loadable with ``weights_only=True``).
@@ -30,6 +32,7 @@ from sarl_cli.policy.registry import SB3_MISSING, SB3_PREFIX, picks_env_actions
 #: The PolicyConfig settings an SB3 run uses: its budget, seed, evaluation protocol, and how
 #: the representation serves it. Every other key of ``--set`` is the algorithm's own.
 RUN_SETTINGS = (
+    "sb3_actions",
     "steps",
     "seed",
     "eval_every",
@@ -101,16 +104,22 @@ def split_settings(algo: str, changes: dict[str, Any]) -> tuple[dict[str, Any], 
     return run, kwargs
 
 
-def latent_spaces(algo: str, rep, action_space: ActionSpace) -> tuple[gym.Space, gym.Space]:
-    """The observation and action spaces ``algo`` learns in: latents, and latent actions in
-    [−1, 1]^dim ā (refused for a representation without them) or the env's discrete ones."""
+def takes_env_actions(config) -> bool:
+    """Whether ``config``'s SB3 algorithm acts in the env's own actions (DQN, or
+    ``sb3_actions=env``), not in latent ones."""
+    return picks_env_actions(config.algo) or config.sb3_actions == "env"
+
+
+def latent_spaces(config, rep, action_space: ActionSpace) -> tuple[gym.Space, gym.Space]:
+    """The observation and action spaces ``config.algo`` learns in: latents, and latent
+    actions in [−1, 1]^dim ā (refused for a representation without them) or the env's own."""
     observation = gym.spaces.Box(-np.inf, np.inf, (rep.latent_dim,), np.float32)
-    if picks_env_actions(algo):
-        return observation, gym.spaces.Discrete(action_space.n)
+    if takes_env_actions(config):
+        return observation, action_space.to_gym()
     if not rep.has_action_encoder:
         raise SarlError(
-            f"{algo} acts in a latent action space; the {rep.method} representation has none "
-            "(use sarl, jsae, jsae-c, oracle or random, or --algo sb3:DQN)"
+            f"{config.algo} acts in a latent action space; the {rep.method} representation "
+            "has none (use sarl, jsae, jsae-c, oracle or random, or --set sb3_actions=env)"
         )
     dim = rep.model.config.action_dim
     return observation, gym.spaces.Box(-1.0, 1.0, (dim,), np.float32)
@@ -149,7 +158,8 @@ class SB3Agent:
         decode: how a latent action becomes an env action
             (:func:`~sarl_cli.policy.td3.latent_decoding`); None for an algorithm that picks
             env actions.
-        box: the policies output boxed actions (clipped to [−1, 1], as SB3's ``predict`` does).
+        box: the policies output boxed actions (clipped into their box, as SB3's ``predict``
+            does).
         device: where the latents arrive.
     """
 
@@ -165,7 +175,7 @@ class SB3Agent:
         """The agent of SB3 policies trained on ``rep``'s latent MDP under ``config``."""
         from sarl_cli.policy.td3 import latent_decoding
 
-        decode = None if picks_env_actions(config.algo) else latent_decoding(config, rep)
+        decode = None if takes_env_actions(config) else latent_decoding(config, rep)
         box = isinstance(policies[0].action_space, gym.spaces.Box)
         return cls(policies, decode, box, device)
 
@@ -173,7 +183,7 @@ class SB3Agent:
     def build(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]) -> SB3Agent:
         """Untrained policies of ``config.algo``'s networks, one per seed (``load_policy`` then
         loads their weights)."""
-        spaces = _SpacesOnly(*latent_spaces(config.algo, rep, action_space))
+        spaces = _SpacesOnly(*latent_spaces(config, rep, action_space))
         params = algorithm_kwargs(config.algo)
         small = {"buffer_size": 1} if "buffer_size" in params else {}  # no replay to fill
         models = [new_model(config.replace(seed=seed), spaces, device, **small) for seed in seeds]
@@ -185,14 +195,20 @@ class SB3Agent:
 
         def act(policy, rows: torch.Tensor) -> torch.Tensor:
             actions = policy._predict(rows.to(policy.device), deterministic=True)
-            return actions.clamp(-1.0, 1.0).to(rows.device) if self.box else actions.to(rows.device)
+            if self.box:
+                space = policy.action_space
+                low, high = (
+                    torch.as_tensor(b, device=actions.device) for b in (space.low, space.high)
+                )
+                actions = torch.minimum(torch.maximum(actions, low), high)
+            return actions.to(rows.device)
 
         return per_seed(self.policies, act, latents)
 
     @torch.no_grad()
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         if self.decode is None:
-            return greedy.long()
+            return greedy if self.box else greedy.long()
         return per_seed(self.policies, lambda _, s, a: self.decode(s, a), latents, greedy)
 
     def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:

@@ -29,9 +29,8 @@ from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.policy.env_actions import env_action
 from sarl_cli.policy.evaluation import GroupEvaluator
 from sarl_cli.policy.loop import SeedJob, save_seed, seed_metadata
-from sarl_cli.policy.registry import picks_env_actions
 from sarl_cli.policy.run_folder import EPISODES, EVALS
-from sarl_cli.policy.sb3_agent import SB3Agent, algorithm_class, new_model
+from sarl_cli.policy.sb3_agent import SB3Agent, algorithm_class, new_model, takes_env_actions
 from sarl_cli.policy.seed_state import SeedState
 from sarl_cli.repr.api import load_representation
 from sarl_cli.wrappers import LatentActions, LatentObservation
@@ -109,7 +108,7 @@ def run_sb3_seed(
     repeat = spec.action_repeat
     latent = LatentObservation(_Recorded(member, repeat), rep)
     env = latent
-    if not picks_env_actions(cfg.algo):
+    if not takes_env_actions(cfg):
         env = LatentActions(latent, rep, cfg.latent_action_decoding)
     model = new_model(cfg, env, device)
     model.set_logger(Logger(None, []))  # values kept for the evaluations, written nowhere

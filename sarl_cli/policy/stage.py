@@ -96,10 +96,6 @@ def check_actions(algo: str, rep: Representation, actions: ActionSpace, env_id: 
     """Refuse, in one line, an algorithm that cannot take the env's actions, or a
     representation trained on other actions than the env takes."""
     algorithm(algo).check_actions(actions, env_id)
-    if is_sb3(algo):  # latent actions need an action encoder; one line before any work
-        from sarl_cli.policy.sb3_agent import latent_spaces
-
-        latent_spaces(algo, rep, actions)
     if rep.action_space != actions:
         raise UsageError(
             f"the representation was trained on {rep.action_space.describe()}, but {env_id} "
@@ -486,6 +482,10 @@ def fit_policies(
     actions = check_env_builds(resolved, kwargs, env_obs)  # bad values first, named as such
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
     check_actions(config.algo, rep, actions, resolved.env_id)
+    if is_sb3(config.algo):  # latent actions need an action encoder; one line before any work
+        from sarl_cli.policy.sb3_agent import latent_spaces
+
+        latent_spaces(config, rep, actions)
     plans = getattr(algorithm(config.algo).load(), "plans", False)  # no env steps to count
     if data is not None:
         check_plan_dataset(data, plans, config.algo, resolved.env_id, actions)
