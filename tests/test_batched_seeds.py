@@ -24,6 +24,11 @@ LEARNERS = [
     for name, e in ALGORITHMS.items()
     if DISCRETE in e.actions and not getattr(e.load(), "plans", False)
 ]
+#: The default suite runs these end to end with TD3 (DQN's members are held to their seeds by
+#: test_seed_isolation.py, and its resume by test_policy.py); ``pytest -m slow`` runs all.
+END_TO_END = [
+    name if name == "td3" else pytest.param(name, marks=pytest.mark.slow) for name in LEARNERS
+]
 ENV = ("sarl/Maze-v0", {"size": 3, "n_distractors": 1})
 LOGS = ("episodes.jsonl", "evals.jsonl")
 
@@ -43,7 +48,7 @@ def run(paths, algo, seeds, out, workers=1):
     return {seed: logs(out / f"seed-{seed}") for seed in seeds}
 
 
-@pytest.mark.parametrize("algo", LEARNERS)
+@pytest.mark.parametrize("algo", END_TO_END)
 def test_a_seed_logs_the_same_alone_among_eight_and_in_a_worker(algo, tiny_policy_setup, tmp_path):
     alone = run(tiny_policy_setup, algo, [3], tmp_path / "alone")[3]
     among = run(tiny_policy_setup, algo, list(range(8)), tmp_path / "among")
@@ -75,7 +80,7 @@ def jobs(paths, algo, seeds, out, resume=False):
     ]
 
 
-@pytest.mark.parametrize("algo", LEARNERS)
+@pytest.mark.parametrize("algo", END_TO_END)
 def test_a_killed_group_resumes_every_seed_to_the_uninterrupted_logs(
     algo, tiny_policy_setup, tmp_path
 ):

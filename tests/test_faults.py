@@ -189,10 +189,10 @@ def count_writes(name: str, ws: Path, monkeypatch, extra=()) -> int:
 
 
 def fail_points(n_writes: int, exhaustive: bool, seed: int) -> list[int]:
-    """Every write (``pytest -m slow``), or the first, the last and three seeded others."""
-    if exhaustive or n_writes <= 5:
+    """Every write (``pytest -m slow``), or the first, the last and one seeded other."""
+    if exhaustive or n_writes <= 3:
         return list(range(1, n_writes + 1))
-    others = np.random.default_rng(seed).choice(np.arange(2, n_writes), 3, replace=False)
+    others = np.random.default_rng(seed).choice(np.arange(2, n_writes), 1, replace=False)
     return sorted({1, n_writes, *map(int, others)})
 
 
