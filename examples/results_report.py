@@ -52,6 +52,7 @@ from scales import (
 from sarl_cli import __version__
 from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.envs.robot import RobotConfig
+from sarl_cli.paper import DEVIATIONS
 from sarl_cli.precision import probe_hardware
 from sarl_cli.provenance import code_version, describe_code, same_code
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
@@ -608,6 +609,17 @@ def deviation_text(run) -> str:
     return "".join(parts)
 
 
+def paper_deviation_text() -> str:
+    """sarl's standing departures from the paper (:data:`sarl_cli.paper.DEVIATIONS`), which
+    every scale inherits but where it pins a setting back (patience 0 here)."""
+    items = [
+        f"{name}: {d.what} ({d.why})"
+        for name, d in DEVIATIONS.items()
+        if name != "repr.patience"  # the reproduction pins patience 0, the paper's
+    ]
+    return "sarl's own departures from the paper, in every group: " + "; ".join(items) + "."
+
+
 def header_lines(run, scale_name: str, minutes: float | None) -> list[str]:
     """What made the report: command, date, code, machine, and the scale's sizes.
     ``minutes`` is reproduce.py's wall time; None where results_report.py rewrote the report
@@ -652,7 +664,10 @@ def header_lines(run, scale_name: str, minutes: float | None) -> list[str]:
         "(precision auto: bf16 where native, else fp32). Policies: "
         f"{scale.policy_seeds} seeds per algorithm, {scale.evals_per_run} evaluations of "
         f"{scale.eval_episodes} episodes each, greedy but where named below. All other "
-        f"settings are the paper's (Tables 1 and 2){deviation_text(run)}. {calibration_text(envs)}",
+        f"settings are the paper's (Tables 1 and 2), but for sarl's own departures below"
+        f"{deviation_text(run)}. {calibration_text(envs)}",
+        "",
+        paper_deviation_text(),
         "",
         thresholds_text(),
         "",
