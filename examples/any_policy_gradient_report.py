@@ -81,6 +81,56 @@ def comparison_lines(work: Path) -> list[str]:
     return lines
 
 
+def faster(first: Path, second: Path) -> str:
+    """``first``, ``second`` or ``neither``: which run's training episodes are shorter at 95%
+    (claim 2's statistic over all seeds)."""
+    verdict, _ = compare_runs(first, second, ENV)
+    return {"supported": "first", "contradicted": "second"}.get(verdict, "neither")
+
+
+def reading_lines(work: Path) -> list[str]:
+    """What the comparisons answer, in words; the numbers are the tables'."""
+    ppo_space = faster(folder(work, "sb3-ppo", "sarl"), folder(work, "sb3-ppo-env", "sarl"))
+    td3_true = faster(folder(work, "td3", "oracle"), folder(work, "dqn", "oracle"))
+    ppo_env = faster(folder(work, "sb3-ppo-env", "sarl"), folder(work, "dqn", "mdp-h"))
+    latent_lose = [
+        label
+        for label, algo, _ in LEARNERS[:3]
+        if faster(folder(work, algo, "sarl"), folder(work, "dqn", "mdp-h")) == "second"
+    ]
+    words = {"first": "faster than", "second": "slower than", "neither": "level with"}
+    space = {
+        "second": ": what PPO pays for is the latent action space, not the algorithm",
+        "first": ": the latent action space helps PPO here",
+        "neither": "",
+    }
+    if len(latent_lose) == 3:
+        losers = "all three (TD3, PPO, SAC)"
+    else:
+        losers = f"{' and '.join(latent_lose)} of TD3, PPO and SAC" if latent_lose else "none"
+    return [
+        f"- In the latent action space, {losers} train slower than DQN on mdp-h's states.",
+        f"- The same PPO on the same sarl states is {words[ppo_space]} itself in the env's 8 "
+        f"actions{space[ppo_space]}.",
+        f"- In the env's actions PPO is {words[ppo_env]} DQN (the paper's baseline).",
+        f"- On the true state, acting through the oracle's fixed latent action codes, TD3 is "
+        f"{words[td3_true]} DQN: both read the exact state, so the gap is TD3 with latent "
+        "actions against DQN with the env's.",
+        "- A greedy evaluation of PPO or SAC in the latent box acts on the Gaussian's mean "
+        "(decoded by argmax δ_d), which can sit in one action's region from every state while "
+        "the samples around it reach the goal: compare final success with the curve mean.",
+    ]
+
+
+def code_census(work: Path) -> str:
+    """The code versions behind the policy runs: each one, with the runs it made."""
+    made: dict[str, list[str]] = {}
+    for run in sorted((work / "runs" / "policy").iterdir()):
+        code = describe_code(metadata(run / "seed-0" / "checkpoint.pt").get("code"))
+        made.setdefault(code, []).append(run.name.removeprefix(f"{ENV}-"))
+    return "; ".join(f"{code}: {', '.join(runs)}" for code, runs in made.items())
+
+
 def header_lines(work: Path) -> list[str]:
     td3 = metadata(folder(work, "td3", "sarl") / "seed-0" / "checkpoint.pt")
     ppo = metadata(folder(work, "sb3-ppo", "sarl") / "seed-0" / "checkpoint.pt")
@@ -99,7 +149,7 @@ def header_lines(work: Path) -> list[str]:
         "with an exact decoder), the calibration that separates the state space from the "
         "action space.",
         "",
-        f"Made by `examples/any_policy_gradient.sh` ({describe_code(td3.get('code'))}), on "
+        f"Made by `examples/any_policy_gradient.sh` ({code_census(work)}), on "
         f"{numerics['processor']} ({numerics['capability']}, ATen "
         f"{numerics['aten_cpu_capability']}), torch {numerics['libraries'].get('torch', '?')}, "
         f"SB3 {ppo['sb3']['version']}.",
@@ -157,6 +207,10 @@ def main() -> None:
         *verdict_lines(work),
         "",
         *comparison_lines(work),
+        "",
+        "## What it answers",
+        "",
+        *reading_lines(work),
         "",
         f"Report written on {hardware.name}.",
     ]
