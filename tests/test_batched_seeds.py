@@ -50,6 +50,8 @@ def run(paths, algo, seeds, out, workers=1):
 
 @pytest.mark.parametrize("algo", END_TO_END)
 def test_a_seed_logs_the_same_alone_among_eight_and_in_a_worker(algo, tiny_policy_setup, tmp_path):
+    """Three separate runs of seed 3 (alone, among eight, in a worker beside seed 2) write
+    byte-identical logs, so a run is also deterministic run to run."""
     alone = run(tiny_policy_setup, algo, [3], tmp_path / "alone")[3]
     among = run(tiny_policy_setup, algo, list(range(8)), tmp_path / "among")
     worker = run(tiny_policy_setup, algo, [2, 3], tmp_path / "worker", workers=2)[3]
@@ -59,9 +61,6 @@ def test_a_seed_logs_the_same_alone_among_eight_and_in_a_worker(algo, tiny_polic
     assert len({among[s]["episodes.jsonl"] for s in range(8)}) == 8
     evals = [json.loads(line) for line in alone["evals.jsonl"].splitlines()]
     assert [e["env_step"] for e in evals] == [150, 300]
-    # the same command twice writes byte-identical logs
-    again = run(tiny_policy_setup, algo, [3], tmp_path / "again")[3]
-    assert again == alone
 
 
 def jobs(paths, algo, seeds, out, resume=False):

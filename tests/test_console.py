@@ -63,7 +63,7 @@ def test_stages_report_the_whole_run_and_one_line_per_epoch(tiny_maze_store, tmp
         tiny_maze_store, config, torch.device("cpu"), tmp_path / "r.pt", False, recorder
     )
     ((description, total),) = recorder.calls["start"]
-    assert description == "fit-repr mdp-h" and sum(recorder.calls["advance"]) == total
+    assert description == "fit-repr mdp-h, paper φ_e" and sum(recorder.calls["advance"]) == total
     assert total % 3 == 0 and total > 0
     assert [line.split()[1] for line in recorder.calls["log"]] == ["1/3", "2/3", "3/3"]
     assert all("transition" in line and "held-out total" in line for line in recorder.calls["log"])

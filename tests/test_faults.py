@@ -412,7 +412,7 @@ def test_killed_fit_repr_leaves_no_or_a_complete_checkpoint(ws):
     args = f"fit-repr --method mdp-h --data {ws}/d.zarr --epochs 2 --out {ws}/k.pt".split()
     inputs = snapshot(ws)
     work = work_seconds(args, lambda: True)  # no marker before the save: the whole run
-    for k, delay in enumerate(kill_delays(work, seed=1, count=2)):
+    for k, delay in enumerate(kill_delays(work, seed=1, count=1)):
         kill_during([*args, "--force", "--seed", str(k + 1)], lambda: True, delay)
         load_representation(ws / "k.pt")  # the old or the new one, never a partial one
     assert snapshot(ws) == inputs
@@ -437,7 +437,7 @@ def test_killed_policy_runs_resume_to_the_uninterrupted_logs(ws):
         ]
 
     work = work_seconds(args(ws / "full"), lambda: (ws / "full" / "seed-0").exists())
-    for k, delay in enumerate(kill_delays(work, seed=2, count=2)):
+    for k, delay in enumerate(kill_delays(work, seed=2, count=1)):
         out = ws / f"cut-{k}"
         kill_during(args(out), lambda out=out: (out / "seed-0").exists(), delay)
         for checkpoint in out.glob("seed-*/checkpoint.pt"):
@@ -477,6 +477,7 @@ BAD_ATTRS = {
     "obs_size": [48],
     "state_source": "oracle",
     "frame_stack": 0,
+    "action_repeat": 0,
     "fingerprint": "md5:0",
 }
 

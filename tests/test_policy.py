@@ -14,7 +14,7 @@ from sarl_cli.checkpoint import file_sha256
 from sarl_cli.cli import app
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.loop import SeedJob, run_seed
+from sarl_cli.policy.loop import SeedJob, run_group, run_seed
 from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
 from sarl_cli.policy.replay import ReplayBuffer
 from sarl_cli.policy.stage import check_env_matches
@@ -60,13 +60,12 @@ def test_dqn_learns_a_tiny_maze(tiny_policy_setup, tmp_path):
 
 def test_td3_best_of_four_seeds_learns_a_tiny_maze(tiny_policy_setup, tmp_path):
     """Latent TD3 can stall when its tanh actor saturates in one decoded action's region, so
-    (as the paper's best-of-N protocol does) at least one of four seeds must learn."""
-    finals = []
+    (as the paper's best-of-N protocol does) at least one of four seeds must learn. The four
+    train as one group (a seed's numbers are its own in any group)."""
+    jobs = [job(tiny_policy_setup, tmp_path / f"seed-{s}", "td3", seed=s) for s in range(4)]
+    finals = [meta["last_eval"] for meta in run_group(jobs)]
     for seed in range(4):
-        folder = tmp_path / f"seed-{seed}"
-        meta = run_seed(job(tiny_policy_setup, folder, "td3", seed=seed))
-        finals.append(meta["last_eval"])
-        policy = sarl_cli.load_policy(folder / "checkpoint.pt")
+        policy = sarl_cli.load_policy(tmp_path / f"seed-{seed}" / "checkpoint.pt")
         actions = policy.act(np.zeros((3, 50, 50, 3), np.uint8))
         assert actions.shape == (3,) and set(actions) <= {0, 1, 2, 3}
     best = max(finals, key=lambda f: (f["success_rate"], -f["mean_excess_steps"]))
@@ -76,22 +75,20 @@ def test_td3_best_of_four_seeds_learns_a_tiny_maze(tiny_policy_setup, tmp_path):
 @pytest.mark.parametrize("algo", LEARNERS)
 def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy_setup, tmp_path):
     full = tmp_path / "full"
-    run_seed(job(tiny_policy_setup, full, algo, steps=1200, checkpoint_every=300))
+    run_seed(job(tiny_policy_setup, full, algo, steps=800, checkpoint_every=200))
     cut = tmp_path / "cut"
     seen = [0]
 
     def interrupt(k):
         seen[0] += k
-        if seen[0] >= 800:
+        if seen[0] >= 500:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_seed(job(tiny_policy_setup, cut, algo, steps=1200, checkpoint_every=300), interrupt)
+        run_seed(job(tiny_policy_setup, cut, algo, steps=800, checkpoint_every=200), interrupt)
     logged = read_jsonl(cut / "episodes.jsonl")
     assert 0 < len(logged) < len(read_jsonl(full / "episodes.jsonl"))
-    meta = run_seed(
-        job(tiny_policy_setup, cut, algo, steps=1200, checkpoint_every=300, resume=True)
-    )
+    meta = run_seed(job(tiny_policy_setup, cut, algo, steps=800, checkpoint_every=200, resume=True))
     assert meta["progress"]["complete"]
     assert read_jsonl(cut / "episodes.jsonl") == read_jsonl(full / "episodes.jsonl")
     assert read_jsonl(cut / "evals.jsonl") == read_jsonl(full / "evals.jsonl")

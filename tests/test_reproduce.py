@@ -567,15 +567,15 @@ def test_runs_made_with_other_settings_or_another_representation_are_not_read(tm
     old runs read as unfinished, so the report never tables them under the new headings."""
     from results_report import compare_claim, policy_rows
 
-    from sarl_cli.checkpoint import sidecar_path
+    from sarl_cli.checkpoint import load_checkpoint, save_checkpoint
 
     run = _scale_run("sensitivity", tmp_path)
     _maze14_runs(run, {})
     assert compare_claim(run, "maze14")[0] != "not decided yet"
     for last in run.seed_checkpoints(run.group("maze14", "dqn"))[-1:]:
-        meta = json.loads(sidecar_path(last).read_text())
+        meta, state = load_checkpoint(last, "policy")  # sarl reads the .pt, not the sidecar
         meta["config"]["lr"] = 1e-3
-        sidecar_path(last).write_text(json.dumps(meta))
+        save_checkpoint(last, "policy", state, meta, True)
     verdict, evidence = compare_claim(run, "maze14")
     assert verdict == "not decided yet" and "`maze14-dqn-mdp-h` (0 of 10 seeds)" in evidence
     assert "| maze14-td3-sarl | 10 |" in "\n".join(policy_rows(run, "maze14"))

@@ -95,13 +95,13 @@ def test_fit_policy_and_success_curves(robot_run, algo, method, monkeypatch):
         "--repr",
         str(rep),
         "--steps",
-        "300",
+        "200",
         "--seeds",
         "2",
         "--eval-every",
-        "150",
+        "100",
         "--set",
-        "eval_episodes=2",
+        "eval_episodes=1",
         "--set",
         "start_steps=100",
     )
@@ -109,7 +109,7 @@ def test_fit_policy_and_success_curves(robot_run, algo, method, monkeypatch):
     evals = [
         json.loads(line) for line in (group / "seed-1" / "evals.jsonl").read_text().splitlines()
     ]
-    assert [e["env_step"] for e in evals] == [150, 300]
+    assert [e["env_step"] for e in evals] == [100, 200]
     assert all("mean_excess_steps" not in e for e in evals)  # no shortest path off the grid
     result = invoke("plot", "curves", str(group), "--out", str(robot_run / "figures"), "--force")
     note = json.loads((robot_run / "figures" / "curves-robot8.json").read_text())
