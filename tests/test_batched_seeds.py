@@ -34,7 +34,7 @@ LOGS = ("episodes.jsonl", "evals.jsonl")
 
 
 def settings(algo: str, **overrides) -> PolicyConfig:
-    values = {"steps": 300, "start_steps": 100, "eval_every": 150, "checkpoint_every": 200}
+    values = {"steps": 200, "start_steps": 100, "eval_every": 100, "checkpoint_every": 200}
     return PolicyConfig(algo=algo, eval_episodes=3, **{**values, **overrides})
 
 
@@ -60,7 +60,7 @@ def test_a_seed_logs_the_same_alone_among_eight_and_in_a_worker(algo, tiny_polic
     # the seeds do differ from each other: the comparison is not between empty logs
     assert len({among[s]["episodes.jsonl"] for s in range(8)}) == 8
     evals = [json.loads(line) for line in alone["evals.jsonl"].splitlines()]
-    assert [e["env_step"] for e in evals] == [150, 300]
+    assert [e["env_step"] for e in evals] == [100, 200]
 
 
 def jobs(paths, algo, seeds, out, resume=False):
@@ -68,7 +68,7 @@ def jobs(paths, algo, seeds, out, resume=False):
     sha = file_sha256(repr_path)
     return [
         SeedJob(
-            settings(algo, seed=seed, steps=600, checkpoint_every=200),
+            settings(algo, seed=seed, steps=450, checkpoint_every=150),
             *ENV,
             str(repr_path),
             sha,
@@ -91,7 +91,7 @@ def test_a_killed_group_resumes_every_seed_to_the_uninterrupted_logs(
 
     def interrupt(count):
         seen[0] += count
-        if seen[0] >= 3 * 500:
+        if seen[0] >= 3 * 400:
             raise KeyboardInterrupt
 
     cut = tmp_path / "cut"

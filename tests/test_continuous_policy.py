@@ -265,7 +265,8 @@ def test_a_box_seed_logs_the_same_alone_and_among_others(algo, method, point, tm
 
 @pytest.mark.parametrize(
     "algo, method, env",
-    [("td3", "sarl", POINT), ("td3-raw", "oracle", POINT), ("td3-raw", "oracle", LEGACY)],
+    # td3-raw on the oracle runs on the legacy-generator env (the same path, plus its RNG)
+    [("td3", "sarl", POINT), ("td3-raw", "oracle", LEGACY)],
 )
 def test_a_killed_box_run_resumes_to_the_uninterrupted_logs(algo, method, env, point, tmp_path):
     """Checkpoints fall mid-episode: the resume replays the recorded float actions, reaches

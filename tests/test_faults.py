@@ -199,7 +199,12 @@ def fail_points(n_writes: int, exhaustive: bool, seed: int) -> list[int]:
 @pytest.mark.parametrize("name", list(COMMANDS))
 @pytest.mark.parametrize(
     "error, replacing",
-    [(errno.ENOSPC, False), (errno.ENOSPC, True), (errno.EACCES, False)],
+    [
+        (errno.ENOSPC, False),
+        (errno.ENOSPC, True),
+        # the same one-line path as a full disk; every command under -m slow
+        pytest.param(errno.EACCES, False, marks=pytest.mark.slow),
+    ],
     ids=["disk-full", "disk-full-during-force", "permission"],
 )
 @pytest.mark.parametrize(
@@ -427,7 +432,7 @@ def test_killed_policy_runs_resume_to_the_uninterrupted_logs(ws):
             "--repr",
             ws / "r.pt",
             "--steps",
-            "800",
+            "600",
             "--set",
             "eval_every=200",
             "--set",

@@ -82,7 +82,10 @@ def test_fit_repr_every_method(robot_run, method):
         assert 0 <= metrics["decoder_min_share"] <= 1 / 8
 
 
-@pytest.mark.parametrize("algo, method", [("td3", "sarl"), ("dqn", "mdp-h")])
+@pytest.mark.parametrize(
+    "algo, method",
+    [("td3", "sarl"), pytest.param("dqn", "mdp-h", marks=pytest.mark.slow)],  # DQN: -m slow
+)
 def test_fit_policy_and_success_curves(robot_run, algo, method, monkeypatch):
     monkeypatch.chdir(robot_run)
     rep = robot_run / "runs" / "repr" / f"robot8-{method}-s0.pt"
