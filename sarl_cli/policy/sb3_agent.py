@@ -158,16 +158,27 @@ class SB3Agent:
         decode: how a latent action becomes an env action
             (:func:`~sarl_cli.policy.td3.latent_decoding`); None for an algorithm that picks
             env actions.
-        box: the policies output boxed actions (clipped into their box, as SB3's ``predict``
-            does).
         device: where the latents arrive.
+
+    A policy whose actions are a box has its greedy actions clipped into it, as SB3's
+    ``predict`` does (its bounds kept as tensors on the policy's device).
     """
 
     plans = False
 
-    def __init__(self, policies: list, decode, box: bool, device) -> None:
-        self.policies, self.decode, self.box, self.device = policies, decode, box, device
-        self.action_dim = None if decode is None else policies[0].action_space.shape[0]
+    def __init__(self, policies: list, decode, device) -> None:
+        self.policies, self.decode, self.device = policies, decode, device
+        space = policies[0].action_space
+        self.box = isinstance(space, gym.spaces.Box)
+        self.bounds = (
+            [
+                tuple(torch.as_tensor(b, device=p.device) for b in (space.low, space.high))
+                for p in policies
+            ]
+            if self.box
+            else None
+        )
+        self.action_dim = None if decode is None else space.shape[0]
         self.replay_action = ((), np.int64) if decode is None else ((self.action_dim,), np.float32)
 
     @classmethod
@@ -176,8 +187,7 @@ class SB3Agent:
         from sarl_cli.policy.td3 import latent_decoding
 
         decode = None if takes_env_actions(config) else latent_decoding(config, rep)
-        box = isinstance(policies[0].action_space, gym.spaces.Box)
-        return cls(policies, decode, box, device)
+        return cls(policies, decode, device)
 
     @classmethod
     def build(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]) -> SB3Agent:
@@ -193,17 +203,15 @@ class SB3Agent:
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
         """Each seed's deterministic action (SB3's ``predict(deterministic=True)``)."""
 
-        def act(policy, rows: torch.Tensor) -> torch.Tensor:
+        def act(index: int, rows: torch.Tensor) -> torch.Tensor:
+            policy = self.policies[index]
             actions = policy._predict(rows.to(policy.device), deterministic=True)
             if self.box:
-                space = policy.action_space
-                low, high = (
-                    torch.as_tensor(b, device=actions.device) for b in (space.low, space.high)
-                )
+                low, high = self.bounds[index]
                 actions = torch.minimum(torch.maximum(actions, low), high)
             return actions.to(rows.device)
 
-        return per_seed(self.policies, act, latents)
+        return per_seed(range(len(self.policies)), act, latents)
 
     @torch.no_grad()
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
