@@ -18,10 +18,11 @@ import json
 from pathlib import Path
 
 import numpy as np
-from report_runs import curve_stats
-from results_report import POLICY_HEADER, compare_runs, policy_row
 
 from sarl_cli.checkpoint import sidecar_path
+from sarl_cli.experiments.claims import compare_runs
+from sarl_cli.experiments.report import POLICY_HEADER, policy_row
+from sarl_cli.experiments.stats import curve_stats
 from sarl_cli.precision import probe_hardware
 from sarl_cli.provenance import describe_code
 

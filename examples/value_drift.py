@@ -16,7 +16,8 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from report_runs import seed_evals
+
+from sarl_cli.experiments.stats import seed_evals
 
 
 def drift_lines(folder: Path, bound: float | None) -> list[str]:

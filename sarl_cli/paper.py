@@ -1,10 +1,12 @@
-"""The paper's settings (Tables 1 and 2, and its definitions), and every way sarl's defaults
-depart from them: the one list a report's header states.
+"""The paper's settings (Tables 1 and 2, and its definitions), and every way sarl departs from
+them: the one list a report's header states.
 
 :data:`PAPER_SETTINGS` maps a config field to the paper's value; a default that differs must
 have an entry in :data:`DEVIATIONS` saying what sarl does and why (a test holds the two
 together, so a changed default cannot go unstated). Departures that are not a setting (a loss,
-a normaliser) are listed too, under a name of their own.
+a normaliser) are listed too, under a name of their own. :data:`SCALE_DEVIATIONS` holds the
+settings a reproduction scale changes on one env, by the name its scale file gives them, with
+the measurements behind each.
 """
 
 from __future__ import annotations
@@ -18,6 +20,21 @@ class Deviation:
 
     what: str
     why: str
+
+
+@dataclass(frozen=True)
+class SettingDeviation:
+    """Policy settings a scale uses in place of the paper's on an env, for every policy group
+    of ``algos`` (every algorithm where None): what they change and why (``description``), and
+    what a reader must weigh in a verdict they touch (``caveat``, stated beside it)."""
+
+    description: str
+    settings: tuple[tuple[str, str | float | int | bool], ...]
+    algos: tuple[str, ...] | None = None
+    caveat: str | None = None
+
+    def applies_to(self, algo: str) -> bool:
+        return self.algos is None or algo in self.algos
 
 
 #: ``"repr.<field>"`` (ReprConfig) or ``"policy.<field>"`` (PolicyConfig) -> the paper's value.
@@ -63,6 +80,32 @@ DEVIATIONS: dict[str, Deviation] = {
         "the maze reward's distance penalty divides the Manhattan distance by the largest one "
         "in the maze (d ∈ [0, 1]; on maze14 a step can cost up to −1)",
         "the paper says 'normalized over the number of cells', which leaves the unit open",
+    ),
+}
+
+
+#: The deviations a scale file names (``deviations = [...]`` of an env). Measured on the robot
+#: scale: at Table 2's 5e-4 oracle DQN's mean Q on robot8 climbs past 1.0, the largest possible
+#: value, and its success falls from a peak of 0.68 to 0.24; at 1e-4 it stays at 0.71 and
+#: success rises to 0.78 (``examples/value_drift.py``, ``examples/greedy_actions.py``).
+SCALE_DEVIATIONS: dict[str, SettingDeviation] = {
+    "robot8-dqn-lr": SettingDeviation(
+        "a learning rate of 1e-4 in place of Table 2's 5e-4, because at 5e-4 oracle DQN's values "
+        "climb past the largest possible one and its success falls after its peak",
+        (("lr", 1e-4),),
+        algos=("dqn",),
+    ),
+    "robot8-eval-epsilon": SettingDeviation(
+        "ε-greedy evaluations at ε = 0.05 (Mnih et al. 2015) in place of greedy ones, because "
+        "greedy policies on robot8 loop between an action and its exact reverse (oracle DQN's "
+        "greedy success 0.78 at 40k steps, its own ε = 0.25 training episodes 0.99 over its last "
+        "10k); chosen after the greedy calibration failed and claim 5's statistic was measured, "
+        "which that statistic (success over training episodes) does not depend on",
+        (("eval_epsilon", 0.05),),
+        caveat="this verdict passes its calibration only under the ε-greedy evaluation the "
+        "header names, chosen after the greedy calibration failed (0.78) and after this "
+        "statistic was measured; the statistic reads training episodes, not evaluations, so the "
+        "protocol decides only whether the claim gets a verdict",
     ),
 }
 

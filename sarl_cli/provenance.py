@@ -89,3 +89,20 @@ def describe_code(code: dict[str, Any] | None) -> str:
     sources = str(code.get("sources_sha256", "?")).removeprefix("sha256:")
     parts.append(f"sources {sources[:12]}")
     return ", ".join(parts)
+
+
+def artifact_code(path: Path) -> dict[str, Any] | None:
+    """The code an artifact records (a dataset store's attributes, a checkpoint's sidecar);
+    None where it records none (made before sarl recorded its code) or cannot be read."""
+    import json
+
+    from sarl_cli.checkpoint import sidecar_path
+    from sarl_cli.data import read_metadata
+    from sarl_cli.errors import SarlError
+
+    try:
+        if path.is_dir():
+            return read_metadata(path).get("code")
+        return json.loads(sidecar_path(path).read_text()).get("code")
+    except (SarlError, OSError, ValueError, AttributeError):
+        return None

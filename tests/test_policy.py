@@ -389,13 +389,9 @@ def test_double_q_values_the_online_networks_choice_with_the_target_network(doub
 
 
 def test_greedy_actions_replays_the_runs_own_evaluation(tiny_policy_setup, tmp_path):
-    """examples/greedy_actions.py plays the evaluation's fixed starts: a learnt tiny-maze DQN
-    reaches the goal from each, with the same mean length as its own final evaluation."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
-    from greedy_actions import TAIL, greedy_episodes
+    """Replaying the evaluation's fixed starts: a learnt tiny-maze DQN reaches the goal from
+    each, with the same mean length as its own final evaluation."""
+    from sarl_cli.policy.replay_evaluation import TAIL, greedy_episodes
 
     meta = run_seed(job(tiny_policy_setup, tmp_path, "dqn"))
     played = greedy_episodes(tmp_path / "checkpoint.pt", PolicyConfig().eval_episodes)
@@ -407,13 +403,9 @@ def test_greedy_actions_replays_the_runs_own_evaluation(tiny_policy_setup, tmp_p
 
 
 def test_an_epsilon_greedy_evaluation_is_replayed_exactly(tiny_policy_setup, tmp_path):
-    """`eval_epsilon` evaluates with seeded random actions: examples/greedy_actions.py at the
-    same ε plays the run's own final evaluation again, and ε = 1 acts uniformly at random."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
-    from greedy_actions import greedy_episodes
+    """`eval_epsilon` evaluates with seeded random actions: a replay at the same ε plays the
+    run's own final evaluation again, and ε = 1 acts uniformly at random."""
+    from sarl_cli.policy.replay_evaluation import greedy_episodes
 
     meta = run_seed(job(tiny_policy_setup, tmp_path, "dqn", steps=1000, eval_epsilon=0.5))
     checkpoint, episodes = tmp_path / "checkpoint.pt", PolicyConfig().eval_episodes

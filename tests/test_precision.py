@@ -8,7 +8,6 @@ the CPU; a GPU by passing its :class:`~sarl_cli.precision.Hardware`.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +23,9 @@ from sarl_cli.data import load_dataset
 from sarl_cli.errors import UsageError
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.seed_status import group_status as policy_state
 from sarl_cli.precision import CpuFeatures, Hardware, resolve_encoder_precision, resolve_precision
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-sys.path.insert(0, str(EXAMPLES))
-from reproduce import policy_state, representation_up_to_date  # noqa: E402
+from sarl_cli.repr.status import representation_up_to_date
 
 #: The development machines' CPUs, as their probes report them.
 AVX2_EPYC = CpuFeatures("AVX2", onednn_bf16=False, avx512_bf16=False, amx_bf16=False)

@@ -1,14 +1,10 @@
-"""The results report's verdict gating (examples/report_diagnostics.py) on constructed inputs."""
+"""The reports' verdict gating (sarl_cli.experiments.diagnostics) on constructed inputs."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
-from report_diagnostics import (  # noqa: E402
+from sarl_cli.experiments.diagnostics import (
     NOT_DECIDED,
     ORACLE_SUCCESS,
     PROBE_R2,

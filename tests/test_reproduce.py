@@ -1,4 +1,5 @@
-"""examples/reproduce.py: what a rerun skips, resumes or redoes; and the whole pipeline (slow)."""
+"""sarl reproduce: scales, groups and commands; what a rerun skips, resumes or redoes; the report
+from fabricated runs; and the whole pipeline (slow)."""
 
 from __future__ import annotations
 
@@ -16,17 +17,17 @@ from sarl_cli.checkpoint import CheckpointError
 from sarl_cli.cli import app
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
+from sarl_cli.data.status import dataset_up_to_date
 from sarl_cli.envs import resolve_env
+from sarl_cli.experiments import claims, groups, report
+from sarl_cli.experiments.experiment import Experiment
+from sarl_cli.experiments.report import Invocation, policy_rows, render_report
+from sarl_cli.experiments.scale import load_scale, scale_names
+from sarl_cli.experiments.tasks import Commands, Execution, build_tasks
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-sys.path.insert(0, str(EXAMPLES))
-from reproduce import (  # noqa: E402
-    dataset_up_to_date,
-    policy_state,
-    representation_up_to_date,
-)
+from sarl_cli.policy.seed_status import group_status as policy_state
+from sarl_cli.repr.status import representation_up_to_date
 
 
 def test_a_dataset_is_reused_only_when_its_recipe_matches(maze6_store, tmp_path):
@@ -162,68 +163,86 @@ def test_sarl_and_the_reproduction_judge_a_seed_by_one_rule(tiny_policy_setup, t
 
 
 @pytest.mark.slow
-def test_smoke_reproduction_runs_end_to_end_and_a_rerun_reuses_everything(tmp_path):
-    """About 5 minutes on 2 cores: every stage, figure and the report at the smoke scale."""
-    command = [
-        sys.executable,
-        str(EXAMPLES / "reproduce.py"),
-        "--scale",
-        "smoke",
-        "--work",
-        str(tmp_path / "work"),
-        "--report",
-        str(tmp_path / "RESULTS.md"),
-    ]
-    subprocess.run(command, check=True, capture_output=True)
-    report = (tmp_path / "RESULTS.md").read_text()
-    assert report.count("**") >= 10 and "robust to unseen distractors" in report
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_smoke_reproduction_runs_end_to_end_and_a_rerun_does_nothing(tmp_path, jobs):
+    """About 5 minutes on 2 cores: every stage, figure and the report at the smoke scale, as
+    `sarl reproduce` runs it from any folder; a rerun runs no task and keeps the report."""
+    command = [sys.executable, "-m", "sarl_cli", "reproduce", "--scale", "smoke"]
+    command += ["--work", "work", "--report", "RESULTS.md", "--jobs", str(jobs), "--device", "cpu"]
+    subprocess.run(command, check=True, capture_output=True, cwd=tmp_path)
+    text = (tmp_path / "RESULTS.md").read_text()
+    assert text.count("**") >= 10 and "robust to unseen distractors" in text
     for name in ("pca-maze14", "pca-robot8", "curves-maze5-distractors", "curves-robot8"):
         assert (tmp_path / "figures" / f"{name}.png").exists()
-    again = subprocess.run(command, check=True, capture_output=True, text=True).stdout
-    # 5 datasets; 29 representations (19 learned, oracle and random on each env); 34 policy
-    # groups (td3, dqn and plan on each env, td3 and plan with 1-3 distractors, dqn on oracle
-    # and random on each env, td3 nearest-code on maze14 and robot8, the longer oracle run on
-    # robot3): everything is reused
-    assert "68 artifacts up to date" in again
-    assert "robot3-dqn-oracle-400steps (calibration, beyond the budget)" in report
-    assert "not decided at this scale" in report and "## Planning (beyond the paper)" in report
+    again = subprocess.run(command, check=True, capture_output=True, text=True, cwd=tmp_path)
+    # 5 datasets, 29 representations, 34 policy groups and 10 figures: all up to date
+    assert "0 tasks ran, 78 were up to date" in again.stdout
+    assert (tmp_path / "RESULTS.md").read_text() == text
+    assert "robot3-dqn-oracle-400steps (calibration, beyond the budget)" in text
+    assert "not decided at this scale" in text and "## Planning (beyond the paper)" in text
 
 
-def _scale_run(scale: str, work: Path):
-    import argparse
+def _scale_run(scale: str, work: Path) -> Experiment:
+    return Experiment(load_scale(scale), work, work / "figures")
 
-    from reproduce import Reproduction
-    from scales import SCALES
 
-    options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
-    return Reproduction(SCALES[scale], work, work / "figures", options)
+def _report(run: Experiment, minutes: float | None = None) -> str:
+    made_by = f"sarl reproduce --scale {run.scale.name}"
+    command = made_by if minutes is not None else f"{made_by} --report-only"
+    return render_report(run, Invocation(command, made_by, minutes))
+
+
+def _policy_commands(run: Experiment, monkeypatch, **execution) -> list[list[str]]:
+    """The `sarl fit-policy` command of every group, as if none had run."""
+    monkeypatch.setattr(Experiment, "group_state", lambda self, group: "restart")
+    decide = Commands(run, Execution(**execution))
+    tasks = [t for t in build_tasks(run, Execution()) if t.kind == "fit-policy"]
+    return [decide(task)[0][1:] for task in tasks]
 
 
 @pytest.mark.parametrize("scale", ["smoke", "decisive", "robot", "sensitivity", "continuous"])
 def test_a_report_before_any_run_names_what_is_missing(scale, tmp_path):
     """Every scale's report can be written before anything has run (so it can be committed
     while a scale runs): each policy group reads as unfinished, each claim waits."""
-    from results_report import write_report
-
     run = _scale_run(scale, tmp_path)
-    write_report(run, scale, 0.0, tmp_path / "RESULTS.md")
-    text = (tmp_path / "RESULTS.md").read_text()
+    text = _report(run, 0.0)
     for group in run.policy_groups():
         assert f"| {run.policy_folder(group).name}" in text
         assert f"0 of {run.scale.policy_seeds} finished" in text
 
 
-def test_each_scale_sizes_exactly_the_envs_it_runs():
-    from scales import POLICY_ENVS, SCALES, SENSITIVITY_ENV
-
-    for scale in SCALES.values():
-        for table in (scale.samples, scale.epochs, scale.repr_seeds, scale.policy_steps):
-            assert set(table) == set(scale.envs)
-        assert set(scale.repr_envs) <= set(scale.envs)
-        assert not scale.sensitivity or SENSITIVITY_ENV in scale.envs
+def test_every_shipped_scale_loads_and_names_only_envs_it_sizes():
+    paper_envs = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
+    assert scale_names() == [
+        "smoke", "quick", "decisive", "robot", "sensitivity", "continuous", "paper"
+    ]  # fmt: skip
+    for name in scale_names():
+        scale = load_scale(name)
+        assert set(scale.repr_envs) <= set(scale.envs) and scale.cost
     for name in ("smoke", "quick", "decisive", "paper"):
-        assert SCALES[name].envs == POLICY_ENVS
-    assert SCALES["paper"].policy_seeds == 10 and set(SCALES["paper"].repr_seeds.values()) == {3}
+        assert load_scale(name).envs == paper_envs
+    paper = load_scale("paper")
+    assert paper.policy_seeds == 10 and {paper.plan(e).repr_seeds for e in paper.envs} == {3}
+
+
+def test_a_scale_file_of_a_users_own_runs_and_a_wrong_one_is_one_line(tmp_path):
+    own = tmp_path / "mine.toml"
+    text = load_scale("sensitivity").source.read_text()
+    own.write_text(text.replace("policy_steps = 6000", "policy_steps = 600"))
+    scale = load_scale(own)
+    assert scale.name == "mine" and scale.plan("maze14").policy_steps == 600
+    for bad, message in (
+        (text.replace('"sensitivity"]', '"sensitivty"]'), "unknown groups ['sensitivty']"),
+        (text.replace("policy_seeds = 10", "policy_seeds = 0"), "policy_seeds must be"),
+        (text.replace("samples = 8000", "sample = 8000"), "unknown keys ['sample']"),
+        ("cost = ", "not TOML"),
+    ):
+        own.write_text(bad)
+        result = CliRunner().invoke(app, ["reproduce", "--scale", str(own), "--report-only"])
+        assert result.exit_code != 0 and message in result.output, result.output
+        assert "Traceback" not in result.output and len(result.output.strip().splitlines()) <= 3
+    result = CliRunner().invoke(app, ["reproduce", "--scale", "huge", "--report-only"])
+    assert result.exit_code != 0 and "neither a scale of sarl's" in result.output
 
 
 def test_the_robot_scale_runs_the_robot_alone(tmp_path):
@@ -248,7 +267,7 @@ def test_the_robot_scale_runs_the_robot_alone(tmp_path):
 
 
 def test_each_calibration_variant_is_the_oracle_calibration_with_its_settings_changed(tmp_path):
-    from scales import CALIBRATION_VARIANTS
+    CALIBRATION_VARIANTS = groups.CALIBRATION_VARIANTS
 
     run = _scale_run("robot", tmp_path)
     (paper,) = [
@@ -273,8 +292,6 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
     """robot8's DQN learning rate at the robot scale (a stated deviation from Table 2) is in
     the config and the `sarl fit-policy` command of every robot8 DQN group, the references'
     too; TD3 on robot8 and DQN on robot3 keep Table 2's; a group's own change wins."""
-    from reproduce import Reproduction
-
     run = _scale_run("robot", tmp_path)
     lr = {(g.env, g.name): run.policy_config(g).lr for g in run.policy_groups()}
     for group in run.policy_groups():
@@ -289,10 +306,7 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
     assert {g.algo for g in run.policy_groups("robot8")} == {"td3", "dqn", "plan"}
     assert {epsilon[g.name] for g in run.policy_groups("robot3")} == {0.0}
 
-    commands = []
-    monkeypatch.setattr(Reproduction, "sarl", lambda self, *args: commands.append(args))
-    monkeypatch.setattr(Reproduction, "group_state", lambda self, group: "restart")
-    run.fit_policies()
+    commands = _policy_commands(run, monkeypatch)
     dqn = [c for c in commands if "dqn" in c and any("Robot8" in a or a == "robot8" for a in c)]
     assert dqn and all("--set=lr=0.0001" in c or "--set=lr=0.0005" in c for c in dqn)
     td3 = [c for c in commands if c[c.index("--algo") + 1] == "td3"]
@@ -300,21 +314,14 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
 
 
 def test_every_groups_command_sets_what_its_config_says(tmp_path, monkeypatch):
-    """`sarl fit-policy` reads each group's `--set` flags back to the config reproduce.py
+    """`sarl fit-policy` reads each group's `--set` flags back to the config the reproduction
     checks finished runs against (a bool written as Python's `True` was refused), on every
     scale."""
-    from reproduce import Reproduction
-    from scales import SCALES
-
     from sarl_cli.cli import parse_key_values
 
-    commands = []
-    monkeypatch.setattr(Reproduction, "sarl", lambda self, *args: commands.append(args))
-    monkeypatch.setattr(Reproduction, "group_state", lambda self, group: "restart")
-    for scale in SCALES:
+    for scale in scale_names():
         run = _scale_run(scale, tmp_path / scale)
-        commands.clear()
-        run.fit_policies()
+        commands = _policy_commands(run, monkeypatch)
         assert len(commands) == len(run.policy_groups())
         for group, command in zip(run.policy_groups(), commands, strict=True):
             sets = [a.removeprefix("--set=") for a in command if a.startswith("--set=")]
@@ -332,8 +339,7 @@ def test_every_groups_command_sets_what_its_config_says(tmp_path, monkeypatch):
 def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path):
     """robot8's failed oracle calibration names its fall, then what each finished variant
     reached on the same budget, with the mean Q of each against the robot's bound."""
-    from results_report import oracle_calibration
-
+    oracle_calibration = claims.oracle_calibration
     run = _scale_run("robot", tmp_path)
     double = run.calibration_variant("robot8", None, "double-q")
     paper = run.group("robot8", "dqn", method="oracle", role="reference")
@@ -373,14 +379,12 @@ def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path)
 
 
 def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path):
-    from scales import SENSITIVITY
-
     run = _scale_run("decisive", tmp_path)
-    groups = [g for g in run.policy_groups("maze14") if g.role == "sensitivity"]
-    assert len(groups) == len(SENSITIVITY)
+    sensitivity = [g for g in run.policy_groups("maze14") if g.role == "sensitivity"]
+    assert len(sensitivity) == len(groups.SENSITIVITY)
     folders = {run.policy_folder(g) for g in run.policy_groups("maze14")}
     assert len(folders) == len(run.policy_groups("maze14"))  # every group its own folder
-    for group in groups:
+    for group in sensitivity:
         config = run.policy_config(group).to_dict()
         paper = run.policy_config(run.group("maze14", group.algo)).to_dict()
         changed = {key for key in config if config[key] != paper[key]}
@@ -391,8 +395,8 @@ def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path)
     for group in alone.policy_groups("maze14"):
         assert alone.policy_config(group) == run.policy_config(group)
     assert set(alone.repr_jobs()) <= set(run.repr_jobs())
-    for table in ("samples", "epochs", "policy_steps"):
-        assert getattr(alone.scale, table)["maze14"] == getattr(run.scale, table)["maze14"]
+    for size in ("samples", "epochs", "policy_steps"):
+        assert getattr(alone.scale.plan("maze14"), size) == getattr(run.scale.plan("maze14"), size)
 
 
 def test_the_continuous_scale_runs_latent_td3_against_td3_on_raw_actions(tmp_path):
@@ -410,10 +414,8 @@ def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_varian
     """The robot scale's DQN learning rate on robot8 is named in the report's header with its
     reason, and once the oracle at the scale's settings and at Table 2's have run, with what
     each reached and its mean Q against the robot's bound."""
-    from results_report import header_lines
-
     run = _scale_run("robot", tmp_path)
-    text = " ".join(header_lines(run, "robot", None))
+    text = _report(run)
     assert (
         "except DQN on robot8 (every DQN group, the calibration's too, but its variants): a "
         "learning rate of 1e-4"
@@ -429,7 +431,10 @@ def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_varian
             return [{"episode": 0, "env_step": 40_000, "length": 90, "return": 0.0, "success": 1}]
 
         def evals(seed):
-            return [{"env_step": 40_000, "success_rate": rate, "mean_return": 0.0, "q_mean": q}]
+            return [
+                {"env_step": 40_000, "success_rate": rate, "mean_return": 0.0, "q_mean": q}
+                | {"mean_length": 90.0}
+            ]
 
         return episodes, evals
 
@@ -437,7 +442,7 @@ def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_varian
     _fake_group(run, scale_oracle, "sarl/Robot8-v0", *logs(0.9, 0.7))
     table2 = run.calibration_variant("robot8", None, "table2-lr")
     _fake_group(run, table2, "sarl/Robot8-v0", *logs(0.2, 1.2))
-    text = " ".join(header_lines(run, "robot", None))
+    text = _report(run)
     assert (
         "(measured: at this scale's settings oracle DQN's final success is 0.90 (passes) and "
         "its mean Q at the last evaluation 0.70 (largest seed 0.70), where no value on robot8 "
@@ -448,8 +453,6 @@ def test_the_header_names_a_scales_dqn_deviation_and_what_its_calibration_varian
 
 @pytest.mark.usefixtures("fabricated_representations")
 def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp_path):
-    from results_report import continuous_lines
-
     run = _scale_run("continuous", tmp_path)
     env = "robot-continuous"
     metrics = {"sarl": {"probe_r2": 0.6, "decoder_r2": 0.95}, "mdp-h": {"probe_r2": 0.55}}
@@ -473,11 +476,11 @@ def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp
     for group in run.policy_groups():
         rate = success[f"{group.algo}-{group.method}"]
         _fake_group(run, group, "sarl/RobotContinuous-v0", *logs(rate))
-    text = "\n".join(continuous_lines(run))
+    text = _report(run)
     assert "**Latent TD3 learns faster than TD3 on the raw actions: supported.**" in text
     assert "latent TD3 − TD3 on raw actions = +" in text  # higher success is better
     _sidecar(run.representation(env, "sarl", 0), {"metrics": {"probe_r2": 0.6, "decoder_r2": 0.5}})
-    text = "\n".join(continuous_lines(run))
+    text = _report(run)
     assert "not decided at this scale" in text and "decoder R² on robot-continuous is 0.50" in text
 
 
@@ -504,20 +507,18 @@ def _maze14_runs(run, lengths: dict[str, float]) -> None:
     def evals(seed):
         return [{"env_step": 6000, "mean_length": 30.0, "success_rate": 1.0, "mean_return": 0.0}]
 
-    groups = [run.group("maze14", "td3"), run.group("maze14", "dqn"), *run.sensitivity_groups()]
-    groups.append(run.group("maze14", "dqn", method="oracle", role="reference"))
-    for group in groups:
+    made = [run.group("maze14", "td3"), run.group("maze14", "dqn")]
+    made += [*run.sensitivity_groups("maze14"), run.oracle_group("maze14")]
+    for group in made:
         length = lengths.get(run.policy_folder(group).name, 70.0)
         _fake_group(run, group, "sarl/Maze14-v0", logs(length), evals)
 
 
 @pytest.mark.usefixtures("fabricated_representations")
 def test_the_sensitivity_section_names_the_settings_under_which_td3_is_faster(tmp_path):
-    from results_report import sensitivity_lines
-
     run = _scale_run("sensitivity", tmp_path)
     _maze14_runs(run, {"maze14-dqn-mdp-h": 40.0, "maze14-td3-sarl-sigma0.1": 20.0})
-    text = "\n".join(sensitivity_lines(run))
+    text = _report(run).split("## Claim 2 sensitivity")[1].split("## Representations")[0]
     assert "**Verdict: TD3 converges faster than DQN under: td3 exploration_noise 0.1.**" in text
     rows = [line for line in text.splitlines() if line.startswith("| ") and "`" in line]
     assert len(rows) == 6  # the paper's settings and the five changed ones
@@ -529,22 +530,18 @@ def test_the_sensitivity_section_names_the_settings_under_which_td3_is_faster(tm
 
 @pytest.mark.usefixtures("fabricated_representations")
 def test_the_sensitivity_verdict_says_when_the_contradiction_holds_everywhere(tmp_path):
-    from results_report import sensitivity_lines
-
     run = _scale_run("sensitivity", tmp_path)
     _maze14_runs(run, {"maze14-dqn-mdp-h": 40.0, "maze14-dqn-mdp-h-epsilon0.1": 45.0})
-    text = "\n".join(sensitivity_lines(run))
+    text = _report(run).split("## Claim 2 sensitivity")[1].split("## Representations")[0]
     assert "The contradiction holds across all 6 settings: DQN is faster in each." in text
     _sidecar(run.representation("maze14", "sarl", 0), {"metrics": {"probe_r2": 0.2}})
-    text = "\n".join(sensitivity_lines(run))
+    text = _report(run).split("## Claim 2 sensitivity")[1].split("## Representations")[0]
     assert "**not decided at this scale.** Inputs fail the diagnostics" in text
 
 
 @pytest.mark.usefixtures("fabricated_representations")
 def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
     """A long scale's report can be written while it runs: unfinished runs are named, not read."""
-    from results_report import compare_claim, policy_rows, sensitivity_lines
-
     from sarl_cli.checkpoint import sidecar_path
 
     run = _scale_run("sensitivity", tmp_path)
@@ -554,10 +551,10 @@ def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
     meta["progress"]["complete"] = False
     meta["open_episode"] = {}  # as the batched engine leaves a seed it can resume
     sidecar_path(last).write_text(json.dumps(meta))
-    verdict, evidence = compare_claim(run, "maze14")
+    verdict, evidence = claims.compare_on(run, "maze14")
     assert verdict == "not decided yet"
     assert evidence.startswith("Not finished yet: `maze14-dqn-mdp-h` (9 of 10 seeds).")
-    assert "not decided yet" in "\n".join(sensitivity_lines(run))
+    assert "**not decided yet.**" in _report(run).split("## Claim 2 sensitivity")[1]
     assert "| maze14-dqn-mdp-h | 9 of 10 finished |" in policy_rows(run, "maze14")
 
 
@@ -565,34 +562,26 @@ def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
 def test_runs_made_with_other_settings_or_another_representation_are_not_read(tmp_path):
     """A scale resized (or a representation refitted) before its groups rerun: the finished
     old runs read as unfinished, so the report never tables them under the new headings."""
-    from results_report import compare_claim, policy_rows
-
     from sarl_cli.checkpoint import load_checkpoint, save_checkpoint
 
     run = _scale_run("sensitivity", tmp_path)
     _maze14_runs(run, {})
-    assert compare_claim(run, "maze14")[0] != "not decided yet"
+    assert claims.compare_on(run, "maze14")[0] != "not decided yet"
     for last in run.seed_checkpoints(run.group("maze14", "dqn"))[-1:]:
         meta, state = load_checkpoint(last, "policy")  # sarl reads the .pt, not the sidecar
         meta["config"]["lr"] = 1e-3
         save_checkpoint(last, "policy", state, meta, True)
-    verdict, evidence = compare_claim(run, "maze14")
+    verdict, evidence = claims.compare_on(run, "maze14")
     assert verdict == "not decided yet" and "`maze14-dqn-mdp-h` (0 of 10 seeds)" in evidence
     assert "| maze14-td3-sarl | 10 |" in "\n".join(policy_rows(run, "maze14"))
     run.representation("maze14", "sarl", 0).write_bytes(b"refitted")
-    assert "`maze14-td3-sarl` (0 of 10 seeds)" in compare_claim(run, "maze14")[1]
+    assert "`maze14-td3-sarl` (0 of 10 seeds)" in claims.compare_on(run, "maze14")[1]
 
 
 def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
     """The oracle's calibration run beyond the budget evaluates at the same steps as the
     budget's runs, so its curve extends theirs; it gets a folder of its own."""
-    import argparse
-
-    from reproduce import Reproduction
-    from scales import SCALES
-
-    options = argparse.Namespace(device="cpu", workers=1, backend="local", address=None)
-    run = Reproduction(SCALES["decisive"], tmp_path, tmp_path / "figures", options)
+    run = _scale_run("decisive", tmp_path)
     (longer,) = [g for g in run.policy_groups("robot3") if g.role == "curve"]
     (budget,) = [
         g for g in run.policy_groups("robot3") if g.role == "reference" and g.method == "oracle"
@@ -614,28 +603,17 @@ def test_collect_fixture_is_the_recipe_the_check_reads(tmp_path):
 
 
 # --- code provenance ---------------------------------------------------------------------------
-def _reproduction(work: Path, **options):
-    import argparse
-
-    from reproduce import Reproduction
-    from scales import SCALES
-
-    args = argparse.Namespace(device="cpu", workers=1, backend="local", address=None, **options)
-    return Reproduction(SCALES["smoke"], work, work / "figures", args)
-
-
 def test_the_report_names_the_code_behind_its_artifacts_and_flags_other_code(tmp_path):
-    from results_report import code_lines
-
     from sarl_cli.provenance import code_version, describe_code
 
-    run = _reproduction(tmp_path)
+    run = _scale_run("smoke", tmp_path)
     ours, theirs = run.representation("maze6", "sarl", 0), run.representation("maze6", "jsae", 0)
     old = run.representation("maze6", "d-mdp", 0)
-    _sidecar(ours, {"code": code_version()})
-    _sidecar(theirs, {"code": {**code_version(), "sources_sha256": "sha256:" + "ab" * 32}})
-    _sidecar(old, {})  # from before artifacts recorded their code
-    text = "\n".join(code_lines(run))
+    _sidecar(ours, {"code": code_version(), "metrics": {}})
+    theirs_code = {**code_version(), "sources_sha256": "sha256:" + "ab" * 32}
+    _sidecar(theirs, {"code": theirs_code, "metrics": {}})
+    _sidecar(old, {"metrics": {}})  # from before artifacts recorded their code
+    text = _report(run)
     assert f"`{describe_code(code_version())}` (this code): 1" in text
     assert "sources abababababab` (**other code**): 1" in text
     assert "not recorded (made before sarl recorded its code)` (**other code**): 1" in text
@@ -644,17 +622,19 @@ def test_the_report_names_the_code_behind_its_artifacts_and_flags_other_code(tmp
     assert "Reuse is the default" in text and "--refit-other-code" in text
 
 
-def test_refit_other_code_redoes_only_what_other_code_made(tmp_path):
+def test_refit_other_code_redoes_only_what_other_code_made(tmp_path, monkeypatch):
     from sarl_cli.provenance import code_version
 
-    ours, theirs = tmp_path / "a.pt", tmp_path / "b.pt"
+    run = _scale_run("smoke", tmp_path)
+    ours, theirs = run.representation("maze6", "sarl", 0), run.representation("maze6", "jsae", 0)
     _sidecar(ours, {"code": code_version()})
     _sidecar(theirs, {"code": {**code_version(), "sources_sha256": "sha256:00"}})
-    reusing = _reproduction(tmp_path)
-    assert not reusing.redo_other_code(ours, theirs)  # the default reuses
-    refitting = _reproduction(tmp_path, refit_other_code=True)
-    assert not refitting.redo_other_code(ours, tmp_path / "missing.pt")
-    assert refitting.redo_other_code(ours, theirs) and refitting.refit == [theirs]
+    monkeypatch.setattr(Experiment, "repr_up_to_date", lambda self, env, method, seed: True)
+    reusing, refitting = Commands(run, Execution()), Commands(run, Execution(refit_other_code=True))
+    assert reusing.fit_repr("maze6", "jsae", 0) == (None, False)  # the default reuses
+    assert refitting.fit_repr("maze6", "sarl", 0) == (None, False)  # made by this code
+    command, refit = refitting.fit_repr("maze6", "jsae", 0)
+    assert refit and command[:3] == ["fit-repr", "--method", "jsae"]
 
 
 def _fake_group(run, group, env_id: str, episodes, evals) -> None:
@@ -664,7 +644,7 @@ def _fake_group(run, group, env_id: str, episodes, evals) -> None:
 
     rep = run.representation(group.env, group.method, 0)
     if not rep.exists():
-        _sidecar(rep, {})  # with fabricated_representations, it counts as made
+        _sidecar(rep, {"metrics": {}})  # with fabricated_representations, it counts as made
     folder, seeds = run.policy_folder(group), run.scale.policy_seeds
     config = run.policy_config(group)
     _fake_run(folder, env_id, group.algo, episodes, evals, seeds, config, file_sha256(rep))
@@ -674,12 +654,11 @@ def _fake_group(run, group, env_id: str, episodes, evals) -> None:
 def fabricated_representations(monkeypatch):
     """Representations count as made where their sidecar exists (the fabricated ones carry
     only their metrics, not a dataset to be up to date with)."""
-    from reproduce import Reproduction
 
     def made(run, env, method, seed):
         return run.representation(env, method, seed).with_suffix(".pt.json").exists()
 
-    monkeypatch.setattr(Reproduction, "repr_up_to_date", made)
+    monkeypatch.setattr(Experiment, "repr_up_to_date", made)
 
 
 def _fake_run(
@@ -754,9 +733,7 @@ def _acrobot_like_run(folder: Path, seeds: int = 3) -> None:
 def test_the_report_tables_an_env_without_success_by_return_and_length(tmp_path):
     folder = tmp_path / "Acrobot-v1-dqn-oracle"
     _acrobot_like_run(folder)
-    command = [sys.executable, str(EXAMPLES / "results_report.py"), "--runs", str(folder)]
-    table = subprocess.run(command, check=True, capture_output=True, text=True).stdout
-    header, _, row = table.strip().splitlines()
+    header, _, row = report.run_folder_rows([folder])
     assert "final episode length" in header and "*return*" in header
     cells = [cell.strip() for cell in row.strip("|").split("|")]
     assert cells[:2] == ["Acrobot-v1-dqn-oracle", "3"]
@@ -778,20 +755,18 @@ def test_a_half_written_store_or_old_sidecar_reads_as_not_up_to_date(tmp_path):
     assert run.group_state(run.group("robot8", "td3")) == "restart"
 
 
-def test_the_header_says_which_script_wrote_the_report(tmp_path):
-    """reproduce.py's report gives its wall time and the artifacts it reused; a report that
-    results_report.py rewrote from finished artifacts says so, with no reuse count of its own."""
-    from results_report import header_lines
-
+def test_the_header_says_which_command_wrote_the_report(tmp_path):
+    """A run's report gives its wall time and the artifacts it reused; a report rewritten from
+    finished artifacts says so, with no reuse count of its own."""
     run = _scale_run("robot", tmp_path)
-    by_reproduce = header_lines(run, "robot", 3.2)[2]
-    assert by_reproduce.startswith("Generated by `python examples/reproduce.py --scale robot`")
-    assert "this invocation took 3 min and reused 0 finished artifacts" in by_reproduce
-    rewritten = header_lines(run, "robot", None)[2]
-    assert rewritten.startswith("Written by `python examples/results_report.py --scale robot`")
-    assert "from the artifacts `python examples/reproduce.py --scale robot` made" in rewritten
+    by_run = _report(run, 3.2).splitlines()[2]
+    assert by_run.startswith("Generated by `sarl reproduce --scale robot` on ")
+    assert "this invocation took 3 min and reused 0 finished artifacts" in by_run
+    rewritten = _report(run).splitlines()[2]
+    assert rewritten.startswith("Written by `sarl reproduce --scale robot --report-only` on ")
+    assert "from the artifacts `sarl reproduce --scale robot` made" in rewritten
     assert "reused" not in rewritten
-    assert f"The scale's cost: {run.scale.expected}." in rewritten
+    assert f"The scale's cost: {run.scale.cost}." in rewritten
 
 
 @pytest.mark.usefixtures("fabricated_representations")
@@ -799,8 +774,6 @@ def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_pa
     """Claim 5 gets a verdict only with its inputs passing, and then says beside it that its
     calibration passed under the ε-greedy protocol chosen after the greedy one failed; robot3,
     without that deviation, and a claim not decided say nothing of it."""
-    from results_report import compare_claim
-
     run = _scale_run("robot", tmp_path)
     passing = {"sarl": {"probe_r2": 0.67, "action_accuracy": 1.0}, "mdp-h": {"probe_r2": 0.69}}
 
@@ -820,20 +793,91 @@ def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_pa
     for env, env_id in (("robot8", "sarl/Robot8-v0"), ("robot3", "sarl/Robot3-v0")):
         for method, values in passing.items():
             _sidecar(run.representation(env, method, 0), {"metrics": values})
-        steps = run.scale.policy_steps[env]
+        steps = run.scale.plan(env).policy_steps
         for group, rate in ((run.group(env, "td3"), 0.3), (run.group(env, "dqn"), 0.6)):
             _fake_group(run, group, env_id, *logs(rate, steps))
         oracle = run.group(env, "dqn", method="oracle", role="reference")
         _fake_group(run, oracle, env_id, *logs(0.9, steps))
 
-    verdict, text = compare_claim(run, "robot8")
+    verdict, text = claims.compare_on(run, "robot8")
     assert verdict == "contradicted"
     assert "Note: this verdict passes its calibration only under the ε-greedy evaluation" in text
-    verdict, text = compare_claim(run, "robot3")
+    verdict, text = claims.compare_on(run, "robot3")
     assert verdict == "contradicted" and "Note:" not in text
 
     oracle = run.group("robot8", "dqn", method="oracle", role="reference")
     shutil.rmtree(run.policy_folder(oracle))
-    _fake_group(run, oracle, "sarl/Robot8-v0", *logs(0.5, run.scale.policy_steps["robot8"]))
-    verdict, text = compare_claim(run, "robot8")
+    _fake_group(run, oracle, "sarl/Robot8-v0", *logs(0.5, run.scale.plan("robot8").policy_steps))
+    verdict, text = claims.compare_on(run, "robot8")
     assert verdict == "not decided at this scale" and "Note:" not in text
+
+
+TINY_SCALE = """
+cost = "about a minute on 2 CPU cores"
+policy_seeds = 1
+evals_per_run = 1
+eval_episodes = 1
+
+[env.maze6]
+samples = 200
+epochs = 1
+repr_seeds = 1
+policy_steps = 100
+groups = ["paper"]
+"""
+
+
+def tiny_scale(folder: Path) -> Path:
+    """A scale of a user's own: maze6's paper groups, one seed of 100 steps (9 tasks)."""
+    path = folder / "tiny.toml"
+    path.write_text(TINY_SCALE)
+    return path
+
+
+def test_the_task_graph_puts_every_task_after_its_inputs(tmp_path):
+    for name in scale_names():
+        run = _scale_run(name, tmp_path / name)
+        tasks = build_tasks(run, Execution())
+        seen = set()
+        for task in tasks:
+            assert set(task.deps) <= seen, task.name
+            seen.add(task.name)
+        assert len(seen) == len(tasks)  # one task per artifact
+    smoke = build_tasks(_scale_run("smoke", tmp_path / "s"), Execution())
+    kinds = [t.kind for t in smoke]
+    counts = {kind: kinds.count(kind) for kind in dict.fromkeys(kinds)}
+    assert counts == {"collect": 5, "fit-repr": 29, "fit-policy": 34, "plot": 10}
+
+
+def test_two_jobs_run_a_scale_and_a_rerun_runs_nothing(tmp_path):
+    """`--jobs 2` brings a user's scale file up to date from a fresh folder, each task logging
+    to logs/; the rerun finds every task up to date and keeps the report as it was."""
+    scale = tiny_scale(tmp_path)
+    args = ["reproduce", "--scale", str(scale), "--jobs", "2", "--device", "cpu"]
+    args += ["--work", str(tmp_path / "work"), "--workers", "1"]
+    first = CliRunner().invoke(app, args)
+    assert first.exit_code == 0, first.output
+    assert "9 tasks ran, 0 were up to date" in first.output
+    report = tmp_path / "work" / "RESULTS.md"
+    text = report.read_text()
+    assert "| maze6-td3-sarl | 1 |" in text and (tmp_path / "work" / "figures").is_dir()
+    assert len((tmp_path / "work" / "commands.log").read_text().splitlines()) == 9
+    assert len(list((tmp_path / "work" / "logs").iterdir())) == 9
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0 and "0 tasks ran, 9 were up to date" in again.output
+    assert report.read_text() == text
+
+
+def test_a_failing_task_stops_the_graph_and_says_which(tmp_path, monkeypatch):
+    """A task whose command fails ends the run in one line; what depends on it never starts."""
+    from sarl_cli.experiments import tasks as tasks_module
+
+    def broken_collect(self, env):
+        return ["collect", "--env", "no-such-env", "--out", str(tmp_path / "x.zarr")], False
+
+    monkeypatch.setattr(tasks_module.Commands, "collect", broken_collect)
+    args = ["reproduce", "--scale", str(tiny_scale(tmp_path)), "--work", str(tmp_path / "w")]
+    result = CliRunner().invoke(app, [*args, "--device", "cpu"])
+    assert result.exit_code != 0
+    assert "stopped: `sarl collect --env no-such-env" in result.output
+    assert not (tmp_path / "w" / "runs").exists() and not (tmp_path / "w" / "RESULTS.md").exists()

@@ -21,7 +21,7 @@ from typing import Any
 
 from sarl_cli.checkpoint import load_checkpoint
 from sarl_cli.policy.config import PolicyConfig, recorded_settings
-from sarl_cli.policy.run_folder import CHECKPOINT
+from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 
 #: Settings of how a run computes, not what: never a reason to redo a finished seed.
 EXECUTION_SETTINGS = ("encoder_precision",)
@@ -75,3 +75,19 @@ def seed_status(
     if "open_episode" not in meta:
         return SeedStatus(STALE, "written by an older sarl, which recorded no open episode")
     return SeedStatus(RESUMABLE)
+
+
+#: A run folder's seeds, taken together: all complete, some to resume, or some to redo.
+DONE, RESUME, RESTART = "done", "resume", "restart"
+
+
+def group_status(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) -> str:
+    """:data:`DONE` when every seed of ``folder`` finished on these inputs; :data:`RESTART`
+    when any is stale for them (``fit-policy --force``); else :data:`RESUME` (``--resume``)."""
+    states = [
+        seed_status(seed_folder(folder, seed), config.replace(seed=seed), repr_sha).state
+        for seed in range(seeds)
+    ]
+    if STALE in states:
+        return RESTART
+    return DONE if all(state == COMPLETE for state in states) else RESUME

@@ -1,8 +1,6 @@
-"""What the results report reads from run folders: each seed's evaluations and learning
-curve, bootstrap statistics over seeds, and which runs are not finished yet.
-
-Kept apart from ``results_report.py``, which turns these numbers into the report's claims,
-tables and sections.
+"""What a report reads from run folders: each seed's evaluations and learning curve, and
+bootstrap statistics over seeds. The claims (:mod:`sarl_cli.experiments.claims`) and the
+report (:mod:`sarl_cli.experiments.report`) turn these numbers into verdicts and tables.
 """
 
 from __future__ import annotations
@@ -12,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.plotting.curves import best_of, load_group
 from sarl_cli.policy.run_folder import EVALS, seed_folders
 
@@ -59,60 +56,20 @@ def interval(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float
     return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
-def difference(a: np.ndarray, b: np.ndarray, rng) -> tuple[float, float, float]:
-    """mean(a) − mean(b) and its 95% bootstrap interval, resampling seeds within each group."""
+def difference(a: np.ndarray, b: np.ndarray, rng, level: float = 0.95):
+    """mean(a) − mean(b) and its ``level`` bootstrap interval, resampling seeds within each
+    group."""
     pa = a[rng.integers(len(a), size=(BOOTSTRAP, len(a)))].mean(axis=1)
     pb = b[rng.integers(len(b), size=(BOOTSTRAP, len(b)))].mean(axis=1)
     diffs = pa - pb
+    tail = 100 * (1 - level) / 2
     return (
         float(a.mean() - b.mean()),
-        float(np.percentile(diffs, 2.5)),
-        float(np.percentile(diffs, 97.5)),
+        float(np.percentile(diffs, tail)),
+        float(np.percentile(diffs, 100 - tail)),
     )
 
 
 def mean_or_dash(values: np.ndarray) -> str:
     finite = values[np.isfinite(values)]
     return f"{finite.mean():.2f}" if len(finite) else "–"
-
-
-#: A claim whose runs are not all finished: the report can be written (and committed) while a
-#: long scale is still running, and a rerun of ``reproduce.py`` resumes them.
-WAITING = "not decided yet"
-
-
-def seeds_complete(run, group) -> int:
-    """How many of a group's seeds have finished their budget on the scale's current inputs:
-    none where any seed was made with other settings or another representation (a scale
-    resized before it reran), so old runs are never tabled under new headings."""
-    if run.group_state(group) == "restart":
-        return 0
-    done = 0
-    for path in run.seed_checkpoints(group):
-        sidecar = sidecar_path(path)
-        done += sidecar.exists() and json.loads(sidecar.read_text())["progress"]["complete"]
-    return done
-
-
-def waiting_for(run, groups=(), reprs=()) -> list[str]:
-    """The representations ((env, method), seed 0) and policy groups that are not finished on
-    the scale's current inputs."""
-    missing = [
-        f"`{run.representation(env, method, 0).name}`"
-        for env, method in reprs
-        if not run.repr_up_to_date(env, method, 0)
-    ]
-    for group in groups:
-        done = seeds_complete(run, group)
-        if done < run.scale.policy_seeds:
-            name = run.policy_folder(group).name
-            missing.append(f"`{name}` ({done} of {run.scale.policy_seeds} seeds)")
-    return missing
-
-
-def pending(missing: list[str]) -> tuple[str, str]:
-    """The verdict of a claim whose runs are not all finished."""
-    return WAITING, (
-        f"Not finished yet: {', '.join(missing)}. Rerun the same `reproduce.py` command to "
-        "resume them."
-    )

@@ -1,0 +1,158 @@
+"""One scale's artifacts in a work folder: where each lives, the settings that make it, and
+whether it is finished on its inputs as they are now (sarl's own rules, never the driver's).
+
+The report reads the same object, so it tables exactly what the driver would count as done.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from sarl_cli.checkpoint import file_sha256, sidecar_path
+from sarl_cli.data.status import dataset_up_to_date
+from sarl_cli.envs import resolve_env
+from sarl_cli.experiments import groups as families
+from sarl_cli.experiments.groups import POLICY_METHOD, PolicyGroup, Settings
+from sarl_cli.experiments.scale import Scale
+from sarl_cli.methods import ReprConfig
+from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
+from sarl_cli.policy.seed_status import RESTART, group_status
+from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
+from sarl_cli.repr.status import representation_up_to_date
+
+
+class Experiment:
+    """The artifacts of ``scale`` under ``work``; its figures go to ``figures``."""
+
+    def __init__(self, scale: Scale, work: Path, figures: Path):
+        self.scale, self.work, self.figures = scale, Path(work), Path(figures)
+        self._up_to_date: dict[tuple, bool] = {}
+
+    # -- where -------------------------------------------------------------------------------
+    def dataset(self, env: str) -> Path:
+        return self.work / "datasets" / f"{env}.zarr"
+
+    def representation(self, env: str, method: str, seed: int) -> Path:
+        return self.work / "runs" / "repr" / f"{env}-{method}-s{seed}.pt"
+
+    def policy_folder(self, group: PolicyGroup) -> Path:
+        return self.work / "runs" / "policy" / group.name
+
+    def seed_checkpoints(self, group: PolicyGroup) -> list[Path]:
+        folder = self.policy_folder(group)
+        return [seed_folder(folder, seed) / CHECKPOINT for seed in range(self.scale.policy_seeds)]
+
+    # -- what --------------------------------------------------------------------------------
+    def repr_jobs(self) -> list[tuple[str, str, int]]:
+        """(env, method, seed) of every representation: the five methods × seeds on the
+        comparison envs, the policies' methods (seed 0) on the others, the references on all."""
+        scale = self.scale
+        jobs = [
+            (env, m, s)
+            for env in scale.repr_envs
+            for m in LEARNED_METHODS
+            for s in range(scale.plan(env).repr_seeds)
+        ]
+        extra = [
+            (env, m, 0)
+            for env in scale.envs
+            if env not in scale.repr_envs
+            for m in dict.fromkeys(POLICY_METHOD.values())
+        ]
+        references = [(env, m, 0) for env in scale.envs for m in REFERENCE_METHODS]
+        return jobs + extra + references
+
+    def policy_groups(self, env: str | None = None) -> list[PolicyGroup]:
+        """Every policy group (of one env if given), in the order its scale names them."""
+        groups = []
+        for name in self.scale.envs if env is None else (env,):
+            plan = self.scale.plan(name)
+            groups += families.env_groups(
+                name, plan.groups, plan.unseen_distractors, plan.oracle_curve_steps
+            )
+        return groups
+
+    def group(self, env: str, algo: str, distractors: int | None = None, **kwargs) -> PolicyGroup:
+        return families.paper_group(env, algo, distractors, **kwargs)
+
+    def oracle_group(self, env: str, distractors: int | None = None) -> PolicyGroup:
+        return families.oracle_group(env, distractors)
+
+    def oracle_curve(self, env: str, distractors: int | None, steps: int) -> PolicyGroup:
+        return families.oracle_curve(env, distractors, steps)
+
+    def calibration_variant(self, env: str, distractors: int | None, tag: str) -> PolicyGroup:
+        return families.calibration_variant(env, distractors, tag)
+
+    def sensitivity_groups(self, env: str) -> list[PolicyGroup]:
+        return families.sensitivity_groups(env)
+
+    def artifacts(self) -> list[Path]:
+        """Every dataset, representation and policy seed checkpoint, as paths (made or not)."""
+        datasets = [self.dataset(env) for env in self.scale.envs]
+        representations = [self.representation(*job) for job in self.repr_jobs()]
+        seeds = [path for group in self.policy_groups() for path in self.seed_checkpoints(group)]
+        return datasets + representations + seeds
+
+    # -- settings ----------------------------------------------------------------------------
+    def repr_config(self, env: str, method: str, seed: int) -> ReprConfig:
+        return ReprConfig(
+            method=method, epochs=self.scale.plan(env).epochs, seed=seed, precision="auto"
+        ).replace(patience=0, min_delta=0.0, min_rel_delta=0.0)  # pinned: a default changes no run
+
+    def settings(self, group: PolicyGroup) -> Settings:
+        """What the group changes from the paper: the scale's deviations on its env for its
+        algorithm, then the group's own changes (which win)."""
+        deviation = self.scale.deviation_settings(group.env, group.algo)
+        return tuple(dict(deviation + group.settings).items())
+
+    def policy_config(self, group: PolicyGroup) -> PolicyConfig:
+        budget = self.scale.plan(group.env).policy_steps
+        return PolicyConfig(
+            algo=group.algo,
+            steps=group.steps or budget,
+            eval_every=budget // self.scale.evals_per_run,  # one grid, so curves line up
+            eval_episodes=self.scale.eval_episodes,
+        ).replace(**dict(self.settings(group)))
+
+    # -- finished? ---------------------------------------------------------------------------
+    def dataset_up_to_date(self, env: str) -> bool:
+        return dataset_up_to_date(
+            self.dataset(env), resolve_env(env).env_id, self.scale.plan(env).samples
+        )
+
+    def repr_up_to_date(self, env: str, method: str, seed: int) -> bool:
+        """Whether the representation is made on the scale's current data and settings; cached
+        per state of its files, since a report asks for each representation many times."""
+        out, data = self.representation(env, method, seed), self.dataset(env)
+        files = (out, sidecar_path(out), data)
+        key = (out, *(p.stat().st_mtime_ns if p.exists() else None for p in files))
+        if key not in self._up_to_date:
+            config = self.repr_config(env, method, seed)
+            self._up_to_date[key] = representation_up_to_date(out, config, data)
+        return self._up_to_date[key]
+
+    def group_state(self, group: PolicyGroup) -> str:
+        """:func:`~sarl_cli.policy.seed_status.group_status` of the group on the scale's
+        settings and representation (``restart`` where that representation is not made)."""
+        if not self.repr_up_to_date(group.env, group.method, 0):
+            return RESTART
+        rep = self.representation(group.env, group.method, 0)
+        config = self.policy_config(group)
+        return group_status(
+            self.policy_folder(group), self.scale.policy_seeds, config, file_sha256(rep)
+        )
+
+    def seeds_complete(self, group: PolicyGroup) -> int:
+        """How many of a group's seeds finished on the scale's current inputs: none where any
+        seed was made with other settings or another representation, so old runs are never
+        tabled under new headings."""
+        if self.group_state(group) == RESTART:
+            return 0
+        done = 0
+        for path in self.seed_checkpoints(group):
+            sidecar = sidecar_path(path)
+            done += sidecar.exists() and json.loads(sidecar.read_text())["progress"]["complete"]
+        return done

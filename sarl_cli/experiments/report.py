@@ -1,0 +1,382 @@
+"""A scale's report, rendered from its artifacts: this module computes the tables and verdicts,
+``templates/report.md.j2`` holds the document and its prose.
+
+Every number is read from the checkpoints' metadata and the policies' JSONL logs in the work
+folder; nothing is typed in.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from sarl_cli import __version__
+from sarl_cli.checkpoint import sidecar_path
+from sarl_cli.experiments import claims
+from sarl_cli.experiments.claims import (
+    compare_on,
+    compare_runs,
+    gate,
+    oracle_problems,
+    pending,
+    policy_input_problems,
+    repr_metrics,
+    variant_finding,
+    waiting_for,
+)
+from sarl_cli.experiments.diagnostics import (
+    NOT_DECIDED,
+    representation_problems,
+    thresholds_text,
+)
+from sarl_cli.experiments.experiment import Experiment
+from sarl_cli.experiments.groups import POLICY_METHOD
+from sarl_cli.experiments.stats import (
+    curve_stats,
+    difference,
+    final_evals,
+    final_outcome,
+    interval,
+    mean_or_dash,
+    success_curves,
+)
+from sarl_cli.paper import DEVIATIONS
+from sarl_cli.precision import probe_hardware
+from sarl_cli.provenance import artifact_code, code_version, describe_code, same_code
+from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
+from sarl_cli.torch_utils import resolve_device
+
+REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy", "decoder_min_share")
+#: On continuous actions the decoder is a regression: its R² stands in for the last two.
+BOX_REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "decoder_r2")
+ROLE_LABELS = {
+    "paper": "",
+    "reference": " (calibration)",
+    "curve": " (calibration, beyond the budget)",
+    "beyond": " (beyond the paper)",
+    "sensitivity": " (claim 2 sensitivity)",
+    "continuous": " (beyond the paper)",
+}
+POLICY_HEADER = [
+    "| run | seeds | final success (or *return*), all seeds [95% CI] | final, best 3 | "
+    "final episode length | final excess steps | curve mean, all seeds [95% CI] | "
+    "curve mean, best 3 |",
+    "|---|---|---|---|---|---|---|---|",
+]
+#: Artifacts made by other code that the header names one by one (the rest are counted).
+LISTED_OTHER_CODE = 8
+
+
+@dataclass(frozen=True)
+class Invocation:
+    """What wrote the report: the command, and for a run that made or reused artifacts, its
+    minutes and how many finished artifacts it reused (None: rewritten from artifacts)."""
+
+    command: str
+    made_by: str  # the command that makes the scale's artifacts
+    minutes: float | None = None
+    reused: int = 0
+    refit: int = 0
+
+
+# -- representations ------------------------------------------------------------------------
+def repr_table(run: Experiment, env: str, methods: tuple[str, ...]) -> list[str]:
+    """Markdown rows, mean ± std over seeds, per method; the references (one seed) last."""
+    rows = []
+    columns = BOX_REPR_COLUMNS if run.scale.runs(env, "continuous") else REPR_COLUMNS
+    for method in (*methods, *REFERENCE_METHODS):
+        seeds = 1 if method in REFERENCE_METHODS else run.scale.plan(env).repr_seeds
+        label = f"{method} (reference)" if method in REFERENCE_METHODS else method
+        reps = [run.representation(env, method, s) for s in range(seeds)]
+        made = [rep for rep in reps if sidecar_path(rep).exists()]
+        if len(made) < seeds:
+            rows.append(f"| {label} | not fitted yet ({len(made)} of {seeds} seeds) |")
+            continue
+        metrics = [repr_metrics(run, env, method, seed) for seed in range(seeds)]
+        cells = []
+        for column in columns:
+            values = np.array([m[column] for m in metrics if column in m])
+            cells.append(f"{values.mean():.3f} ± {values.std():.3f}" if len(values) else "–")
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
+    header = "| method | " + " | ".join(columns) + " |"
+    return [header, "|---" * (len(columns) + 1) + "|", *rows]
+
+
+def repr_sections(run: Experiment) -> list[dict]:
+    scale = run.scale
+    sections = [
+        {"env": env, "rows": repr_table(run, env, LEARNED_METHODS), "pca": True}
+        for env in scale.repr_envs
+    ]
+    policy_methods = tuple(dict.fromkeys(POLICY_METHOD.values()))
+    sections += [
+        {"env": env, "rows": repr_table(run, env, policy_methods), "pca": False}
+        for env in scale.envs
+        if env not in scale.repr_envs
+    ]
+    return sections
+
+
+# -- policies -------------------------------------------------------------------------------
+def policy_row(folder: Path, label: str, rng: np.random.Generator) -> str:
+    """One run folder's row: its final outcome (success, or the return where the env reports
+    none), episode length and excess steps, and its learning curve's mean."""
+    finals = final_evals(folder)
+    kind, outcome = final_outcome(finals)
+    length = np.array([f["mean_length"] for f in finals])
+    excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
+    curve, best3, _ = curve_stats(folder)
+    low, high = interval(outcome, rng)
+    clow, chigh = interval(curve, rng)
+    best = np.sort(outcome)[-3:].mean()  # higher is better for a success rate and a return
+    italic = "*" if kind == "return" else ""
+    return (
+        f"| {label} | {len(finals)} | "
+        f"{italic}{outcome.mean():.2f}{italic} [{low:.2f}, {high:.2f}] | "
+        f"{italic}{best:.2f}{italic} | {mean_or_dash(length)} | {mean_or_dash(excess)} | "
+        f"{curve.mean():.2f} [{clow:.2f}, {chigh:.2f}] | {best3:.2f} |"
+    )
+
+
+def policy_rows(run: Experiment, env: str) -> list[str]:
+    """The policy table of one env's groups."""
+    rng = np.random.default_rng(0)
+    rows = list(POLICY_HEADER)
+    for group in run.policy_groups(env):
+        folder = run.policy_folder(group)
+        label = f"{folder.name}{ROLE_LABELS[group.role]}"
+        done = run.seeds_complete(group)
+        if done < run.scale.policy_seeds:
+            rows.append(f"| {label} | {done} of {run.scale.policy_seeds} finished |")
+            continue
+        rows.append(policy_row(folder, label, rng))
+    return rows
+
+
+def run_folder_rows(folders: list[Path]) -> list[str]:
+    """The policy table of any run folders, of any env."""
+    rng = np.random.default_rng(0)
+    return [*POLICY_HEADER, *(policy_row(Path(f), Path(f).name, rng) for f in folders)]
+
+
+def sensitivity(run: Experiment, env: str) -> dict:
+    """Claim 2 with one TD3 or DQN setting changed at a time, against the other algorithm's
+    paper group: whether the contradiction is a property of the method or of one setting."""
+    groups = [run.group(env, "td3"), run.group(env, "dqn"), run.oracle_group(env)]
+    groups += run.sensitivity_groups(env)
+    missing = waiting_for(run, groups, [(env, "sarl"), (env, "mdp-h")])
+    if missing:
+        return {"env": env, "verdict": pending(missing), "rows": []}
+    paper = {algo: run.policy_folder(run.group(env, algo)) for algo in ("td3", "dqn")}
+    faster, found, rows = [], [], []
+    variants = [("the paper's (σ 0.35, 1000 start steps, ε 0.25)", paper["td3"], paper["dqn"])]
+    for group in run.sensitivity_groups(env):
+        folder = run.policy_folder(group)
+        setting = ", ".join(f"{key} {value}" for key, value in group.settings)
+        pair = (folder, paper["dqn"]) if group.algo == "td3" else (paper["td3"], folder)
+        variants.append((f"{group.algo} {setting}", *pair))
+    for setting, td3, dqn in variants:
+        verdict, text = compare_runs(td3, dqn, env)
+        found.append(verdict)
+        if verdict == "supported":
+            faster.append(setting)
+        statistic = text.split("TD3 − DQN = ", 1)[1]
+        rows.append(f"| {setting} | `{td3.name}` | `{dqn.name}` | {verdict} | {statistic} |")
+    contradicted = sum(v == "contradicted" for v in found)
+    if faster:
+        line = f"TD3 converges faster than DQN under: {'; '.join(faster)}."
+    elif contradicted == len(found):
+        line = f"The contradiction holds across all {len(found)} settings: DQN is faster in each."
+    else:
+        line = (
+            f"TD3 is faster under none of the {len(found)} settings; DQN is faster in "
+            f"{contradicted} of them and level (interval across 0) in the rest."
+        )
+    return {"env": env, "verdict": gate("decided", line, policy_input_problems(run, env)),
+            "rows": rows}  # fmt: skip
+
+
+def continuous(run: Experiment, env: str) -> dict:
+    """Latent TD3 (sarl) against TD3 on the env's own box (mdp-h's latent states), with TD3 on
+    the oracle as the calibration, gated like the discrete claims."""
+    latent, raw, oracle = run.policy_groups(env)
+    missing = waiting_for(run, [latent, raw, oracle], [(env, "sarl"), (env, "mdp-h")])
+    if missing:
+        return {"env": env, "verdict": pending(missing)}
+    problems = [
+        problem
+        for method in ("sarl", "mdp-h")
+        for problem in representation_problems(env, method, repr_metrics(run, env, method))
+    ]
+    problems += oracle_problems(
+        env,
+        success_curves(run.policy_folder(oracle)),
+        run.scale.plan(env).policy_steps,
+        agent="oracle TD3",
+    )
+    folders = [run.policy_folder(g) for g in (latent, raw)]
+    measured = compare_runs(*folders, env, names=("latent TD3", "TD3 on raw actions"))
+    return {"env": env, "verdict": gate(*measured, problems)}
+
+
+def remedy_lines(run: Experiment) -> list[str]:
+    """TD3 with each coverage remedy against the paper's decoder."""
+    rng = np.random.default_rng(3)
+    lines = []
+    for env in (e for e in run.scale.envs if run.scale.runs(e, "remedy")):
+        remedies = [g for g in run.policy_groups(env) if g.role == "beyond"]
+        missing = waiting_for(run, [run.group(env, "td3"), *remedies], [(env, "sarl")])
+        if missing:
+            lines.append(f"- {env}: {pending(missing)[1]}")
+            continue
+        paper = np.array(
+            [f["success_rate"] for f in final_evals(run.policy_folder(run.group(env, "td3")))]
+        )
+        share = repr_metrics(run, env, "sarl").get("decoder_min_share", float("nan"))
+        for group in remedies:
+            remedy = np.array([f["success_rate"] for f in final_evals(run.policy_folder(group))])
+            diff, low, high = difference(remedy, paper, rng)
+            lines.append(
+                f"- {env}, `{group.remedy}` against the paper's argmax δ_d(ā) (sarl's "
+                f"decoder_min_share {share:.3f}): final success {remedy.mean():.2f} vs "
+                f"{paper.mean():.2f} over {len(remedy)} and {len(paper)} seeds, difference "
+                f"{diff:+.2f} [95% CI {low:+.2f}, {high:+.2f}]."
+            )
+    return lines
+
+
+def planning_rows(run: Experiment) -> list[str]:
+    """The latent plan's evaluation at 0 env steps, per env."""
+    rows = []
+    for env in run.scale.envs:
+        for group in (g for g in run.policy_groups(env) if g.algo == "plan"):
+            if waiting_for(run, [group], [(env, "sarl")]):
+                rows.append(f"| {env} | not finished yet | | | |")
+                continue
+            finals = final_evals(run.policy_folder(group))
+            success = np.array([f["success_rate"] for f in finals])
+            excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
+            problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
+            state = "passes the diagnostics" if not problems else "; ".join(problems)
+            count = group.distractors
+            tag = env if count is None else f"{env}, {count} distractor{'s' * (count != 1)}"
+            rows.append(
+                f"| {tag} | {len(finals)} | {success.mean():.2f} [{success.min():.2f}, "
+                f"{success.max():.2f}] | {mean_or_dash(excess)} | {state} |"
+            )
+    return rows
+
+
+# -- header ---------------------------------------------------------------------------------
+def code_census(run: Experiment) -> dict | None:
+    """Which code versions made the scale's artifacts, and those made by other code than the
+    report's own by name (None where no artifact exists yet)."""
+    made: dict[str, list[Path]] = {}
+    codes: dict[str, dict | None] = {}
+    for path in run.artifacts():
+        if path.exists():
+            code = artifact_code(path)
+            key = (code or {}).get("sources_sha256", "none")
+            made.setdefault(key, []).append(path)
+            codes[key] = code
+    if not made:
+        return None
+    ours, versions, other = code_version(), [], []
+    for key, paths in sorted(made.items(), key=lambda item: -len(item[1])):
+        mine = same_code(codes[key], ours)
+        versions.append({"code": describe_code(codes[key]), "ours": mine, "count": len(paths)})
+        other += [] if mine else paths
+    shown = ", ".join(f"`{p.relative_to(run.work)}`" for p in other[:LISTED_OTHER_CODE])
+    return {
+        "ours": describe_code(ours),
+        "total": sum(map(len, made.values())),
+        "versions": versions,
+        "other": shown,
+        "more_other": max(0, len(other) - LISTED_OTHER_CODE),
+    }
+
+
+def scale_deviations(run: Experiment) -> list[dict]:
+    """The scale's settings that are not the paper's, where, and (for DQN, where its
+    calibration variants have run) what the oracle calibration reached with and without."""
+    found = []
+    for env in run.scale.envs:
+        for deviation in run.scale.deviations(env):
+            measured = None
+            if deviation is run.scale.dqn_deviation(env):
+                where = f"DQN on {env} (every DQN group, the calibration's too, but its variants)"
+                measured = variant_finding(run, env)
+            else:
+                algos = "every" if deviation.algos is None else " and ".join(deviation.algos)
+                where = f"{algos} group on {env} (the calibration and its variants too)"
+            found.append({"where": where, "what": deviation.description, "measured": measured})
+    return found
+
+
+def own_departures() -> list[str]:
+    """sarl's standing departures from the paper, but where the reproduction pins a setting
+    back (patience 0)."""
+    return [f"{name}: {d.what} ({d.why})" for name, d in DEVIATIONS.items()
+            if name != "repr.patience"]  # fmt: skip
+
+
+def calibration_envs(run: Experiment) -> dict:
+    discrete = [env for env in run.scale.envs if not run.scale.runs(env, "continuous")]
+    box = [env for env in run.scale.envs if run.scale.runs(env, "continuous")]
+    every = len(discrete) == len(run.scale.envs)
+    return {"discrete": "every env" if every else ", ".join(discrete), "box": box,
+            "any_discrete": bool(discrete)}  # fmt: skip
+
+
+def machine(run_device: str) -> str:
+    hardware = probe_hardware(resolve_device(run_device))
+    return (
+        f"on {dt.date.today().isoformat()} with sarl {__version__} ({platform.machine()}, "
+        f"{hardware.device}: {hardware.describe()}, {os.cpu_count()} cores)"
+    )
+
+
+# -- the document ---------------------------------------------------------------------------
+TEMPLATES = jinja2.Environment(
+    loader=jinja2.PackageLoader("sarl_cli.experiments", "templates"),
+    trim_blocks=True,
+    lstrip_blocks=True,
+    keep_trailing_newline=True,
+    undefined=jinja2.StrictUndefined,
+    autoescape=False,  # Markdown, not HTML
+)
+
+
+def render_report(run: Experiment, invocation: Invocation, device: str = "cpu") -> str:
+    """The report's Markdown."""
+    scale = run.scale
+    contrast = compare_on(run, "maze6") if "maze6" in scale.envs else None
+    context = {
+        "scale": scale,
+        "invocation": invocation,
+        "machine": machine(device),
+        "work": run.work,
+        "figures": Path(run.figures.name),  # relative to the report beside it
+        "census": code_census(run),
+        "plans": [scale.plan(env) for env in scale.envs],
+        "deviations": scale_deviations(run),
+        "own_departures": own_departures(),
+        "calibration": calibration_envs(run),
+        "thresholds": thresholds_text(),
+        "verdicts": claims.verdicts(run),
+        "contrast": contrast,
+        "sensitivity": [sensitivity(run, e) for e in scale.envs if scale.runs(e, "sensitivity")],
+        "continuous": [continuous(run, e) for e in scale.envs if scale.runs(e, "continuous")],
+        "repr_sections": repr_sections(run),
+        "policy_sections": [{"env": e, "rows": policy_rows(run, e)} for e in scale.envs],
+        "remedies": remedy_lines(run),
+        "plans_rows": planning_rows(run),
+        "not_decided": NOT_DECIDED,
+    }
+    return TEMPLATES.get_template("report.md.j2").render(context)
