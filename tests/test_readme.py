@@ -51,3 +51,27 @@ def test_quickstart_then_every_python_snippet(tmp_path, monkeypatch):
         exec(compile(snippet, "README.md", "exec"), namespace)
     assert namespace["policy"].act(namespace["frames"][0]) in range(4)
     assert repr(namespace["rep"]).startswith("Representation(method='sarl'")
+
+
+def test_the_readme_states_scales_and_verdicts_as_generated():
+    """The README's scales (with their costs) and claims (with their verdicts) are generated
+    blocks: stated by hand, one would drift from its scale file or report."""
+    from sarl_cli.experiments.summary import blocks, stated_blocks
+
+    root = Path(__file__).resolve().parents[1]
+    stated = stated_blocks(README)
+    for name, generated in blocks(root).items():
+        assert stated[name] == generated, f"run python examples/sync_readme.py ({name})"
+
+
+def test_every_interval_the_readme_quotes_is_in_a_report():
+    """A statistic with its interval in the README must be one a committed report states."""
+    root = Path(__file__).resolve().parents[1]
+
+    def plain(text: str) -> str:  # one minus sign, one space: a line break is not a change
+        return re.sub(r"\s+", " ", text.replace("−", "-"))
+
+    reports = plain("".join(p.read_text() for p in (root / "examples").glob("RESULTS*.md")))
+    quoted = re.findall(r"[−+-]?\d+\.\d+ \[95% CI [^\]]+\]", README)
+    for statistic in quoted:
+        assert plain(statistic) in reports, statistic
