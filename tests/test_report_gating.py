@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from sarl_cli.errors import UsageError
 from sarl_cli.experiments.diagnostics import (
     NOT_DECIDED,
     ORACLE_SUCCESS,
@@ -131,7 +132,7 @@ def test_the_header_states_every_threshold():
 def test_value_drift_tables_success_beside_mean_q_and_counts_seeds_above_the_bound(tmp_path):
     import json
 
-    from value_drift import drift_lines
+    from sarl_cli.experiments.value_drift import drift_lines
 
     for seed, (q_final, success) in enumerate([(1.3, 0.0), (0.7, 1.0), (1.1, 0.2)]):
         folder = tmp_path / "run" / f"seed-{seed}"
@@ -152,12 +153,12 @@ def test_value_drift_tables_success_beside_mean_q_and_counts_seeds_above_the_bou
 def test_value_drift_refuses_a_run_without_q_values_in_one_line(tmp_path):
     import json
 
-    from value_drift import drift_lines
+    from sarl_cli.experiments.value_drift import drift_lines
 
     folder = tmp_path / "plan" / "seed-0"
     folder.mkdir(parents=True)
     (folder / "evals.jsonl").write_text(json.dumps({"env_step": 0, "success_rate": 0.0}) + "\n")
-    with pytest.raises(SystemExit, match="has no DQN evaluations with a mean Q"):
+    with pytest.raises(UsageError, match="has no DQN evaluations with a mean Q"):
         drift_lines(tmp_path / "plan", bound=1.0)
-    with pytest.raises(SystemExit, match="has no DQN evaluations"):
+    with pytest.raises(UsageError, match="has no DQN evaluations"):
         drift_lines(tmp_path / "missing", bound=None)

@@ -65,6 +65,6 @@ def stated_blocks(readme: str) -> dict[str, str | None]:
 def synced(readme: str, root: Path) -> str:
     """The README with every generated block rewritten from its sources."""
     for name, content in blocks(root).items():
-        begin, end = BEGIN.format(name=name), END.format(name=name)
-        readme = block_pattern(name).sub(lambda _: f"{begin}\n{content}\n{end}", readme)
+        block = f"{BEGIN.format(name=name)}\n{content}\n{END.format(name=name)}"
+        readme = block_pattern(name).sub(lambda _, block=block: block, readme)
     return readme
