@@ -447,6 +447,13 @@ def fit_policy(
     steps: Annotated[int, typer.Option(help=setting_help(PolicyConfig, "steps"))] = _POLICY.steps,
     seeds: Annotated[int | None, typer.Option(help="Run seeds 0..K-1 (the paper uses 10).")] = None,
     seed: Annotated[int | None, typer.Option(help="Run this one seed.")] = None,
+    seed_list: Annotated[
+        str | None,
+        typer.Option(
+            help="Run these seeds, comma-separated (0,3,6,9): a part of a run folder's seeds, "
+            "as the reproduction trains each representation seed's share."
+        ),
+    ] = None,
     workers: Annotated[
         int,
         typer.Option(
@@ -511,10 +518,11 @@ def fit_policy(
         algo=algo, steps=steps, eval_every=eval_every, encoder_precision=precision
     )
     config = with_settings(config.validate(), parse_key_values(set_, "--set")).validate()
-    if seeds is not None and seed is not None:
-        raise UsageError("give --seeds K or --seed S, not both")
+    if sum(option is not None for option in (seeds, seed, seed_list)) > 1:
+        raise UsageError("give one of --seeds K, --seed S and --seed-list S,S,...")
     if seed is not None:
         integer("--seed", seed, minimum=0)
+    chosen = _parse_seed_list(seed_list) if seed_list is not None else None
     device_name(device)
     if repr_ is not None and not repr_.is_file():
         raise UsageError(f"no representation checkpoint at {repr_}")
@@ -529,13 +537,14 @@ def fit_policy(
         from sarl_cli.tensorboard import require_tensorboard
 
         require_tensorboard()
-    seed_list = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
+    if chosen is None:
+        chosen = list(range(seeds)) if seeds is not None else [seed if seed is not None else 0]
     from sarl_cli.console import stage_progress
 
     with stage_progress(quiet) as progress:
         run = stage.fit_policies(
             config,
-            seed_list,
+            chosen,
             repr_,
             env,
             parse_key_values(env_kwarg, "--env-kwarg"),
@@ -553,6 +562,19 @@ def fit_policy(
     title = f"{config.algo} on {run.env_id}: last greedy evaluation"
     _print_rows(stage.summarise(run.metas), title)
     say(f"wrote {run.folder}")
+
+
+def _parse_seed_list(text: str) -> list[int]:
+    """``--seed-list 0,3,6,9`` as distinct non-negative seeds, in order."""
+    parts = [part.strip() for part in text.split(",")]
+    if not all(part.isdigit() for part in parts):
+        raise UsageError(
+            f"--seed-list takes non-negative integers separated by commas, got {text!r}"
+        )
+    seeds = [int(part) for part in parts]
+    if len(set(seeds)) != len(seeds):
+        raise UsageError(f"--seed-list names a seed twice: {text!r}")
+    return seeds
 
 
 def _print_rows(rows: list[dict], title: str) -> None:

@@ -175,8 +175,8 @@ def test_smoke_reproduction_runs_end_to_end_and_a_rerun_does_nothing(tmp_path, j
     for name in ("pca-maze14", "pca-robot8", "curves-maze5-distractors", "curves-robot8"):
         assert (tmp_path / "figures" / f"{name}.png").exists()
     again = subprocess.run(command, check=True, capture_output=True, text=True, cwd=tmp_path)
-    # 5 datasets, 29 representations, 34 policy groups and 10 figures: all up to date
-    assert "0 tasks ran, 78 were up to date" in again.stdout
+    # 5 datasets, 34 representations, 39 policy tasks and 10 figures: all up to date
+    assert "0 tasks ran, 88 were up to date" in again.stdout
     assert (tmp_path / "RESULTS.md").read_text() == text
     assert "robot3-dqn-oracle-400steps (calibration, beyond the budget)" in text
     assert "not decided at this scale" in text and "## Planning (beyond the paper)" in text
@@ -192,12 +192,17 @@ def _report(run: Experiment, minutes: float | None = None) -> str:
     return render_report(run, Invocation(command, made_by, minutes))
 
 
-def _policy_commands(run: Experiment, monkeypatch, **execution) -> list[list[str]]:
-    """The `sarl fit-policy` command of every group, as if none had run."""
-    monkeypatch.setattr(Experiment, "group_state", lambda self, group: "restart")
-    decide = Commands(run, Execution(**execution))
+def _policy_tasks(run: Experiment, monkeypatch) -> list[tuple]:
+    """(group, representation seed, `sarl fit-policy` arguments) of every policy task, as if
+    none had run."""
+    monkeypatch.setattr(Experiment, "part_state", lambda self, group, seed: "restart")
+    decide = Commands(run, Execution())
     tasks = [t for t in build_tasks(run, Execution()) if t.kind == "fit-policy"]
-    return [decide(task)[0][1:] for task in tasks]
+    return [(*task.target, decide(task)[0][1:]) for task in tasks]
+
+
+def _policy_commands(run: Experiment, monkeypatch) -> list[list[str]]:
+    return [command for _, _, command in _policy_tasks(run, monkeypatch)]
 
 
 @pytest.mark.parametrize("scale", ["smoke", "decisive", "robot", "sensitivity", "continuous"])
@@ -232,16 +237,17 @@ def test_a_scale_file_of_a_users_own_runs_and_a_wrong_one_is_one_line(tmp_path):
     scale = load_scale(own)
     assert scale.name == "mine" and scale.plan("maze14").policy_steps == 600
     for bad, message in (
-        (text.replace('"sensitivity"]', '"sensitivty"]'), "unknown groups ['sensitivty']"),
+        (text.replace('"sensitivity"', '"sensitivty"'), "unknown groups ['sensitivty']"),
         (text.replace("policy_seeds = 10", "policy_seeds = 0"), "policy_seeds must be"),
         (text.replace("samples = 8000", "sample = 8000"), "unknown keys ['sample']"),
         ("cost = ", "not TOML"),
     ):
         own.write_text(bad)
-        result = CliRunner().invoke(app, ["reproduce", "--scale", str(own), "--report-only"])
+        args = ["reproduce", "--scale", str(own), "--report-only", "--work", str(tmp_path / "w")]
+        result = CliRunner().invoke(app, args)
         assert result.exit_code != 0 and message in result.output, result.output
         assert "Traceback" not in result.output and len(result.output.strip().splitlines()) <= 3
-    result = CliRunner().invoke(app, ["reproduce", "--scale", "huge", "--report-only"])
+    result = CliRunner().invoke(app, ["reproduce", "--scale", "huge", "--work", str(tmp_path)])
     assert result.exit_code != 0 and "neither a scale of sarl's" in result.output
 
 
@@ -291,14 +297,19 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
 ):
     """robot8's DQN learning rate at the robot scale (a stated deviation from Table 2) is in
     the config and the `sarl fit-policy` command of every robot8 DQN group, the references'
-    too; TD3 on robot8 and DQN on robot3 keep Table 2's; a group's own change wins."""
+    too; TD3 on robot8 and DQN on robot3 keep Table 2's; a group's own change wins: the
+    calibration variants' and the symmetric pairings' (DQN at Table 2's, TD3 at the tuned)."""
     run = _scale_run("robot", tmp_path)
     lr = {(g.env, g.name): run.policy_config(g).lr for g in run.policy_groups()}
     for group in run.policy_groups():
         expected = 1e-4 if (group.env, group.algo) == ("robot8", "dqn") else 5e-4
-        if group.remedy in ("table2-lr", "double-q"):
+        if group.remedy in ("table2-lr", "double-q", "table2"):
             expected = 5e-4
+        if group.remedy == "tuned":
+            expected = 1e-4
         assert lr[(group.env, group.name)] == expected, group.name
+    tuning = {g.name for g in run.policy_groups("robot8") if g.role == "tuning"}
+    assert tuning == {"robot8-dqn-mdp-h-table2", "robot8-td3-sarl-tuned"}
     assert any(g.method == "random" and g.env == "robot8" for g in run.policy_groups())
     # its evaluation protocol reaches every algorithm on robot8, the variants too, not robot3
     epsilon = {g.name: run.policy_config(g).eval_epsilon for g in run.policy_groups()}
@@ -309,7 +320,7 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
     commands = _policy_commands(run, monkeypatch)
     dqn = [c for c in commands if "dqn" in c and any("Robot8" in a or a == "robot8" for a in c)]
     assert dqn and all("--set=lr=0.0001" in c or "--set=lr=0.0005" in c for c in dqn)
-    td3 = [c for c in commands if c[c.index("--algo") + 1] == "td3"]
+    td3 = [c for c in commands if c[c.index("--algo") + 1] == "td3" and "tuned" not in c[-2]]
     assert td3 and not any(a.startswith("--set=lr") for c in td3 for a in c)
 
 
@@ -321,9 +332,12 @@ def test_every_groups_command_sets_what_its_config_says(tmp_path, monkeypatch):
 
     for scale in scale_names():
         run = _scale_run(scale, tmp_path / scale)
-        commands = _policy_commands(run, monkeypatch)
-        assert len(commands) == len(run.policy_groups())
-        for group, command in zip(run.policy_groups(), commands, strict=True):
+        tasks = _policy_tasks(run, monkeypatch)
+        assert [g for g, *_ in tasks] == [
+            g for g in run.policy_groups() for _ in run.seed_parts(g)
+        ]  # fmt: skip
+        for group, repr_seed, command in tasks:
+            assert f"-s{repr_seed}.pt" in command[command.index("--repr") + 1]
             sets = [a.removeprefix("--set=") for a in command if a.startswith("--set=")]
             expected = run.policy_config(group)
             base = PolicyConfig(
@@ -489,10 +503,11 @@ def _maze14_runs(run, lengths: dict[str, float]) -> None:
     groups (episode lengths from ``lengths`` by folder name, 70 otherwise), with passing
     representation metrics and an oracle that learns."""
     for method in ("sarl", "mdp-h"):
-        _sidecar(
-            run.representation("maze14", method, 0),
-            {"metrics": {"probe_r2": 0.99, "action_accuracy": 1.0}},
-        )
+        for seed in range(run.repr_seeds("maze14", method)):
+            _sidecar(
+                run.representation("maze14", method, seed),
+                {"metrics": {"probe_r2": 0.99, "action_accuracy": 1.0}},
+            )
 
     def logs(length):
         def episodes(seed):
@@ -638,16 +653,20 @@ def test_refit_other_code_redoes_only_what_other_code_made(tmp_path, monkeypatch
 
 
 def _fake_group(run, group, env_id: str, episodes, evals) -> None:
-    """:func:`_fake_run` of one of ``run``'s groups, on its current settings and (a stand-in
-    file for) its representation, so the report counts its seeds as finished."""
+    """:func:`_fake_run` of one of ``run``'s groups, on its current settings and (stand-in
+    files for) its representations, policy seed k on representation k mod their number, so
+    the report counts its seeds as finished."""
     from sarl_cli.checkpoint import file_sha256
 
-    rep = run.representation(group.env, group.method, 0)
-    if not rep.exists():
-        _sidecar(rep, {"metrics": {}})  # with fabricated_representations, it counts as made
+    reps = [run.representation(group.env, group.method, r) for r, _ in run.seed_parts(group)]
+    for rep in reps:
+        if not rep.exists():
+            _sidecar(rep, {"metrics": {}})  # with fabricated_representations, it counts as made
     folder, seeds = run.policy_folder(group), run.scale.policy_seeds
     config = run.policy_config(group)
-    _fake_run(folder, env_id, group.algo, episodes, evals, seeds, config, file_sha256(rep))
+    shas = [file_sha256(rep) for rep in reps]
+    _fake_run(folder, env_id, group.algo, episodes, evals, seeds, config,
+              lambda seed: shas[seed % len(shas)])  # fmt: skip
 
 
 @pytest.fixture
@@ -669,7 +688,7 @@ def _fake_run(
     evals,
     seeds: int = 3,
     config: PolicyConfig | None = None,
-    rep_sha: str = "0",
+    rep_sha=lambda seed: "0",
 ) -> None:
     """A run folder as fit-policy writes it: per seed, ``episodes(seed)`` and ``evals(seed)``
     as its logs, and a complete checkpoint (of ``config`` on a representation of ``rep_sha``,
@@ -693,7 +712,9 @@ def _fake_run(
             "seed": seed,
             "n_actions": 3,
             "latent_dim": 6,
-            "inputs": {"representation": {"path": "r.pt", "sha256": rep_sha, "method": "oracle"}},
+            "inputs": {
+                "representation": {"path": "r.pt", "sha256": rep_sha(seed), "method": "oracle"}
+            },
             "progress": {
                 "env_step": steps,
                 "episodes": len(logs[EPISODES]),
@@ -792,16 +813,31 @@ def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_pa
 
     for env, env_id in (("robot8", "sarl/Robot8-v0"), ("robot3", "sarl/Robot3-v0")):
         for method, values in passing.items():
-            _sidecar(run.representation(env, method, 0), {"metrics": values})
+            for seed in range(run.repr_seeds(env, method)):
+                _sidecar(run.representation(env, method, seed), {"metrics": values})
         steps = run.scale.plan(env).policy_steps
         for group, rate in ((run.group(env, "td3"), 0.3), (run.group(env, "dqn"), 0.6)):
             _fake_group(run, group, env_id, *logs(rate, steps))
         oracle = run.group(env, "dqn", method="oracle", role="reference")
         _fake_group(run, oracle, env_id, *logs(0.9, steps))
+    table2, tuned = (g for g in run.policy_groups("robot8") if g.role == "tuning")
+    assert "not decided yet" in claims.compare_on(run, "robot8")[0]  # the pairings wait
+    steps = run.scale.plan("robot8").policy_steps
+    _fake_group(run, table2, "sarl/Robot8-v0", *logs(0.6, steps))
+    _fake_group(run, tuned, "sarl/Robot8-v0", *logs(0.3, steps))
 
     verdict, text = claims.compare_on(run, "robot8")
     assert verdict == "contradicted"
+    assert text.startswith("At Table 2's setting (lr 0.0005 for both): robot8:")
+    assert "At the tuned setting (lr 0.0001 for both): robot8:" in text
+    assert "Both settings agree." in text
+    assert "On the evaluations over training: mean evaluation success, TD3 − DQN = -0.30" in text
     assert "Note: this verdict passes its calibration only under the ε-greedy evaluation" in text
+    shutil.rmtree(run.policy_folder(tuned))
+    _fake_group(run, tuned, "sarl/Robot8-v0", *logs(0.6, steps))
+    verdict, text = claims.compare_on(run, "robot8")
+    assert verdict.startswith("contradicted at Table 2's setting (lr 0.0005 for both); not shown")
+    assert "The two settings disagree." in text
     verdict, text = claims.compare_on(run, "robot3")
     assert verdict == "contradicted" and "Note:" not in text
 
@@ -846,7 +882,9 @@ def test_the_task_graph_puts_every_task_after_its_inputs(tmp_path):
     smoke = build_tasks(_scale_run("smoke", tmp_path / "s"), Execution())
     kinds = [t.kind for t in smoke]
     counts = {kind: kinds.count(kind) for kind in dict.fromkeys(kinds)}
-    assert counts == {"collect": 5, "fit-repr": 29, "fit-policy": 34, "plot": 10}
+    # maze6's 5 methods × 2 seeds, the policies' split over them (seeds 0, 2 and 1), and
+    # the controls on maze14
+    assert counts == {"collect": 5, "fit-repr": 34, "fit-policy": 39, "plot": 10}
 
 
 def test_two_jobs_run_a_scale_and_a_rerun_runs_nothing(tmp_path):
@@ -881,3 +919,100 @@ def test_a_failing_task_stops_the_graph_and_says_which(tmp_path, monkeypatch):
     assert result.exit_code != 0
     assert "stopped: `sarl collect --env no-such-env" in result.output
     assert not (tmp_path / "w" / "runs").exists() and not (tmp_path / "w" / "RESULTS.md").exists()
+
+
+def test_policy_seeds_spread_over_the_representation_seeds(tmp_path, monkeypatch):
+    """On an env with three representation seeds, policy seed k of a learned method's group
+    trains on representation k mod 3, each share one `fit-policy --seed-list` task after its
+    own representation; the references keep one representation and one task."""
+    run = _scale_run("decisive", tmp_path)
+    td3 = run.group("maze14", "td3")
+    assert run.seed_parts(td3) == [(0, [0, 3, 6, 9]), (1, [1, 4, 7]), (2, [2, 5, 8])]
+    assert run.seed_parts(run.oracle_group("maze14")) == [(0, list(range(10)))]
+    tasks = _policy_tasks(run, monkeypatch)
+    shares = [(seed, c) for g, seed, c in tasks if g == td3]
+    assert [seed for seed, _ in shares] == [0, 1, 2]
+    for seed, command in shares:
+        assert command[command.index("--repr") + 1].endswith(f"maze14-sarl-s{seed}.pt")
+        assert command[command.index("--seed-list") + 1] == ",".join(
+            map(str, dict(run.seed_parts(td3))[seed])
+        )
+    (oracle,) = [c for g, _, c in tasks if g == run.oracle_group("maze14")]
+    assert "--seeds" in oracle and "--seed-list" not in oracle
+    assert ("maze14", "mdp-h", 2) in run.repr_jobs() and (
+        "robot3",
+        "sarl",
+        1,
+    ) not in run.repr_jobs()
+    robot = _scale_run("robot", tmp_path / "robot")
+    assert [robot.repr_seeds("robot8", m) for m in ("sarl", "mdp-h", "d-mdp", "jsae")] == [
+        3,
+        3,
+        1,
+        1,
+    ]
+
+
+def test_fit_policy_runs_the_seeds_a_seed_list_names(tiny_policy_setup, tmp_path):
+    out = tmp_path / "run"
+    args = ["fit-policy", "--algo", "dqn", "--repr", str(tiny_policy_setup["mdp-h"])]
+    args += ["--steps", "100", "--eval-every", "100", "--set", "start_steps=50", "--out", str(out)]
+    result = CliRunner().invoke(app, [*args, "--seed-list", "1,3", "--device", "cpu"])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.glob("seed-*")) == ["seed-1", "seed-3"]
+    for bad, message in (("1,x", "non-negative integers"), ("2,2", "names a seed twice")):
+        result = CliRunner().invoke(app, [*args, "--seed-list", bad, "--force"])
+        assert result.exit_code != 0 and message in result.output
+    result = CliRunner().invoke(app, [*args, "--seed-list", "1", "--seeds", "2"])
+    assert result.exit_code != 0 and "give one of" in result.output
+
+
+def test_the_two_level_bootstrap_counts_the_representations_as_the_noise_they_are():
+    """Policy seeds of three representations that disagree: resampling the representations
+    first widens the interval, which the one-level bootstrap reads as ten independent seeds;
+    with one representation the two are the same draw."""
+    import numpy as np
+
+    from sarl_cli.experiments.stats import bootstrap_means, interval
+
+    values = np.array([0.0, 1.0, 2.0] * 3 + [0.0])  # seed k from representation k mod 3
+    flat = interval(values, np.random.default_rng(0))
+    nested = interval(values, np.random.default_rng(0), parts=3)
+    assert nested[1] - nested[0] > 1.5 * (flat[1] - flat[0])
+    same = [bootstrap_means(values, np.random.default_rng(5), parts=1) for _ in range(2)]
+    assert np.array_equal(*same)
+
+
+@pytest.mark.usefixtures("fabricated_representations")
+def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
+    """DQN on sarl against DQN on mdp-h (the state space), TD3 against DQN on the oracle (the
+    action space) and the evaluations beside the training episodes (exploration), side by
+    side in their own section."""
+    run = _scale_run("sensitivity", tmp_path)
+    _maze14_runs(run, {"maze14-dqn-mdp-h": 40.0, "maze14-dqn-sarl": 42.0, "maze14-td3-oracle": 20})
+    dqn_sarl, td3_oracle = (g for g in run.policy_groups("maze14") if g.role == "control")
+    text = _report(run).split("## What each contradiction is made of")[1].split("\n## ")[0]
+    assert "`maze14-dqn-sarl`" in text and "not finished yet" in text.lower()
+
+    def episodes(length):
+        def per_seed(seed):
+            return [
+                {"episode": k, "env_step": 300 * (k + 1), "length": length + seed, "return": 0.0}
+                | {"success": True}
+                for k in range(20)
+            ]
+
+        return per_seed
+
+    def evals(seed):
+        return [{"env_step": 6000, "mean_length": 30.0, "success_rate": 1.0, "mean_return": 0.0}]
+
+    _fake_group(run, dqn_sarl, "sarl/Maze14-v0", episodes(42.0), evals)
+    _fake_group(run, td3_oracle, "sarl/Maze14-v0", episodes(20.0), evals)
+    lines = _report(run).split("## What each contradiction is made of")[1].split("\n## ")[0]
+    assert "- maze14, state space (not shown): maze14: mean steps per episode" in lines
+    assert "DQN on sarl − DQN on mdp-h = +2.00" in lines
+    assert "- maze14, action space (supported): " in lines
+    assert "TD3 on the oracle − DQN on the oracle = -50.00" in lines
+    assert "- maze14, exploration: " in lines and "(contradicted)" in lines
+    assert "On the evaluations over training: mean evaluation episode length" in lines

@@ -18,7 +18,7 @@ from sarl_cli.experiments.scale import Scale
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
-from sarl_cli.policy.seed_status import RESTART, group_status
+from sarl_cli.policy.seed_status import DONE, RESTART, RESUME, group_status
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.repr.status import representation_up_to_date
 
@@ -47,19 +47,21 @@ class Experiment:
     # -- what --------------------------------------------------------------------------------
     def repr_jobs(self) -> list[tuple[str, str, int]]:
         """(env, method, seed) of every representation: the five methods × seeds on the
-        comparison envs, the policies' methods (seed 0) on the others, the references on all."""
+        comparison envs, the policies' methods × seeds on the others, the references (one
+        seed) on all."""
         scale = self.scale
         jobs = [
             (env, m, s)
             for env in scale.repr_envs
             for m in LEARNED_METHODS
-            for s in range(scale.plan(env).repr_seeds)
+            for s in range(self.repr_seeds(env, m))
         ]
         extra = [
-            (env, m, 0)
+            (env, m, s)
             for env in scale.envs
             if env not in scale.repr_envs
             for m in dict.fromkeys(POLICY_METHOD.values())
+            for s in range(self.repr_seeds(env, m))
         ]
         references = [(env, m, 0) for env in scale.envs for m in REFERENCE_METHODS]
         return jobs + extra + references
@@ -68,11 +70,26 @@ class Experiment:
         """Every policy group (of one env if given), in the order its scale names them."""
         groups = []
         for name in self.scale.envs if env is None else (env,):
-            plan = self.scale.plan(name)
+            plan, dqn = self.scale.plan(name), self.scale.dqn_deviation(name)
             groups += families.env_groups(
-                name, plan.groups, plan.unseen_distractors, plan.oracle_curve_steps
+                name,
+                plan.groups,
+                plan.unseen_distractors,
+                plan.oracle_curve_steps,
+                dqn.settings if dqn else (),
             )
         return groups
+
+    def repr_seeds(self, env: str, method: str) -> int:
+        """How many representation seeds a method has on ``env`` (a reference has one)."""
+        return 1 if method in REFERENCE_METHODS else self.scale.plan(env).seeds_of(method)
+
+    def seed_parts(self, group: PolicyGroup) -> list[tuple[int, list[int]]]:
+        """Per representation seed ``r`` of the group's method, the policy seeds that train on
+        it: policy seed k on representation k mod (its representation seeds)."""
+        count = self.repr_seeds(group.env, group.method)
+        seeds = range(self.scale.policy_seeds)
+        return [(r, [k for k in seeds if k % count == r]) for r in range(count)]
 
     def group(self, env: str, algo: str, distractors: int | None = None, **kwargs) -> PolicyGroup:
         return families.paper_group(env, algo, distractors, **kwargs)
@@ -134,16 +151,24 @@ class Experiment:
             self._up_to_date[key] = representation_up_to_date(out, config, data)
         return self._up_to_date[key]
 
-    def group_state(self, group: PolicyGroup) -> str:
-        """:func:`~sarl_cli.policy.seed_status.group_status` of the group on the scale's
-        settings and representation (``restart`` where that representation is not made)."""
-        if not self.repr_up_to_date(group.env, group.method, 0):
+    def part_state(self, group: PolicyGroup, repr_seed: int) -> str:
+        """:func:`~sarl_cli.policy.seed_status.group_status` of the policy seeds that train on
+        representation ``repr_seed``, on the scale's settings (``restart`` where that
+        representation is not made)."""
+        if not self.repr_up_to_date(group.env, group.method, repr_seed):
             return RESTART
-        rep = self.representation(group.env, group.method, 0)
-        config = self.policy_config(group)
-        return group_status(
-            self.policy_folder(group), self.scale.policy_seeds, config, file_sha256(rep)
-        )
+        rep = self.representation(group.env, group.method, repr_seed)
+        seeds = dict(self.seed_parts(group))[repr_seed]
+        folder, config = self.policy_folder(group), self.policy_config(group)
+        return group_status(folder, seeds, config, file_sha256(rep))
+
+    def group_state(self, group: PolicyGroup) -> str:
+        """The group's state over all its parts: ``restart`` if any part must restart,
+        ``done`` if every part is, else ``resume``."""
+        states = {self.part_state(group, r) for r, _ in self.seed_parts(group)}
+        if RESTART in states:
+            return RESTART
+        return DONE if states == {DONE} else RESUME
 
     def seeds_complete(self, group: PolicyGroup) -> int:
         """How many of a group's seeds finished on the scale's current inputs: none where any

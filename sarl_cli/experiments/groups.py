@@ -12,13 +12,20 @@ families (``groups = [...]`` of a scale's env) are:
 - ``remedy``: TD3 with each latent-action coverage remedy of :data:`REMEDIES`;
 - ``sensitivity``: claim 2's comparison with one setting changed at a time
   (:data:`SENSITIVITY`);
-- ``continuous``: :data:`CONTINUOUS_GROUPS`, on an env with a box of actions.
+- ``continuous``: :data:`CONTINUOUS_GROUPS`, on an env with a box of actions;
+- ``controls``: what a TD3-against-DQN verdict is made of: DQN on sarl's φ_e (the state space
+  TD3 acts in, without its action space) and TD3 with latent actions on the oracle (the action
+  space, on the true state, beside the oracle DQN calibration);
+- ``symmetric-tuning``: where the scale's DQN deviates from Table 2, the pairing at Table 2's
+  settings (DQN on mdp-h without the deviation) and at the tuned one (TD3 on sarl with the
+  DQN deviation's settings), so both algorithms are compared at one setting.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sarl_cli.paper import PAPER_SETTINGS
 from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
 from sarl_cli.repr.config import REFERENCE_METHODS
 
@@ -122,13 +129,33 @@ def sensitivity_groups(env: str) -> list[PolicyGroup]:
     ]
 
 
+def controls(env: str) -> list[PolicyGroup]:
+    """DQN on sarl's φ_e and TD3 with latent actions on the oracle."""
+    return [
+        PolicyGroup(env, "dqn", "sarl", role="control"),
+        PolicyGroup(env, "td3", "oracle", role="control"),
+    ]
+
+
+def symmetric_tuning(env: str, dqn_settings: Settings) -> list[PolicyGroup]:
+    """DQN on mdp-h at Table 2's settings (the scale's DQN deviation undone), and TD3 on sarl
+    with the deviation's settings: with the paper's groups, each pairing at one setting."""
+    table2 = tuple((key, PAPER_SETTINGS[f"policy.{key}"]) for key, _ in dqn_settings)
+    return [
+        paper_group(env, "dqn", settings=table2, role="tuning", remedy="table2"),
+        paper_group(env, "td3", settings=dqn_settings, role="tuning", remedy="tuned"),
+    ]
+
+
 def env_groups(
     env: str,
     families: tuple[str, ...],
     distractors: tuple[int, ...] = (),
     curve_steps: int | None = None,
+    dqn_settings: Settings = (),
 ) -> list[PolicyGroup]:
-    """Every group of the ``families`` an env runs, in the order the families are named."""
+    """Every group of the ``families`` an env runs, in the order the families are named;
+    ``dqn_settings`` are those of the scale's DQN deviation on the env, if any."""
     counts = distractors or (None,)
     build = {
         "paper": lambda: [
@@ -153,5 +180,7 @@ def env_groups(
         "continuous": lambda: [
             PolicyGroup(env, algo, method, role="continuous") for algo, method in CONTINUOUS_GROUPS
         ],
+        "controls": lambda: controls(env),
+        "symmetric-tuning": lambda: symmetric_tuning(env, dqn_settings),
     }
     return [group for family in families for group in build[family]()]

@@ -23,10 +23,13 @@ from sarl_cli.experiments.claims import (
     compare_on,
     compare_runs,
     gate,
+    made_of,
+    mean_repr_metrics,
     oracle_problems,
     pending,
     policy_input_problems,
     repr_metrics,
+    repr_parts,
     variant_finding,
     waiting_for,
 )
@@ -62,6 +65,8 @@ ROLE_LABELS = {
     "beyond": " (beyond the paper)",
     "sensitivity": " (claim 2 sensitivity)",
     "continuous": " (beyond the paper)",
+    "control": " (control)",
+    "tuning": " (symmetric tuning)",
 }
 POLICY_HEADER = [
     "| run | seeds | final success (or *return*), all seeds [95% CI] | final, best 3 | "
@@ -91,8 +96,10 @@ def repr_table(run: Experiment, env: str, methods: tuple[str, ...]) -> list[str]
     rows = []
     columns = BOX_REPR_COLUMNS if run.scale.runs(env, "continuous") else REPR_COLUMNS
     for method in (*methods, *REFERENCE_METHODS):
-        seeds = 1 if method in REFERENCE_METHODS else run.scale.plan(env).repr_seeds
+        seeds = run.repr_seeds(env, method)
         label = f"{method} (reference)" if method in REFERENCE_METHODS else method
+        if method not in REFERENCE_METHODS and seeds != run.scale.plan(env).repr_seeds:
+            label += f" ({seeds} seed{'s' * (seeds != 1)}: the budget's choice)"
         reps = [run.representation(env, method, s) for s in range(seeds)]
         made = [rep for rep in reps if sidecar_path(rep).exists()]
         if len(made) < seeds:
@@ -124,7 +131,7 @@ def repr_sections(run: Experiment) -> list[dict]:
 
 
 # -- policies -------------------------------------------------------------------------------
-def policy_row(folder: Path, label: str, rng: np.random.Generator) -> str:
+def policy_row(folder: Path, label: str, rng: np.random.Generator, parts: int = 1) -> str:
     """One run folder's row: its final outcome (success, or the return where the env reports
     none), episode length and excess steps, and its learning curve's mean."""
     finals = final_evals(folder)
@@ -132,8 +139,8 @@ def policy_row(folder: Path, label: str, rng: np.random.Generator) -> str:
     length = np.array([f["mean_length"] for f in finals])
     excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
     curve, best3, _ = curve_stats(folder)
-    low, high = interval(outcome, rng)
-    clow, chigh = interval(curve, rng)
+    low, high = interval(outcome, rng, parts)
+    clow, chigh = interval(curve, rng, parts)
     best = np.sort(outcome)[-3:].mean()  # higher is better for a success rate and a return
     italic = "*" if kind == "return" else ""
     return (
@@ -155,7 +162,7 @@ def policy_rows(run: Experiment, env: str) -> list[str]:
         if done < run.scale.policy_seeds:
             rows.append(f"| {label} | {done} of {run.scale.policy_seeds} finished |")
             continue
-        rows.append(policy_row(folder, label, rng))
+        rows.append(policy_row(folder, label, rng, run.repr_seeds(group.env, group.method)))
     return rows
 
 
@@ -181,8 +188,9 @@ def sensitivity(run: Experiment, env: str) -> dict:
         setting = ", ".join(f"{key} {value}" for key, value in group.settings)
         pair = (folder, paper["dqn"]) if group.algo == "td3" else (paper["td3"], folder)
         variants.append((f"{group.algo} {setting}", *pair))
+    parts = repr_parts(run, run.group(env, "td3"), run.group(env, "dqn"))
     for setting, td3, dqn in variants:
-        verdict, text = compare_runs(td3, dqn, env)
+        verdict, text = compare_runs(td3, dqn, env, parts=parts)
         found.append(verdict)
         if verdict == "supported":
             faster.append(setting)
@@ -212,7 +220,7 @@ def continuous(run: Experiment, env: str) -> dict:
     problems = [
         problem
         for method in ("sarl", "mdp-h")
-        for problem in representation_problems(env, method, repr_metrics(run, env, method))
+        for problem in representation_problems(env, method, mean_repr_metrics(run, env, method))
     ]
     problems += oracle_problems(
         env,
@@ -221,7 +229,8 @@ def continuous(run: Experiment, env: str) -> dict:
         agent="oracle TD3",
     )
     folders = [run.policy_folder(g) for g in (latent, raw)]
-    measured = compare_runs(*folders, env, names=("latent TD3", "TD3 on raw actions"))
+    names = ("latent TD3", "TD3 on raw actions")
+    measured = compare_runs(*folders, env, names=names, parts=repr_parts(run, latent, raw))
     return {"env": env, "verdict": gate(*measured, problems)}
 
 
@@ -238,10 +247,11 @@ def remedy_lines(run: Experiment) -> list[str]:
         paper = np.array(
             [f["success_rate"] for f in final_evals(run.policy_folder(run.group(env, "td3")))]
         )
-        share = repr_metrics(run, env, "sarl").get("decoder_min_share", float("nan"))
+        share = mean_repr_metrics(run, env, "sarl").get("decoder_min_share", float("nan"))
         for group in remedies:
             remedy = np.array([f["success_rate"] for f in final_evals(run.policy_folder(group))])
-            diff, low, high = difference(remedy, paper, rng)
+            parts = repr_parts(run, group, run.group(env, "td3"))
+            diff, low, high = difference(remedy, paper, rng, parts=parts)
             lines.append(
                 f"- {env}, `{group.remedy}` against the paper's argmax δ_d(ā) (sarl's "
                 f"decoder_min_share {share:.3f}): final success {remedy.mean():.2f} vs "
@@ -262,7 +272,7 @@ def planning_rows(run: Experiment) -> list[str]:
             finals = final_evals(run.policy_folder(group))
             success = np.array([f["success_rate"] for f in finals])
             excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
-            problems = representation_problems(env, "sarl", repr_metrics(run, env, "sarl"))
+            problems = representation_problems(env, "sarl", mean_repr_metrics(run, env, "sarl"))
             state = "passes the diagnostics" if not problems else "; ".join(problems)
             count = group.distractors
             tag = env if count is None else f"{env}, {count} distractor{'s' * (count != 1)}"
@@ -334,6 +344,18 @@ def calibration_envs(run: Experiment) -> dict:
             "any_discrete": bool(discrete)}  # fmt: skip
 
 
+def seeding(run: Experiment) -> dict:
+    """The policies' representation seeds on the envs without the five-method comparison, and
+    whether any group's policy seeds are spread over several representations."""
+    policy_methods = tuple(dict.fromkeys(POLICY_METHOD.values()))
+    others = [(e, run.scale.plan(e).repr_seeds) for e in run.scale.envs
+              if e not in run.scale.repr_envs]  # fmt: skip
+    spread = any(
+        run.repr_seeds(env, method) > 1 for env in run.scale.envs for method in policy_methods
+    )
+    return {"others": others, "others_single": all(n == 1 for _, n in others), "spread": spread}
+
+
 def machine(run_device: str) -> str:
     hardware = probe_hardware(resolve_device(run_device))
     return (
@@ -368,9 +390,13 @@ def render_report(run: Experiment, invocation: Invocation, device: str = "cpu") 
         "deviations": scale_deviations(run),
         "own_departures": own_departures(),
         "calibration": calibration_envs(run),
+        "seeding": seeding(run),
         "thresholds": thresholds_text(),
         "verdicts": claims.verdicts(run),
         "contrast": contrast,
+        "made_of": [
+            line for e in scale.envs if scale.runs(e, "controls") for line in made_of(run, e)
+        ],
         "sensitivity": [sensitivity(run, e) for e in scale.envs if scale.runs(e, "sensitivity")],
         "continuous": [continuous(run, e) for e in scale.envs if scale.runs(e, "continuous")],
         "repr_sections": repr_sections(run),

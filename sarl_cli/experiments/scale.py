@@ -15,6 +15,7 @@ from pathlib import Path
 
 from sarl_cli.errors import UsageError
 from sarl_cli.paper import SCALE_DEVIATIONS, SettingDeviation
+from sarl_cli.repr.config import LEARNED_METHODS
 
 #: The group families a scale's env may name (:mod:`sarl_cli.experiments.groups` builds them).
 GROUP_FAMILIES = (
@@ -25,6 +26,8 @@ GROUP_FAMILIES = (
     "remedy",
     "sensitivity",
     "continuous",
+    "controls",
+    "symmetric-tuning",
 )
 ENV_KEYS = {
     "samples",
@@ -35,6 +38,7 @@ ENV_KEYS = {
     "oracle_curve_steps",
     "unseen_distractors",
     "deviations",
+    "method_seeds",
 }
 SCALE_KEYS = {"cost", "policy_seeds", "evals_per_run", "eval_episodes", "repr_envs", "env"}
 
@@ -54,6 +58,11 @@ class EnvPlan:
     #: Unseen-distractor counts the paper's groups also run with (the first is the env's own).
     unseen_distractors: tuple[int, ...] = ()
     deviations: tuple[str, ...] = ()
+    #: Methods with fewer seeds than ``repr_seeds`` (a budget's choice; the report says so).
+    method_seeds: dict[str, int] = field(default_factory=dict)
+
+    def seeds_of(self, method: str) -> int:
+        return self.method_seeds.get(method, self.repr_seeds)
 
 
 @dataclass(frozen=True)
@@ -175,10 +184,16 @@ def _env_plan(env: str, table: dict) -> EnvPlan:
     curve = table.get("oracle_curve_steps")
     if ("oracle-curve" in groups) != (curve is not None):
         raise ValueError(f"[env.{env}]: the oracle-curve group and oracle_curve_steps go together")
-    if "calibration-variants" in groups and not any(
-        SCALE_DEVIATIONS[d].algos and "dqn" in SCALE_DEVIATIONS[d].algos for d in deviations
-    ):
-        raise ValueError(f"[env.{env}]: calibration-variants need a DQN deviation")
+    for family in ("calibration-variants", "symmetric-tuning"):
+        if family in groups and not any(
+            SCALE_DEVIATIONS[d].algos and "dqn" in SCALE_DEVIATIONS[d].algos for d in deviations
+        ):
+            raise ValueError(f"[env.{env}]: {family} needs a DQN deviation")
+    method_seeds = dict(table.get("method_seeds", {}))
+    if bad := set(method_seeds) - set(LEARNED_METHODS):
+        raise ValueError(f"[env.{env}]: method_seeds names unknown methods {sorted(bad)}")
+    for method in method_seeds:
+        _count(method_seeds, method)
     return EnvPlan(
         samples=_count(table, "samples"),
         epochs=_count(table, "epochs"),
@@ -188,4 +203,5 @@ def _env_plan(env: str, table: dict) -> EnvPlan:
         oracle_curve_steps=None if curve is None else _count(table, "oracle_curve_steps"),
         unseen_distractors=tuple(int(n) for n in table.get("unseen_distractors", ())),
         deviations=deviations,
+        method_seeds=method_seeds,
     )

@@ -50,18 +50,30 @@ def success_curves(folder: Path) -> list[list[tuple[int, float]]]:
     return [[(e["env_step"], e["success_rate"]) for e in evals] for evals in seed_evals(folder)]
 
 
-def interval(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
-    picks = rng.integers(len(values), size=(BOOTSTRAP, len(values)))
-    means = values[picks].mean(axis=1)
+def bootstrap_means(values: np.ndarray, rng: np.random.Generator, parts: int = 1) -> np.ndarray:
+    """:data:`BOOTSTRAP` resampled means of per-seed ``values``. With ``parts`` > 1 the seeds
+    came from that many representation seeds (seed k from representation k mod ``parts``) and
+    the bootstrap has two levels: resample the representations, then the seeds within each."""
+    if parts == 1:
+        return values[rng.integers(len(values), size=(BOOTSTRAP, len(values)))].mean(axis=1)
+    shares = [values[r::parts] for r in range(parts)]
+    chosen = rng.integers(parts, size=(BOOTSTRAP, parts))
+    means = np.empty(BOOTSTRAP)
+    for b, picks in enumerate(chosen):
+        drawn = [shares[r][rng.integers(len(shares[r]), size=len(shares[r]))] for r in picks]
+        means[b] = np.concatenate(drawn).mean()
+    return means
+
+
+def interval(values: np.ndarray, rng: np.random.Generator, parts: int = 1) -> tuple[float, float]:
+    means = bootstrap_means(values, rng, parts)
     return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
-def difference(a: np.ndarray, b: np.ndarray, rng, level: float = 0.95):
-    """mean(a) − mean(b) and its ``level`` bootstrap interval, resampling seeds within each
-    group."""
-    pa = a[rng.integers(len(a), size=(BOOTSTRAP, len(a)))].mean(axis=1)
-    pb = b[rng.integers(len(b), size=(BOOTSTRAP, len(b)))].mean(axis=1)
-    diffs = pa - pb
+def difference(a: np.ndarray, b: np.ndarray, rng, level: float = 0.95, parts=(1, 1)):
+    """mean(a) − mean(b) and its ``level`` bootstrap interval, resampling each group's seeds
+    (over two levels where its ``parts`` representation seeds are more than one)."""
+    diffs = bootstrap_means(a, rng, parts[0]) - bootstrap_means(b, rng, parts[1])
     tail = 100 * (1 - level) / 2
     return (
         float(a.mean() - b.mean()),

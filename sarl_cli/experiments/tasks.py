@@ -56,19 +56,24 @@ def build_tasks(experiment: Experiment, execution: Execution) -> list[Task]:
         name = experiment.representation(env, method, seed).stem
         tasks.append(Task(f"fit-repr {name}", "fit-repr", (env, method, seed), (f"collect {env}",)))
     for group in experiment.policy_groups():
-        rep = experiment.representation(group.env, group.method, 0).stem
-        tasks.append(
-            Task(
-                f"fit-policy {group.name}",
-                "fit-policy",
-                (group,),
-                (f"fit-repr {rep}",),
-                execution.workers,
-            )
-        )
+        for (repr_seed, _), name in zip(
+            experiment.seed_parts(group), policy_task_names(experiment, group), strict=True
+        ):
+            rep = experiment.representation(group.env, group.method, repr_seed).stem
+            deps = (f"fit-repr {rep}",)
+            tasks.append(Task(name, "fit-policy", (group, repr_seed), deps, execution.workers))
     for figure in figures(experiment):
         tasks.append(Task(f"plot {figure.name}", "plot", (figure,), figure.deps))
     return tasks
+
+
+def policy_task_names(experiment: Experiment, group: PolicyGroup) -> list[str]:
+    """One task per representation seed the group's policy seeds train on."""
+    parts = experiment.seed_parts(group)
+    if len(parts) == 1:
+        return [f"fit-policy {group.name}"]
+    reps = [experiment.representation(group.env, group.method, r).stem for r, _ in parts]
+    return [f"fit-policy {group.name} on {rep}" for rep in reps]
 
 
 @dataclass(frozen=True)
@@ -101,7 +106,7 @@ def figures(experiment: Experiment) -> list[Figure]:
         folders = [experiment.policy_folder(g) for g in groups]
         name = f"curves-{env}"
         evals = tuple(seed_folder(f, s) / EVALS for f in folders for s in range(scale.policy_seeds))
-        deps = tuple(f"fit-policy {g.name}" for g in groups)
+        deps = tuple(name for g in groups for name in policy_task_names(experiment, g))
         out.append(Figure(name, ("curves", *map(str, folders), "--name", name), evals, deps))
     return out
 
@@ -148,10 +153,15 @@ class Commands:
             "--device", self.execution.device, "--out", str(out), "--force",
         ], refit  # fmt: skip
 
-    def fit_policy(self, group: PolicyGroup):
+    def fit_policy(self, group: PolicyGroup, repr_seed: int):
+        """The seeds of ``group`` that train on representation ``repr_seed``: all of them
+        (``--seeds N``) where the method has one seed, else their share (``--seed-list``)."""
         ex = self.experiment
-        state = ex.group_state(group)
-        refit = state != RESTART and self._other_code(*ex.seed_checkpoints(group))
+        parts = dict(ex.seed_parts(group))
+        seeds = parts[repr_seed]
+        state = ex.part_state(group, repr_seed)
+        checkpoints = [c for k, c in enumerate(ex.seed_checkpoints(group)) if k in seeds]
+        refit = state != RESTART and self._other_code(*checkpoints)
         state = RESTART if refit else state
         if state == DONE:
             return None, False
@@ -162,10 +172,15 @@ class Commands:
             else ["--env-kwarg", f"n_distractors={group.distractors}"]
         )
         kwargs += [f"--set={key}={as_set_value(value)}" for key, value in ex.settings(group)]
-        rep = ex.representation(group.env, group.method, 0)
+        rep = ex.representation(group.env, group.method, repr_seed)
+        which = (
+            ["--seeds", str(ex.scale.policy_seeds)]
+            if len(parts) == 1
+            else ["--seed-list", ",".join(map(str, seeds))]
+        )
         return [
             "fit-policy", "--algo", group.algo, "--repr", str(rep), "--env", group.env, *kwargs,
-            "--steps", str(config.steps), "--seeds", str(ex.scale.policy_seeds),
+            "--steps", str(config.steps), *which,
             "--eval-every", str(config.eval_every),
             "--set", f"eval_episodes={config.eval_episodes}",
             "--workers", str(self.execution.workers), "--device", self.execution.device,

@@ -81,12 +81,14 @@ def seed_status(
 DONE, RESUME, RESTART = "done", "resume", "restart"
 
 
-def group_status(folder: Path, seeds: int, config: PolicyConfig, repr_sha: str) -> str:
-    """:data:`DONE` when every seed of ``folder`` finished on these inputs; :data:`RESTART`
-    when any is stale for them (``fit-policy --force``); else :data:`RESUME` (``--resume``)."""
+def group_status(folder: Path, seeds: int | list[int], config: PolicyConfig, repr_sha: str) -> str:
+    """:data:`DONE` when every seed of ``folder`` (0..seeds-1, or those listed) finished on
+    these inputs; :data:`RESTART` when any is stale for them (``fit-policy --force``); else
+    :data:`RESUME` (``--resume``)."""
+    listed = range(seeds) if isinstance(seeds, int) else seeds
     states = [
         seed_status(seed_folder(folder, seed), config.replace(seed=seed), repr_sha).state
-        for seed in range(seeds)
+        for seed in listed
     ]
     if STALE in states:
         return RESTART
