@@ -1,4 +1,5 @@
-"""The documentation quotes the code's numbers; these tests keep the two in step."""
+"""The documentation (the guide under docs/) quotes the code's numbers; these tests keep the two
+in step."""
 
 from __future__ import annotations
 
@@ -32,19 +33,18 @@ def test_dataset_recipes_match_the_presets():
         assert rows[name][4] == expected
 
 
-def test_readme_env_table_matches_the_registry():
-    rows = _table_rows((ROOT / "README.md").read_text(), r"sarl/\w+-v\d")
+GUIDE = ROOT / "docs" / "guide"
+
+
+def test_the_guides_env_table_matches_the_registry():
+    rows = _table_rows((GUIDE / "environments.md").read_text(), r"sarl/\w+-v\d")
     assert set(rows) == {entry.env_id for entry in ENV_ENTRIES}
     for entry in ENV_ENTRIES:
         assert int(rows[entry.env_id][2]) == entry.max_episode_steps
 
 
-def _section(text: str, title: str) -> str:
-    return text.split(f"## {title}\n", 1)[1].split("\n## ", 1)[0]
-
-
 def test_every_guarantee_names_a_test_that_exists():
-    guarantees = _section((ROOT / "README.md").read_text(), "Guarantees")
+    guarantees = (GUIDE / "guarantees.md").read_text()
     named = re.findall(r"`(test_\w+\.py)?(?:::(test_\w+))?`", guarantees)
     assert len(named) >= 10
     current = None
@@ -55,6 +55,6 @@ def test_every_guarantee_names_a_test_that_exists():
             assert re.search(rf"^def {test}\(", source, re.M), f"{current}::{test} is gone"
 
 
-def test_readme_quotes_the_maze_size_limit():
-    assert f"sizes up to {MAX_SIZE}" in (ROOT / "README.md").read_text()
-    assert f"larger than {MAX_SIZE}×{MAX_SIZE}" in (ROOT / "README.md").read_text()
+def test_the_guide_quotes_the_maze_size_limit():
+    assert f"sizes up to {MAX_SIZE}" in (GUIDE / "commands.md").read_text()
+    assert f"larger than {MAX_SIZE}×{MAX_SIZE}" in (GUIDE / "guarantees.md").read_text()

@@ -274,7 +274,7 @@ def test_cli_seeds_in_worker_processes_and_resume(tiny_policy_setup, tmp_path):
     ("args", "fragment"),
     [
         (["--algo", "ppo"], "unknown algo"),
-        (["--seeds", "2", "--seed", "1"], "not both"),
+        (["--seeds", "2", "--seed", "1"], "give one of --seeds K, --seed S and --seed-list"),
         (["--env", "maze6"], "trained on"),
         (["--backend", "spark"], "--backend"),
         (["--set", "epsilon=2.0"], "epsilon"),

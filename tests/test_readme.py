@@ -1,4 +1,5 @@
-"""The README runs as written: its Quickstart commands, then its Python snippets in order.
+"""The README and the guide run as written: the Quickstart's commands, then the guide's Python
+snippets in order; and the numbers they state are generated or quoted from a report.
 
 The commands get tiny sizes appended (the README's own sizes take minutes); everything else,
 paths and defaults included, is exactly what a new user types.
@@ -14,7 +15,11 @@ from typer.testing import CliRunner
 
 from sarl_cli.cli import app
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+GUIDE = ROOT / "docs" / "guide"
+#: The guide's pages with Python snippets, in the order they build on each other.
+SNIPPET_PAGES = ("planning.md", "environments.md", "your-env.md", "python-api.md")
 #: Appended to each command (a later option overrides an earlier one).
 TINY = {
     "collect": ["--samples", "400"],
@@ -44,34 +49,38 @@ def test_quickstart_then_every_python_snippet(tmp_path, monkeypatch):
     for command in commands:
         result = CliRunner().invoke(app, command)
         assert result.exit_code == 0, (command, result.output)
-    snippets = re.findall(r"```python\n(.*?)```", README, re.S)
-    assert len(snippets) >= 3
     namespace: dict = {}
-    for snippet in snippets:
-        exec(compile(snippet, "README.md", "exec"), namespace)
+    for page in SNIPPET_PAGES:
+        snippets = re.findall(r"```python\n(.*?)```", (GUIDE / page).read_text(), re.S)
+        assert snippets, page
+        for snippet in snippets:
+            exec(compile(snippet, f"docs/guide/{page}", "exec"), namespace)
     assert namespace["policy"].act(namespace["frames"][0]) in range(4)
     assert repr(namespace["rep"]).startswith("Representation(method='sarl'")
 
 
-def test_the_readme_states_scales_and_verdicts_as_generated():
-    """The README's scales (with their costs) and claims (with their verdicts) are generated
-    blocks: stated by hand, one would drift from its scale file or report."""
-    from sarl_cli.experiments.summary import blocks, stated_blocks
+def test_the_readme_and_guide_state_scales_and_verdicts_as_generated():
+    """The scales (with their costs) and claims (with their verdicts) are generated blocks:
+    stated by hand, one would drift from its scale file or report."""
+    from sarl_cli.experiments.summary import SYNCED, blocks, stated_blocks
 
-    root = Path(__file__).resolve().parents[1]
-    stated = stated_blocks(README)
-    for name, generated in blocks(root).items():
-        assert stated[name] == generated, f"run python examples/sync_readme.py ({name})"
+    assert stated_blocks(README)["claims"] is not None
+    for path in SYNCED:
+        generated = blocks(ROOT, path)
+        for name, stated in stated_blocks((ROOT / path).read_text()).items():
+            if stated is not None:
+                assert stated == generated[name], f"run python examples/sync_readme.py ({path})"
 
 
-def test_every_interval_the_readme_quotes_is_in_a_report():
-    """A statistic with its interval in the README must be one a committed report states."""
-    root = Path(__file__).resolve().parents[1]
+def test_every_interval_the_docs_quote_is_in_a_report():
+    """A statistic with its interval in the README or the guide must be one a committed report
+    states (the results pages include the reports, so they are not searched)."""
 
     def plain(text: str) -> str:  # one minus sign, one space: a line break is not a change
         return re.sub(r"\s+", " ", text.replace("−", "-"))
 
-    reports = plain("".join(p.read_text() for p in (root / "examples").glob("RESULTS*.md")))
-    quoted = re.findall(r"[−+-]?\d+\.\d+ \[95% CI [^\]]+\]", README)
-    for statistic in quoted:
-        assert plain(statistic) in reports, statistic
+    reports = plain("".join(p.read_text() for p in (ROOT / "examples").glob("RESULTS*.md")))
+    for page in [ROOT / "README.md", *GUIDE.glob("*.md")]:
+        quoted = re.findall(r"[−+-]?\d+\.\d+ \[95% CI [^\]]+\]", page.read_text())
+        for statistic in quoted:
+            assert plain(statistic) in reports, (page.name, statistic)

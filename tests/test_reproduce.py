@@ -1016,3 +1016,15 @@ def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
     assert "TD3 on the oracle − DQN on the oracle = -50.00" in lines
     assert "- maze14, exploration: " in lines and "(contradicted)" in lines
     assert "On the evaluations over training: mean evaluation episode length" in lines
+
+
+def test_an_interrupted_group_resumes_and_a_stale_one_restarts(tmp_path, monkeypatch):
+    """What the graph runs for a policy task follows sarl's rule for its seeds: nothing when
+    done, `--resume` for an interrupted share, `--force` for a stale one."""
+    run = _scale_run("decisive", tmp_path)
+    task = next(t for t in build_tasks(run, Execution()) if t.kind == "fit-policy")
+    decide = Commands(run, Execution())
+    for state, expected in (("done", None), ("resume", "--resume"), ("restart", "--force")):
+        monkeypatch.setattr(Experiment, "part_state", lambda self, g, r, s=state: s)
+        command, _ = decide(task)
+        assert (command if command is None else command[-1]) == expected

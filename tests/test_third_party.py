@@ -346,12 +346,12 @@ def test_atari_collect_and_one_epoch(tmp_path):
     assert np.isfinite(metrics["loss_reconstruction"]) and "probe_r2" not in metrics
 
 
-# --- your own env, as the README writes it ----------------------------------------------------
+# --- your own env, as the guide writes it -----------------------------------------------------
 
 
-def test_the_readme_env_module_goes_through_collect_and_fit_repr(tmp_path, monkeypatch):
-    section = (ROOT / "README.md").read_text().split("## Your own environment\n", 1)[1]
-    (snippet,) = re.findall(r"```python\n(# my_envs.py\n.*?)```", section.split("\n## ")[0], re.S)
+def test_the_guides_env_module_goes_through_collect_and_fit_repr(tmp_path, monkeypatch):
+    section = (ROOT / "docs" / "guide" / "your-env.md").read_text()
+    (snippet,) = re.findall(r"```python\n(# my_envs.py\n.*?)```", section, re.S)
     (tmp_path / "my_envs.py").write_text(snippet)
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "my_envs", raising=False)

@@ -1,4 +1,4 @@
-"""The README's generated blocks: the scales with their costs (from the scale files) and where
+"""The README's and the guide's generated blocks: the scales with their costs (from the scale files) and where
 each claim stands (from the committed report of the scale that decides it), so no number or
 verdict is copied into the README by hand. ``examples/sync_readme.py`` rewrites the blocks;
 a test fails when they disagree with what this module generates."""
@@ -12,6 +12,8 @@ from sarl_cli.experiments.claims import CLAIMS
 from sarl_cli.experiments.scale import load_scale, scale_names
 
 BEGIN, END = "<!-- generated: {name} (examples/sync_readme.py) -->", "<!-- end: {name} -->"
+#: The files with generated blocks, relative to the repository's root.
+SYNCED = ("README.md", "docs/guide/reproducing.md")
 
 
 def committed_report(scale: str) -> str:
@@ -34,18 +36,29 @@ def claim_verdict(report: str, number: int, text: str) -> str:
     return found.group(1) if found else "not in the report"
 
 
-def claims_table(root: Path) -> str:
+def report_link(scale: str, where: str) -> str:
+    """The link to a scale's report from ``where``: the committed file from the README, the
+    docs site's results page (which includes it) from a docs page."""
+    if where.startswith("docs/"):
+        depth = where.count("/") - 1
+        return "../" * depth + f"results/{scale}.md"
+    return committed_report(scale)
+
+
+def claims_table(root: Path, where: str = "README.md") -> str:
     rows = ["| claim | verdict | decided by |", "|---|---|---|"]
     for claim in CLAIMS:
         path = committed_report(claim.decided_by)
         report = (root / path).read_text() if (root / path).exists() else ""
         verdict = claim_verdict(report, claim.number, claim.text)
-        rows.append(f"| {claim.number}. {claim.text} | {verdict} | [{path}]({path}) |")
+        link = report_link(claim.decided_by, where)
+        rows.append(f"| {claim.number}. {claim.text} | {verdict} | [{path}]({link}) |")
     return "\n".join(rows)
 
 
-def blocks(root: Path) -> dict[str, str]:
-    return {"scales": scales_table(), "claims": claims_table(root)}
+def blocks(root: Path, where: str = "README.md") -> dict[str, str]:
+    """Each generated block as the file ``where`` (relative to ``root``) states it."""
+    return {"scales": scales_table(), "claims": claims_table(root, where)}
 
 
 def block_pattern(name: str) -> re.Pattern:
@@ -62,9 +75,10 @@ def stated_blocks(readme: str) -> dict[str, str | None]:
     return found
 
 
-def synced(readme: str, root: Path) -> str:
-    """The README with every generated block rewritten from its sources."""
-    for name, content in blocks(root).items():
+def synced(text: str, root: Path, where: str = "README.md") -> str:
+    """The file ``where`` with every generated block rewritten from its sources."""
+    readme = text
+    for name, content in blocks(root, where).items():
         block = f"{BEGIN.format(name=name)}\n{content}\n{END.format(name=name)}"
         readme = block_pattern(name).sub(lambda _, block=block: block, readme)
     return readme
