@@ -1,5 +1,6 @@
-"""Rewrite the generated blocks of README.md and the guide (the scales and their costs, where each claim stands)
-from the scale files and the committed reports; run it after a report or a scale changes.
+"""Rewrite the generated blocks of README.md and the guide (the scales and their costs, where
+each claim stands) from the scale files and the committed reports; run it after a report or a
+scale changes.
 
     python examples/sync_readme.py
 """

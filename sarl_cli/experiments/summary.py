@@ -1,7 +1,7 @@
-"""The README's and the guide's generated blocks: the scales with their costs (from the scale files) and where
-each claim stands (from the committed report of the scale that decides it), so no number or
-verdict is copied into the README by hand. ``examples/sync_readme.py`` rewrites the blocks;
-a test fails when they disagree with what this module generates."""
+"""The README's and the guide's generated blocks: the scales with their costs (from the scale
+files) and where each claim stands (from the committed report of the scale that decides it),
+so no number or verdict is copied by hand. ``examples/sync_readme.py`` rewrites the blocks; a
+test fails when they disagree with what this module generates."""
 
 from __future__ import annotations
 
