@@ -468,8 +468,13 @@ def fit_policy(
         str | None, typer.Option(help="Ray cluster address HOST:PORT. Default: a local Ray.")
     ] = None,
     eval_every: Annotated[
-        int, typer.Option(help=setting_help(PolicyConfig, "eval_every"))
-    ] = _POLICY.eval_every,
+        int | None,
+        typer.Option(
+            help=f"env steps between greedy evaluations. Default: {_POLICY.eval_every}, or on "
+            "an env whose episodes last 500 env steps or more (DMC's 1000) 5 episodes every "
+            "10000 (--set eval_episodes=N sets the episodes)"
+        ),
+    ] = None,
     out: Annotated[
         Path | None,
         typer.Option(help="Run folder. Default: runs/policy/<env>-<algo>-<repr method>/."),
@@ -514,10 +519,11 @@ def fit_policy(
     baseline (--algo); on a box of continuous actions, td3 or td3-raw."""
     from sarl_cli.validation import device_name, integer
 
-    config = PolicyConfig(
-        algo=algo, steps=steps, eval_every=eval_every, encoder_precision=precision
-    )
-    config = with_settings(config.validate(), parse_key_values(set_, "--set")).validate()
+    every = _POLICY.eval_every if eval_every is None else eval_every
+    config = PolicyConfig(algo=algo, steps=steps, eval_every=every, encoder_precision=precision)
+    settings = parse_key_values(set_, "--set")
+    config = with_settings(config.validate(), settings).validate()
+    size_evaluation = eval_every is None and not {"eval_every", "eval_episodes"} & set(settings)
     if sum(option is not None for option in (seeds, seed, seed_list)) > 1:
         raise UsageError("give one of --seeds K, --seed S and --seed-list S,S,...")
     if seed is not None:
@@ -558,6 +564,7 @@ def fit_policy(
             progress=progress,
             data=data,
             tensorboard=tensorboard,
+            size_evaluation=size_evaluation,
         )
     title = f"{config.algo} on {run.env_id}: last greedy evaluation"
     _print_rows(stage.summarise(run.metas), title)

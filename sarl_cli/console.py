@@ -73,6 +73,8 @@ class StageProgress:
     log: Callable[[str], None] = _ignore
     #: The run's total moved (fit-repr: to where early stopping would now end it).
     retotal: Callable[[int], None] = _ignore
+    #: What the run is doing between advances (an evaluation under way), or None when done.
+    status: Callable[[str | None], None] = _ignore
 
 
 #: A stage run without a display (tests, library use).
@@ -106,10 +108,11 @@ def progress_bar(target: Console = err_console) -> Progress:
 def terminal_progress(target: Console = err_console) -> Iterator[StageProgress]:
     """A :class:`StageProgress` drawn on ``target``: one bar per ``start``, logged lines above."""
     with progress_bar(target) as bar:
-        tasks = []
+        tasks, descriptions = [], []
 
         def start(description: str, total: int) -> None:
             tasks.append(bar.add_task(description, total=total))
+            descriptions.append(description)
 
         def advance(count: int) -> None:
             bar.advance(tasks[-1], count)
@@ -121,7 +124,11 @@ def terminal_progress(target: Console = err_console) -> Iterator[StageProgress]:
         def retotal(total: int) -> None:
             bar.update(tasks[-1], total=total)
 
-        yield StageProgress(start, advance, log, retotal)
+        def status(text: str | None) -> None:
+            if tasks:  # the bar's own description, or what the run does beside it now
+                bar.update(tasks[-1], description=text or descriptions[-1])
+
+        yield StageProgress(start, advance, log, retotal, status)
 
 
 def clock_time(seconds: float) -> str:
@@ -173,18 +180,34 @@ class RunClock:
             self.total = total
             shown.retotal(total)
 
-        return StageProgress(start, advance, log, retotal)
+        def status(text: str | None) -> None:
+            shown.status(None if text is None else f"{text}  [{self.describe()}]")
+
+        return StageProgress(start, advance, log, retotal, status)
 
 
-def plain_lines(target: Console = err_console) -> StageProgress:
+#: Off a terminal, a status (an evaluation under way) prints at most once in this many seconds.
+STATUS_EVERY_SECONDS = 30.0
+
+
+def plain_lines(
+    target: Console = err_console, now: Callable[[], float] = time.monotonic
+) -> StageProgress:
     """Each logged line printed whole on ``target`` (no bar, no markup, never wrapped), for
-    output that is not a terminal: a log file read with ``tail -f`` sees one line per epoch."""
+    output that is not a terminal: a log file read with ``tail -f`` sees one line per epoch,
+    and a status at most every :data:`STATUS_EVERY_SECONDS` (a long evaluation shows it runs)."""
+    last = [now()]
 
     def log(text: str) -> None:
         target.print(Text(text), soft_wrap=True, highlight=False)
         target.file.flush()
 
-    return StageProgress(log=log)
+    def status(text: str | None) -> None:
+        if text is not None and now() - last[0] >= STATUS_EVERY_SECONDS:
+            last[0] = now()
+            log(text)
+
+    return StageProgress(log=log, status=status)
 
 
 @contextmanager

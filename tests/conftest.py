@@ -48,14 +48,16 @@ def tiny_policy_setup(tmp_path_factory):
 
 
 class ProgressRecorder(StageProgress):
-    """A StageProgress that remembers what a stage reported: ``calls[start|advance|log]``."""
+    """A StageProgress that remembers what a stage reported:
+    ``calls[start|advance|log|status]``."""
 
     def __init__(self) -> None:
-        self.calls: dict[str, list] = {"start": [], "advance": [], "log": []}
+        self.calls: dict[str, list] = {"start": [], "advance": [], "log": [], "status": []}
         super().__init__(
             lambda description, total: self.calls["start"].append((description, total)),
             lambda count: self.calls["advance"].append(count),
             lambda line: self.calls["log"].append(line),
+            status=lambda text: self.calls["status"].append(text),
         )
 
 

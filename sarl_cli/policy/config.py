@@ -71,7 +71,11 @@ class PolicyConfig(Settings):
         "is the paper's DQN",
         False,
     )
-    eval_every: int = _help("env steps between greedy evaluations", 1_000)
+    eval_every: int = _help(
+        "env steps between greedy evaluations (fit-policy sizes it, and eval_episodes, to "
+        "the env's episodes unless given: see LONG_EPISODE_STEPS)",
+        1_000,
+    )
     eval_epsilon: float = _help(
         "probability of a uniformly random action at each evaluation step, drawn from each "
         "episode's own seeded generator; 0 is greedy, the paper's. A greedy policy in a "
@@ -183,3 +187,20 @@ def recorded_settings(recorded: dict[str, Any]) -> dict[str, Any] | None:
         return PolicyConfig(**recorded).to_dict()
     except TypeError:
         return None
+
+
+#: Episodes at least this many env steps long (DMC's 1,000) are evaluated as the pixel-control
+#: literature evaluates them (CURL, DrQ): a few episodes every 10k env steps, where the
+#: defaults' 10 episodes every 1,000 steps would spend ten times the training's env steps.
+LONG_EPISODE_STEPS = 500
+LONG_EPISODE_EVALUATION = {"eval_every": 10_000, "eval_episodes": 5}
+
+
+def evaluation_for(episode_steps: int | None, steps: int) -> dict[str, int]:
+    """The evaluation settings an env's episode length calls for: {} (PolicyConfig's own)
+    below :data:`LONG_EPISODE_STEPS`, else :data:`LONG_EPISODE_EVALUATION`, evaluating once at
+    the end of a run shorter than its period."""
+    if episode_steps is None or episode_steps < LONG_EPISODE_STEPS:
+        return {}
+    every = LONG_EPISODE_EVALUATION["eval_every"]
+    return {**LONG_EPISODE_EVALUATION, "eval_every": every if steps >= every else steps}

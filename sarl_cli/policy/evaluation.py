@@ -26,6 +26,8 @@ from sarl_cli.policy.latent_env import LatentCache
 
 #: Most eval envs a group keeps (a robot env holds a pybullet client of about 30 MB).
 EVAL_ENVS = 32
+#: An evaluation reports what it has played (``on_status``) every this many env steps.
+STATUS_EVERY = 500
 #: The fields of an evaluation record that the evaluation itself measures (the record also
 #: carries the update metrics since the previous one).
 EVAL_FIELDS = ("env_step", "mean_length", "success_rate", "mean_return", "mean_excess_steps")
@@ -65,6 +67,9 @@ class GroupEvaluator:
         self.episodes, self.device = episodes, device
         self.action_space, self.epsilon = action_space, epsilon
         self.envs: list[gym.Env] = []
+        #: Hears what an evaluation has played while it runs, then None when it is done.
+        self.on_status: Callable[[str | None], None] | None = None
+        self._playing = ""
 
     def __call__(self, agent, step: int) -> list[dict[str, float]]:
         """One record per seed (``env_step``, ``mean_length``, ``success_rate`` where the env
@@ -77,8 +82,11 @@ class GroupEvaluator:
         pool = min(EVAL_ENVS, len(episodes))
         while len(self.envs) < pool:
             self.envs.append(self.make_env())
+        self._playing = f"evaluating {len(episodes)} episodes at env step {step}"
         for start in range(0, len(episodes), pool):
             self._rollout(agent, episodes[start : start + pool], latents, outcome)
+        if self.on_status:
+            self.on_status(None)
         return [outcome.record(i, step) for i in range(shape[0])]
 
     def _rollout(self, agent, wave: list[tuple[int, int]], latents, outcome) -> None:
@@ -92,6 +100,9 @@ class GroupEvaluator:
             outcome.start(i, k, getattr(env.unwrapped, "shortest_path_length", lambda: None)())
         playing = list(range(len(wave)))
         while playing:
+            if self.on_status and outcome.steps % STATUS_EVERY < len(playing):
+                done, steps = outcome.finished, outcome.steps
+                self.on_status(f"{self._playing}: {done} done, {steps:,} env steps")
             self._encode(playing, wave, frames, states, latents)
             inputs = torch.from_numpy(latents).to(self.device)
             # Every row of every seed, finished or not: a seed's forward keeps one shape.
@@ -106,6 +117,7 @@ class GroupEvaluator:
                 obs, reward, terminated, truncated, info = step
                 outcome.step(i, k, float(reward), info.get("is_success"))
                 if terminated or truncated:
+                    outcome.finished += 1
                     continue
                 frames[slot], states[slot] = obs, info.get("state")
                 still.append(slot)
@@ -131,6 +143,7 @@ class _Outcome:
         self.returns = np.zeros(shape, np.float64)
         self.success: list[list[Any]] = [[None] * shape[1] for _ in range(shape[0])]
         self.shortest: list[list[Any]] = [[None] * shape[1] for _ in range(shape[0])]
+        self.steps = self.finished = 0  # env steps played, episodes ended (for on_status)
 
     def start(self, i: int, k: int, shortest: int | None) -> None:
         self.shortest[i][k] = shortest
@@ -138,6 +151,7 @@ class _Outcome:
     def step(self, i: int, k: int, reward: float, success) -> None:
         self.returns[i, k] += reward
         self.length[i, k] += 1
+        self.steps += 1
         self.success[i][k] = success  # None: the env does not say
 
     def record(self, i: int, step: int) -> dict[str, float]:

@@ -83,6 +83,7 @@ def run_group(
     jobs: list[SeedJob],
     on_progress: Callable[[int], None] | None = None,
     on_eval: Callable[[int, dict[str, Any]], None] | None = None,
+    on_status: Callable[[str | None], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Train the seeds of ``jobs`` together to ``config.steps`` env steps each; returns every
     seed's final checkpoint metadata, in job order.
@@ -90,7 +91,8 @@ def run_group(
     The jobs differ in their seed only, and all start from the same step (0, or the step of
     their checkpoints when resumed). ``on_progress(count)`` hears of env steps (all seeds'
     together, every 100 group steps), ``on_eval(seed, record)`` of every greedy evaluation
-    (as logged to ``evals.jsonl``). Runs on one torch thread (the networks are small), so a
+    (as logged to ``evals.jsonl``), ``on_status(text)`` of what an evaluation has played while
+    it runs (None once it is done). Runs on one torch thread (the networks are small), so a
     seed gives the same numbers in this process, in a worker process or in a Ray task.
     """
     threads = torch.get_num_threads()
@@ -99,8 +101,9 @@ def run_group(
         if is_sb3(jobs[0].config.algo):  # SB3 runs its own loop, one model per seed
             from sarl_cli.policy.sb3_run import run_sb3_seed
 
-            return [run_sb3_seed(job, on_progress, on_eval) for job in jobs]
+            return [run_sb3_seed(job, on_progress, on_eval, on_status) for job in jobs]
         group = SeedGroup(jobs)
+        group.evaluate.on_status = on_status
         try:
             if group.plans:
                 return group.plan(on_eval)

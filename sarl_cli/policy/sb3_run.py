@@ -92,6 +92,7 @@ def run_sb3_seed(
     job: SeedJob,
     on_progress: Callable[[int], None] | None = None,
     on_eval: Callable[[int, dict[str, Any]], None] | None = None,
+    on_status: Callable[[str | None], None] | None = None,
 ) -> dict[str, Any]:
     """Train one seed's SB3 model to ``steps`` env steps and write its seed folder; returns the
     checkpoint's metadata."""
@@ -116,6 +117,7 @@ def run_sb3_seed(
     evaluator = GroupEvaluator(
         make, latent.cache, [member.seed], cfg.eval_episodes, device, action_space, cfg.eval_epsilon
     )
+    evaluator.on_status = on_status
 
     def evaluate(step: int, metrics: dict[str, float]) -> None:
         member.last_eval = evaluator(agent, step)[0] | metrics

@@ -28,7 +28,7 @@ from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.envs.registry import BATCHED_FACTORIES, ResolvedEnv, env_action_space, short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
-from sarl_cli.policy.config import PolicyConfig
+from sarl_cli.policy.config import PolicyConfig, evaluation_for
 from sarl_cli.policy.loop import SeedJob, run_group
 from sarl_cli.policy.registry import algorithm, is_sb3
 from sarl_cli.policy.run_folder import (
@@ -281,9 +281,12 @@ def describe_eval(seed: int, record: dict[str, Any]) -> str:
 
 
 def _relay(item: tuple, progress: StageProgress) -> None:
-    """Show one progress message of a worker: ("steps", count) or ("eval", seed, record)."""
+    """Show one progress message of a worker: ("steps", count), ("eval", seed, record) or
+    ("status", text) while an evaluation runs."""
     if item[0] == "steps":
         progress.advance(item[1])
+    elif item[0] == "status":
+        progress.status(item[1])
     else:
         progress.log(describe_eval(item[1], item[2]))
 
@@ -305,6 +308,7 @@ def _reporting_group(jobs: list[SeedJob], queue) -> list[dict[str, Any]]:
         jobs,
         lambda count: queue.put(("steps", count)),
         lambda seed, record: queue.put(("eval", seed, record)),
+        lambda text: queue.put(("status", text)),
     )
 
 
@@ -441,6 +445,7 @@ def fit_policies(
     progress: StageProgress = SILENT,
     data: Path | None = None,
     tensorboard: bool = False,
+    size_evaluation: bool = False,
 ) -> PolicyRun:
     """Stage 3 end to end: train ``config.algo`` on a frozen representation, one job per seed.
 
@@ -463,6 +468,8 @@ def fit_policies(
             (default: the representation's own, checked by fingerprint); same env required.
         tensorboard: also write each seed's logged records as TensorBoard events, into
             ``<run folder>/tensorboard/seed-<k>/``.
+        size_evaluation: size ``eval_every`` and ``eval_episodes`` to the env's episodes
+            (:func:`~sarl_cli.policy.config.evaluation_for`; the CLI asks where neither is given).
     """
     from sarl_cli.envs import resolve_env
     from sarl_cli.repr.api import load_representation
@@ -478,6 +485,13 @@ def fit_policies(
     inherit = not env or resolved.entry_point not in BATCHED_FACTORIES
     kwargs = {**rep.metadata["env_kwargs"], **resolved.kwargs} if inherit else resolved.kwargs
     env_obs = rep.metadata.get("env_obs", {})  # the frames recipe of the dataset
+    if size_evaluation and (sized := evaluation_for(resolved.max_episode_steps, config.steps)):
+        config = config.replace(**sized)
+        progress.log(
+            f"{resolved.env_id}'s episodes last {resolved.max_episode_steps} env steps: "
+            f"evaluating {config.eval_episodes} episodes every {config.eval_every} env steps "
+            "(--eval-every and --set eval_episodes=N set them)"
+        )
     check_repeat_multiples(config, env_obs.get("action_repeat", 1))
     actions = check_env_builds(resolved, kwargs, env_obs)  # bad values first, named as such
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
