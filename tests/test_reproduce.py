@@ -19,7 +19,7 @@ from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.data.status import dataset_up_to_date
 from sarl_cli.envs import resolve_env
-from sarl_cli.experiments import claims, groups, report
+from sarl_cli.experiments import comparisons, groups, report
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.report import Invocation, policy_rows, render_report
 from sarl_cli.experiments.scale import load_scale, scale_names
@@ -353,7 +353,7 @@ def test_every_groups_command_sets_what_its_config_says(tmp_path, monkeypatch):
 def test_a_fallen_calibration_reads_what_each_calibration_variant_says(tmp_path):
     """robot8's failed oracle calibration names its fall, then what each finished variant
     reached on the same budget, with the mean Q of each against the robot's bound."""
-    oracle_calibration = claims.oracle_calibration
+    oracle_calibration = comparisons.oracle_calibration
     run = _scale_run("robot", tmp_path)
     double = run.calibration_variant("robot8", None, "double-q")
     paper = run.group("robot8", "dqn", method="oracle", role="reference")
@@ -566,7 +566,7 @@ def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
     meta["progress"]["complete"] = False
     meta["open_episode"] = {}  # as the batched engine leaves a seed it can resume
     sidecar_path(last).write_text(json.dumps(meta))
-    verdict, evidence = claims.compare_on(run, "maze14")
+    verdict, evidence = comparisons.compare_on(run, "maze14")
     assert verdict == "not decided yet"
     assert evidence.startswith("Not finished yet: `maze14-dqn-mdp-h` (9 of 10 seeds).")
     assert "**not decided yet.**" in _report(run).split("## Claim 2 sensitivity")[1]
@@ -581,16 +581,16 @@ def test_runs_made_with_other_settings_or_another_representation_are_not_read(tm
 
     run = _scale_run("sensitivity", tmp_path)
     _maze14_runs(run, {})
-    assert claims.compare_on(run, "maze14")[0] != "not decided yet"
+    assert comparisons.compare_on(run, "maze14")[0] != "not decided yet"
     for last in run.seed_checkpoints(run.group("maze14", "dqn"))[-1:]:
         meta, state = load_checkpoint(last, "policy")  # sarl reads the .pt, not the sidecar
         meta["config"]["lr"] = 1e-3
         save_checkpoint(last, "policy", state, meta, True)
-    verdict, evidence = claims.compare_on(run, "maze14")
+    verdict, evidence = comparisons.compare_on(run, "maze14")
     assert verdict == "not decided yet" and "`maze14-dqn-mdp-h` (0 of 10 seeds)" in evidence
     assert "| maze14-td3-sarl | 10 |" in "\n".join(policy_rows(run, "maze14"))
     run.representation("maze14", "sarl", 0).write_bytes(b"refitted")
-    assert "`maze14-td3-sarl` (0 of 10 seeds)" in claims.compare_on(run, "maze14")[1]
+    assert "`maze14-td3-sarl` (0 of 10 seeds)" in comparisons.compare_on(run, "maze14")[1]
 
 
 def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
@@ -821,12 +821,12 @@ def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_pa
         oracle = run.group(env, "dqn", method="oracle", role="reference")
         _fake_group(run, oracle, env_id, *logs(0.9, steps))
     table2, tuned = (g for g in run.policy_groups("robot8") if g.role == "tuning")
-    assert "not decided yet" in claims.compare_on(run, "robot8")[0]  # the pairings wait
+    assert "not decided yet" in comparisons.compare_on(run, "robot8")[0]  # the pairings wait
     steps = run.scale.plan("robot8").policy_steps
     _fake_group(run, table2, "sarl/Robot8-v0", *logs(0.6, steps))
     _fake_group(run, tuned, "sarl/Robot8-v0", *logs(0.3, steps))
 
-    verdict, text = claims.compare_on(run, "robot8")
+    verdict, text = comparisons.compare_on(run, "robot8")
     assert verdict == "contradicted"
     assert text.startswith("At Table 2's setting (lr 0.0005 for both): robot8:")
     assert "At the tuned setting (lr 0.0001 for both): robot8:" in text
@@ -835,16 +835,16 @@ def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_pa
     assert "Note: this verdict passes its calibration only under the ε-greedy evaluation" in text
     shutil.rmtree(run.policy_folder(tuned))
     _fake_group(run, tuned, "sarl/Robot8-v0", *logs(0.6, steps))
-    verdict, text = claims.compare_on(run, "robot8")
+    verdict, text = comparisons.compare_on(run, "robot8")
     assert verdict.startswith("contradicted at Table 2's setting (lr 0.0005 for both); not shown")
     assert "The two settings disagree." in text
-    verdict, text = claims.compare_on(run, "robot3")
+    verdict, text = comparisons.compare_on(run, "robot3")
     assert verdict == "contradicted" and "Note:" not in text
 
     oracle = run.group("robot8", "dqn", method="oracle", role="reference")
     shutil.rmtree(run.policy_folder(oracle))
     _fake_group(run, oracle, "sarl/Robot8-v0", *logs(0.5, run.scale.plan("robot8").policy_steps))
-    verdict, text = claims.compare_on(run, "robot8")
+    verdict, text = comparisons.compare_on(run, "robot8")
     assert verdict == "not decided at this scale" and "Note:" not in text
 
 

@@ -19,25 +19,22 @@ import numpy as np
 from sarl_cli import __version__
 from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.experiments import claims
-from sarl_cli.experiments.claims import (
+from sarl_cli.experiments.comparisons import (
     compare_on,
     compare_runs,
-    gate,
     made_of,
-    mean_repr_metrics,
-    oracle_problems,
-    pending,
     policy_input_problems,
-    repr_metrics,
     repr_parts,
     variant_finding,
-    waiting_for,
 )
 from sarl_cli.experiments.diagnostics import (
     NOT_DECIDED,
+    gate,
+    oracle_problems,
     representation_problems,
     thresholds_text,
 )
+from sarl_cli.experiments.evidence import mean_repr_metrics, pending, repr_metrics, waiting_for
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.groups import POLICY_METHOD
 from sarl_cli.experiments.stats import (

@@ -1,0 +1,234 @@
+"""TD3 against DQN, and any two policy groups, on the claims' statistic: the mean over training
+of the learning curve, all seeds with a bootstrap interval (two-level where the seeds train
+on several representations), then on the best 3; beside it the evaluations, the inputs'
+diagnostics, symmetric pairings where a scale tunes both algorithms, and the controls that
+say what a verdict is made of."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sarl_cli.envs.robot import RobotConfig
+from sarl_cli.experiments.diagnostics import (
+    calibration_variant_finding,
+    gate,
+    oracle_problems,
+    representation_problems,
+)
+from sarl_cli.experiments.evidence import Verdict, mean_repr_metrics, pending, waiting_for
+from sarl_cli.experiments.experiment import Experiment
+from sarl_cli.experiments.groups import CALIBRATION_VARIANTS, PolicyGroup
+from sarl_cli.experiments.stats import (
+    curve_stats,
+    difference,
+    final_evals,
+    seed_evals,
+    success_curves,
+)
+
+
+def compare_runs(
+    td3_folder: Path,
+    dqn_folder: Path,
+    env: str,
+    names: tuple[str, str] = ("TD3", "DQN"),
+    level: float = 0.95,
+    parts: tuple[int, int] = (1, 1),
+) -> Verdict:
+    """The comparison statistic for two run folders: ``supported`` when the first's curve is
+    better over all seeds at ``level``, ``contradicted`` when the second's is, else ``not
+    shown``; and the sentence with the numbers, which calls the two ``names``."""
+    rng = np.random.default_rng(1)
+    td3, td3_best3, lower = curve_stats(td3_folder)
+    dqn, dqn_best3, _ = curve_stats(dqn_folder)
+    diff, low, high = difference(td3, dqn, rng, level, parts)
+    best = td3_best3 - dqn_best3
+    best_better = best < 0 if lower else best > 0
+    quantity = (
+        "steps per episode (lower is better)" if lower else "success ratio (higher is better)"
+    )
+    verdict = comparison_verdict(low, high, lower)
+    text = (
+        f"{env}: mean {quantity} over training, {names[0]} − {names[1]} = {diff:+.2f} "
+        f"[{level:.0%} CI {low:+.2f}, {high:+.2f}] over all seeds; {best:+.2f} on the best 3 of "
+        f"each ({f'{names[0]} ahead' if best_better else f'{names[1]} ahead or level'} on the "
+        "paper's statistic)."
+    )
+    return verdict, text
+
+
+def repr_parts(run: Experiment, *groups) -> tuple[int, ...]:
+    """How many representation seeds each group's policy seeds train on."""
+    return tuple(run.repr_seeds(g.env, g.method) for g in groups)
+
+
+def policy_input_problems(run: Experiment, env: str, distractors=None) -> list[str]:
+    """The diagnostics of a policy claim on ``env``: the seed-0 representations that the
+    policies act through, and whether oracle DQN learns the env within the budget."""
+    problems = [
+        problem
+        for method in ("sarl", "mdp-h")
+        for problem in representation_problems(env, method, mean_repr_metrics(run, env, method))
+    ]
+    return problems + oracle_calibration(run, env, distractors)
+
+
+def oracle_calibration(run: Experiment, env: str, distractors=None) -> list[str]:
+    """Whether oracle DQN learns ``env`` within the budget, with its longer run where the scale
+    has one (how many steps would decide)."""
+    plan = run.scale.plan(env)
+    steps = plan.oracle_curve_steps
+    longer = (
+        success_curves(run.policy_folder(run.oracle_curve(env, distractors, steps)))
+        if steps
+        else ()
+    )
+    curves = success_curves(run.policy_folder(run.oracle_group(env, distractors)))
+    problems = oracle_problems(env, curves, plan.policy_steps, longer)
+    finding = variant_finding(run, env, distractors) if problems else None
+    if finding:
+        problems[-1] += "; " + finding
+    return problems
+
+
+def variant_finding(run: Experiment, env: str, distractors=None) -> str | None:
+    """What the finished calibration variants on ``env`` reached beside the scale's oracle
+    calibration (None where the scale runs none, or none has finished)."""
+    oracle = run.oracle_group(env, distractors)
+    if not run.scale.runs(env, "calibration-variants") or waiting_for(run, [oracle]):
+        return None
+    found = []
+    for tag, (description, _) in CALIBRATION_VARIANTS.items():
+        group = run.calibration_variant(env, distractors, tag)
+        if not waiting_for(run, [group]):
+            folder = run.policy_folder(group)
+            found.append((description, success_curves(folder), final_q_means(folder)))
+    if not found:
+        return None
+    bound = RobotConfig.r_reached if env.startswith("robot") else None
+    folder = run.policy_folder(oracle)
+    return calibration_variant_finding(
+        env, success_curves(folder), final_q_means(folder), found, bound
+    )
+
+
+def final_q_means(folder: Path) -> list[float]:
+    """Each seed's mean Q at its last evaluation (DQN runs)."""
+    return [e["q_mean"] for e in final_evals(folder)]
+
+
+def pairings(run: Experiment, env: str) -> list[tuple[str, PolicyGroup, PolicyGroup]]:
+    """The TD3-against-DQN pairings a verdict rests on: the paper's groups, or, where the
+    scale tunes both algorithms symmetrically, each pairing at one setting (Table 2's, then
+    the tuned one), with the setting in words."""
+    td3, dqn = run.group(env, "td3"), run.group(env, "dqn")
+    if not run.scale.runs(env, "symmetric-tuning"):
+        return [("", td3, dqn)]
+    table2, tuned = (g for g in run.policy_groups(env) if g.role == "tuning")
+
+    def setting(group: PolicyGroup) -> str:
+        return ", ".join(f"{key} {value:g}" for key, value in group.settings)
+
+    return [
+        (f"at Table 2's setting ({setting(table2)} for both)", td3, table2),
+        (f"at the tuned setting ({setting(tuned)} for both)", tuned, dqn),
+    ]
+
+
+def evaluation_reading(
+    run: Experiment,
+    env: str,
+    td3: PolicyGroup,
+    dqn: PolicyGroup,
+    training: str,
+    level: float = 0.95,
+) -> str:
+    """The same comparison on the evaluations over training (under the protocol the header
+    names) beside the paper's statistic on training episodes, and whether the two disagree."""
+    rng = np.random.default_rng(4)
+    lower = curve_stats(run.policy_folder(td3))[2]
+    a, b = (evaluation_means(run.policy_folder(g), lower) for g in (td3, dqn))
+    diff, low, high = difference(a, b, rng, level, repr_parts(run, td3, dqn))
+    quantity = "evaluation episode length" if lower else "evaluation success"
+    verdict = comparison_verdict(low, high, lower)
+    agree = "agreeing with" if verdict == training else "unlike"
+    return (
+        f"On the evaluations over training: mean {quantity}, TD3 − DQN = {diff:+.2f} "
+        f"[{level:.0%} CI {low:+.2f}, {high:+.2f}] ({verdict}, {agree} the training episodes)."
+    )
+
+
+def evaluation_means(folder: Path, lower: bool) -> np.ndarray:
+    """Per seed, the mean over its evaluations of episode length (mazes) or success."""
+    key = "mean_length" if lower else "success_rate"
+    return np.array([np.mean([e[key] for e in evals]) for evals in seed_evals(folder)])
+
+
+def comparison_verdict(low: float, high: float, lower: bool) -> str:
+    """``supported`` when the interval says the first is better, ``contradicted`` when it
+    says the second is, else ``not shown``."""
+    better = (high < 0) if lower else (low > 0)
+    worse = (low > 0) if lower else (high < 0)
+    return "supported" if better else ("contradicted" if worse else "not shown")
+
+
+def compare_on(run: Experiment, env: str, level: float = 0.95) -> Verdict:
+    """TD3 against DQN on ``env`` at each of its :func:`pairings`, beside the evaluations, if
+    the inputs pass the diagnostics; a deviation's caveat stands beside the verdict."""
+    pairs = pairings(run, env)
+    groups = [g for _, td3, dqn in pairs for g in (td3, dqn)] + [run.oracle_group(env)]
+    missing = waiting_for(run, groups, [(env, "sarl"), (env, "mdp-h")])
+    if missing:
+        return pending(missing)
+    readings = []
+    for label, td3, dqn in pairs:
+        folders = (run.policy_folder(td3), run.policy_folder(dqn))
+        verdict, text = compare_runs(*folders, env, level=level, parts=repr_parts(run, td3, dqn))
+        text += " " + evaluation_reading(run, env, td3, dqn, verdict, level)
+        readings.append((label, verdict, text))
+    if len(readings) == 1:
+        measured = readings[0][1:]
+    else:
+        verdicts = [verdict for _, verdict, _ in readings]
+        same = len(set(verdicts)) == 1
+        verdict = verdicts[0] if same else "; ".join(f"{v} {lb}" for lb, v, _ in readings)
+        text = " ".join(f"{lb[0].upper()}{lb[1:]}: {t}" for lb, _, t in readings)
+        text += " Both settings agree." if same else " The two settings disagree."
+        measured = (verdict, text)
+    verdict, text = gate(*measured, policy_input_problems(run, env))
+    caveats = [d.caveat for d in run.scale.deviations(env) if d.caveat]
+    if caveats and verdict != "not decided at this scale":
+        text += f" Note: {'; '.join(caveats)}."
+    return verdict, text
+
+
+def made_of(run: Experiment, env: str) -> list[str]:
+    """What a TD3-against-DQN verdict on ``env`` is made of, from the controls: the state
+    space (DQN on sarl against DQN on mdp-h), the action space (TD3 against DQN, both on the
+    true state) and exploration (the evaluations beside the training episodes)."""
+    dqn_sarl, td3_oracle = (g for g in run.policy_groups(env) if g.role == "control")
+    dqn, oracle = run.group(env, "dqn"), run.oracle_group(env)
+    missing = waiting_for(run, [dqn_sarl, td3_oracle, dqn, oracle, run.group(env, "td3")])
+    if missing:
+        return [f"- {env}: {pending(missing)[1]}"]
+    state = compare_runs(
+        run.policy_folder(dqn_sarl), run.policy_folder(dqn), env,
+        names=("DQN on sarl", "DQN on mdp-h"), parts=repr_parts(run, dqn_sarl, dqn),
+    )  # fmt: skip
+    action = compare_runs(
+        run.policy_folder(td3_oracle), run.policy_folder(oracle), env,
+        names=("TD3 on the oracle", "DQN on the oracle"),
+    )  # fmt: skip
+    td3 = run.group(env, "td3")
+    training = compare_runs(
+        run.policy_folder(td3), run.policy_folder(dqn), env, parts=repr_parts(run, td3, dqn)
+    )[0]
+    return [
+        f"- {env}, state space ({state[0]}): {state[1]}",
+        f"- {env}, action space ({action[0]}): {action[1]}",
+        f"- {env}, exploration: the paper's statistic reads the training episodes, where DQN "
+        f"explores ε-greedily and TD3 with Gaussian noise on ā ({training}). "
+        + evaluation_reading(run, env, td3, dqn, training),
+    ]
