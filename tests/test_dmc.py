@@ -97,3 +97,53 @@ def test_cartpole_from_pixels_through_every_stage(tmp_path, monkeypatch):
     assert resumed.exit_code == 0, resumed.output
     curves = invoke("plot", "curves", "p", "--out", "figures")
     assert curves.exit_code == 0, curves.output
+
+
+TINY_DMC_SCALE = """
+cost = "about two minutes on 2 CPU cores"
+policy_seeds = 1
+evals_per_run = 1
+eval_episodes = 1
+
+[env.cartpole_swingup]
+id = "dm_control/cartpole-swingup-v0"
+pixels = true
+obs_size = 48
+frame_stack = 2
+action_repeat = 8
+encoder = "strided"
+samples = 200
+epochs = 1
+repr_seeds = 1
+policy_steps = 2000
+groups = ["continuous"]
+"""
+
+
+@pytest.mark.slow
+def test_a_dmc_scale_runs_through_sarl_reproduce(tmp_path):
+    """A scale file naming a DMC id, its frames recipe and the strided encoder: every task as
+    sarl reproduce runs it, a report whose continuous section reads returns, and a rerun that
+    runs nothing (about three minutes on 2 cores)."""
+    pytest.importorskip("dm_control")
+    scale = tmp_path / "dmc-tiny.toml"
+    scale.write_text(TINY_DMC_SCALE)
+    args = ["reproduce", "--scale", scale, "--work", tmp_path / "w", "--device", "cpu"]
+    first = invoke(*args, "--workers", 1)
+    if first.exit_code and "MUJOCO_GL" in first.output:
+        pytest.skip(f"no OpenGL backend here: {first.output.strip()}")
+    assert first.exit_code == 0, first.output
+    from sarl_cli.data import read_metadata
+    from sarl_cli.repr.api import load_representation
+
+    meta = read_metadata(tmp_path / "w" / "datasets" / "cartpole_swingup.zarr")
+    assert (meta["pixels"], meta["obs_size"], meta["frame_stack"]) == (True, [48, 48], 2)
+    assert meta["action_repeat"] == 8
+    rep = load_representation(tmp_path / "w" / "runs" / "repr" / "cartpole_swingup-sarl-s0.pt")
+    assert rep.metadata["config"]["encoder"] == "strided"
+    text = (tmp_path / "w" / "RESULTS.md").read_text()
+    assert "a box of continuous actions" in text and "mean return over training" in text
+    assert "| cartpole_swingup-td3-oracle (beyond the paper) | 1 |" in text
+    assert "knn_mse" in text and "gtc_mean" in text
+    again = invoke(*args, "--workers", 1)
+    assert again.exit_code == 0 and "0 tasks ran, 9 were up to date" in again.output

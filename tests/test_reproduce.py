@@ -205,7 +205,9 @@ def _policy_commands(run: Experiment, monkeypatch) -> list[list[str]]:
     return [command for _, _, command in _policy_tasks(run, monkeypatch)]
 
 
-@pytest.mark.parametrize("scale", ["smoke", "decisive", "robot", "sensitivity", "continuous"])
+@pytest.mark.parametrize(
+    "scale", ["smoke", "decisive", "robot", "sensitivity", "continuous", "dmc"]
+)
 def test_a_report_before_any_run_names_what_is_missing(scale, tmp_path):
     """Every scale's report can be written before anything has run (so it can be committed
     while a scale runs): each policy group reads as unfinished, each claim waits."""
@@ -219,7 +221,7 @@ def test_a_report_before_any_run_names_what_is_missing(scale, tmp_path):
 def test_every_shipped_scale_loads_and_names_only_envs_it_sizes():
     paper_envs = ("maze6", "maze14", "maze5-distractors", "robot3", "robot8")
     assert scale_names() == [
-        "smoke", "quick", "decisive", "robot", "sensitivity", "continuous", "paper"
+        "smoke", "quick", "decisive", "robot", "sensitivity", "continuous", "dmc", "paper"
     ]  # fmt: skip
     for name in scale_names():
         scale = load_scale(name)

@@ -24,6 +24,7 @@ from sarl_cli.experiments.stats import (
     curve_stats,
     difference,
     final_evals,
+    reports_success,
     seed_evals,
     success_curves,
 )
@@ -47,7 +48,11 @@ def compare_runs(
     best = td3_best3 - dqn_best3
     best_better = best < 0 if lower else best > 0
     quantity = (
-        "steps per episode (lower is better)" if lower else "success ratio (higher is better)"
+        "steps per episode (lower is better)"
+        if lower
+        else "success ratio (higher is better)"
+        if reports_success(td3_folder)
+        else "return (higher is better)"
     )
     verdict = comparison_verdict(low, high, lower)
     text = (

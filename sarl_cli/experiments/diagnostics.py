@@ -31,12 +31,14 @@ NOT_DECIDED = "not decided at this scale"
 
 
 def probe_threshold(env: str) -> float:
-    return PROBE_R2["robot" if env.startswith("robot") else "maze"]
+    """The maze's threshold on a maze, the robot's on any other env (continuous physics)."""
+    return PROBE_R2["maze" if env.startswith("maze") else "robot"]
 
 
-def thresholds_text() -> str:
-    """The diagnostics, as the report's header states them."""
-    return (
+def thresholds_text(returns: bool = False) -> str:
+    """The diagnostics, as the report's header states them; ``returns`` where a scale has an
+    env with no success signal, whose calibration must learn instead."""
+    text = (
         f"A claim gets a verdict only when its inputs pass these diagnostics; otherwise it reads "
         f"*{NOT_DECIDED}*, with the reason. Representations: `sarl`'s held-out action-decoder "
         f"accuracy ≥ {SARL_ACTION_ACCURACY} (on continuous actions its decoder R² ≥ "
@@ -46,6 +48,13 @@ def thresholds_text() -> str:
         f"a mean final success ≥ {ORACLE_SUCCESS} within the same env-step budget, evaluated "
         "as every group of its env is (greedy, but where the header names another protocol)."
     )
+    if returns:
+        text += (
+            " On an env that reports no success (a return to maximise), the calibration must "
+            "learn instead: its final evaluation's return above its first at 95% over seeds; "
+            f"its probe R² must reach the robot's {PROBE_R2['robot']}."
+        )
+    return text
 
 
 def representation_problems(env: str, method: str, metrics: dict[str, float]) -> list[str]:
@@ -132,6 +141,27 @@ def oracle_problems(
             f"even {steps} steps per seed would not decide"
         )
     return [problem]
+
+
+def learning_problems(
+    env: str, curves: Sequence[Sequence[tuple[int, float]]], agent: str = "oracle TD3"
+) -> list[str]:
+    """For an env with no success signal (a return to maximise, as DMC's): whether the
+    calibration learned at all, its final mean return above its first at 95% over seeds
+    (empty when it did). No threshold of return is assumed: none is known for every task."""
+    pairs = [(curve[0][1], curve[-1][1]) for curve in curves if len(curve) > 1]
+    if not pairs:
+        return [f"{agent} has fewer than two evaluations on {env}"]
+    gains = np.array([last - first for first, last in pairs])
+    rng = np.random.default_rng(5)
+    means = gains[rng.integers(len(gains), size=(4000, len(gains)))].mean(axis=1)
+    low = float(np.percentile(means, 2.5))
+    if low > 0:
+        return []
+    return [
+        f"{agent}'s return on {env} did not rise over training (final − first evaluation "
+        f"{gains.mean():+.1f}, 95% CI from {low:+.1f}): the budget cannot show a difference"
+    ]
 
 
 def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str]:

@@ -113,10 +113,27 @@ class Experiment:
         seeds = [path for group in self.policy_groups() for path in self.seed_checkpoints(group)]
         return datasets + representations + seeds
 
+    def env_id(self, env: str) -> str:
+        """What the env's commands take as ``--env``: its ``id``, else its name (a preset)."""
+        return self.scale.plan(env).id or env
+
+    def frames(self, env: str) -> dict:
+        """The frames recipe the env's scale sets, as a dataset records it."""
+        plan = self.scale.plan(env)
+        recipe = {
+            "pixels": plan.pixels or None,
+            "obs_size": None if plan.obs_size is None else [plan.obs_size, plan.obs_size],
+            "frame_stack": plan.frame_stack if plan.frame_stack != 1 else None,
+            "action_repeat": plan.action_repeat,
+        }
+        return {key: value for key, value in recipe.items() if value is not None}
+
     # -- settings ----------------------------------------------------------------------------
     def repr_config(self, env: str, method: str, seed: int) -> ReprConfig:
+        plan = self.scale.plan(env)
+        encoder = {} if plan.encoder is None else {"encoder": plan.encoder}
         return ReprConfig(
-            method=method, epochs=self.scale.plan(env).epochs, seed=seed, precision="auto"
+            method=method, epochs=plan.epochs, seed=seed, precision="auto", **encoder
         ).replace(patience=0, min_delta=0.0, min_rel_delta=0.0)  # pinned: a default changes no run
 
     def settings(self, group: PolicyGroup) -> Settings:
@@ -136,9 +153,9 @@ class Experiment:
 
     # -- finished? ---------------------------------------------------------------------------
     def dataset_up_to_date(self, env: str) -> bool:
-        return dataset_up_to_date(
-            self.dataset(env), resolve_env(env).env_id, self.scale.plan(env).samples
-        )
+        plan = self.scale.plan(env)
+        env_id = resolve_env(self.env_id(env)).env_id
+        return dataset_up_to_date(self.dataset(env), env_id, plan.samples, 0, self.frames(env))
 
     def repr_up_to_date(self, env: str, method: str, seed: int) -> bool:
         """Whether the representation is made on the scale's current data and settings; cached

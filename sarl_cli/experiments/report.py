@@ -30,6 +30,7 @@ from sarl_cli.experiments.comparisons import (
 from sarl_cli.experiments.diagnostics import (
     NOT_DECIDED,
     gate,
+    learning_problems,
     oracle_problems,
     representation_problems,
     thresholds_text,
@@ -44,6 +45,8 @@ from sarl_cli.experiments.stats import (
     final_outcome,
     interval,
     mean_or_dash,
+    reports_success,
+    return_curves,
     success_curves,
 )
 from sarl_cli.paper import DEVIATIONS
@@ -55,6 +58,8 @@ from sarl_cli.torch_utils import resolve_device
 REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy", "decoder_min_share")
 #: On continuous actions the decoder is a regression: its R² stands in for the last two.
 BOX_REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "decoder_r2")
+#: Beside the probe on a continuous ground truth that is not a grid or an arena.
+CONTINUOUS_STATE_COLUMNS = ("knn_mse", "gtc_mean")
 ROLE_LABELS = {
     "paper": "",
     "reference": " (calibration)",
@@ -92,6 +97,8 @@ def repr_table(run: Experiment, env: str, methods: tuple[str, ...]) -> list[str]
     """Markdown rows, mean ± std over seeds, per method; the references (one seed) last."""
     rows = []
     columns = BOX_REPR_COLUMNS if run.scale.runs(env, "continuous") else REPR_COLUMNS
+    if not env.startswith(("maze", "robot")):  # continuous ground truth (DMC): srl-zoo's too
+        columns += CONTINUOUS_STATE_COLUMNS
     for method in (*methods, *REFERENCE_METHODS):
         seeds = run.repr_seeds(env, method)
         label = f"{method} (reference)" if method in REFERENCE_METHODS else method
@@ -213,22 +220,24 @@ def continuous(run: Experiment, env: str) -> dict:
     latent, raw, oracle = run.policy_groups(env)
     missing = waiting_for(run, [latent, raw, oracle], [(env, "sarl"), (env, "mdp-h")])
     if missing:
-        return {"env": env, "verdict": pending(missing)}
+        return {"env": env, "verdict": pending(missing), "robot": env.startswith("robot")}
     problems = [
         problem
         for method in ("sarl", "mdp-h")
         for problem in representation_problems(env, method, mean_repr_metrics(run, env, method))
     ]
-    problems += oracle_problems(
-        env,
-        success_curves(run.policy_folder(oracle)),
-        run.scale.plan(env).policy_steps,
-        agent="oracle TD3",
-    )
+    folder = run.policy_folder(oracle)
+    if reports_success(folder):
+        curves = success_curves(folder)
+        problems += oracle_problems(
+            env, curves, run.scale.plan(env).policy_steps, agent="oracle TD3"
+        )
+    else:  # a return to maximise: the calibration must learn
+        problems += learning_problems(env, return_curves(folder))
     folders = [run.policy_folder(g) for g in (latent, raw)]
     names = ("latent TD3", "TD3 on raw actions")
     measured = compare_runs(*folders, env, names=names, parts=repr_parts(run, latent, raw))
-    return {"env": env, "verdict": gate(*measured, problems)}
+    return {"env": env, "verdict": gate(*measured, problems), "robot": env.startswith("robot")}
 
 
 def remedy_lines(run: Experiment) -> list[str]:
@@ -388,7 +397,9 @@ def render_report(run: Experiment, invocation: Invocation, device: str = "cpu") 
         "own_departures": own_departures(),
         "calibration": calibration_envs(run),
         "seeding": seeding(run),
-        "thresholds": thresholds_text(),
+        "thresholds": thresholds_text(
+            returns=any(not e.startswith(("maze", "robot")) for e in scale.envs)
+        ),
         "verdicts": claims.verdicts(run),
         "contrast": contrast,
         "made_of": [

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from sarl_cli.errors import UsageError
 from sarl_cli.paper import SCALE_DEVIATIONS, SettingDeviation
-from sarl_cli.repr.config import LEARNED_METHODS
+from sarl_cli.repr.config import ENCODER_NAMES, LEARNED_METHODS
 
 #: The group families a scale's env may name (:mod:`sarl_cli.experiments.groups` builds them).
 GROUP_FAMILIES = (
@@ -39,6 +39,12 @@ ENV_KEYS = {
     "unseen_distractors",
     "deviations",
     "method_seeds",
+    "id",
+    "pixels",
+    "obs_size",
+    "frame_stack",
+    "action_repeat",
+    "encoder",
 }
 SCALE_KEYS = {"cost", "policy_seeds", "evals_per_run", "eval_episodes", "repr_envs", "env"}
 
@@ -60,6 +66,17 @@ class EnvPlan:
     deviations: tuple[str, ...] = ()
     #: Methods with fewer seeds than ``repr_seeds`` (a budget's choice; the report says so).
     method_seeds: dict[str, int] = field(default_factory=dict)
+    #: The ``--env`` the env's commands take, where not the table's name (which names its
+    #: files): a gymnasium id such as ``dm_control/cartpole-swingup-v0``.
+    id: str | None = None
+    #: The frames recipe ``collect`` takes (``--pixels``, ``--obs-size``, ``--frame-stack``,
+    #: ``--action-repeat``; None: collect's default for the env).
+    pixels: bool = False
+    obs_size: int | None = None
+    frame_stack: int = 1
+    action_repeat: int | None = None
+    #: φ_e's architecture (``ReprConfig.encoder``; None: the paper's).
+    encoder: str | None = None
 
     def seeds_of(self, method: str) -> int:
         return self.method_seeds.get(method, self.repr_seeds)
@@ -111,7 +128,9 @@ def shipped_scales() -> dict[str, Path]:
     return {Path(p.name).stem: Path(str(p)) for p in folder.iterdir() if p.name.endswith(".toml")}
 
 
-SCALE_ORDER = ("smoke", "quick", "decisive", "robot", "sensitivity", "continuous", "paper")
+SCALE_ORDER = (
+    "smoke", "quick", "decisive", "robot", "sensitivity", "continuous", "dmc", "paper"
+)  # fmt: skip
 
 
 def scale_names() -> list[str]:
@@ -194,6 +213,11 @@ def _env_plan(env: str, table: dict) -> EnvPlan:
         raise ValueError(f"[env.{env}]: method_seeds names unknown methods {sorted(bad)}")
     for method in method_seeds:
         _count(method_seeds, method)
+    optional = {key: _count(table, key) for key in ("obs_size", "action_repeat") if key in table}
+    if not isinstance(table.get("pixels", False), bool):
+        raise ValueError(f"[env.{env}]: pixels must be true or false")
+    if "encoder" in table and table["encoder"] not in ENCODER_NAMES:
+        raise ValueError(f"[env.{env}]: encoder must be one of {', '.join(ENCODER_NAMES)}")
     return EnvPlan(
         samples=_count(table, "samples"),
         epochs=_count(table, "epochs"),
@@ -204,4 +228,9 @@ def _env_plan(env: str, table: dict) -> EnvPlan:
         unseen_distractors=tuple(int(n) for n in table.get("unseen_distractors", ())),
         deviations=deviations,
         method_seeds=method_seeds,
+        id=str(table["id"]) if "id" in table else None,
+        pixels=table.get("pixels", False),
+        frame_stack=_count(table, "frame_stack") if "frame_stack" in table else 1,
+        encoder=table.get("encoder"),
+        **optional,
     )

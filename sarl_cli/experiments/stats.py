@@ -24,6 +24,16 @@ def curve_stats(folder: Path) -> tuple[np.ndarray, float, bool]:
     return per_seed, float(np.nanmean(best_of(group))), group.lower_is_better
 
 
+def reports_success(folder: Path) -> bool:
+    """Whether a run folder's evaluations say which episodes succeed (else: the return)."""
+    finals = final_evals(folder)
+    return bool(finals) and all("success_rate" in f for f in finals)
+
+
+def return_curves(folder: Path) -> list[list[tuple[int, float]]]:
+    return [[(e["env_step"], e["mean_return"]) for e in evals] for evals in seed_evals(folder)]
+
+
 def seed_evals(folder: Path) -> list[list[dict]]:
     """Per seed with evaluations, its greedy evaluations in order."""
     runs = []

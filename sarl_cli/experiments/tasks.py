@@ -134,8 +134,15 @@ class Commands:
         refit = ex.dataset_up_to_date(env) and self._other_code(path)
         if ex.dataset_up_to_date(env) and not refit:
             return None, False
-        command = ["collect", "--env", env, "--samples", str(samples), "--out", str(path)]
-        return [*command, "--force"], refit
+        command = ["collect", "--env", ex.env_id(env), "--samples", str(samples)]
+        plan = ex.scale.plan(env)
+        command += ["--pixels"] if plan.pixels else []
+        command += [] if plan.obs_size is None else ["--obs-size", str(plan.obs_size)]
+        command += [] if plan.frame_stack == 1 else ["--frame-stack", str(plan.frame_stack)]
+        command += (
+            [] if plan.action_repeat is None else ["--action-repeat", str(plan.action_repeat)]
+        )
+        return [*command, "--out", str(path), "--force"], refit
 
     def fit_repr(self, env: str, method: str, seed: int):
         ex = self.experiment
@@ -149,6 +156,7 @@ class Commands:
             "--patience", str(config.patience),  # 0: every scale runs its fixed epoch count
             "--min-delta", str(config.min_delta), "--min-rel-delta", str(config.min_rel_delta),
             "--seed", str(seed),
+            *(["--set", f"encoder={config.encoder}"] if ex.scale.plan(env).encoder else []),
             "--precision", config.precision,  # auto: bf16 only where computed natively
             "--device", self.execution.device, "--out", str(out), "--force",
         ], refit  # fmt: skip
@@ -179,7 +187,8 @@ class Commands:
             else ["--seed-list", ",".join(map(str, seeds))]
         )
         return [
-            "fit-policy", "--algo", group.algo, "--repr", str(rep), "--env", group.env, *kwargs,
+            "fit-policy", "--algo", group.algo, "--repr", str(rep), "--env", ex.env_id(group.env),
+            *kwargs,
             "--steps", str(config.steps), *which,
             "--eval-every", str(config.eval_every),
             "--set", f"eval_episodes={config.eval_episodes}",
