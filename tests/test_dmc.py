@@ -147,3 +147,24 @@ def test_a_dmc_scale_runs_through_sarl_reproduce(tmp_path):
     assert "knn_mse" in text and "gtc_mean" in text
     again = invoke(*args, "--workers", 1)
     assert again.exit_code == 0 and "0 tasks ran, 9 were up to date" in again.output
+
+
+def test_gymnasium_mujoco_frames_are_rendered_at_the_size_asked():
+    """Gymnasium's MuJoCo envs render at --obs-size through their width and height, unless the
+    user set either; headless, as the suite does."""
+    pytest.importorskip("mujoco")
+    from sarl_cli.envs.third_party import ObsSpec, make_base
+
+    try:
+        env = make_base("HalfCheetah-v5", {}, ObsSpec(pixels=True, obs_size=(32, 40)))
+        env.reset(seed=0)
+        frame = env.render()
+    except UsageError as exc:
+        pytest.skip(f"no MuJoCo rendering here: {exc}")
+    assert frame.shape == (32, 40, 3)
+    env.close()
+    chosen = make_base("HalfCheetah-v5", {"width": 64}, ObsSpec(pixels=True, obs_size=(32, 40)))
+    assert chosen.unwrapped.width == 64  # the user's choice stands
+    chosen.close()
+    assert dmc.gym_mujoco_kwargs({}, (32, 40)) == {"width": 40, "height": 32}
+    assert not dmc.is_gym_mujoco("gymnasium.envs.classic_control.cartpole:CartPoleEnv")

@@ -53,19 +53,22 @@ def docs_copy(tmp_path) -> Path:
     return copy
 
 
-@pytest.mark.parametrize(
-    ("page", "addition", "named"),
-    [
-        ("guide/stages.md", "\nSee [the gone page](gone.md).\n", "gone.md"),
-        ("guide/stages.md", "\nSee [a gone section](guarantees.md#no-such-section).\n", "no-such"),
-        ("orphan.md", "# An orphan\n", "orphan.md"),
-        ("reference/api.md", "\n::: sarl_cli.wrappers.no_such_name\n", "no_such_name"),
-    ],
-)
-def test_a_broken_link_a_page_off_the_nav_or_a_gone_api_name_fails_the_build(
-    docs_copy, page, addition, named
-):
-    path = docs_copy / "docs" / page
-    path.write_text((path.read_text() if path.exists() else "") + addition)
+def test_a_broken_link_a_page_off_the_nav_or_a_gone_api_name_fails_the_build(docs_copy):
+    """One build with a link to a missing page, a missing anchor and a page off the nav: each
+    is named; another with an API name that no longer exists."""
+    stages = docs_copy / "docs" / "guide" / "stages.md"
+    stages.write_text(
+        stages.read_text()
+        + "\nSee [the gone page](gone.md) and [a gone section](guarantees.md#no-such-section).\n"
+    )
+    (docs_copy / "docs" / "orphan.md").write_text("# An orphan\n")
     result = build(docs_copy, docs_copy / "site")
-    assert result.returncode != 0 and named in result.stderr, result.stderr
+    assert result.returncode != 0
+    for named in ("gone.md", "no-such-section", "orphan.md"):
+        assert named in result.stderr, (named, result.stderr)
+    (docs_copy / "docs" / "orphan.md").unlink()
+    stages.write_text(stages.read_text().rsplit("\nSee [the gone page]", 1)[0] + "\n")
+    api = docs_copy / "docs" / "reference" / "api.md"
+    api.write_text(api.read_text() + "\n::: sarl_cli.wrappers.no_such_name\n")
+    result = build(docs_copy, docs_copy / "site")
+    assert result.returncode != 0 and "no_such_name" in result.stderr, result.stderr

@@ -889,9 +889,11 @@ def test_the_task_graph_puts_every_task_after_its_inputs(tmp_path):
     assert counts == {"collect": 5, "fit-repr": 34, "fit-policy": 39, "plot": 10}
 
 
+@pytest.mark.slow
 def test_two_jobs_run_a_scale_and_a_rerun_runs_nothing(tmp_path):
     """`--jobs 2` brings a user's scale file up to date from a fresh folder, each task logging
-    to logs/; the rerun finds every task up to date and keeps the report as it was."""
+    to logs/; the rerun finds every task up to date and keeps the report as it was (about 35 s
+    on 2 cores: nine subprocesses, each importing torch)."""
     scale = tiny_scale(tmp_path)
     args = ["reproduce", "--scale", str(scale), "--jobs", "2", "--device", "cpu"]
     args += ["--work", str(tmp_path / "work"), "--workers", "1"]
@@ -1030,3 +1032,37 @@ def test_an_interrupted_group_resumes_and_a_stale_one_restarts(tmp_path, monkeyp
         monkeypatch.setattr(Experiment, "part_state", lambda self, g, r, s=state: s)
         command, _ = decide(task)
         assert (command if command is None else command[-1]) == expected
+
+
+def test_local_jobs_run_independent_tasks_at_once_and_each_after_its_inputs(tmp_path):
+    """The scheduler without the commands: with 2 jobs two independent tasks overlap, and no
+    task starts before the tasks it reads have finished."""
+    import threading
+    import time
+
+    from sarl_cli.experiments.runner import run_local
+    from sarl_cli.experiments.tasks import Task
+
+    tasks = [
+        Task("a", "collect", ()),
+        Task("b", "collect", ()),
+        Task("c", "fit-repr", (), ("a", "b")),
+        Task("d", "plot", (), ("c",)),
+    ]
+    lock, running, peak, finished, order = threading.Lock(), [0], [0], set(), []
+
+    def decide(task):
+        with lock:
+            assert set(task.deps) <= finished, task.name
+            running[0] += 1
+            peak[0] = max(peak[0], running[0])
+            order.append(task.name)
+        time.sleep(0.2)
+        with lock:
+            running[0] -= 1
+            finished.add(task.name)
+        return None, False  # up to date: nothing to run
+
+    outcomes = run_local(tasks, decide, tmp_path, jobs=2)
+    assert peak[0] == 2 and order[2:] == ["c", "d"]
+    assert {o.name for o in outcomes} == {"a", "b", "c", "d"} and not any(o.ran for o in outcomes)

@@ -7,6 +7,9 @@ runs on. Under ``--pixels --obs-size HxW`` the suite renders at that size
 (:func:`render_kwargs`, camera 0 unless ``--env-kwarg render_kwargs=...`` says otherwise)
 instead of rendering 240x320 and resizing. The env keeps a legacy ``RandomState`` as its
 generator, which policy checkpoints record (:mod:`sarl_cli.policy.generators`).
+
+Gymnasium's own MuJoCo envs (``HalfCheetah-v5`` and the rest) render the same way: at
+``--obs-size`` through their ``width``/``height`` (:func:`gym_mujoco_kwargs`), headless.
 """
 
 from __future__ import annotations
@@ -51,6 +54,22 @@ def prepare() -> None:
         raise UsageError(f"dm_control cannot start: {exc}{render_hint()}") from None
     except Exception as exc:  # an OpenGL backend that does not load here
         raise UsageError(f"dm_control cannot start: {exc}{render_hint()}") from None
+
+
+def is_gym_mujoco(entry_point: str | None) -> bool:
+    """One of gymnasium's MuJoCo envs (``gymnasium.envs.mujoco...``), by its entry point."""
+    return isinstance(entry_point, str) and entry_point.startswith("gymnasium.envs.mujoco")
+
+
+def gym_mujoco_kwargs(kwargs: dict[str, Any], obs_size: tuple[int, int] | None) -> dict[str, Any]:
+    """``kwargs`` with a gymnasium MuJoCo env's frames rendered at ``obs_size`` (its
+    ``width``/``height``), unless they set either; a headless GL backend where no display is."""
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    if obs_size is None or "width" in kwargs or "height" in kwargs:
+        return kwargs
+    height, width = obs_size
+    return {**kwargs, "width": width, "height": height}
 
 
 def render_kwargs(kwargs: dict[str, Any], obs_size: tuple[int, int] | None) -> dict[str, Any]:

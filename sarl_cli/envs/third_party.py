@@ -343,6 +343,15 @@ def _is_image(space: gym.Space) -> bool:
     )
 
 
+def _entry_point(env_id: str) -> str | None:
+    """The registered entry point of ``env_id`` as text (None where it is not registered)."""
+    try:
+        entry = gym.spec(split_module(env_id)[1]).entry_point
+    except gym.error.Error:
+        return None
+    return entry if isinstance(entry, str) else None
+
+
 def make_base(env_id: str, kwargs: dict[str, Any], obs: ObsSpec) -> gym.Env:
     """``gymnasium.make`` (in ``rgb_array`` render mode under ``--pixels``) and the user's
     wrappers; bad kwargs and failing constructors are one line."""
@@ -355,6 +364,8 @@ def make_base(env_id: str, kwargs: dict[str, Any], obs: ObsSpec) -> gym.Env:
         make_kwargs["render_mode"] = "rgb_array"
         if dmc.is_dmc(env_id):  # render at the size asked, not 240x320 then resized
             make_kwargs = dmc.render_kwargs(make_kwargs, obs.obs_size)
+        elif dmc.is_gym_mujoco(_entry_point(env_id)):  # the same for gymnasium's MuJoCo
+            make_kwargs = dmc.gym_mujoco_kwargs(make_kwargs, obs.obs_size)
         # Off-screen frames need no display: without this, pygame's SDL (classic control)
         # looks for one and prints "error: XDG_RUNTIME_DIR is invalid" among sarl's lines.
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
