@@ -67,12 +67,19 @@ def bootstrap_means(values: np.ndarray, rng: np.random.Generator, parts: int = 1
     if parts == 1:
         return values[rng.integers(len(values), size=(BOOTSTRAP, len(values)))].mean(axis=1)
     shares = [values[r::parts] for r in range(parts)]
-    chosen = rng.integers(parts, size=(BOOTSTRAP, parts))
-    means = np.empty(BOOTSTRAP)
-    for b, picks in enumerate(chosen):
-        drawn = [shares[r][rng.integers(len(shares[r]), size=len(shares[r]))] for r in picks]
-        means[b] = np.concatenate(drawn).mean()
-    return means
+    sizes = np.array([len(share) for share in shares])
+    padded = np.zeros((parts, sizes.max()))
+    for r, share in enumerate(shares):
+        padded[r, : len(share)] = share
+    chosen = rng.integers(parts, size=(BOOTSTRAP, parts))  # representations, with replacement
+    total, count = np.zeros(BOOTSTRAP), np.zeros(BOOTSTRAP)
+    for slot in range(parts):  # then each drawn representation's seeds, with replacement
+        rows, n = chosen[:, slot], sizes[chosen[:, slot]]
+        picks = (rng.random((BOOTSTRAP, sizes.max())) * n[:, None]).astype(int)
+        inside = np.arange(sizes.max()) < n[:, None]
+        total += (padded[rows[:, None], picks] * inside).sum(axis=1)
+        count += n
+    return total / count
 
 
 def interval(values: np.ndarray, rng: np.random.Generator, parts: int = 1) -> tuple[float, float]:
