@@ -500,6 +500,23 @@ def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp
     assert "not decided at this scale" in text and "decoder R² on robot-continuous is 0.50" in text
 
 
+def _maze14_episodes(length: float):
+    """Per seed, 20 successful maze14 training episodes of ``length`` (+ the seed) steps."""
+
+    def episodes(seed):
+        return [
+            {"episode": k, "env_step": 300 * (k + 1), "length": length + seed, "return": 0.0}
+            | {"success": True}
+            for k in range(20)
+        ]
+
+    return episodes
+
+
+def _maze14_evals(seed):
+    return [{"env_step": 6000, "mean_length": 30.0, "success_rate": 1.0, "mean_return": 0.0}]
+
+
 def _maze14_runs(run, lengths: dict[str, float]) -> None:
     """Fabricated maze14 run folders for the paper's td3 and dqn groups and the sensitivity
     groups (episode lengths from ``lengths`` by folder name, 70 otherwise), with passing
@@ -511,24 +528,11 @@ def _maze14_runs(run, lengths: dict[str, float]) -> None:
                 {"metrics": {"probe_r2": 0.99, "action_accuracy": 1.0}},
             )
 
-    def logs(length):
-        def episodes(seed):
-            return [
-                {"episode": k, "env_step": 300 * (k + 1), "length": length + seed, "return": 0.0}
-                | {"success": True}
-                for k in range(20)
-            ]
-
-        return episodes
-
-    def evals(seed):
-        return [{"env_step": 6000, "mean_length": 30.0, "success_rate": 1.0, "mean_return": 0.0}]
-
     made = [run.group("maze14", "td3"), run.group("maze14", "dqn")]
     made += [*run.sensitivity_groups("maze14"), run.oracle_group("maze14")]
     for group in made:
         length = lengths.get(run.policy_folder(group).name, 70.0)
-        _fake_group(run, group, "sarl/Maze14-v0", logs(length), evals)
+        _fake_group(run, group, "sarl/Maze14-v0", _maze14_episodes(length), _maze14_evals)
 
 
 @pytest.mark.usefixtures("fabricated_representations")
@@ -998,21 +1002,8 @@ def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
     text = _report(run).split("## What each contradiction is made of")[1].split("\n## ")[0]
     assert "`maze14-dqn-sarl`" in text and "not finished yet" in text.lower()
 
-    def episodes(length):
-        def per_seed(seed):
-            return [
-                {"episode": k, "env_step": 300 * (k + 1), "length": length + seed, "return": 0.0}
-                | {"success": True}
-                for k in range(20)
-            ]
-
-        return per_seed
-
-    def evals(seed):
-        return [{"env_step": 6000, "mean_length": 30.0, "success_rate": 1.0, "mean_return": 0.0}]
-
-    _fake_group(run, dqn_sarl, "sarl/Maze14-v0", episodes(42.0), evals)
-    _fake_group(run, td3_oracle, "sarl/Maze14-v0", episodes(20.0), evals)
+    _fake_group(run, dqn_sarl, "sarl/Maze14-v0", _maze14_episodes(42.0), _maze14_evals)
+    _fake_group(run, td3_oracle, "sarl/Maze14-v0", _maze14_episodes(20.0), _maze14_evals)
     lines = _report(run).split("## What each contradiction is made of")[1].split("\n## ")[0]
     assert "- maze14, state space (not shown): maze14: mean steps per episode" in lines
     assert "DQN on sarl − DQN on mdp-h = +2.00" in lines

@@ -131,8 +131,9 @@ class Commands:
     def collect(self, env: str):
         ex = self.experiment
         path, samples = ex.dataset(env), ex.scale.plan(env).samples
-        refit = ex.dataset_up_to_date(env) and self._other_code(path)
-        if ex.dataset_up_to_date(env) and not refit:
+        fresh = ex.dataset_up_to_date(env)
+        refit = fresh and self._other_code(path)
+        if fresh and not refit:
             return None, False
         command = ["collect", "--env", ex.env_id(env), "--samples", str(samples)]
         plan = ex.scale.plan(env)
