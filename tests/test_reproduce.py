@@ -20,6 +20,7 @@ from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.data.status import dataset_up_to_date
 from sarl_cli.envs import resolve_env
 from sarl_cli.experiments import comparisons, groups, report
+from sarl_cli.experiments.claims import CLAIMS
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.report import Invocation, policy_rows, render_report
 from sarl_cli.experiments.scale import load_scale, scale_names
@@ -226,8 +227,14 @@ def test_every_shipped_scale_loads_and_names_only_envs_it_sizes():
     for name in scale_names():
         scale = load_scale(name)
         assert set(scale.repr_envs) <= set(scale.envs) and scale.cost
-    for name in ("smoke", "quick", "decisive", "paper"):
+    for name in ("smoke", "quick", "paper"):
         assert load_scale(name).envs == paper_envs
+    # each claim's envs run at the scale that decides it, and at no other shipped scale that
+    # decides claims (two deciding scales never size one env differently)
+    for claim in CLAIMS:
+        deciding = Experiment(load_scale(claim.decided_by), Path("w"), Path("f"))
+        assert claim.runs_at(deciding)
+    assert not set(load_scale("decisive").envs) & set(load_scale("robot").envs)
     paper = load_scale("paper")
     assert paper.policy_seeds == 10 and {paper.plan(e).repr_seeds for e in paper.envs} == {3}
 
@@ -602,14 +609,14 @@ def test_runs_made_with_other_settings_or_another_representation_are_not_read(tm
 def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):
     """The oracle's calibration run beyond the budget evaluates at the same steps as the
     budget's runs, so its curve extends theirs; it gets a folder of its own."""
-    run = _scale_run("decisive", tmp_path)
+    run = _scale_run("smoke", tmp_path)
     (longer,) = [g for g in run.policy_groups("robot3") if g.role == "curve"]
     (budget,) = [
         g for g in run.policy_groups("robot3") if g.role == "reference" and g.method == "oracle"
     ]
     assert run.policy_folder(longer) != run.policy_folder(budget)
     long_config, budget_config = run.policy_config(longer), run.policy_config(budget)
-    assert long_config.steps == 7500 and budget_config.steps == 1500
+    assert long_config.steps == 400 and budget_config.steps == 200
     assert long_config.eval_every == budget_config.eval_every
     assert not [g for g in run.policy_groups("maze14") if g.role == "curve"]
     with_distractors = {g.algo for g in run.policy_groups("maze5-distractors") if g.distractors}
