@@ -60,9 +60,9 @@ nav:
       - Guarantees: guide/guarantees.md
       - Development: guide/development.md
   - Results:
+      - The five claims: results/index.md
       - The decisive scale (claims 1-3): results/decisive.md
       - The robot scale (claims 4 and 5): results/robot.md
-      - Claim 2's sensitivity: results/sensitivity.md
       - Continuous actions: results/continuous.md
       - Any policy gradient algorithm: results/any-policy-gradient.md
   - Reference:

@@ -1,8 +1,9 @@
-"""``sarl reproduce``, writing a scale's report beside this script as the committed reports are:
-``examples/RESULTS.md`` for the decisive scale, ``examples/RESULTS-<scale>.md`` for the others.
+"""``sarl reproduce``, writing a scale's report beside this script as the committed reports are,
+``examples/RESULTS-<scale>.md`` (then ``python examples/sync_readme.py`` rewrites
+``examples/RESULTS.md``, the five claims, from them).
 
     python examples/reproduce.py --scale decisive     # = sarl reproduce --scale decisive
-                                                      #   --report examples/RESULTS.md
+                                                      #   --report examples/RESULTS-decisive.md
     python examples/reproduce.py --scale robot --report-only
 
 Every other option is ``sarl reproduce``'s (``sarl reproduce --help``).
@@ -17,9 +18,8 @@ from sarl_cli.cli import main
 
 
 def committed_report(scale: str) -> Path:
-    """``RESULTS.md`` for the decisive scale, ``RESULTS-<scale>.md`` for the others."""
-    name = "RESULTS.md" if scale == "decisive" else f"RESULTS-{Path(scale).stem}.md"
-    return Path(__file__).parent / name
+    """``RESULTS-<scale>.md`` beside this script (a scale file's stem for a file)."""
+    return Path(__file__).parent / f"RESULTS-{Path(scale).stem}.md"
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Rewrite the generated blocks of README.md and the guide (the scales and their costs, where
-each claim stands) from the scale files and the committed reports; run it after a report or a
-scale changes.
+each claim stands) and ``examples/RESULTS.md`` (the five claims) from the scale files and the
+committed reports; run it after a report or a scale changes.
 
     python examples/sync_readme.py
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sarl_cli.experiments.summary import SYNCED, synced
+from sarl_cli.experiments.summary import CLAIMS_REPORT, SYNCED, claims_report, synced
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -18,3 +18,5 @@ if __name__ == "__main__":
         path = ROOT / name
         path.write_text(synced(path.read_text(), ROOT, name))
         print(f"rewrote the generated blocks of {path}")
+    (ROOT / CLAIMS_REPORT).write_text(claims_report(ROOT))
+    print(f"rewrote {ROOT / CLAIMS_REPORT}")

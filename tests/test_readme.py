@@ -84,3 +84,10 @@ def test_every_interval_the_docs_quote_is_in_a_report():
         quoted = re.findall(r"[−+-]?\d+\.\d+ \[95% CI [^\]]+\]", page.read_text())
         for statistic in quoted:
             assert plain(statistic) in reports, (page.name, statistic)
+
+
+def test_the_claims_report_is_as_generated_from_the_deciding_reports():
+    from sarl_cli.experiments.summary import CLAIMS_REPORT, claims_report
+
+    stated = (ROOT / CLAIMS_REPORT).read_text()
+    assert stated == claims_report(ROOT), "run python examples/sync_readme.py"

@@ -800,7 +800,8 @@ def test_the_header_says_which_command_wrote_the_report(tmp_path):
     assert rewritten.startswith("Written by `sarl reproduce --scale robot --report-only` on ")
     assert "from the artifacts `sarl reproduce --scale robot` made" in rewritten
     assert "reused" not in rewritten
-    assert f"The scale's cost: {run.scale.cost}." in rewritten
+    measured = "measured, summed over `commands.log`: no command has run yet."
+    assert f"The scale's cost: {run.scale.cost}; {measured}" in rewritten
 
 
 @pytest.mark.usefixtures("fabricated_representations")

@@ -199,11 +199,25 @@ CLAIMS = (
 )
 
 
+def committed_report(scale: str) -> str:
+    """The committed report of a shipped scale, relative to the repository's root."""
+    return f"examples/RESULTS-{scale}.md"
+
+
 def verdicts(run: Experiment) -> list[tuple[Claim, Verdict]]:
-    """Each claim with its verdict; a claim whose envs this scale does not run says so
-    (another scale's report decides it)."""
-    return [
-        (claim, claim.decide(run, claim) if claim.runs_at(run)
-         else ("not run at this scale", f"needs {', '.join(claim.envs)}."))
-        for claim in CLAIMS
-    ]  # fmt: skip
+    """Each claim with its verdict; a claim whose envs this scale does not run says so, and
+    one that another scale decides says which (this scale reads it at its own sizes)."""
+    found = []
+    for claim in CLAIMS:
+        if not claim.runs_at(run):
+            found.append((claim, ("not run at this scale", f"needs {', '.join(claim.envs)}.")))
+            continue
+        verdict, evidence = claim.decide(run, claim)
+        if claim.decided_by != run.scale.name:
+            evidence += (
+                f" *The `{claim.decided_by}` scale decides this claim "
+                f"(`{committed_report(claim.decided_by)}`); this is its reading at the "
+                f"`{run.scale.name}` scale's sizes.*"
+            )
+        found.append((claim, (verdict, evidence)))
+    return found

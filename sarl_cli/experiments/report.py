@@ -27,6 +27,7 @@ from sarl_cli.experiments.comparisons import (
     repr_parts,
     variant_finding,
 )
+from sarl_cli.experiments.cost import measured_cost
 from sarl_cli.experiments.diagnostics import (
     NOT_DECIDED,
     gate,
@@ -392,6 +393,7 @@ def render_report(run: Experiment, invocation: Invocation, device: str = "cpu") 
         "work": run.work,
         "figures": Path(run.figures.name),  # relative to the report beside it
         "census": code_census(run),
+        "measured": measured_cost(run.work).describe(),
         "plans": [scale.plan(env) for env in scale.envs],
         "deviations": scale_deviations(run),
         "own_departures": own_departures(),

@@ -2,8 +2,8 @@
 
 Each task runs its ``sarl`` command in a process of its own (``python -m sarl_cli``), so tasks
 share nothing but files, and a cluster worker runs exactly what a local job would. Every
-command run is appended to ``commands.log`` with its seconds, so any artifact can be rebuilt
-by hand.
+command run is appended to ``commands.log`` with its wall and CPU seconds
+(:mod:`sarl_cli.experiments.cost`), so any artifact can be rebuilt by hand and its cost read.
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ from __future__ import annotations
 import shlex
 import subprocess
 import sys
-import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
 from sarl_cli.errors import SarlError
+from sarl_cli.experiments.cost import log_command, run_measured
 from sarl_cli.experiments.tasks import Task
 
 #: What decides a task's command: (the command, or None when up to date; whether it redoes
@@ -44,21 +44,17 @@ def run_task(task: Task, decide: Decide, work: Path, quiet: bool) -> Outcome:
     if command is None:
         return Outcome(task.name, ran=False)
     line = "sarl " + shlex.join(command)
-    started = time.perf_counter()
+    argv = [sys.executable, "-m", "sarl_cli", *command]
     if quiet:
         log = work / "logs" / f"{task.name.replace(' ', '-')}.log"
         log.parent.mkdir(parents=True, exist_ok=True)
         print(f"start: {line}  (log: {log})", flush=True)
         with open(log, "w") as out:
-            code = subprocess.call(
-                [sys.executable, "-m", "sarl_cli", *command], stdout=out, stderr=subprocess.STDOUT
-            )
+            code, seconds, cpu_seconds = run_measured(argv, stdout=out, stderr=subprocess.STDOUT)
     else:
         print(f"\n$ {line}", flush=True)
-        code = subprocess.call([sys.executable, "-m", "sarl_cli", *command])
-    seconds = time.perf_counter() - started
-    with open(work / "commands.log", "a") as fh:  # one short append per command
-        fh.write(f"{line}  # {seconds:.0f} s\n")
+        code, seconds, cpu_seconds = run_measured(argv)
+    log_command(work, line, seconds, cpu_seconds)
     if code:
         raise TaskFailed(f"stopped: `{line}` exited with {code}")
     return Outcome(task.name, ran=True, refit=refit, seconds=seconds)

@@ -1,0 +1,89 @@
+"""What a scale's artifacts cost, measured: each command the runner runs is logged in
+``commands.log`` with its wall seconds, the CPU seconds of its process tree and the CPU it ran
+on, and a report sums the log by stage.
+
+CPU seconds are the figure to compare: wall seconds also count the time a machine spent on
+other work, or a paused run. Lines written before the log recorded CPU seconds and the CPU
+count their wall seconds only.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+LOG = "commands.log"
+#: ``sarl collect ... # 70 s`` (older lines), ``... # 70 s, 131 cpu s, on AMD EPYC (AVX512)``.
+LINE = re.compile(r"^sarl (\S+) .*  # (\d+) s(?:, (\d+) cpu s, on (.+))?$")
+
+
+@functools.cache
+def this_cpu() -> str:
+    """The CPU a command runs on, as the reports name it (model and torch's kernels)."""
+    from sarl_cli.precision import probe_hardware
+    from sarl_cli.torch_utils import resolve_device
+
+    return probe_hardware(resolve_device("cpu")).describe()
+
+
+def run_measured(argv: list[str], **popen) -> tuple[int, float, float]:
+    """Run ``argv`` to its end: its exit code, wall seconds and CPU seconds (user and system,
+    of the process and the children it waited for)."""
+    started = time.perf_counter()
+    process = subprocess.Popen(argv, **popen)
+    _, status, usage = os.wait4(process.pid, 0)
+    process.returncode = os.waitstatus_to_exitcode(status)
+    return process.returncode, time.perf_counter() - started, usage.ru_utime + usage.ru_stime
+
+
+def log_command(work: Path, line: str, seconds: float, cpu_seconds: float) -> None:
+    with open(work / LOG, "a") as fh:  # one short append per command
+        fh.write(f"{line}  # {seconds:.0f} s, {cpu_seconds:.0f} cpu s, on {this_cpu()}\n")
+
+
+@dataclass
+class Cost:
+    """The commands of a work folder's log, summed by stage (``collect``, ``fit-repr``, ...)."""
+
+    commands: int = 0
+    wall_s: dict[str, float] = field(default_factory=dict)
+    cpu_s: dict[str, float] = field(default_factory=dict)
+    #: Commands logged before the log recorded CPU seconds (their wall seconds stand in).
+    unmeasured: int = 0
+    cpus: list[str] = field(default_factory=list)
+
+    def describe(self) -> str:
+        if not self.commands:
+            return "no command has run yet"
+        hours = sum(self.cpu_s.values()) / 3600
+        stages = ", ".join(f"{stage} {s / 3600:.1f} h" for stage, s in self.cpu_s.items())
+        text = (
+            f"{self.commands} commands, {hours:.1f} CPU hours ({stages}); "
+            f"{sum(self.wall_s.values()) / 3600:.1f} h of wall time"
+        )
+        if self.unmeasured:
+            text += f"; {self.unmeasured} of the commands logged wall time only, counted as CPU"
+        return text + (f", on {' and '.join(self.cpus)}" if self.cpus else "")
+
+
+def measured_cost(work: Path) -> Cost:
+    """Every command in ``work``'s log (a redone or resumed one counts each time it ran)."""
+    cost = Cost()
+    path = Path(work) / LOG
+    for line in path.read_text().splitlines() if path.exists() else []:
+        found = LINE.match(line)
+        if not found:
+            continue
+        stage, wall, cpu, where = found.groups()
+        cost.commands += 1
+        cost.wall_s[stage] = cost.wall_s.get(stage, 0.0) + float(wall)
+        cost.cpu_s[stage] = cost.cpu_s.get(stage, 0.0) + float(cpu or wall)
+        cost.unmeasured += cpu is None
+        if where and where not in cost.cpus:
+            cost.cpus.append(where)
+    return cost
