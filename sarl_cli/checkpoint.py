@@ -146,7 +146,7 @@ def save_checkpoint(
     ``inputs`` are the paths the checkpoint was made from, which it must never replace.
     """
     from sarl_cli import __version__
-    from sarl_cli.provenance import code_version
+    from sarl_cli.provenance import code_record
 
     if kind not in KINDS:
         raise ValueError(f"unknown checkpoint kind {kind!r}")
@@ -157,7 +157,7 @@ def save_checkpoint(
         "format_version": FORMAT_VERSION,
         "kind": kind,
         "sarl_version": __version__,
-        "code": code_version(),  # the code that made it (a caller's own "code" wins)
+        "code": code_record(),  # the code that made it (a caller's own "code" wins)
         "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         **metadata,
     }

@@ -232,7 +232,7 @@ def info(
     made it (sarl version, git commit and dirty flag, or a hash of the installed sources)."""
     from rich.table import Table
 
-    from sarl_cli.provenance import code_version, describe_code, same_code
+    from sarl_cli.provenance import code_version, describe_code, equivalence
 
     if path.is_file() or path.suffix == ".pt":  # a checkpoint; a dataset store is a folder
         from sarl_cli.checkpoint import load_checkpoint
@@ -246,7 +246,12 @@ def info(
 
         attrs = read_metadata(path)
     if "code" in attrs or "sarl_version" in attrs:
-        whose = "this sarl's code" if same_code(attrs.get("code")) else "not this sarl's code"
+        kind, why = equivalence(attrs.get("code"))
+        whose = {
+            "same": "this sarl's code",
+            "equivalent": f"equivalent to this sarl's: {why}",
+            "other": f"not this sarl's code: {why}",
+        }[kind]
         attrs["code"] = f"{describe_code(attrs.get('code'))} ({whose})"
     attrs["code (this sarl)"] = describe_code(code_version())
     say(str(path))  # a line of its own: a title would wrap a long path

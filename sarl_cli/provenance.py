@@ -6,6 +6,11 @@ SHA-256 of the ``sarl_cli`` sources that are running (the package's ``.py`` file
 content), which names the code whether sarl runs from a git checkout or from an installed
 wheel, and, from a checkout, the commit and whether ``sarl_cli/`` differs from it (``dirty``).
 Two artifacts were made by the same code when their ``sources_sha256`` agree.
+
+An artifact also records the ``modules`` it ran: each ``sarl_cli`` module loaded when it was
+written, with a digest of its file. A long run spans commits; an artifact whose every module
+is unchanged in the running code ran the same code as it would now (:func:`equivalence`), and
+one whose modules changed names them, so a reader can judge the difference.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +75,77 @@ def code_version() -> dict[str, Any]:
         "sources_sha256": sources_sha256(),
         **(git_state() or {}),
     }
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def module_digests(package: Path = PACKAGE_DIR) -> dict[str, str]:
+    """``{relative path: digest}`` of every ``sarl_cli`` module this process has loaded."""
+    found = {}
+    for module in list(sys.modules.values()):
+        file = getattr(module, "__file__", None)
+        if file and Path(file).suffix == ".py" and Path(file).resolve().is_relative_to(package):
+            found[Path(file).resolve().relative_to(package).as_posix()] = _digest(Path(file))
+    return dict(sorted(found.items()))
+
+
+def code_record() -> dict[str, Any]:
+    """What an artifact records of the code that made it: :func:`code_version` and the
+    ``modules`` loaded by the time it is written."""
+    return {**code_version(), "modules": module_digests()}
+
+
+def changed_modules(recorded: dict[str, Any], package: Path = PACKAGE_DIR) -> list[str] | None:
+    """The modules an artifact ran that differ in (or are gone from) the code under
+    ``package``; None where it records no modules."""
+    modules = recorded.get("modules")
+    if not isinstance(modules, dict):
+        return None
+    return sorted(
+        name for name, digest in modules.items()
+        if not (package / name).is_file() or _digest(package / name) != digest
+    )  # fmt: skip
+
+
+def changed_since(commit: str, package: Path = PACKAGE_DIR) -> list[str] | None:
+    """The ``.py`` files under ``package`` that differ between ``commit`` and the checkout
+    (None without git or the commit)."""
+    names = _git(package.parent, "diff", "--name-only", commit, "--", package.name)
+    if names is None:
+        return None
+    prefix = f"{package.name}/"
+    return [n.removeprefix(prefix) for n in names.splitlines() if n.endswith(".py")]
+
+
+def equivalence(recorded: dict[str, Any] | None) -> tuple[str, str]:
+    """How an artifact's code stands to the running code: ``("same", "")``; ``("equivalent",
+    why)`` where every module it ran is unchanged; ``("other", what differs)``."""
+    if same_code(recorded):
+        return "same", ""
+    if not recorded:
+        return "other", "its code is not recorded"
+    changed = changed_modules(recorded)
+    if changed == []:
+        return "equivalent", f"the {len(recorded['modules'])} modules it ran are unchanged"
+    if changed is None and recorded.get("git_dirty"):
+        return "other", "it records no modules, and its checkout had uncommitted changes"
+    if changed is None and "git_commit" in recorded:
+        changed = changed_since(recorded["git_commit"])
+        if changed is None:
+            return "other", "it records no modules, and git cannot compare its commit"
+        if not changed:
+            return "equivalent", "no module differs from the commit it was made at"
+        return "other", "changed since its commit: " + shorten(changed)
+    if changed is None:
+        return "other", "it records neither its modules nor a commit"
+    return "other", "changed among the modules it ran: " + shorten(changed)
+
+
+def shorten(names: list[str], shown: int = 6) -> str:
+    more = f" and {len(names) - shown} more" if len(names) > shown else ""
+    return ", ".join(names[:shown]) + more
 
 
 def same_code(recorded: dict[str, Any] | None, current: dict[str, Any] | None = None) -> bool:

@@ -13,9 +13,13 @@ from sarl_cli.cli import app
 from sarl_cli.methods import ReprConfig
 from sarl_cli.provenance import (
     PACKAGE_DIR,
+    changed_modules,
+    changed_since,
     code_version,
     describe_code,
+    equivalence,
     git_state,
+    module_digests,
     same_code,
     sources_sha256,
 )
@@ -48,16 +52,23 @@ def test_an_installed_copy_has_no_git_state_and_the_same_hash_until_edited(tmp_p
     assert sources_sha256(copy) != sources_sha256(PACKAGE_DIR)
 
 
+def _recorded(code: dict, *modules: str) -> None:
+    """``code`` is the running code's record, with the modules it names among those it ran."""
+    assert {k: v for k, v in code.items() if k != "modules"} == code_version()
+    ran = code["modules"]
+    assert all(ran[m] == module_digests()[m] for m in modules), (modules, sorted(ran))
+
+
 def test_every_artifact_records_its_code(maze6_store, tiny_maze_store, tmp_path):
     _, attrs = maze6_store
-    assert attrs["code"] == code_version()
+    _recorded(attrs["code"], "data/collect.py", "provenance.py")
     config = ReprConfig(method="oracle")
     out = tmp_path / "o.pt"
     run = fit_representation(tiny_maze_store, config, torch.device("cpu"), out, False)
-    assert run.metadata["code"] == code_version()
-    assert json.loads((tmp_path / "o.pt.json").read_text())["code"] == code_version()
+    _recorded(run.metadata["code"], "repr/stage.py", "checkpoint.py")
+    _recorded(json.loads((tmp_path / "o.pt.json").read_text())["code"], "repr/stage.py")
     policy = save_checkpoint(tmp_path / "p.pt", "policy", {}, {"algo": "dqn"}, False)
-    assert policy["code"] == code_version()  # fit-policy's seed checkpoints go through here
+    _recorded(policy["code"], "checkpoint.py")  # fit-policy's seed checkpoints go through here
     figure = CliRunner().invoke(app, ["plot", "pca", str(out), "--out", str(tmp_path / "f")])
     assert figure.exit_code == 0, figure.output
     (note,) = (tmp_path / "f").glob("*.json")
@@ -86,3 +97,44 @@ def test_info_shows_the_code_of_a_checkpoint_and_of_a_dataset(
     torch.save(payload, tmp_path / "old.pt")
     result = runner.invoke(app, ["info", str(tmp_path / "old.pt")], env={"COLUMNS": "200"})
     assert "not recorded" in result.output and "not this sarl's code" in result.output
+
+
+def test_an_artifact_whose_modules_are_unchanged_ran_equivalent_code(tmp_path):
+    """Another commit's artifact is equivalent where every module it ran is byte-identical
+    here; otherwise the modules that differ are named."""
+    ran = {**code_version(), "sources_sha256": "sha256:" + "ab" * 32, "modules": module_digests()}
+    kind, why = equivalence(ran)
+    assert kind == "equivalent" and f"the {len(ran['modules'])} modules it ran" in why
+    edited = {**ran, "modules": {**ran["modules"], "provenance.py": "0" * 16, "gone.py": "1"}}
+    assert changed_modules(edited) == ["gone.py", "provenance.py"]
+    assert equivalence(edited) == (
+        "other", "changed among the modules it ran: gone.py, provenance.py"
+    )  # fmt: skip
+    assert equivalence(dict(code_version()))[0] == "same"
+    assert equivalence(None) == ("other", "its code is not recorded")
+    dirty = {"sources_sha256": "sha256:cd", "git_commit": "f" * 40, "git_dirty": True}
+    assert "uncommitted changes" in equivalence(dirty)[1]
+
+
+def test_an_artifact_without_modules_is_compared_by_its_commit(tmp_path):
+    import subprocess
+
+    package = tmp_path / "repo" / "pkg"
+    package.mkdir(parents=True)
+    (package / "a.py").write_text("A = 1\n")
+    (package / "notes.txt").write_text("not code\n")
+
+    def git(*args):
+        return subprocess.run(
+            ["git", "-C", str(package.parent), *args], capture_output=True, text=True, check=True
+        ).stdout.strip()
+
+    git("init", "-q")
+    git("add", "-A")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "one")
+    commit = git("rev-parse", "HEAD")
+    assert changed_since(commit, package) == []
+    (package / "a.py").write_text("A = 2\n")
+    (package / "notes.txt").write_text("edited\n")
+    assert changed_since(commit, package) == ["a.py"]
+    assert changed_since("0" * 40, package) is None

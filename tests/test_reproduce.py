@@ -632,19 +632,29 @@ def test_collect_fixture_is_the_recipe_the_check_reads(tmp_path):
 
 # --- code provenance ---------------------------------------------------------------------------
 def test_the_report_names_the_code_behind_its_artifacts_and_flags_other_code(tmp_path):
-    from sarl_cli.provenance import code_version, describe_code
+    from sarl_cli.provenance import code_version, describe_code, module_digests
 
     run = _scale_run("smoke", tmp_path)
     ours, theirs = run.representation("maze6", "sarl", 0), run.representation("maze6", "jsae", 0)
-    old = run.representation("maze6", "d-mdp", 0)
+    old, alike = run.representation("maze6", "d-mdp", 0), run.representation("maze6", "mdp-h", 0)
     _sidecar(ours, {"code": code_version(), "metrics": {}})
-    theirs_code = {**code_version(), "sources_sha256": "sha256:" + "ab" * 32}
+    ran = {"provenance.py": module_digests()["provenance.py"], "errors.py": "0" * 16}
+    theirs_code = {"sarl_version": "0.0", "sources_sha256": "sha256:" + "ab" * 32, "modules": ran}
     _sidecar(theirs, {"code": theirs_code, "metrics": {}})
+    alike_code = {**theirs_code, "sources_sha256": "sha256:" + "cd" * 32}
+    _sidecar(alike, {"code": {**alike_code, "modules": module_digests()}, "metrics": {}})
     _sidecar(old, {"metrics": {}})  # from before artifacts recorded their code
     text = _report(run)
     assert f"`{describe_code(code_version())}` (this code): 1" in text
-    assert "sources abababababab` (**other code**): 1" in text
-    assert "not recorded (made before sarl recorded its code)` (**other code**): 1" in text
+    assert (
+        "sources abababababab` (**other code**: changed among the modules it ran: errors.py): 1"
+        in text
+    )
+    assert f"sources cdcdcdcdcdcd` (equivalent: the {len(module_digests())} modules" in text
+    assert "not recorded (made before sarl recorded its code)` (**other code**: its code" in text
+    (listed,) = [line for line in text.splitlines() if line.startswith("Made by other code:")]
+    assert "maze6-jsae-s0.pt" in listed and "maze6-d-mdp-s0.pt" in listed
+    assert "maze6-mdp-h-s0.pt" not in listed and "maze6-sarl-s0.pt" not in listed
     assert "`runs/repr/maze6-jsae-s0.pt`" in text and "`runs/repr/maze6-d-mdp-s0.pt`" in text
     assert "`runs/repr/maze6-sarl-s0.pt`" not in text
     assert "Reuse is the default" in text and "--refit-other-code" in text

@@ -185,7 +185,7 @@ def collect(
     """
     config.validate()
     from sarl_cli import __version__
-    from sarl_cli.provenance import code_version
+    from sarl_cli.provenance import code_record
 
     rng = np.random.default_rng(config.seed)
     if env.uses_batched_core:
@@ -236,7 +236,7 @@ def collect(
             # the named pieces of a state flattened from a Dict observation, in order
             **({"state_keys": [list(key) for key in state_keys]} if state_keys else {}),
             "sarl_version": __version__,
-            "code": code_version(),  # not fingerprinted: the same recipe gives the same data
+            "code": code_record(),  # not fingerprinted: the same recipe gives the same data
             "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "complete": True,
         }

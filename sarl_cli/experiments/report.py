@@ -52,7 +52,7 @@ from sarl_cli.experiments.stats import (
 )
 from sarl_cli.paper import DEVIATIONS
 from sarl_cli.precision import probe_hardware
-from sarl_cli.provenance import artifact_code, code_version, describe_code, same_code
+from sarl_cli.provenance import artifact_code, code_version, describe_code, equivalence
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.torch_utils import resolve_device
 
@@ -292,8 +292,9 @@ def planning_rows(run: Experiment) -> list[str]:
 
 # -- header ---------------------------------------------------------------------------------
 def code_census(run: Experiment) -> dict | None:
-    """Which code versions made the scale's artifacts, and those made by other code than the
-    report's own by name (None where no artifact exists yet)."""
+    """Which code versions made the scale's artifacts, how each stands to the report's own
+    code (:func:`~sarl_cli.provenance.equivalence`), and those made by code that is neither
+    the same nor equivalent, by name (None where no artifact exists yet)."""
     made: dict[str, list[Path]] = {}
     codes: dict[str, dict | None] = {}
     for path in run.artifacts():
@@ -304,14 +305,19 @@ def code_census(run: Experiment) -> dict | None:
             codes[key] = code
     if not made:
         return None
-    ours, versions, other = code_version(), [], []
+    versions, other = [], []
     for key, paths in sorted(made.items(), key=lambda item: -len(item[1])):
-        mine = same_code(codes[key], ours)
-        versions.append({"code": describe_code(codes[key]), "ours": mine, "count": len(paths)})
-        other += [] if mine else paths
+        # one version's artifacts may record different modules (a stage's own): each is read
+        stands = [equivalence(artifact_code(p)) for p in paths]
+        kinds = {kind for kind, _ in stands}
+        kind = "other" if "other" in kinds else kinds.pop()
+        why = next(why for k, why in stands if k == kind)
+        versions.append({"code": describe_code(codes[key]), "kind": kind, "why": why,
+                         "count": len(paths)})  # fmt: skip
+        other += [p for p, (k, _) in zip(paths, stands, strict=True) if k == "other"]
     shown = ", ".join(f"`{p.relative_to(run.work)}`" for p in other[:LISTED_OTHER_CODE])
     return {
-        "ours": describe_code(ours),
+        "ours": describe_code(code_version()),
         "total": sum(map(len, made.values())),
         "versions": versions,
         "other": shown,

@@ -87,12 +87,17 @@ def seeding(report: str) -> str:
 
 def census(report: str) -> str:
     """A report's code census in one sentence: how many of its artifacts its own code made."""
-    counts = re.findall(r"^- `.+` \((this code|\*\*other code\*\*)\): (\d+)$", report, re.M)
+    counts = re.findall(r"^- `.+` \((this code|equivalent|\*\*other code\*\*)[^`]*\): (\d+)$",
+                        report, re.M)  # fmt: skip
     if not counts:
         return "It has no code census (it was written before reports recorded the code)."
     ours = sum(int(n) for kind, n in counts if kind == "this code")
+    same = sum(int(n) for kind, n in counts if kind == "equivalent")
     total = sum(int(n) for _, n in counts)
-    return f"The report's own code made {ours} of its {total} artifacts; it names the others."
+    return (
+        f"Of its {total} artifacts the report's own code made {ours}, and {same} more ran "
+        "modules unchanged in it; it names the others and what differs."
+    )
 
 
 def claims_report(root: Path) -> str:

@@ -16,7 +16,7 @@ from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.groups import PolicyGroup
 from sarl_cli.policy.run_folder import EVALS, seed_folder
 from sarl_cli.policy.seed_status import DONE, RESTART, RESUME
-from sarl_cli.provenance import artifact_code, same_code
+from sarl_cli.provenance import artifact_code, equivalence
 from sarl_cli.repr.config import LEARNED_METHODS
 
 
@@ -123,9 +123,10 @@ class Commands:
 
     def _other_code(self, *paths: Path) -> bool:
         """With ``refit_other_code``: whether any finished artifact here was made by other
-        code than this sarl's (then it is redone, and the report says so)."""
+        code than this sarl's, neither the same nor equivalent (then it is redone, and the
+        report says so)."""
         return self.execution.refit_other_code and any(
-            p.exists() and not same_code(artifact_code(p)) for p in paths
+            p.exists() and equivalence(artifact_code(p))[0] == "other" for p in paths
         )
 
     def collect(self, env: str):
