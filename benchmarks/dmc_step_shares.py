@@ -106,8 +106,9 @@ def main() -> None:
     # a step's render happens inside its env step (and a reset's outside it, also "render")
     spent["physics"] = spent.pop("env step") - spent["render"]
     spent["rest"] = wall - sum(spent[p] for p in PARTS)
-    print(f"{env_id}, {args.size}x{args.size} frames, 3 stacked, action repeat {args.repeat}: "
-          f"{args.steps} timed agent steps ({args.steps * args.repeat} env steps), one seed")  # fmt: skip
+    frames = f"{args.size}x{args.size} frames, 3 stacked, action repeat {args.repeat}"
+    window = f"{args.steps} timed agent steps ({args.steps * args.repeat} env steps), one seed"
+    print(f"{env_id}, {frames}: {window}")
     print(f"{'part':<10} {'share':>7} {'ms per agent step':>18}")
     for part in (*PARTS, "rest"):
         share, ms = spent[part] / wall, 1000 * spent[part] / args.steps
