@@ -168,3 +168,19 @@ def test_gymnasium_mujoco_frames_are_rendered_at_the_size_asked():
     chosen.close()
     assert dmc.gym_mujoco_kwargs({}, (32, 40)) == {"width": 40, "height": 32}
     assert not dmc.is_gym_mujoco("gymnasium.envs.classic_control.cartpole:CartPoleEnv")
+
+
+def test_the_dmc_report_cites_the_published_scores_as_reference_points(tmp_path):
+    """Each DMC task's section quotes CURL's and DrQ's 100k-step scores (and SAC's from pixels
+    and from the state) with their sources, and says why they are not like for like."""
+    from sarl_cli.experiments.experiment import Experiment
+    from sarl_cli.experiments.report import Invocation, render_report
+    from sarl_cli.experiments.scale import load_scale
+
+    run = Experiment(load_scale("dmc"), tmp_path / "w", tmp_path / "f")
+    text = render_report(run, Invocation("sarl reproduce --scale dmc", "x"), "cpu")
+    cartpole, reacher = text.split("`cartpole_swingup`: ")[1].split("`reacher_easy`: ")
+    assert "| CURL | 582 ± 146 | Laskin et al. 2020 (CURL), Table 1 |" in cartpole
+    assert "| DrQ | 759 ± 92 |" in cartpole and "| SAC from pixels | 419 ± 40 |" in cartpole
+    assert "| SAC from the state | 746 ± 25 |" in reacher.split("## ")[0]
+    assert "sarl's encoder is frozen" in cartpole

@@ -39,6 +39,7 @@ from sarl_cli.experiments.diagnostics import (
 from sarl_cli.experiments.evidence import mean_repr_metrics, pending, repr_metrics, waiting_for
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.groups import POLICY_METHOD
+from sarl_cli.experiments.published import NOT_LIKE_FOR_LIKE, published_rows
 from sarl_cli.experiments.stats import (
     curve_stats,
     difference,
@@ -219,9 +220,11 @@ def continuous(run: Experiment, env: str) -> dict:
     """Latent TD3 (sarl) against TD3 on the env's own box (mdp-h's latent states), with TD3 on
     the oracle as the calibration, gated like the discrete claims."""
     latent, raw, oracle = run.policy_groups(env)
+    shown = {"env": env, "robot": env.startswith("robot"), "published": published_rows(
+        run.env_id(env))}  # fmt: skip
     missing = waiting_for(run, [latent, raw, oracle], [(env, "sarl"), (env, "mdp-h")])
     if missing:
-        return {"env": env, "verdict": pending(missing), "robot": env.startswith("robot")}
+        return {**shown, "verdict": pending(missing)}
     problems = [
         problem
         for method in ("sarl", "mdp-h")
@@ -238,7 +241,7 @@ def continuous(run: Experiment, env: str) -> dict:
     folders = [run.policy_folder(g) for g in (latent, raw)]
     names = ("latent TD3", "TD3 on raw actions")
     measured = compare_runs(*folders, env, names=names, parts=repr_parts(run, latent, raw))
-    return {"env": env, "verdict": gate(*measured, problems), "robot": env.startswith("robot")}
+    return {**shown, "verdict": gate(*measured, problems)}
 
 
 def remedy_lines(run: Experiment) -> list[str]:
@@ -415,6 +418,7 @@ def render_report(run: Experiment, invocation: Invocation, device: str = "cpu") 
         ],
         "sensitivity": [sensitivity(run, e) for e in scale.envs if scale.runs(e, "sensitivity")],
         "continuous": [continuous(run, e) for e in scale.envs if scale.runs(e, "continuous")],
+        "not_like_for_like": NOT_LIKE_FOR_LIKE,
         "repr_sections": repr_sections(run),
         "policy_sections": [{"env": e, "rows": policy_rows(run, e)} for e in scale.envs],
         "remedies": remedy_lines(run),
