@@ -4,7 +4,8 @@ on, and a report sums the log by stage.
 
 CPU seconds are the figure to compare: wall seconds also count the time a machine spent on
 other work, or a paused run. Lines written before the log recorded CPU seconds and the CPU
-count their wall seconds only.
+count their wall seconds only. A command killed with its runner is never logged, so the sum
+leaves out work that was lost.
 """
 
 from __future__ import annotations
