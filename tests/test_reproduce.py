@@ -1043,6 +1043,23 @@ def test_an_interrupted_group_resumes_and_a_stale_one_restarts(tmp_path, monkeyp
         assert (command if command is None else command[-1]) == expected
 
 
+def test_the_policies_run_before_the_fits_only_the_comparison_reads(tmp_path):
+    """In a scale's task order each task follows its inputs, and every policy comes before the
+    representations no policy trains on (d-mdp, jsae, jsae-c), so a long run's policy claims
+    are not held back by the five-method comparison."""
+    run = _scale_run("decisive", tmp_path)
+    tasks = build_tasks(run, Execution())
+    position = {task.name: i for i, task in enumerate(tasks)}
+    assert len(position) == len(tasks)
+    for task in tasks:
+        assert all(position[dep] < position[task.name] for dep in task.deps), task.name
+    last_policy = max(i for i, t in enumerate(tasks) if t.kind == "fit-policy")
+    comparison = [t for t in tasks if t.kind == "fit-repr" and t.target[1] in ("d-mdp", "jsae")]
+    assert comparison and all(position[t.name] > last_policy for t in comparison)
+    read = [t for t in tasks if t.kind == "fit-repr" and t.target[1] == "sarl"]
+    assert all(position[t.name] < last_policy for t in read)
+
+
 def test_local_jobs_run_independent_tasks_at_once_and_each_after_its_inputs(tmp_path):
     """The scheduler without the commands: with 2 jobs two independent tasks overlap, and no
     task starts before the tasks it reads have finished."""

@@ -48,23 +48,28 @@ def as_set_value(value: str | float | int | bool) -> str:
 
 
 def build_tasks(experiment: Experiment, execution: Execution) -> list[Task]:
-    """Every task of the scale, each after the tasks it reads (a topological order)."""
-    scale, tasks = experiment.scale, []
-    for env in scale.envs:
-        tasks.append(Task(f"collect {env}", "collect", (env,)))
+    """Every task of the scale, each after the tasks it reads (a topological order): the
+    datasets, the representations policies train on, the policies, then the representations
+    only the five-method comparison reads, so a long run's policy claims finish hours before
+    its last comparison fit (tasks run in this order as their inputs allow)."""
+    collects = [Task(f"collect {env}", "collect", (env,)) for env in experiment.scale.envs]
+    fits = {}
     for env, method, seed in experiment.repr_jobs():
-        name = experiment.representation(env, method, seed).stem
-        tasks.append(Task(f"fit-repr {name}", "fit-repr", (env, method, seed), (f"collect {env}",)))
+        name = f"fit-repr {experiment.representation(env, method, seed).stem}"
+        fits[name] = Task(name, "fit-repr", (env, method, seed), (f"collect {env}",))
+    policies = []
     for group in experiment.policy_groups():
         for (repr_seed, _), name in zip(
             experiment.seed_parts(group), policy_task_names(experiment, group), strict=True
         ):
             rep = experiment.representation(group.env, group.method, repr_seed).stem
             deps = (f"fit-repr {rep}",)
-            tasks.append(Task(name, "fit-policy", (group, repr_seed), deps, execution.workers))
-    for figure in figures(experiment):
-        tasks.append(Task(f"plot {figure.name}", "plot", (figure,), figure.deps))
-    return tasks
+            policies.append(Task(name, "fit-policy", (group, repr_seed), deps, execution.workers))
+    read = {dep for task in policies for dep in task.deps}
+    first = [task for name, task in fits.items() if name in read]
+    last = [task for name, task in fits.items() if name not in read]
+    plots = [Task(f"plot {f.name}", "plot", (f,), f.deps) for f in figures(experiment)]
+    return [*collects, *first, *policies, *last, *plots]
 
 
 def policy_task_names(experiment: Experiment, group: PolicyGroup) -> list[str]:
