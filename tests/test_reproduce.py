@@ -1092,3 +1092,23 @@ def test_local_jobs_run_independent_tasks_at_once_and_each_after_its_inputs(tmp_
     outcomes = run_local(tasks, decide, tmp_path, jobs=2)
     assert peak[0] == 2 and order[2:] == ["c", "d"]
     assert {o.name for o in outcomes} == {"a", "b", "c", "d"} and not any(o.ran for o in outcomes)
+
+
+def test_an_older_artifact_lists_only_the_changes_its_stage_runs(monkeypatch):
+    """Without a module record, the files changed since its commit are narrowed to the modules
+    a like artifact's stage ran (the reader judges; it is never called equivalent so)."""
+    import sarl_cli.provenance as provenance
+
+    changed = ["cli.py", "experiments/x.py"]
+    monkeypatch.setattr(provenance, "changed_since", lambda commit: changed)
+    monkeypatch.setattr(report, "changed_since", lambda commit: changed)
+    old = {"sources_sha256": "sha256:ef", "git_commit": "a" * 40, "git_dirty": False}
+    assert report.standing(old, None) == (
+        "other", "changed since its commit: cli.py, experiments/x.py"
+    )  # fmt: skip
+    kind, why = report.standing(old, {"cli.py", "repr/stage.py"})
+    assert kind == "other"
+    assert why == "changed since its commit among the 2 modules a like artifact here ran: cli.py"
+    assert report.standing(old, {"repr/stage.py"})[1].endswith("ran: none")
+    seed = Path("w/runs/repr/maze14-sarl-s2.pt")
+    assert report.like_key(_scale_run("smoke", Path("w")), seed) == "runs/repr/maze#-sarl-s#.pt"

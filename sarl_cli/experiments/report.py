@@ -10,6 +10,7 @@ from __future__ import annotations
 import datetime as dt
 import os
 import platform
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,7 +54,14 @@ from sarl_cli.experiments.stats import (
 )
 from sarl_cli.paper import DEVIATIONS
 from sarl_cli.precision import probe_hardware
-from sarl_cli.provenance import artifact_code, code_version, describe_code, equivalence
+from sarl_cli.provenance import (
+    artifact_code,
+    changed_since,
+    code_version,
+    describe_code,
+    equivalence,
+    shorten,
+)
 from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.torch_utils import resolve_device
 
@@ -294,6 +302,24 @@ def planning_rows(run: Experiment) -> list[str]:
 
 
 # -- header ---------------------------------------------------------------------------------
+def like_key(run: Experiment, path: Path) -> str:
+    """What artifacts made by one stage on like inputs share: the path with its numbers
+    dropped (``runs/repr/maze#-sarl-s#.pt``: every seed of a method on a maze)."""
+    return re.sub(r"\d+", "#", path.relative_to(run.work).as_posix())
+
+
+def standing(code: dict | None, stage_modules: set[str] | None) -> tuple[str, str]:
+    """:func:`~sarl_cli.provenance.equivalence`, with the files changed since an older
+    artifact's commit (it records no modules) narrowed to ``stage_modules``, those a like
+    artifact's stage ran; the verdict stays "other", for a reader to judge."""
+    kind, why = equivalence(code)
+    if kind != "other" or not stage_modules or not why.startswith("changed since its commit"):
+        return kind, why
+    ran = sorted(set(changed_since(code["git_commit"]) or ()) & stage_modules)
+    like = f"among the {len(stage_modules)} modules a like artifact here ran"
+    return "other", f"changed since its commit {like}: " + (shorten(ran) or "none")
+
+
 def code_census(run: Experiment) -> dict | None:
     """Which code versions made the scale's artifacts, how each stands to the report's own
     code (:func:`~sarl_cli.provenance.equivalence`), and those made by code that is neither
@@ -308,10 +334,15 @@ def code_census(run: Experiment) -> dict | None:
             codes[key] = code
     if not made:
         return None
+    stages: dict[str, set[str]] = {}  # like artifacts (the same path but for its numbers)
+    for path in (p for paths in made.values() for p in paths):
+        modules = (artifact_code(path) or {}).get("modules")
+        if isinstance(modules, dict):
+            stages.setdefault(like_key(run, path), set()).update(modules)
     versions, other = [], []
     for key, paths in sorted(made.items(), key=lambda item: -len(item[1])):
         # one version's artifacts may record different modules (a stage's own): each is read
-        stands = [equivalence(artifact_code(p)) for p in paths]
+        stands = [standing(artifact_code(p), stages.get(like_key(run, p))) for p in paths]
         kinds = {kind for kind, _ in stands}
         kind = "other" if "other" in kinds else kinds.pop()
         why = next(why for k, why in stands if k == kind)
