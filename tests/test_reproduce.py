@@ -1108,7 +1108,9 @@ def test_an_older_artifact_lists_only_the_changes_its_stage_runs(monkeypatch):
     )  # fmt: skip
     kind, why = report.standing(old, {"cli.py", "repr/stage.py"})
     assert kind == "other"
-    assert why == "changed since its commit among the 2 modules a like artifact here ran: cli.py"
+    assert (
+        why == "changed since its commit among the 2 modules its stage's artifacts here ran: cli.py"
+    )
     assert report.standing(old, {"repr/stage.py"})[1].endswith("ran: none")
     seed = Path("w/runs/repr/maze14-sarl-s2.pt")
-    assert report.like_key(_scale_run("smoke", Path("w")), seed) == "runs/repr/maze#-sarl-s#.pt"
+    assert report.like_key(_scale_run("smoke", Path("w")), seed) == "runs/repr"

@@ -10,7 +10,6 @@ from __future__ import annotations
 import datetime as dt
 import os
 import platform
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -303,9 +302,11 @@ def planning_rows(run: Experiment) -> list[str]:
 
 # -- header ---------------------------------------------------------------------------------
 def like_key(run: Experiment, path: Path) -> str:
-    """What artifacts made by one stage on like inputs share: the path with its numbers
-    dropped (``runs/repr/maze#-sarl-s#.pt``: every seed of a method on a maze)."""
-    return re.sub(r"\d+", "#", path.relative_to(run.work).as_posix())
+    """The stage that made an artifact, by its folder (``datasets``, ``runs/repr``,
+    ``runs/policy``): the modules any artifact of a stage ran, together, are the widest set
+    that stage can be said to run here."""
+    parts = path.relative_to(run.work).parts
+    return "/".join(parts[:2] if parts[0] == "runs" else parts[:1])
 
 
 def standing(code: dict | None, stage_modules: set[str] | None) -> tuple[str, str]:
@@ -316,7 +317,7 @@ def standing(code: dict | None, stage_modules: set[str] | None) -> tuple[str, st
     if kind != "other" or not stage_modules or not why.startswith("changed since its commit"):
         return kind, why
     ran = sorted(set(changed_since(code["git_commit"]) or ()) & stage_modules)
-    like = f"among the {len(stage_modules)} modules a like artifact here ran"
+    like = f"among the {len(stage_modules)} modules its stage's artifacts here ran"
     return "other", f"changed since its commit {like}: " + (shorten(ran) or "none")
 
 
@@ -334,7 +335,7 @@ def code_census(run: Experiment) -> dict | None:
             codes[key] = code
     if not made:
         return None
-    stages: dict[str, set[str]] = {}  # like artifacts (the same path but for its numbers)
+    stages: dict[str, set[str]] = {}  # the modules each stage's artifacts ran
     for path in (p for paths in made.values() for p in paths):
         modules = (artifact_code(path) or {}).get("modules")
         if isinstance(modules, dict):
@@ -345,7 +346,7 @@ def code_census(run: Experiment) -> dict | None:
         stands = [standing(artifact_code(p), stages.get(like_key(run, p))) for p in paths]
         kinds = {kind for kind, _ in stands}
         kind = "other" if "other" in kinds else kinds.pop()
-        why = next(why for k, why in stands if k == kind)
+        why = "; ".join(dict.fromkeys(why for k, why in stands if k == kind))
         versions.append({"code": describe_code(codes[key]), "kind": kind, "why": why,
                          "count": len(paths)})  # fmt: skip
         other += [p for p, (k, _) in zip(paths, stands, strict=True) if k == "other"]
