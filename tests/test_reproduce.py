@@ -1114,3 +1114,19 @@ def test_an_older_artifact_lists_only_the_changes_its_stage_runs(monkeypatch):
     assert report.standing(old, {"repr/stage.py"})[1].endswith("ran: none")
     seed = Path("w/runs/repr/maze14-sarl-s2.pt")
     assert report.like_key(_scale_run("smoke", Path("w")), seed) == "runs/repr"
+
+
+def test_a_report_links_only_the_figures_already_drawn(tmp_path):
+    """A report written mid-run says which figures wait for their inputs instead of linking
+    images that are not there (or stale ones of an earlier run)."""
+    run = _scale_run("smoke", tmp_path)
+    text = _report(run)
+    assert text.startswith("# Reproduction results")
+    assert (
+        "![" not in text and "*`curves-maze14.png` is drawn when its inputs have finished.*" in text
+    )
+    run.figures.mkdir(parents=True)
+    (run.figures / "curves-maze14.png").write_bytes(b"png")
+    text = _report(run)
+    assert f"![curves maze14]({run.figures.name}/curves-maze14.png)" in text
+    assert "*`pca-maze6.png` is drawn when its inputs have finished.*" in text

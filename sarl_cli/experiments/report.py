@@ -433,6 +433,7 @@ def render_report(run: Experiment, invocation: Invocation, device: str = "cpu") 
         "machine": machine(device),
         "work": run.work,
         "figures": Path(run.figures.name),  # relative to the report beside it
+        "drawn": {png.stem for png in run.figures.glob("*.png")},  # a link only to these
         "census": code_census(run),
         "measured": measured_cost(run.work).describe(),
         "plans": [scale.plan(env) for env in scale.envs],
