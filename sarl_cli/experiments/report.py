@@ -346,7 +346,10 @@ def code_census(run: Experiment) -> dict | None:
         stands = [standing(artifact_code(p), stages.get(like_key(run, p))) for p in paths]
         kinds = {kind for kind, _ in stands}
         kind = "other" if "other" in kinds else kinds.pop()
-        why = "; ".join(dict.fromkeys(why for k, why in stands if k == kind))
+        whys = list(dict.fromkeys(why for k, why in stands if k == kind))
+        if kind == "equivalent" and len(whys) > 1:  # counts of modules, one per stage
+            whys = ["the modules each of them ran are unchanged"]
+        why = "; ".join(whys)
         versions.append({"code": describe_code(codes[key]), "kind": kind, "why": why,
                          "count": len(paths)})  # fmt: skip
         other += [p for p, (k, _) in zip(paths, stands, strict=True) if k == "other"]
