@@ -65,7 +65,7 @@ def test_each_claim_reads_its_deciding_report_with_the_controls_beside_a_contrad
     assert "wrong scale" not in text
     made = text.split("## How each deciding report was made")[1]
     assert "on a test machine." in made and "3 seed(s) per method on maze6." in made
-    assert "The report's own code made 3 of its 5 artifacts" in made
+    assert "Of its 5 artifacts the report's own code made 3, and 0 more ran modules" in made
     assert "[RESULTS-robot.md](RESULTS-robot.md): not written yet." in made
 
 

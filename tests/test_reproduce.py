@@ -666,7 +666,9 @@ def test_refit_other_code_redoes_only_what_other_code_made(tmp_path, monkeypatch
     run = _scale_run("smoke", tmp_path)
     ours, theirs = run.representation("maze6", "sarl", 0), run.representation("maze6", "jsae", 0)
     _sidecar(ours, {"code": code_version()})
-    _sidecar(theirs, {"code": {**code_version(), "sources_sha256": "sha256:00"}})
+    # other sources, and neither modules nor a commit to show them equivalent
+    other = {"sarl_version": code_version()["sarl_version"], "sources_sha256": "sha256:00"}
+    _sidecar(theirs, {"code": other})
     monkeypatch.setattr(Experiment, "repr_up_to_date", lambda self, env, method, seed: True)
     reusing, refitting = Commands(run, Execution()), Commands(run, Execution(refit_other_code=True))
     assert reusing.fit_repr("maze6", "jsae", 0) == (None, False)  # the default reuses
