@@ -83,11 +83,18 @@ def _digest(path: Path) -> str:
 
 def module_digests(package: Path = PACKAGE_DIR) -> dict[str, str]:
     """``{relative path: digest}`` of every ``sarl_cli`` module this process has loaded."""
-    found = {}
+    found, prefix = {}, str(package)
     for module in list(sys.modules.values()):
         file = getattr(module, "__file__", None)
-        if file and Path(file).suffix == ".py" and Path(file).resolve().is_relative_to(package):
-            found[Path(file).resolve().relative_to(package).as_posix()] = _digest(Path(file))
+        # a cheap test first: resolving every loaded module's path (torch's thousands) took
+        # a third of a second per checkpoint
+        if not file or not file.endswith(".py"):
+            continue
+        if not (file.startswith(prefix) or getattr(module, "__name__", "").startswith("sarl_cli")):
+            continue
+        path = Path(file).resolve()
+        if path.is_relative_to(package):
+            found[path.relative_to(package).as_posix()] = _digest(path)
     return dict(sorted(found.items()))
 
 

@@ -1132,3 +1132,16 @@ def test_a_report_links_only_the_figures_already_drawn(tmp_path):
     text = _report(run)
     assert f"![curves maze14]({run.figures.name}/curves-maze14.png)" in text
     assert "*`pca-maze6.png` is drawn when its inputs have finished.*" in text
+
+
+def test_a_change_only_to_how_the_code_is_recorded_keeps_an_artifact_equivalent():
+    from sarl_cli.provenance import code_version, module_digests
+
+    ran = {**module_digests(), "provenance.py": "0" * 16}
+    recorded = {**code_version(), "sources_sha256": "sha256:01", "modules": ran}
+    kind, why = report.standing(recorded, None)
+    assert kind == "equivalent" and why.startswith("only provenance.py differs")
+    recorded["modules"] = {**ran, "cli.py": "1" * 16}
+    assert report.standing(recorded, None) == (
+        "other", "changed among the modules it ran: cli.py, provenance.py"
+    )  # fmt: skip

@@ -55,6 +55,7 @@ from sarl_cli.paper import DEVIATIONS
 from sarl_cli.precision import probe_hardware
 from sarl_cli.provenance import (
     artifact_code,
+    changed_modules,
     changed_since,
     code_version,
     describe_code,
@@ -309,11 +310,21 @@ def like_key(run: Experiment, path: Path) -> str:
     return "/".join(parts[:2] if parts[0] == "runs" else parts[:1])
 
 
+#: Modules whose changes cannot change what a stage computes: they record the code.
+RECORD_ONLY = {"provenance.py"}
+
+
 def standing(code: dict | None, stage_modules: set[str] | None) -> tuple[str, str]:
     """:func:`~sarl_cli.provenance.equivalence`, with the files changed since an older
     artifact's commit (it records no modules) narrowed to ``stage_modules``, those a like
     artifact's stage ran; the verdict stays "other", for a reader to judge."""
     kind, why = equivalence(code)
+    changed = changed_modules(code) if kind == "other" and code else None
+    if changed and set(changed) <= RECORD_ONLY:
+        return "equivalent", (
+            "only " + ", ".join(changed) + " differs among the modules it ran, which records "
+            "the code and computes nothing an artifact holds"
+        )
     if kind != "other" or not stage_modules or not why.startswith("changed since its commit"):
         return kind, why
     ran = sorted(set(changed_since(code["git_commit"]) or ()) & stage_modules)
