@@ -8,6 +8,7 @@ folder; nothing is typed in.
 from __future__ import annotations
 
 import datetime as dt
+import json
 import os
 import platform
 from dataclasses import dataclass
@@ -228,8 +229,8 @@ def continuous(run: Experiment, env: str) -> dict:
     """Latent TD3 (sarl) against TD3 on the env's own box (mdp-h's latent states), with TD3 on
     the oracle as the calibration, gated like the discrete claims."""
     latent, raw, oracle = run.policy_groups(env)
-    shown = {"env": env, "robot": env.startswith("robot"), "published": published_rows(
-        run.env_id(env))}  # fmt: skip
+    published = published_rows(run.env_id(env))
+    shown = {"env": env, "robot": env.startswith("robot"), "published": published}
     missing = waiting_for(run, [latent, raw, oracle], [(env, "sarl"), (env, "mdp-h")])
     if missing:
         return {**shown, "verdict": pending(missing)}
@@ -336,38 +337,39 @@ def code_census(run: Experiment) -> dict | None:
     """Which code versions made the scale's artifacts, how each stands to the report's own
     code (:func:`~sarl_cli.provenance.equivalence`), and those made by code that is neither
     the same nor equivalent, by name (None where no artifact exists yet)."""
-    made: dict[str, list[Path]] = {}
-    codes: dict[str, dict | None] = {}
-    for path in run.artifacts():
-        if path.exists():
-            code = artifact_code(path)
-            key = (code or {}).get("sources_sha256", "none")
-            made.setdefault(key, []).append(path)
-            codes[key] = code
-    if not made:
+    codes = {path: artifact_code(path) for path in run.artifacts() if path.exists()}
+    if not codes:
         return None
+    made: dict[str, list[Path]] = {}
     stages: dict[str, set[str]] = {}  # the modules each stage's artifacts ran
-    for path in (p for paths in made.values() for p in paths):
-        modules = (artifact_code(path) or {}).get("modules")
-        if isinstance(modules, dict):
-            stages.setdefault(like_key(run, path), set()).update(modules)
+    for path, code in codes.items():
+        made.setdefault((code or {}).get("sources_sha256", "none"), []).append(path)
+        if isinstance((code or {}).get("modules"), dict):
+            stages.setdefault(like_key(run, path), set()).update(code["modules"])
+    read: dict[tuple[str, str], tuple[str, str]] = {}  # one reading per record and stage
+
+    def stand(path: Path) -> tuple[str, str]:
+        key = (json.dumps(codes[path], sort_keys=True), like_key(run, path))
+        if key not in read:  # hashes modules and may ask git: once per distinct record
+            read[key] = standing(codes[path], stages.get(key[1]))
+        return read[key]
+
     versions, other = [], []
-    for key, paths in sorted(made.items(), key=lambda item: -len(item[1])):
+    for paths in sorted(made.values(), key=lambda paths: -len(paths)):
         # one version's artifacts may record different modules (a stage's own): each is read
-        stands = [standing(artifact_code(p), stages.get(like_key(run, p))) for p in paths]
+        stands = [stand(p) for p in paths]
         kinds = {kind for kind, _ in stands}
         kind = "other" if "other" in kinds else kinds.pop()
         whys = list(dict.fromkeys(why for k, why in stands if k == kind))
         if kind == "equivalent" and len(whys) > 1:  # counts of modules, one per stage
             whys = ["the modules each of them ran are unchanged"]
-        why = "; ".join(whys)
-        versions.append({"code": describe_code(codes[key]), "kind": kind, "why": why,
-                         "count": len(paths)})  # fmt: skip
+        code = describe_code(codes[paths[-1]])
+        versions.append({"code": code, "kind": kind, "why": "; ".join(whys), "count": len(paths)})
         other += [p for p, (k, _) in zip(paths, stands, strict=True) if k == "other"]
     shown = ", ".join(f"`{p.relative_to(run.work)}`" for p in other[:LISTED_OTHER_CODE])
     return {
         "ours": describe_code(code_version()),
-        "total": sum(map(len, made.values())),
+        "total": len(codes),
         "versions": versions,
         "other": shown,
         "more_other": max(0, len(other) - LISTED_OTHER_CODE),
