@@ -61,6 +61,28 @@ def test_headless_rendering_is_chosen_where_there_is_no_display(monkeypatch):
     assert os.environ["MUJOCO_GL"] == "osmesa"
 
 
+def test_mujoco_warnings_become_python_warnings_not_a_log_in_the_working_folder(
+    tmp_path, monkeypatch
+):
+    mujoco = pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(mujoco, "get_mju_user_warning", lambda: None)  # as on a fresh start
+    installed = []
+    monkeypatch.setattr(mujoco, "set_mju_user_warning", installed.append)
+    dmc.route_mujoco_warnings()
+    assert installed == [dmc._warn]
+    monkeypatch.undo()
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(dmc._warn)
+    try:
+        deprecated = '<mujoco><compiler settotalmass="1"/><worldbody><body><geom size=".1"/>'
+        with pytest.warns(dmc.MujocoWarning, match="settotalmass"):
+            mujoco.MjModel.from_xml_string(deprecated + '<joint type="free"/></body></worldbody></mujoco>')
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 def test_cartpole_from_pixels_through_every_stage(tmp_path, monkeypatch):
     pytest.importorskip("dm_control")
     monkeypatch.chdir(tmp_path)

@@ -10,11 +10,15 @@ generator, which policy checkpoints record (:mod:`sarl_cli.policy.generators`).
 
 Gymnasium's own MuJoCo envs (``HalfCheetah-v5`` and the rest) render the same way: at
 ``--obs-size`` through their ``width``/``height`` (:func:`gym_mujoco_kwargs`), headless.
+
+MuJoCo's warnings (dm_control's models use a deprecated compiler attribute) become Python
+warnings (:class:`MujocoWarning`) instead of a ``MUJOCO_LOG.TXT`` in the user's folder.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any
 
 from sarl_cli.errors import UsageError
@@ -23,6 +27,25 @@ NAMESPACE = "dm_control/"
 EXTRA = "pip install 'sarl[dmc]'"
 #: The mujoco major versions dm_control's suite runs on (4.x lacks fields it reads).
 MUJOCO_MAJORS = (3,)
+
+
+class MujocoWarning(UserWarning):
+    """A warning MuJoCo raised (filter it with ``-W ignore::sarl_cli.envs.dmc.MujocoWarning``)."""
+
+
+def _warn(message: str) -> None:
+    warnings.warn(f"MuJoCo: {message}", MujocoWarning, stacklevel=2)
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to Python's ``warnings`` where no handler is installed, so that
+    MuJoCo neither writes ``MUJOCO_LOG.TXT`` into the working folder nor prints each one."""
+    try:
+        import mujoco
+    except ImportError:  # the env that needs it says so itself
+        return
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_warn)
 
 
 def is_dmc(env_id: str) -> bool:
@@ -45,6 +68,7 @@ def prepare() -> None:
             f"dm_control needs mujoco 3.x, this environment has mujoco {mujoco.__version__}: "
             f"{EXTRA}"
         )
+    route_mujoco_warnings()
     try:
         import shimmy  # noqa: F401  (registers the dm_control/ ids)
         from dm_control import suite  # noqa: F401
@@ -66,6 +90,7 @@ def gym_mujoco_kwargs(kwargs: dict[str, Any], obs_size: tuple[int, int] | None) 
     ``width``/``height``), unless they set either; a headless GL backend where no display is."""
     if not os.environ.get("DISPLAY"):
         os.environ.setdefault("MUJOCO_GL", "egl")
+    route_mujoco_warnings()
     if obs_size is None or "width" in kwargs or "height" in kwargs:
         return kwargs
     height, width = obs_size
