@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
-from sarl_cli.cli import app, parse_key_values
+from sarl_cli.cli import app
+from sarl_cli.commands.common import parse_key_values
 from sarl_cli.data import read_metadata
 from sarl_cli.errors import UsageError
 

@@ -75,9 +75,10 @@ def test_mujoco_warnings_become_python_warnings_not_a_log_in_the_working_folder(
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(dmc._warn)
     try:
-        deprecated = '<mujoco><compiler settotalmass="1"/><worldbody><body><geom size=".1"/>'
+        body = '<body><geom size=".1"/><joint type="free"/></body>'
+        deprecated = f'<mujoco><compiler settotalmass="1"/><worldbody>{body}</worldbody></mujoco>'
         with pytest.warns(dmc.MujocoWarning, match="settotalmass"):
-            mujoco.MjModel.from_xml_string(deprecated + '<joint type="free"/></body></worldbody></mujoco>')
+            mujoco.MjModel.from_xml_string(deprecated)
     finally:
         mujoco.set_mju_user_warning(previous)
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 
 import sarl_cli
 from sarl_cli.actions import ActionSpace
-from sarl_cli.cli import app, parse_key_values
+from sarl_cli.cli import app
+from sarl_cli.commands.common import parse_key_values
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env

@@ -104,11 +104,11 @@ def test_forced_bf16_on_an_avx2_cpu_warns_once_runs_and_is_recorded(cpu, tiny_ma
 
 
 def test_the_retired_bf16_flag_means_precision_bf16_and_cannot_contradict_it(tiny_maze_store):
-    from sarl_cli.cli import _precision_option
+    from sarl_cli.commands.fit_repr import precision_option
 
-    assert _precision_option("auto", None) == "auto"
-    assert _precision_option("auto", True) == "bf16"
-    assert _precision_option("fp32", False) == "fp32"
+    assert precision_option("auto", None) == "auto"
+    assert precision_option("auto", True) == "bf16"
+    assert precision_option("fp32", False) == "fp32"
     result = _fit(tiny_maze_store, Path("never.pt"), "--no-bf16", "--precision", "bf16")
     assert result.exit_code == 2 and "--no-bf16 contradicts --precision bf16" in result.output
     assert "Traceback" not in result.output

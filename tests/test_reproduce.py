@@ -19,7 +19,7 @@ from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.data.status import dataset_up_to_date
 from sarl_cli.envs import resolve_env
-from sarl_cli.experiments import comparisons, groups, report
+from sarl_cli.experiments import census, comparisons, groups, report
 from sarl_cli.experiments.claims import CLAIMS
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.report import Invocation, policy_rows, render_report
@@ -337,7 +337,7 @@ def test_every_groups_command_sets_what_its_config_says(tmp_path, monkeypatch):
     """`sarl fit-policy` reads each group's `--set` flags back to the config the reproduction
     checks finished runs against (a bool written as Python's `True` was refused), on every
     scale."""
-    from sarl_cli.cli import parse_key_values
+    from sarl_cli.commands.common import parse_key_values
 
     for scale in scale_names():
         run = _scale_run(scale, tmp_path / scale)
@@ -1103,19 +1103,19 @@ def test_an_older_artifact_lists_only_the_changes_its_stage_runs(monkeypatch):
 
     changed = ["cli.py", "experiments/x.py"]
     monkeypatch.setattr(provenance, "changed_since", lambda commit: changed)
-    monkeypatch.setattr(report, "changed_since", lambda commit: changed)
+    monkeypatch.setattr(census, "changed_since", lambda commit: changed)
     old = {"sources_sha256": "sha256:ef", "git_commit": "a" * 40, "git_dirty": False}
-    assert report.standing(old, None) == (
+    assert census.standing(old, None) == (
         "other", "changed since its commit: cli.py, experiments/x.py"
     )  # fmt: skip
-    kind, why = report.standing(old, {"cli.py", "repr/stage.py"})
+    kind, why = census.standing(old, {"cli.py", "repr/stage.py"})
     assert kind == "other"
     assert (
         why == "changed since its commit among the 2 modules its stage's artifacts here ran: cli.py"
     )
-    assert report.standing(old, {"repr/stage.py"})[1].endswith("ran: none")
+    assert census.standing(old, {"repr/stage.py"})[1].endswith("ran: none")
     seed = Path("w/runs/repr/maze14-sarl-s2.pt")
-    assert report.like_key(_scale_run("smoke", Path("w")), seed) == "runs/repr"
+    assert census.like_key(_scale_run("smoke", Path("w")), seed) == "runs/repr"
 
 
 def test_a_report_links_only_the_figures_already_drawn(tmp_path):
@@ -1139,9 +1139,9 @@ def test_a_change_only_to_how_the_code_is_recorded_keeps_an_artifact_equivalent(
 
     ran = {**module_digests(), "provenance.py": "0" * 16}
     recorded = {**code_version(), "sources_sha256": "sha256:01", "modules": ran}
-    kind, why = report.standing(recorded, None)
+    kind, why = census.standing(recorded, None)
     assert kind == "equivalent" and why.startswith("only provenance.py differs")
     recorded["modules"] = {**ran, "cli.py": "1" * 16}
-    assert report.standing(recorded, None) == (
+    assert census.standing(recorded, None) == (
         "other", "changed among the modules it ran: cli.py, provenance.py"
     )  # fmt: skip

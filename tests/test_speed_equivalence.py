@@ -142,7 +142,16 @@ def test_pair_reconstruction_equals_the_per_transition_loss(method, tiny):
     assert len(torch.unique(batch.obs_id * 4 + batch.action)) < len(batch.action)  # pairs repeat
     torch.testing.assert_close(fast, reference, rtol=1e-6, atol=1e-7)
     for a, b in zip(_grads(model, fast), _grads(model, reference), strict=True):
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-7)
+        assert_close_in_norm(a, b)
+
+
+def assert_close_in_norm(a: torch.Tensor, b: torch.Tensor, rtol: float = 1e-3) -> None:
+    """``a`` equals ``b`` up to fp32 summation order: ‖a − b‖ ≤ rtol·‖b‖. Element by element,
+    entries near zero differ by the rounding of sums over a whole map, in amounts that depend
+    on the CPU's kernels (the deconv weights' gradients differ by up to 4e-5 of their norm on
+    an AVX2 EPYC); a wrong pairing or weighting is off by far more than 1e-3."""
+    assert a.shape == b.shape
+    assert torch.linalg.vector_norm(a - b) <= rtol * torch.linalg.vector_norm(b) + 1e-12
 
 
 @pytest.mark.parametrize("method", ["sarl", "jsae-c"])

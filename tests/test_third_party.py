@@ -16,12 +16,12 @@ from cli_helpers import assert_one_line_error, invoke
 from sarl_cli.data import load_dataset, read_metadata
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
+from sarl_cli.envs.frame_wrappers import resize_frame
 from sarl_cli.envs.third_party import (
     ObsSpec,
     WrapperSpec,
     make_env,
     parse_obs_size,
-    resize_frame,
     wrapper_specs,
 )
 from sarl_cli.errors import UsageError

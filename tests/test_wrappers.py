@@ -127,7 +127,9 @@ def test_sb3_ppo_learns_the_tiny_maze_in_the_latent_mdp(tiny_policy_setup):
 
     env = sarl_cli.make_env(tiny_policy_setup["sarl"])
     torch.manual_seed(0)
-    model = PPO("MlpPolicy", env, n_steps=256, batch_size=64, learning_rate=3e-3, seed=0)
+    # At lr 1e-3 every one of 18 seeds learned it on an AVX2 EPYC; at 3e-3 some collapse, and
+    # which ones depends on the CPU's kernels.
+    model = PPO("MlpPolicy", env, n_steps=256, batch_size=64, learning_rate=1e-3, seed=0)
     model.learn(6_000)
     evaluation = sarl_cli.make_env(tiny_policy_setup["sarl"])
     predict = lambda obs: model.predict(obs, deterministic=True)[0]  # noqa: E731
