@@ -79,6 +79,7 @@ def jobs(paths, algo, seeds, out, resume=False):
     ]
 
 
+@pytest.mark.slow  # the default run resumes killed groups in test_continuous_policy.py
 @pytest.mark.parametrize("algo", END_TO_END)
 def test_a_killed_group_resumes_every_seed_to_the_uninterrupted_logs(
     algo, tiny_policy_setup, tmp_path

@@ -39,6 +39,7 @@ def no_compiler(monkeypatch, tmp_path):
     torch._dynamo.reset()
 
 
+@pytest.mark.slow  # imports TorchInductor: --compile is opt-in
 def test_without_a_compiler_compile_says_so_once_and_trains_eagerly(tiny_maze_store, no_compiler):
     dataset = load_dataset(tiny_maze_store)
     notes: list[str] = []

@@ -196,17 +196,27 @@ def fail_points(n_writes: int, exhaustive: bool, seed: int) -> list[int]:
     return sorted({1, n_writes, *map(int, others)})
 
 
-@pytest.mark.parametrize("name", list(COMMANDS))
-@pytest.mark.parametrize(
-    "error, replacing",
-    [
-        (errno.ENOSPC, False),
-        (errno.ENOSPC, True),
-        # the same one-line path as a full disk; every command under -m slow
-        pytest.param(errno.EACCES, False, marks=pytest.mark.slow),
-    ],
-    ids=["disk-full", "disk-full-during-force", "permission"],
-)
+#: The commands whose failures under --force the default run leaves to ``-m slow``: the
+#: others take the same replacement path (atomic.py's) in a fraction of the time.
+SLOW_REPLACEMENTS = {"fit-policy", "plot-pca"}
+
+
+def write_failure_cases():
+    """Each command with a full disk, with a full disk while --force replaces its output,
+    and (under ``-m slow``: the same one-line path as a full disk) without permission."""
+    kinds = [
+        ("disk-full", errno.ENOSPC, False),
+        ("disk-full-during-force", errno.ENOSPC, True),
+        ("permission", errno.EACCES, False),
+    ]
+    for kind, error, replacing in kinds:
+        for name in COMMANDS:
+            slow = error == errno.EACCES or (replacing and name in SLOW_REPLACEMENTS)
+            marks = [pytest.mark.slow] if slow else []
+            yield pytest.param(name, error, replacing, marks=marks, id=f"{kind}-{name}")
+
+
+@pytest.mark.parametrize("name, error, replacing", list(write_failure_cases()))
 @pytest.mark.parametrize(
     "exhaustive", [False, pytest.param(True, marks=pytest.mark.slow)], ids=["sampled", "every"]
 )

@@ -100,6 +100,7 @@ def fit_policy_on_ray(repr_path, address: str, out, *extra: str):
     return CliRunner().invoke(app, args)
 
 
+@pytest.mark.slow  # starts a Ray head: the opt-in backend, run on purpose
 def test_seeds_run_as_ray_tasks_into_the_run_folder(ray_address, tiny_policy_setup, tmp_path):
     out = tmp_path / "run"
     result = fit_policy_on_ray(
