@@ -9,7 +9,9 @@ import sys
 
 import torch
 from conftest import ProgressRecorder
+from typer.testing import CliRunner
 
+from sarl_cli.cli import app
 from sarl_cli.console import RunClock, StageProgress, terminal_progress
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
@@ -107,5 +109,5 @@ def test_off_a_terminal_fit_repr_prints_one_line_per_epoch_and_quiet_none(
     pattern = r"epoch \d/2  transition \S+ .* held-out total \S+  \[elapsed [\d:]+, left [\d:]+\]"
     assert all(re.fullmatch(pattern, line) for line in lines), lines
     assert "epoch" not in run.stdout and "wrote" in run.stdout
-    quiet = subprocess.run([*command, "--quiet"], capture_output=True, text=True, timeout=300)
-    assert quiet.returncode == 0 and quiet.stderr == "" and "wrote" in quiet.stdout
+    quiet = CliRunner().invoke(app, [*command[3:], "--quiet"])  # no terminal either way
+    assert quiet.exit_code == 0 and quiet.stderr == "" and "wrote" in quiet.stdout

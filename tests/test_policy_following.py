@@ -8,7 +8,9 @@ import subprocess
 import sys
 
 import pytest
+from typer.testing import CliRunner
 
+from sarl_cli.cli import app
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.stage import fit_policies
 
@@ -67,7 +69,5 @@ def test_fit_policy_off_a_terminal_prints_a_line_per_evaluation(tiny_policy_setu
         ["seed", s, "step", n] for s in "01" for n in ("150", "300")
     ]
     assert all("elapsed" in line and "left" in line for line in lines)
-    quiet = subprocess.run(
-        [*command, "--quiet", "--force"], capture_output=True, text=True, cwd=tmp_path
-    )
-    assert quiet.returncode == 0 and "seed 0" not in quiet.stderr
+    quiet = CliRunner().invoke(app, [*command[3:], "--quiet", "--force"])  # no terminal either
+    assert quiet.exit_code == 0 and "seed 0" not in quiet.stderr, quiet.output

@@ -24,7 +24,8 @@ SNIPPET_PAGES = ("planning.md", "environments.md", "your-env.md", "python-api.md
 TINY = {
     "collect": ["--samples", "400"],
     "fit-repr": ["--epochs", "1"],
-    "fit-policy": ["--steps", "300", "--eval-every", "150", "--set", "start_steps=100"],
+    # in one process: worker processes are the policy tests' to check
+    "fit-policy": "--steps 300 --eval-every 150 --set start_steps=100 --workers 1".split(),
 }
 
 

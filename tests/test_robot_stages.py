@@ -53,7 +53,15 @@ def test_collect_stores_camera_frames_and_ground_truth(robot_run):
     )
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+#: The learned methods train on robot frames in the default run through sarl (the rest, whose
+#: maze runs test_methods.py holds, under -m slow); the references (oracle, random) are cheap.
+ROBOT_FITS = [
+    m if m == "sarl" or not METHODS[m].trainable else pytest.param(m, marks=pytest.mark.slow)
+    for m in sorted(METHODS)
+]
+
+
+@pytest.mark.parametrize("method", ROBOT_FITS)
 def test_fit_repr_every_method(robot_run, method):
     out = robot_run / "runs" / "repr" / f"robot8-{method}-s0.pt"
     invoke(
