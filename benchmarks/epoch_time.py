@@ -59,7 +59,7 @@ def median_epoch(dataset, method: str, args: argparse.Namespace) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, help="a maze6 store (default: collect 20k)")
+    parser.add_argument("--data", type=Path, help="a dataset store (default: collect maze6)")
     parser.add_argument("--transitions", type=int, help="default: maze6's recipe (20k)")
     parser.add_argument("--epochs", type=int, default=2, help="epochs per method per round")
     parser.add_argument("--rounds", type=int, default=2)
@@ -86,8 +86,8 @@ def main() -> None:
             for m in args.methods if args.compile_too else ():
                 compiled[m].append(epoch_seconds(dataset, m, args.epochs, args.precision, True))
     print(
-        f"maze6, {dataset.meta['n_transitions']} transitions, {args.epochs} epochs x "
-        f"{args.rounds} rounds, {args.precision}"
+        f"{dataset.meta['env_id']}, {dataset.meta['n_transitions']} transitions, "
+        f"{args.epochs} epochs x {args.rounds} rounds, {args.precision}"
     )
     print(f"{'method':8s} {'s/epoch':>8s} {'range':>13s} {'100 epochs':>11s} {'vs sarl':>8s}")
     for method in args.methods:

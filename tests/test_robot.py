@@ -9,14 +9,8 @@ import numpy as np
 import pytest
 
 import sarl_cli  # noqa: F401
-from sarl_cli.envs.robot import (
-    CONTROL_PERIOD,
-    ROOM_HALF,
-    START_CLEARANCE,
-    BatchedRobot,
-    RobotConfig,
-    probe_features,
-)
+from sarl_cli.envs.robot import CONTROL_PERIOD, START_CLEARANCE, BatchedRobot, probe_features
+from sarl_cli.envs.robot_config import ROOM_HALF, RobotConfig
 from sarl_cli.errors import UsageError
 
 FORWARD, LEFT = 0, 1

@@ -14,7 +14,8 @@ import sarl_cli  # noqa: F401
 from sarl_cli.actions import ActionSpace
 from sarl_cli.envs import resolve_env
 from sarl_cli.envs.registry import action_names, env_action_space
-from sarl_cli.envs.robot import CONTROL_PERIOD, ROOM_HALF, BatchedRobot, RobotConfig
+from sarl_cli.envs.robot import CONTROL_PERIOD, BatchedRobot
+from sarl_cli.envs.robot_config import ROOM_HALF, RobotConfig
 from sarl_cli.envs.robot_drive import (
     ACTION_SETS,
     MAX_SPEED,

@@ -101,7 +101,8 @@ def _make_batched_maze(kwargs: dict[str, Any], n_envs: int, rng: np.random.Gener
 
 
 def _make_batched_robot(kwargs: dict[str, Any], n_envs: int, rng: np.random.Generator):
-    from sarl_cli.envs.robot import BatchedRobot, RobotConfig
+    from sarl_cli.envs.robot import BatchedRobot
+    from sarl_cli.envs.robot_config import RobotConfig
 
     return BatchedRobot(RobotConfig.from_kwargs(**kwargs), n_envs, rng)
 

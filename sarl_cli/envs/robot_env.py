@@ -7,7 +7,8 @@ from typing import Any
 import numpy as np
 
 from sarl_cli.envs.batched_view import BatchedEnvView
-from sarl_cli.envs.robot import BatchedRobot, RobotConfig
+from sarl_cli.envs.robot import BatchedRobot
+from sarl_cli.envs.robot_config import RobotConfig
 
 
 class RobotEnv(BatchedEnvView):

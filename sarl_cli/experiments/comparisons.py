@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sarl_cli.envs.robot import RobotConfig
+from sarl_cli.envs.robot_config import RobotConfig
 from sarl_cli.experiments.diagnostics import (
     calibration_variant_finding,
     gate,
