@@ -4,8 +4,8 @@ the TD3 update, and the rest (replay, bookkeeping).
 
 Collects a small dataset and fits a one-epoch sarl representation with the strided encoder
 (the shares do not depend on how good it is), then runs fit-policy's own training loop
-(:class:`sarl_cli.policy.loop.SeedGroup`, one seed) with a timer on each part: first until the
-replay holds a batch (untimed), then ``--steps`` timed agent steps, each updating TD3 once. No
+(:class:`sarl_cli.policy.engine.loop.LearningGroup`, one seed) with a timer on each part: first
+until the replay holds a batch (untimed), then ``--steps`` timed agent steps, each updating TD3 once. No
 evaluation runs in the timed window. Needs the ``dmc`` extra.
 
     python benchmarks/dmc_step_shares.py --task cartpole-swingup --repeat 8 --steps 300
@@ -27,7 +27,8 @@ from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 from sarl_cli.checkpoint import file_sha256
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.loop import SeedGroup, SeedJob
+from sarl_cli.policy.engine.job import SeedJob
+from sarl_cli.policy.engine.loop import LearningGroup
 from sarl_cli.repr.api import load_representation
 
 PARTS = ("render", "physics", "encoder", "act", "update")
@@ -80,12 +81,12 @@ def main() -> None:
             config, env_id, rep.metadata["env_kwargs"], str(rep_path), file_sha256(rep_path),
             str(Path(tmp) / "seed"), env_obs=rep.metadata.get("env_obs", {}),
         )  # fmt: skip
-        group = SeedGroup([job])
+        group = LearningGroup([job])
         spent: dict[str, float] = defaultdict(float)
         (member,) = group.members
         member.env.unwrapped.render = timed(spent, "render", member.env.unwrapped.render)
         member.step = timed(spent, "env step", member.step)
-        group._encode = timed(spent, "encoder", group._encode)
+        group.encode = timed(spent, "encoder", group.encode)
         group.agent.act = timed(spent, "act", group.agent.act)
         group.agent.update = timed(spent, "update", group.agent.update)
         group.start()

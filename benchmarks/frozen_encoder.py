@@ -37,8 +37,8 @@ from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 import sarl_cli  # noqa: F401  (registers the envs)
 from sarl_cli.methods import ReprConfig
-from sarl_cli.policy.latent_env import LatentCache
 from sarl_cli.repr.api import Representation
+from sarl_cli.repr.latent_cache import LatentCache
 from sarl_cli.repr.train import build_model
 
 ENV_ID = "sarl/Robot3-v0"

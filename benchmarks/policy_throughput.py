@@ -31,8 +31,9 @@ from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.evaluation import start_seed
-from sarl_cli.policy.loop import SeedJob, run_seed
+from sarl_cli.policy.engine.backends import run_seed
+from sarl_cli.policy.engine.evaluation import start_seed
+from sarl_cli.policy.engine.job import SeedJob
 from sarl_cli.policy.run_folder import CHECKPOINT
 from sarl_cli.repr.stage import fit_representation
 

@@ -3,14 +3,8 @@
 Importing the package registers its gymnasium environments (``sarl/Maze6-v0`` and friends).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("sarl")
-except PackageNotFoundError:  # running from a source tree that was not installed
-    __version__ = "0.0.0+unknown"
-
-from sarl_cli import envs  # noqa: E402,F401  (registers the environments)
+from sarl_cli import envs  # noqa: F401  (registers the environments)
+from sarl_cli.version import __version__
 
 __all__ = ["__version__", "load_policy", "load_representation", "make_env", "make_vector_env"]
 

@@ -32,6 +32,8 @@ from sarl_cli.atomic import (
     write_durably,
 )
 from sarl_cli.errors import SarlError
+from sarl_cli.provenance import code_record
+from sarl_cli.version import __version__
 
 FORMAT_NAME = "sarl.checkpoint"
 FORMAT_VERSION = 1
@@ -145,9 +147,6 @@ def save_checkpoint(
 
     ``inputs`` are the paths the checkpoint was made from, which it must never replace.
     """
-    from sarl_cli import __version__
-    from sarl_cli.provenance import code_record
-
     if kind not in KINDS:
         raise ValueError(f"unknown checkpoint kind {kind!r}")
     path = Path(path)

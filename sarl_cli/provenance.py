@@ -22,6 +22,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sarl_cli.version import __version__
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 #: How long a git call may take before provenance does without it (a stuck network mount).
 GIT_TIMEOUT_S = 5
@@ -87,8 +89,6 @@ def code_version() -> dict[str, Any]:
     """The running code: ``sarl_version``, ``sources_sha256``, and from a git checkout
     ``git_commit`` and ``git_dirty``, as the process started with them (:func:`started_with`),
     so artifacts made by one command all name the code it started with."""
-    from sarl_cli import __version__
-
     start = started_with()
     return {"sarl_version": __version__, "sources_sha256": _sources(start["files"]),
             **(start["git"] or {})}  # fmt: skip
@@ -193,20 +193,3 @@ def describe_code(code: dict[str, Any] | None) -> str:
     sources = str(code.get("sources_sha256", "?")).removeprefix("sha256:")
     parts.append(f"sources {sources[:12]}")
     return ", ".join(parts)
-
-
-def artifact_code(path: Path) -> dict[str, Any] | None:
-    """The code an artifact records (a dataset store's attributes, a checkpoint's sidecar);
-    None where it records none (made before sarl recorded its code) or cannot be read."""
-    import json
-
-    from sarl_cli.checkpoint import sidecar_path
-    from sarl_cli.data import read_metadata
-    from sarl_cli.errors import SarlError
-
-    try:
-        if path.is_dir():
-            return read_metadata(path).get("code")
-        return json.loads(sidecar_path(path).read_text()).get("code")
-    except (SarlError, OSError, ValueError, AttributeError):
-        return None

@@ -47,7 +47,7 @@ class LatentObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs)
     """
 
     def __init__(self, env: gym.Env, representation: Representation) -> None:
-        from sarl_cli.policy.latent_env import LatentCache
+        from sarl_cli.repr.latent_cache import LatentCache
 
         gym.utils.RecordConstructorArgs.__init__(self, representation=representation)
         gym.ObservationWrapper.__init__(self, env)
@@ -91,7 +91,7 @@ class _Decoder:
         self.representation, self.decoding = representation, decoding
         self.nearest = None
         if decoding == "nearest-code":
-            from sarl_cli.policy.latent_decoding import NearestCode
+            from sarl_cli.repr.latent_decoding import NearestCode
 
             self.nearest = NearestCode(representation.model)
         dim = representation.model.config.action_dim
@@ -148,7 +148,7 @@ class VectorLatentObservation(gym.vector.VectorObservationWrapper):
     """
 
     def __init__(self, env: gym.vector.VectorEnv, representation: Representation) -> None:
-        from sarl_cli.policy.latent_env import LatentCache
+        from sarl_cli.repr.latent_cache import LatentCache
 
         super().__init__(env)
         self.representation, self.cache = representation, LatentCache(representation)
@@ -258,8 +258,7 @@ def _recipe(representation, env_kwargs: dict[str, Any]):
     recorded recipe (with ``env_kwargs`` over the recorded kwargs, checked)."""
     from sarl_cli.envs.third_party import ObsSpec
     from sarl_cli.envs.third_party import make_env as make_frames_env
-    from sarl_cli.policy.stage import check_env_matches
-    from sarl_cli.repr.api import Representation, load_representation
+    from sarl_cli.repr.api import Representation, check_env_matches, load_representation
 
     rep = (
         representation

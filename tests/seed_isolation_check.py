@@ -18,10 +18,10 @@ import numpy as np
 import torch
 
 from sarl_cli.actions import ActionSpace
+from sarl_cli.policy.agents.dqn import DQN
+from sarl_cli.policy.agents.td3 import TD3
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.dqn import DQN
-from sarl_cli.policy.latent_decoding import ArgmaxDecoder, BoxScaling
-from sarl_cli.policy.td3 import TD3
+from sarl_cli.repr.latent_decoding import ArgmaxDecoder, BoxScaling
 from sarl_cli.torch_utils import mlp
 
 CPU = torch.device("cpu")

@@ -13,8 +13,9 @@ import pytest
 
 from sarl_cli.checkpoint import file_sha256
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.loop import SeedJob, run_group
-from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
+from sarl_cli.policy.engine.backends import run_group
+from sarl_cli.policy.engine.job import SeedJob
+from sarl_cli.policy.registry import ALGORITHMS, DISCRETE, RL_LOOP
 from sarl_cli.policy.stage import fit_policies, seed_groups
 
 #: The algorithms that learn from env interaction on discrete actions (box actions:
@@ -22,7 +23,7 @@ from sarl_cli.policy.stage import fit_policies, seed_groups
 LEARNERS = [
     name
     for name, e in ALGORITHMS.items()
-    if DISCRETE in e.actions and not getattr(e.load(), "plans", False)
+    if DISCRETE in e.actions and e.runner == RL_LOOP
 ]
 #: The default suite runs these end to end with TD3 (DQN's members are held to their seeds by
 #: test_seed_isolation.py, and its resume by test_policy.py); ``pytest -m slow`` runs all.

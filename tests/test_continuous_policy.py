@@ -26,11 +26,12 @@ from sarl_cli.envs import resolve_env
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.env_actions import env_action, recorded, replayed
-from sarl_cli.policy.latent_decoding import BoxDecoder, BoxScaling
-from sarl_cli.policy.loop import SeedJob, make_agent, run_group
-from sarl_cli.policy.registry import ALGORITHMS, BOX, DISCRETE
+from sarl_cli.policy.engine.backends import run_group
+from sarl_cli.policy.engine.env_actions import env_action, recorded, replayed
+from sarl_cli.policy.engine.job import SeedJob
+from sarl_cli.policy.registry import ALGORITHMS, BOX, DISCRETE, make_agent
 from sarl_cli.policy.stage import check_actions, check_plan_dataset, fit_policies
+from sarl_cli.repr.latent_decoding import BoxDecoder, BoxScaling
 from sarl_cli.repr.stage import fit_representation
 
 POINT = "sarl_test_envs:PointGoal-v0"
@@ -97,8 +98,8 @@ def test_the_registry_says_which_actions_each_algorithm_takes():
 
 def test_td3_raw_is_td3_with_other_actions_not_a_copy():
     """Only how td3-raw is built differs: its updates, acting and checkpoints are TD3's."""
-    from sarl_cli.policy.td3 import TD3
-    from sarl_cli.policy.td3_raw import TD3Raw
+    from sarl_cli.policy.agents.td3 import TD3
+    from sarl_cli.policy.agents.td3_raw import TD3Raw
 
     assert issubclass(TD3Raw, TD3)
     overridden = {name for name in vars(TD3Raw) if not name.startswith("__")}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from sarl_cli.envs.maze import MAX_SIZE
+from sarl_cli.envs.maze_config import MAX_SIZE
 from sarl_cli.envs.registry import ENV_ENTRIES, PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,7 +159,7 @@ def test_no_help_text_points_at_a_readme_section():
 def test_fit_repr_set_help_names_every_setting_without_its_own_option():
     from dataclasses import fields
 
-    from sarl_cli.repr.config import ReprConfig
+    from sarl_cli.methods.config import ReprConfig
 
     command = _commands()["fit-repr"]
     options = {param.name for param in command.params}

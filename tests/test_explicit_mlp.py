@@ -7,11 +7,12 @@ import copy
 import pytest
 import torch
 
+from sarl_cli.policy.agents.dqn import DQN
+from sarl_cli.policy.agents.explicit_mlp import ExplicitMLP
+from sarl_cli.policy.agents.networks import EnsembleLinear
+from sarl_cli.policy.agents.td3 import TD3
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.dqn import DQN
-from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
-from sarl_cli.policy.latent_decoding import ArgmaxDecoder
-from sarl_cli.policy.td3 import TD3
+from sarl_cli.repr.latent_decoding import ArgmaxDecoder
 from sarl_cli.torch_utils import mlp
 
 CPU = torch.device("cpu")

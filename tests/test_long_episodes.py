@@ -13,9 +13,10 @@ from typer.testing import CliRunner
 from sarl_cli.checkpoint import file_sha256
 from sarl_cli.cli import app
 from sarl_cli.console import STATUS_EVERY_SECONDS, plain_lines
-from sarl_cli.policy import evaluation
 from sarl_cli.policy.config import LONG_EPISODE_EVALUATION, PolicyConfig, evaluation_for
-from sarl_cli.policy.loop import SeedJob, run_group
+from sarl_cli.policy.engine import evaluation
+from sarl_cli.policy.engine.backends import run_group
+from sarl_cli.policy.engine.job import SeedJob
 
 
 def test_long_episodes_get_the_fields_evaluation_protocol():

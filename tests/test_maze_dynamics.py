@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sarl_cli.envs.maze import ACTION_NAMES, MAX_SIZE, BatchedMaze, MazeConfig
+from sarl_cli.envs.maze import BatchedMaze
+from sarl_cli.envs.maze_config import ACTION_NAMES, MAX_SIZE, MazeConfig
 from sarl_cli.envs.maze_render import AGENT, DISTRACTOR_COLORS, MazeRenderer
 from sarl_cli.errors import UsageError
 

@@ -19,13 +19,13 @@ from sarl_cli.commands.common import parse_key_values
 from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
-from sarl_cli.envs.maze import MOVES, MazeConfig
-from sarl_cli.envs.maze_render import AGENT, FRAME_SIZE
+from sarl_cli.envs.maze_config import FRAME_SIZE, MOVES, MazeConfig
+from sarl_cli.envs.maze_render import AGENT
 from sarl_cli.errors import UsageError
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy import stage
+from sarl_cli.policy.agents.plan import LatentPlanner
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.plan import LatentPlanner
 from sarl_cli.repr.api import Representation
 from sarl_cli.repr.stage import fit_representation
 

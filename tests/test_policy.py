@@ -14,10 +14,11 @@ from sarl_cli.checkpoint import file_sha256
 from sarl_cli.cli import app
 from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.loop import SeedJob, run_group, run_seed
-from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
-from sarl_cli.policy.replay import ReplayBuffer
-from sarl_cli.policy.stage import check_env_matches
+from sarl_cli.policy.engine.backends import run_group, run_seed
+from sarl_cli.policy.engine.job import SeedJob
+from sarl_cli.policy.engine.replay import ReplayBuffer
+from sarl_cli.policy.registry import ALGORITHMS, DISCRETE, RL_LOOP
+from sarl_cli.repr.api import check_env_matches
 
 runner = CliRunner()
 #: The algorithms that learn from env interaction on discrete actions (a latent plan does
@@ -25,7 +26,7 @@ runner = CliRunner()
 LEARNERS = [
     name
     for name, e in ALGORITHMS.items()
-    if DISCRETE in e.actions and not getattr(e.load(), "plans", False)
+    if DISCRETE in e.actions and e.runner == RL_LOOP
 ]
 ENV = ("sarl/Maze-v0", {"size": 3})
 
@@ -313,7 +314,7 @@ def test_cli_garbage_checkpoint(tmp_path):
 
 
 def test_fused_adam_step_matches_torch_adam_bitwise():
-    from sarl_cli.policy.agents import FusedAdamStep
+    from sarl_cli.policy.agents.protocol import FusedAdamStep
 
     torch.manual_seed(0)
     nets = [torch.nn.Linear(6, 4), torch.nn.Linear(6, 4)]
@@ -334,8 +335,8 @@ def test_fused_adam_step_matches_torch_adam_bitwise():
 def test_preact_penalty_pulls_the_actor_out_of_tanh_saturation():
     """With a flat critic the actor loss is the penalty alone, so saturated pre-tanh outputs
     shrink; without the penalty the actor does not move."""
-    from sarl_cli.policy.latent_decoding import ArgmaxDecoder
-    from sarl_cli.policy.td3 import TD3
+    from sarl_cli.policy.agents.td3 import TD3
+    from sarl_cli.repr.latent_decoding import ArgmaxDecoder
 
     def pre_tanh_size(penalty: float) -> tuple[float, float]:
         torch.manual_seed(0)
@@ -379,7 +380,7 @@ def test_a_setting_added_since_a_checkpoint_counts_at_its_default():
 def test_double_q_values_the_online_networks_choice_with_the_target_network(double_q, expected):
     """The paper's DQN bootstraps from max_a' Q⁻(s̄', a'); Double DQN takes Q⁻ at the online
     network's argmax, so where the two networks disagree it does not pick the noisiest value."""
-    from sarl_cli.policy.dqn import DQN
+    from sarl_cli.policy.agents.dqn import DQN
 
     agent = DQN(PolicyConfig(algo="dqn", double_q=double_q), 2, 3, torch.device("cpu"), [0])
     target = torch.tensor([[1.0, 5.0, 2.0], [0.0, 4.0, 3.0]])

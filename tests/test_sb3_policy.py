@@ -13,9 +13,9 @@ from cli_helpers import assert_one_line_error, invoke
 import sarl_cli
 from sarl_cli.errors import UsageError
 from sarl_cli.policy import registry
-from sarl_cli.policy.evaluation import EVAL_FIELDS, GroupEvaluator
-from sarl_cli.policy.latent_env import LatentCache
+from sarl_cli.policy.engine.evaluation import EVAL_FIELDS, GroupEvaluator
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS
+from sarl_cli.repr.latent_cache import LatentCache
 
 pytest.importorskip("stable_baselines3")
 

@@ -72,7 +72,7 @@ def test_a_frame_encodes_to_the_same_bits_alone_in_any_batch_and_from_the_cache(
     missed the cache beside it, in whatever order (the frames of a group's seeds share the
     cache)."""
     import sarl_cli
-    from sarl_cli.policy.latent_env import LatentCache
+    from sarl_cli.repr.latent_cache import LatentCache
 
     rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])
     frames = np.random.default_rng(0).integers(0, 256, (20, *rep.model.obs_shape), np.uint8)
@@ -131,7 +131,7 @@ def test_a_policy_checkpoint_records_its_numerics_and_info_shows_them(
     from sarl_cli.checkpoint import load_checkpoint
     from sarl_cli.cli import app
     from sarl_cli.policy.config import PolicyConfig
-    from sarl_cli.policy.isolation import CALLS
+    from sarl_cli.policy.engine.isolation import CALLS
     from sarl_cli.policy.stage import fit_policies
     from sarl_cli.precision import cpu_model
 
@@ -155,7 +155,7 @@ def test_a_policy_checkpoint_records_its_numerics_and_info_shows_them(
 def test_fresh_allocations_are_aligned_as_the_seed_parts_assume():
     """seed_parts hands a seed a view only where it is aligned like a fresh allocation, which
     is what a seed alone is handed; that holds if torch aligns every CPU allocation so."""
-    from sarl_cli.policy.agents import ALIGNMENT, seed_parts
+    from sarl_cli.policy.agents.protocol import ALIGNMENT, seed_parts
 
     assert all(torch.empty(n).data_ptr() % ALIGNMENT == 0 for n in (1, 5, 7, 64, 1000))
     group = torch.arange(3 * 5, dtype=torch.float32).view(3, 5)  # rows 20 bytes apart

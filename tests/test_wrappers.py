@@ -19,7 +19,7 @@ from sarl_cli.envs.third_party import ObsSpec
 from sarl_cli.envs.third_party import make_env as make_frames_env
 from sarl_cli.errors import UsageError
 from sarl_cli.methods import ReprConfig
-from sarl_cli.policy.latent_decoding import NearestCode
+from sarl_cli.repr.latent_decoding import NearestCode
 from sarl_cli.repr.stage import fit_representation
 from sarl_cli.wrappers import LatentActions, LatentObservation, greedy_success
 

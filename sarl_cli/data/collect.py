@@ -35,6 +35,7 @@ from sarl_cli.data.schema import (
 from sarl_cli.envs.registry import ResolvedEnv
 from sarl_cli.errors import UsageError
 from sarl_cli.validation import format_bytes, integer
+from sarl_cli.version import __version__
 
 CHUNK_ROWS = 1024
 DEFAULT_N_ENVS = 32
@@ -184,7 +185,6 @@ def collect(
     Returns the store's attributes; ``progress`` hears of the rows as they are written.
     """
     config.validate()
-    from sarl_cli import __version__
     from sarl_cli.provenance import code_record
 
     rng = np.random.default_rng(config.seed)

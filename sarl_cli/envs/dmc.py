@@ -6,7 +6,7 @@ where there is no display and none is set) and checking that mujoco is a version
 runs on. Under ``--pixels --obs-size HxW`` the suite renders at that size
 (:func:`render_kwargs`, camera 0 unless ``--env-kwarg render_kwargs=...`` says otherwise)
 instead of rendering 240x320 and resizing. The env keeps a legacy ``RandomState`` as its
-generator, which policy checkpoints record (:mod:`sarl_cli.policy.generators`).
+generator, which policy checkpoints record (:mod:`sarl_cli.policy.engine.generators`).
 
 Gymnasium's own MuJoCo envs (``HalfCheetah-v5`` and the rest) render the same way: at
 ``--obs-size`` through their ``width``/``height`` (:func:`gym_mujoco_kwargs`), headless.

@@ -9,14 +9,10 @@ agent, target and walls.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-if TYPE_CHECKING:  # the maze module imports this one; only the annotation needs the config
-    from sarl_cli.envs.maze import MazeConfig
+from sarl_cli.envs.maze_config import FRAME_SIZE, MazeConfig
 
-FRAME_SIZE = 50
 FLOOR = (0, 0, 0)
 WALL = (128, 128, 128)
 AGENT = (255, 0, 0)

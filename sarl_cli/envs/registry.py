@@ -238,7 +238,7 @@ def action_names(env_id: str, actions: int | ActionSpace) -> list[str]:
 
         return [name for name, _, _ in ACTION_SETS[n_actions]]
     if family == MAZE_ENTRY_POINT:
-        from sarl_cli.envs.maze import ACTION_NAMES
+        from sarl_cli.envs.maze_config import ACTION_NAMES
 
         return list(ACTION_NAMES[:n_actions])
     return [str(a) for a in range(n_actions)]

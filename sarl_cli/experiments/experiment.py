@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import json
 from pathlib import Path
+from typing import Any
 
 from sarl_cli.checkpoint import file_sha256, sidecar_path
 from sarl_cli.data import read_metadata
@@ -20,11 +21,10 @@ from sarl_cli.experiments.cost import Cost, log_entries, measured_cost
 from sarl_cli.experiments.groups import POLICY_METHOD, PolicyGroup, Settings
 from sarl_cli.experiments.scale import Scale
 from sarl_cli.methods import ReprConfig
+from sarl_cli.methods.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 from sarl_cli.policy.seed_status import DONE, RESTART, RESUME, group_status
-from sarl_cli.provenance import artifact_code
-from sarl_cli.repr.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.repr.status import representation_up_to_date
 
 
@@ -249,3 +249,14 @@ class Experiment:
             with contextlib.suppress(SarlError):
                 found[env] = [read_metadata(self.dataset(env))["fingerprint"]]
         return found
+
+
+def artifact_code(path: Path) -> dict[str, Any] | None:
+    """The code an artifact records (a dataset store's attributes, a checkpoint's sidecar);
+    None where it records none (made before sarl recorded its code) or cannot be read."""
+    try:
+        if path.is_dir():
+            return read_metadata(path).get("code")
+        return json.loads(sidecar_path(path).read_text()).get("code")
+    except (SarlError, OSError, ValueError, AttributeError):
+        return None

@@ -178,7 +178,7 @@ def run_chains_ray(order: list[Chain], plan: ChainRun, address: str | None) -> l
     and each chain's record comes back to this driver, which writes it, so no file system
     has to be shared for the evidence. The datasets are collected first, as tasks of their
     own, so two chains of one env never collect it at once on a shared work folder."""
-    from sarl_cli.policy.backends import connect_ray
+    from sarl_cli.policy.engine.backends import connect_ray
 
     def remote_task(task: Task) -> Outcome:
         return run_task(task, plan.decide, plan.experiment.work, quiet=True)

@@ -13,10 +13,10 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from sarl_cli.experiments.experiment import Experiment
+from sarl_cli.experiments.experiment import Experiment, artifact_code
 from sarl_cli.experiments.groups import PolicyGroup
 from sarl_cli.policy.seed_status import DONE, RESTART, RESUME
-from sarl_cli.provenance import artifact_code, equivalence
+from sarl_cli.provenance import equivalence
 
 
 @dataclass(frozen=True)

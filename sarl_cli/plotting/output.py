@@ -23,6 +23,7 @@ from sarl_cli.atomic import (  # noqa: E402
     check_writable,
     json_marked,
 )
+from sarl_cli.version import __version__  # noqa: E402
 
 NOTE_FORMAT = "sarl.figure"
 #: suffix -> (the file's magic bytes, the marker sarl writes into it)
@@ -51,7 +52,6 @@ def save_figure(
 
     ``input_paths`` are the artifacts the figure was drawn from, which it must never replace.
     """
-    from sarl_cli import __version__
     from sarl_cli.provenance import code_version
 
     input_paths = list(input_paths)

@@ -17,8 +17,8 @@ from sarl_cli.checkpoint import (
     under_prefix,
 )
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.env_actions import env_action
-from sarl_cli.policy.loop import make_agent
+from sarl_cli.policy.engine.env_actions import env_action
+from sarl_cli.policy.registry import make_agent
 from sarl_cli.repr.api import Representation, load_representation
 
 

@@ -19,7 +19,7 @@ from sarl_cli.validation import integer, non_negative
 LATENT_ACTION_DECODINGS = ("decoder", "nearest-code")
 #: What an SB3 algorithm acts in (``sb3_actions``).
 SB3_ACTIONS = ("latent", "env")
-#: Sources of the latent plan's abstract MDP (see :mod:`sarl_cli.policy.plan`).
+#: Sources of the latent plan's abstract MDP (see :mod:`sarl_cli.policy.agents.plan`).
 PLAN_MODELS = ("observed", "learned")
 
 
@@ -174,7 +174,7 @@ def with_settings(config: PolicyConfig, changes: dict[str, Any]) -> PolicyConfig
     settings and the SB3 algorithm's own keyword arguments (one line for a key of neither)."""
     if not is_sb3(config.algo):
         return config.replace(**changes)
-    from sarl_cli.policy.sb3_agent import split_settings
+    from sarl_cli.policy.sb3_settings import split_settings
 
     run, kwargs = split_settings(config.algo, changes)
     return config.replace(**run, sb3_kwargs={**config.sb3_kwargs, **kwargs})

@@ -1,6 +1,7 @@
 """The policy algorithms sarl knows: the one place that names them (cf. rl-zoo's ``ALGOS``).
 
-Each entry gives the agent class's import path, the representation method it pairs with by
+Each entry gives the agent class's import path, the runner that trains a group of its seeds
+(the RL loop, or one beside it: planning, SB3), the representation method it pairs with by
 default (the paper's pairing) and the kinds of env actions it can take. The module imports no
 torch, so the CLI and ``PolicyConfig`` can list and validate algorithms cheaply, and the
 policy stage can refuse an env whose actions an algorithm cannot take before it writes
@@ -11,15 +12,25 @@ representation suits it) and ``env_actions``. Tests iterate over :data:`ALGORITH
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import import_module
 from importlib.util import find_spec
+from typing import Any
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import UsageError
 
 #: The kinds of env actions an algorithm may take (:attr:`ActionSpace.is_discrete` or not).
 DISCRETE, BOX = "discrete", "box"
+#: The runner of RL learners: the seed-group engine's training loop.
+RL_LOOP = "sarl_cli.policy.engine.loop:train_group"
+
+
+def _imported(path: str) -> Any:
+    """The object ``module:name`` names, imported on first use."""
+    module, _, name = path.partition(":")
+    return getattr(import_module(module), name)
 
 
 @dataclass(frozen=True)
@@ -32,6 +43,8 @@ class AlgorithmEntry:
         default_method: the representation method it trains on by default.
         summary: one line for ``--help``.
         actions: the kinds of env actions it takes (:data:`DISCRETE`, :data:`BOX`).
+        runner: ``module:function`` that trains a group of its seeds from their jobs.
+        from_dataset: it learns from a dataset (``--data``), taking no env step (planning).
     """
 
     name: str
@@ -39,10 +52,18 @@ class AlgorithmEntry:
     default_method: str
     summary: str
     actions: tuple[str, ...] = (DISCRETE,)
+    runner: str = RL_LOOP
+    from_dataset: bool = False
 
     def load(self) -> type:
-        module, _, cls = self.entry_point.partition(":")
-        return getattr(import_module(module), cls)
+        """The agent class."""
+        return _imported(self.entry_point)
+
+    def load_runner(self) -> Callable[..., list[dict[str, Any]]]:
+        """The function that trains a group of this algorithm's seeds (its jobs, then the
+        ``on_progress``, ``on_eval`` and ``on_status`` callbacks), returning each seed's final
+        checkpoint metadata."""
+        return _imported(self.runner)
 
     def help(self) -> str:
         """``name (discrete actions): summary``, the entry's part of ``--algo``'s help."""
@@ -66,21 +87,25 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
     for entry in (
         AlgorithmEntry(
             "td3",
-            "sarl_cli.policy.td3:TD3",
+            "sarl_cli.policy.agents.td3:TD3",
             "sarl",
             "TD3 on latent actions (the paper's), decoded by δ_d: argmax, or clipped to a box",
             (DISCRETE, BOX),
         ),
-        AlgorithmEntry("dqn", "sarl_cli.policy.dqn:DQN", "mdp-h", "DQN on env actions (baseline)"),
+        AlgorithmEntry(
+            "dqn", "sarl_cli.policy.agents.dqn:DQN", "mdp-h", "DQN on env actions (baseline)"
+        ),
         AlgorithmEntry(
             "plan",
-            "sarl_cli.policy.plan:LatentPlanner",
+            "sarl_cli.policy.agents.plan:LatentPlanner",
             "sarl",
             "value iteration in the learned latent MDP, 0 env steps (beyond the paper)",
+            runner="sarl_cli.policy.runners.planning:plan_group",
+            from_dataset=True,
         ),
         AlgorithmEntry(
             "td3-raw",
-            "sarl_cli.policy.td3_raw:TD3Raw",
+            "sarl_cli.policy.agents.td3_raw:TD3Raw",
             "mdp-h",
             "TD3 on latent states acting in the env's own box (tanh actor scaled to it), "
             "without an action representation (baseline)",
@@ -122,8 +147,18 @@ def algorithm(name: str) -> AlgorithmEntry:
     env_actions = picks_env_actions(name)
     return AlgorithmEntry(
         name,
-        "sarl_cli.policy.sb3_agent:SB3Agent",
+        "sarl_cli.policy.agents.sb3:SB3Agent",
         "mdp-h" if env_actions else "sarl",
         "stable-baselines3's " + name.removeprefix(SB3_PREFIX),
         (DISCRETE,) if env_actions else (DISCRETE, BOX),
+        runner="sarl_cli.policy.runners.sb3:run_sb3_group",
     )
+
+
+def make_agent(config, rep, action_space: ActionSpace, device, seeds) -> Any:
+    """The registered agent of ``config.algo`` (a ``PolicyConfig``), built on the
+    representation ``rep`` to act in the env's ``action_space`` (one line if the algorithm
+    cannot take those actions), a member per seed."""
+    entry = algorithm(config.algo)
+    entry.check_actions(action_space, rep.metadata["env_id"])
+    return entry.load().build(config, rep, action_space, device, list(seeds))

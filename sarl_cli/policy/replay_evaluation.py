@@ -12,7 +12,7 @@ import numpy as np
 from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.errors import UsageError
 from sarl_cli.policy.api import load_policy
-from sarl_cli.policy.evaluation import start_seed
+from sarl_cli.policy.engine.evaluation import start_seed
 
 TAIL = 12  # last actions shown per episode
 

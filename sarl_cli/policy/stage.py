@@ -3,7 +3,7 @@
 The run folder's layout is :mod:`sarl_cli.policy.run_folder`'s. The seeds are split into
 batched groups (:func:`seed_groups`, one per worker), which run in this process, in local
 worker processes (``workers``), or as Ray tasks on a cluster (``backend="ray"``); every
-backend (:mod:`sarl_cli.policy.backends`) fills the same layout, and a seed's numbers do not
+backend (:mod:`sarl_cli.policy.engine.backends`) fills the same layout, and a seed's numbers do not
 depend on its group. ``--force`` moves an existing seed folder aside and deletes it only once
 its replacement has completed (:func:`replacing`).
 """
@@ -24,9 +24,9 @@ from sarl_cli.console import SILENT, StageProgress
 from sarl_cli.envs.registry import BATCHED_FACTORIES, ResolvedEnv, env_action_space, short_name
 from sarl_cli.errors import OutputExistsError, SarlError, UsageError
 from sarl_cli.paths import POLICY_DIR, REPR_DIR
-from sarl_cli.policy.backends import run_local, run_ray
 from sarl_cli.policy.config import PolicyConfig, evaluation_for
-from sarl_cli.policy.loop import SeedJob
+from sarl_cli.policy.engine.backends import run_local, run_ray
+from sarl_cli.policy.engine.job import SeedJob
 from sarl_cli.policy.registry import algorithm, is_sb3
 from sarl_cli.policy.run_folder import (
     CHECKPOINT,
@@ -47,9 +47,6 @@ if TYPE_CHECKING:
     from sarl_cli.actions import ActionSpace
     from sarl_cli.repr.api import Representation
 
-#: Env kwargs a policy may change from those its representation was trained with.
-FREE_KWARGS = {"n_distractors"}
-
 
 def default_representation(algo: str, env: str | None) -> Path:
     """The newest checkpoint in runs/repr of ``algo``'s default method, for ``env``."""
@@ -62,19 +59,6 @@ def default_representation(algo: str, env: str | None) -> Path:
             f"no {method} representation in {REPR_DIR} for {env or 'any env'}; run "
             f"`sarl fit-repr --method {method}` first or pass --repr"
         ) from None
-
-
-def check_env_matches(repr_meta: dict, env_id: str, env_kwargs: dict) -> None:
-    """Refuse an env other than the representation's (the distractor count may differ)."""
-    if repr_meta["env_id"] != env_id:
-        raise UsageError(
-            f"the representation was trained on {repr_meta['env_id']}, not {env_id}; "
-            "train one on this env with `sarl fit-repr`"
-        )
-    trained = {k: v for k, v in repr_meta["env_kwargs"].items() if k not in FREE_KWARGS}
-    asked = {k: v for k, v in env_kwargs.items() if k not in FREE_KWARGS}
-    if trained != asked:
-        raise UsageError(f"env kwargs {asked} differ from the representation's {trained}")
 
 
 def check_env_builds(env: ResolvedEnv, env_kwargs: dict, env_obs: dict | None = None):
@@ -118,14 +102,14 @@ def check_repeat_multiples(config: PolicyConfig, repeat: int) -> None:
 
 
 def check_plan_dataset(
-    data: Path, plans: bool, algo: str, env_id: str, actions: ActionSpace
+    data: Path, from_dataset: bool, algo: str, env_id: str, actions: ActionSpace
 ) -> None:
     """``--data`` is for planning algorithms, and must be a dataset of the policy's env and
     its actions (env kwargs can change them: its transitions must be the env's)."""
     from sarl_cli.checkpoint import action_space_of
     from sarl_cli.data import read_metadata
 
-    if not plans:
+    if not from_dataset:
         raise UsageError(f"--data gives a planner its prototypes; {algo} learns from the env")
     meta = read_metadata(data)
     if meta["env_id"] != env_id:
@@ -315,7 +299,7 @@ def fit_policies(
             (:func:`~sarl_cli.policy.config.evaluation_for`; the CLI asks where neither is given).
     """
     from sarl_cli.envs import resolve_env
-    from sarl_cli.repr.api import load_representation
+    from sarl_cli.repr.api import check_env_matches, load_representation
 
     if not seeds or workers <= 0:
         raise UsageError("--seeds and --workers must be positive")
@@ -340,12 +324,12 @@ def fit_policies(
     check_env_matches(rep.metadata, resolved.env_id, kwargs)
     check_actions(config.algo, rep, actions, resolved.env_id)
     if is_sb3(config.algo):  # latent actions need an action encoder; one line before any work
-        from sarl_cli.policy.sb3_agent import latent_spaces
+        from sarl_cli.policy.agents.sb3 import latent_spaces
 
         latent_spaces(config, rep, actions)
-    plans = getattr(algorithm(config.algo).load(), "plans", False)  # no env steps to count
+    from_dataset = algorithm(config.algo).from_dataset  # no env steps to count
     if data is not None:
-        check_plan_dataset(data, plans, config.algo, resolved.env_id, actions)
+        check_plan_dataset(data, from_dataset, config.algo, resolved.env_id, actions)
     folder = out if out is not None else run_folder(resolved.env_id, config.algo, rep.method)
     jobs, done, replaced = plan_jobs(
         config,
@@ -362,10 +346,10 @@ def fit_policies(
         tensorboard,
     )
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
-    steps = 0 if plans else len(jobs) * config.steps
+    steps = 0 if from_dataset else len(jobs) * config.steps
     progress.start(f"{config.algo} on {short_name(resolved.env_id)}", steps)
     # A plan is solved once per group and takes no env steps: one group solves it once per run.
-    groups = seed_groups(jobs, 1 if plans else workers)
+    groups = seed_groups(jobs, 1 if from_dataset else workers)
     with replacing(replaced):
         if backend == "ray":
             run_ray(groups, address, progress, metas.append)
@@ -377,7 +361,7 @@ def fit_policies(
 def summarise(metas: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per seed: its last greedy evaluation (what it measures; the update metrics
     beside it are in ``evals.jsonl``)."""
-    from sarl_cli.policy.evaluation import EVAL_FIELDS
+    from sarl_cli.policy.engine.evaluation import EVAL_FIELDS
 
     rows = []
     for meta in sorted(metas, key=lambda m: m["seed"]):

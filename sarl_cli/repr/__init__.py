@@ -2,8 +2,6 @@
 
 Modules, in the order data flows through them:
 
-- ``config.py``: ``ReprConfig``, hyperparameters of representation learning; defaults are the
-  paper's Table 1 (no torch import);
 - ``batching.py``: minibatches for stage 2, with distinct-frame dedup, shared by training and
   held-out evaluation;
 - ``train.py``: the training loop, generic over every registered method;
@@ -11,7 +9,11 @@ Modules, in the order data flows through them:
 - ``stage.py``: stage 2 end to end: a dataset in, a trained and evaluated representation
   checkpoint out;
 - ``api.py``: the public API of a trained representation (``Representation``,
-  ``load_representation``).
+  ``load_representation``);
+- ``latent_cache.py``: the encodings of frames an env shows, cached by frame;
+- ``latent_decoding.py``: how a latent action ā becomes an env action through δ_d.
 
-This file imports nothing, so ``from sarl_cli.repr.config import ReprConfig`` stays free of torch.
+Its hyperparameters, ``ReprConfig``, live in :mod:`sarl_cli.methods.config`, below the
+methods that read them. This file imports nothing, so importing the package stays free of
+torch.
 """

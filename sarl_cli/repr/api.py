@@ -15,11 +15,14 @@ import torch
 from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import CheckpointError, action_space_of, load_checkpoint
 from sarl_cli.envs.registry import probe_targets
-from sarl_cli.errors import SarlError
+from sarl_cli.errors import SarlError, UsageError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.methods.nets import to_input
 from sarl_cli.precision import Precision, resolve_encoder_precision
 from sarl_cli.repr.row_blocks import BLOCK_ROWS, RowBlocks
+
+#: Env kwargs a policy may change from those its representation was trained with.
+FREE_KWARGS = {"n_distractors"}
 
 
 class Representation:
@@ -247,3 +250,16 @@ def load_representation(
     except (KeyError, TypeError, RuntimeError, SarlError) as exc:
         raise CheckpointError(f"{path} does not match its method's networks: {exc}") from None
     return Representation(model.to(device), meta, precision)
+
+
+def check_env_matches(repr_meta: dict, env_id: str, env_kwargs: dict) -> None:
+    """Refuse an env other than the representation's (the distractor count may differ)."""
+    if repr_meta["env_id"] != env_id:
+        raise UsageError(
+            f"the representation was trained on {repr_meta['env_id']}, not {env_id}; "
+            "train one on this env with `sarl fit-repr`"
+        )
+    trained = {k: v for k, v in repr_meta["env_kwargs"].items() if k not in FREE_KWARGS}
+    asked = {k: v for k, v in env_kwargs.items() if k not in FREE_KWARGS}
+    if trained != asked:
+        raise UsageError(f"env kwargs {asked} differ from the representation's {trained}")

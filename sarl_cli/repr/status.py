@@ -9,7 +9,7 @@ from pathlib import Path
 from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.data import load_dataset
 from sarl_cli.errors import SarlError
-from sarl_cli.repr.config import ReprConfig
+from sarl_cli.methods.config import ReprConfig
 from sarl_cli.repr.stage import configure_for
 
 #: Settings of how a representation computes, not what: like ``--device``, never a reason to

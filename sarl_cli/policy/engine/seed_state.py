@@ -1,12 +1,12 @@
 """What each seed of a group keeps of its own: its logs, update-metric sums, generators, env
-and open episode (the parts of :mod:`~sarl_cli.policy.loop`'s engine that are per seed)."""
+and open episode (the parts of a seed group that are per seed)."""
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -15,14 +15,12 @@ import torch
 from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
 from sarl_cli.checkpoint import under_prefix, with_prefix
 from sarl_cli.errors import SarlError, WriteError
-from sarl_cli.policy.env_actions import recorded, replayed
-from sarl_cli.policy.evaluation import EVAL_FIELDS
-from sarl_cli.policy.generators import generator_state, restore_env_generator
+from sarl_cli.policy.engine.env_actions import recorded, replayed
+from sarl_cli.policy.engine.evaluation import EVAL_FIELDS
+from sarl_cli.policy.engine.generators import generator_state, restore_env_generator
+from sarl_cli.policy.engine.job import SeedJob
 from sarl_cli.policy.run_folder import EPISODES, EVALS
 from sarl_cli.tensorboard import RunWriter, event_folder, open_writer
-
-if TYPE_CHECKING:
-    from sarl_cli.policy.loop import SeedJob
 
 
 class MetricMeans:
@@ -149,11 +147,11 @@ class SeedState:
 
     def open_episode(self) -> dict[str, Any]:
         """How the open episode began, its env actions so far (losslessly, as JSON) and its
-        return: what a checkpoint records for :meth:`replay`."""
+        return: what a checkpoint records for :meth:`replay_episode`."""
         actions = [recorded(action) for action in self.actions]
         return {"started": self.started, "actions": actions, "return": self.ep_return}
 
-    def replay(self, started: dict[str, Any], actions: list) -> tuple[np.ndarray, dict]:
+    def replay_episode(self, started: dict[str, Any], actions: list) -> tuple[np.ndarray, dict]:
         """Rebuild an open episode from a checkpoint: the same reset, then its actions (as
         :meth:`open_episode` recorded them)."""
         if "rng" in started:

@@ -5,7 +5,7 @@ loss, and one update per env step; ``double_q`` swaps in the Double DQN target (
 paper). :meth:`DQN.reference_update` is the textbook update with
 autograd; :meth:`DQN.update`, the one training runs, computes the same gradient by hand, and a
 test holds the two to the same numbers. A group holds a :class:`DQNMember` per seed, each
-computing in calls of its own (:mod:`~sarl_cli.policy.agents`).
+computing in calls of its own (:mod:`~sarl_cli.policy.agents.protocol`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.actions import ActionSpace
-from sarl_cli.policy.agents import (
+from sarl_cli.policy.agents.explicit_mlp import ExplicitMLP
+from sarl_cli.policy.agents.protocol import (
     FusedAdamStep,
     MemberGroup,
     SoftUpdate,
@@ -30,7 +31,6 @@ from sarl_cli.policy.agents import (
     soft_update_params,
 )
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.explicit_mlp import ExplicitMLP
 from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:

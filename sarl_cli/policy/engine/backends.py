@@ -1,6 +1,9 @@
 """Where a run's seed groups execute: in this process, in spawned worker processes, or as Ray
 tasks. Every backend reports each group's steps and evaluations to the one display while it
-runs, and lands the same seed-folder files; a seed's numbers do not depend on its backend."""
+runs, and lands the same seed-folder files; a seed's numbers do not depend on its backend.
+
+A group runs through its algorithm's registered runner (:func:`run_group`): the RL loop for
+learners, planning or SB3 beside it; nothing here knows which."""
 
 from __future__ import annotations
 
@@ -16,11 +19,49 @@ from sarl_cli.atomic import OWN_FILE, write_bytes_atomic
 from sarl_cli.checkpoint import load_checkpoint
 from sarl_cli.console import StageProgress
 from sarl_cli.errors import SarlError, UsageError
-from sarl_cli.policy.loop import SeedJob, run_group
+from sarl_cli.policy.engine.job import SeedJob
+from sarl_cli.policy.registry import algorithm
 from sarl_cli.policy.run_folder import CHECKPOINT
 
 #: Fraction of a GPU each Ray task (a group of seeds) asks for with --device cuda.
 GPU_SHARE_PER_GROUP = 0.25
+
+
+def run_group(
+    jobs: list[SeedJob],
+    on_progress: Callable[[int], None] | None = None,
+    on_eval: Callable[[int, dict[str, Any]], None] | None = None,
+    on_status: Callable[[str | None], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Train the seeds of ``jobs`` together to ``config.steps`` env steps each; returns every
+    seed's final checkpoint metadata, in job order.
+
+    The jobs differ in their seed only, and all start from the same step (0, or the step of
+    their checkpoints when resumed). ``on_progress(count)`` hears of env steps (all seeds'
+    together, every 100 group steps), ``on_eval(seed, record)`` of every greedy evaluation
+    (as logged to ``evals.jsonl``), ``on_status(text)`` of what an evaluation has played while
+    it runs (None once it is done). Runs on one torch thread (the networks are small), so a
+    seed gives the same numbers in this process, in a worker process or in a Ray task.
+    """
+    import torch
+
+    runner = algorithm(jobs[0].config.algo).load_runner()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return runner(jobs, on_progress, on_eval, on_status)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def run_seed(
+    job: SeedJob,
+    on_progress: Callable[[int], None] | None = None,
+    on_eval: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """One seed: :func:`run_group` of a group of one."""
+    relay = None if on_eval is None else (lambda seed, record: on_eval(record))
+    return run_group([job], on_progress, relay)[0]
 
 
 def _worker_init() -> None:

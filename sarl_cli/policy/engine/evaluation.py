@@ -4,7 +4,7 @@
 Seed ``s`` plays ``eval_episodes`` episodes from the fixed start seeds
 ``1_000_003 * (s + 1) + k`` (the same starts at every evaluation, and whichever seeds share the
 group). All episodes of all seeds step together in one loop (each seed's policy still acts
-in calls of its own, :mod:`~sarl_cli.policy.isolation`). Envs are a pool of at most
+in calls of its own, :mod:`~sarl_cli.policy.engine.isolation`). Envs are a pool of at most
 :data:`EVAL_ENVS`, reset for each episode, so a group of many robot seeds does not hold one
 pybullet client per episode; the episodes beyond the pool run in further waves. With
 ``eval_epsilon`` > 0 each episode draws its random actions from a generator seeded by its start
@@ -21,8 +21,8 @@ import numpy as np
 import torch
 
 from sarl_cli.actions import ActionSpace
-from sarl_cli.policy.env_actions import env_action
-from sarl_cli.policy.latent_env import LatentCache
+from sarl_cli.policy.engine.env_actions import env_action
+from sarl_cli.repr.latent_cache import LatentCache
 
 #: Most eval envs a group keeps (a robot env holds a pybullet client of about 30 MB).
 EVAL_ENVS = 32

@@ -1,6 +1,6 @@
 """How the TD3 actor's output ā ∈ [−1, 1]^dim ā becomes the action an env takes.
 
-TD3 (:mod:`~sarl_cli.policy.td3`) learns the same way whatever its actions mean; only this
+TD3 (:mod:`~sarl_cli.policy.agents.td3`) learns the same way whatever its actions mean; only this
 map differs between its uses, so each is a small callable ``decode(latents, ā)``, from latent
 states (N, dim s̄) and actor outputs (N, dim ā) to env actions: (N,) int64 indices, or (N, d)
 float32 vectors inside the env's box.
@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from sarl_cli.actions import ActionSpace
+from sarl_cli.errors import SarlError
 from sarl_cli.methods.reference import BoxActionDecode
 
 if TYPE_CHECKING:
@@ -91,3 +92,18 @@ class BoxScaling:
     def __call__(self, latents: torch.Tensor, latent_actions: torch.Tensor) -> torch.Tensor:
         scaled = self.scale(latent_actions).cpu().numpy()
         return torch.from_numpy(self.space.clip(scaled)).to(latent_actions.device)
+
+
+def decoding_for(rep: Representation, how: str) -> LatentDecoding:
+    """How ā becomes an env action of ``rep``'s actions: ``how`` is ``decoder`` (argmax δ_d, or
+    δ_d clipped into a box) or ``nearest-code`` (discrete actions only: one line otherwise)."""
+    if not rep.action_space.is_discrete:
+        if how == "nearest-code":
+            raise SarlError(
+                "latent_action_decoding nearest-code picks among K discrete actions; "
+                f"{rep.action_space.describe()} has no finite set of codes (use decoder)"
+            )
+        return BoxDecoder(rep)
+    if how == "nearest-code":
+        return NearestCode(rep.model)
+    return ArgmaxDecoder(rep.model.action_decoder)

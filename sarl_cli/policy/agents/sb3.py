@@ -2,7 +2,7 @@
 
 An SB3 algorithm is found by its class name (``sb3:PPO``, ``sb3:SAC``; sb3-contrib's too when
 it is installed) and trained on the representation's latent MDP
-(:mod:`~sarl_cli.policy.sb3_run`): latent observations, and latent actions ā ∈ [−1, 1]^dim ā
+(:mod:`~sarl_cli.policy.runners.sb3`): latent observations, and latent actions ā ∈ [−1, 1]^dim ā
 decoded by δ_d for every algorithm but the ones that pick discrete actions themselves (DQN,
 QR-DQN), which take the env's actions; ``sb3_actions=env`` gives any algorithm the env's own
 actions instead (PPO on the K discrete actions: the control that tells the latent action
@@ -17,7 +17,6 @@ defaults (``PolicyConfig.sb3_kwargs``); of sarl's settings only :data:`RUN_SETTI
 
 from __future__ import annotations
 
-import inspect
 from typing import Any
 
 import gymnasium as gym
@@ -26,88 +25,9 @@ import torch
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import SarlError, UsageError
-from sarl_cli.policy.agents import per_seed
-from sarl_cli.policy.registry import SB3_MISSING, SB3_PREFIX, picks_env_actions
-
-#: The PolicyConfig settings an SB3 run uses: its budget, seed, evaluation protocol, and how
-#: the representation serves it. Every other key of ``--set`` is the algorithm's own.
-RUN_SETTINGS = (
-    "sb3_actions",
-    "steps",
-    "seed",
-    "eval_every",
-    "eval_episodes",
-    "eval_epsilon",
-    "encoder_precision",
-    "latent_action_decoding",
-)
-#: Keyword arguments sarl sets itself for every SB3 algorithm.
-_SET_BY_SARL = ("self", "policy", "env", "seed", "device", "verbose", "_init_setup_model")
-
-
-def require_sb3() -> Any:
-    """The ``stable_baselines3`` module, or one line on how to install it."""
-    try:
-        import stable_baselines3
-    except ImportError:
-        raise UsageError(f"--algo sb3:NAME {SB3_MISSING}") from None
-    return stable_baselines3
-
-
-def algorithm_class(algo: str) -> type:
-    """The SB3 (or sb3-contrib) algorithm class ``sb3:NAME`` names."""
-    sb3 = require_sb3()
-    from stable_baselines3.common.base_class import BaseAlgorithm
-
-    name = algo.removeprefix(SB3_PREFIX)
-    modules = [sb3]
-    try:
-        import sb3_contrib
-
-        modules.append(sb3_contrib)
-    except ImportError:
-        pass
-    for module in modules:
-        found = getattr(module, name, None)
-        if isinstance(found, type) and issubclass(found, BaseAlgorithm):
-            return found
-    known = sorted(
-        name
-        for module in modules
-        for name, value in vars(module).items()
-        if isinstance(value, type) and issubclass(value, BaseAlgorithm)
-    )
-    raise UsageError(f"no SB3 algorithm {name!r}; known: {', '.join(known)}")
-
-
-def algorithm_kwargs(algo: str) -> list[str]:
-    """The keyword arguments of ``algo``'s class that ``--set`` may give (sarl sets the env,
-    seed, device and verbosity itself)."""
-    params = inspect.signature(algorithm_class(algo).__init__).parameters
-    return [name for name in params if name not in _SET_BY_SARL]
-
-
-def split_settings(algo: str, changes: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``--set`` for an SB3 algorithm: (sarl run settings, the algorithm's keyword arguments);
-    a key that is neither is refused in one line naming both lists. A name both share (SB3's
-    ``gamma``, ``batch_size``) is the algorithm's."""
-    own_kwargs = algorithm_kwargs(algo)
-    run = {k: v for k, v in changes.items() if k in RUN_SETTINGS and k not in own_kwargs}
-    kwargs = {k: v for k, v in changes.items() if k in own_kwargs}
-    unknown = sorted(set(changes) - set(run) - set(kwargs))
-    if unknown:
-        name = algo.removeprefix(SB3_PREFIX)
-        raise UsageError(
-            f"{algo} has no setting {unknown[0]!r}; sarl's run settings: "
-            f"{', '.join(RUN_SETTINGS)}; {name}'s: {', '.join(own_kwargs)}"
-        )
-    return run, kwargs
-
-
-def takes_env_actions(config) -> bool:
-    """Whether ``config``'s SB3 algorithm acts in the env's own actions (DQN, or
-    ``sb3_actions=env``), not in latent ones."""
-    return picks_env_actions(config.algo) or config.sb3_actions == "env"
+from sarl_cli.policy.agents.protocol import per_seed
+from sarl_cli.policy.sb3_settings import algorithm_class, algorithm_kwargs, takes_env_actions
+from sarl_cli.repr.latent_decoding import decoding_for
 
 
 def latent_spaces(config, rep, action_space: ActionSpace) -> tuple[gym.Space, gym.Space]:
@@ -151,20 +71,18 @@ class _SpacesOnly(gym.Env):
 
 class SB3Agent:
     """Trained SB3 policies, one per seed, seen as a sarl agent (greedy actions, env actions,
-    checkpoint state); SB3 itself trains them (:mod:`~sarl_cli.policy.sb3_run`).
+    checkpoint state); SB3 itself trains them (:mod:`~sarl_cli.policy.runners.sb3`).
 
     Args:
         policies: each seed's SB3 policy (``model.policy``).
         decode: how a latent action becomes an env action
-            (:func:`~sarl_cli.policy.td3.latent_decoding`); None for an algorithm that picks
+            (:func:`~sarl_cli.repr.latent_decoding.decoding_for`); None for an algorithm that picks
             env actions.
         device: where the latents arrive.
 
     A policy whose actions are a box has its greedy actions clipped into it, as SB3's
     ``predict`` does (its bounds kept as tensors on the policy's device).
     """
-
-    plans = False
 
     def __init__(self, policies: list, decode, device) -> None:
         self.policies, self.decode, self.device = policies, decode, device
@@ -184,10 +102,9 @@ class SB3Agent:
     @classmethod
     def wrap(cls, config, rep, policies: list, device) -> SB3Agent:
         """The agent of SB3 policies trained on ``rep``'s latent MDP under ``config``."""
-        from sarl_cli.policy.td3 import latent_decoding
-
-        decode = None if takes_env_actions(config) else latent_decoding(config, rep)
-        return cls(policies, decode, device)
+        if takes_env_actions(config):
+            return cls(policies, None, device)
+        return cls(policies, decoding_for(rep, config.latent_action_decoding), device)
 
     @classmethod
     def build(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]) -> SB3Agent:

@@ -44,7 +44,7 @@ from sarl_cli.actions import ActionSpace
 from sarl_cli.data import Dataset
 from sarl_cli.data.frames import distinct_frames
 from sarl_cli.errors import SarlError
-from sarl_cli.policy.agents import seed_parts
+from sarl_cli.policy.agents.protocol import seed_parts
 from sarl_cli.policy.config import PolicyConfig
 
 if TYPE_CHECKING:
@@ -80,13 +80,13 @@ class LatentPlanner:
     """A greedy policy from value iteration over prototypes of a frozen representation.
 
     Built with :meth:`build`, solved with :meth:`solve` (from the representation's dataset),
-    then it acts like the learned agents (:class:`~sarl_cli.policy.agents.Agent`), but it
-    learns from no env interaction: ``plans`` tells the training loop so.
+    then it acts greedily like a trained agent
+    (:class:`~sarl_cli.policy.agents.protocol.Policy`). It learns from no env interaction, so
+    it is no RL learner: its runner (:mod:`sarl_cli.policy.runners.planning`) solves it once
+    and evaluates it, beside the RL loop.
     """
 
-    plans = True
     action_dim = None
-    replay_action = ((), np.int64)
 
     def __init__(self, config: PolicyConfig, rep: Representation, n_actions: int, device):
         self.config, self.rep, self.n_actions = config, rep, n_actions
@@ -231,16 +231,6 @@ class LatentPlanner:
 
     def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         return greedy
-
-    def act(self, latents: torch.Tensor, mode: str, rngs: list[np.random.Generator]):
-        """The plan's greedy action (planning does not explore)."""
-        actions = self.greedy(latents[:, None, :])[:, 0].cpu().numpy()
-        return actions, actions.copy()
-
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        raise SarlError("a latent plan learns from no env interaction; it has no update")
-
-    reference_update = update
 
     # -- checkpoints ------------------------------------------------------------------------
 

@@ -1,14 +1,14 @@
 """TD3 in the latent action space (Fujimoto et al. 2018; the paper's §2.3 and §4.4).
 
 The actor maps s̄ to ā ∈ [−1, 1]^dim ā; the env receives what the frozen action decoder δ_d of
-the representation makes of it (:mod:`~sarl_cli.policy.latent_decoding`): argmax δ_d(ā) for
+the representation makes of it (:mod:`~sarl_cli.repr.latent_decoding`): argmax δ_d(ā) for
 discrete actions, δ_d(ā) clipped into the env's box for continuous ones. The policy is learned
-on latent actions only; ``td3-raw`` (:mod:`~sarl_cli.policy.td3_raw`) is this same TD3 with ā
+on latent actions only; ``td3-raw`` (:mod:`~sarl_cli.policy.agents.td3_raw`) is this same TD3 with ā
 mapped affinely onto the env's box instead.
 
 One :class:`TD3` holds a :class:`TD3Member` per seed of a group, each with networks and
 optimizers of its own, updated in calls of its own: a seed computes the same bits whatever
-group it is in (:mod:`~sarl_cli.policy.agents`).
+group it is in (:mod:`~sarl_cli.policy.agents.protocol`).
 """
 
 from __future__ import annotations
@@ -22,9 +22,11 @@ from torch import nn
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import SarlError
-from sarl_cli.policy.agents import (
+from sarl_cli.policy.agents.explicit_mlp import ExplicitMLP
+from sarl_cli.policy.agents.networks import TwinCritic, pair
+from sarl_cli.policy.agents.protocol import (
+    DecodedActions,
     FusedAdamStep,
-    MemberGroup,
     SoftUpdate,
     load_member_state,
     member_state,
@@ -34,36 +36,11 @@ from sarl_cli.policy.agents import (
     soft_update_params,
 )
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.explicit_mlp import EnsembleLinear, ExplicitMLP
-from sarl_cli.policy.latent_decoding import (
-    ArgmaxDecoder,
-    BoxDecoder,
-    LatentDecoding,
-    NearestCode,
-)
+from sarl_cli.repr.latent_decoding import LatentDecoding, decoding_for
 from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:
     from sarl_cli.repr.api import Representation
-
-
-class TwinCritic(nn.Module):
-    """Q₁(s̄, ā) and Q₂(s̄, ā) of one seed, each 2×hidden ReLU, evaluated together as the two
-    members of its ensemble layers."""
-
-    def __init__(self, latent_dim: int, action_dim: int, hidden: int) -> None:
-        super().__init__()
-        self.net = nn.Sequential(
-            EnsembleLinear(2, latent_dim + action_dim, hidden),
-            nn.ReLU(),
-            EnsembleLinear(2, hidden, hidden),
-            nn.ReLU(),
-            EnsembleLinear(2, hidden, 1),
-        )
-
-    def forward(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """(2, B): [0] is Q₁, [1] is Q₂."""
-        return self.net(_pair(latent, action)).view(2, len(latent))
 
 
 class TD3Member:
@@ -155,11 +132,11 @@ class TD3Member:
         noise = self._target_noise(a).clamp_(-cfg.noise_clip, cfg.noise_clip)
         a2 = self.actor_target_net.forward(s2)[0].tanh_().add_(noise).clamp_(-1.0, 1.0)
         # Clipped double Q-learning: bootstrap from the smaller target critic.
-        q_next = self.critic_target_net.forward(_pair(s2, a2))[0].view(2, size)
+        q_next = self.critic_target_net.forward(pair(s2, a2))[0].view(2, size)
         target = torch.addcmul(r, 1.0 - terminal, q_next.amin(dim=0), value=cfg.gamma)
         # Both critics regress on the same target: the loss is the sum of the two MSEs, whose
         # gradient with respect to each Qᵢ is 2(Qᵢ − y)/B.
-        q, inputs = self.critic_net.forward(_pair(s, a))
+        q, inputs = self.critic_net.forward(pair(s, a))
         error = q.view(2, size) - target
         self.critic_net.backward(inputs, error.mul(2.0 / size).view(q.shape))
         self.critic_step.step()
@@ -212,7 +189,7 @@ class TD3Member:
             self.noise.set_state(state["noise_rng"])
 
 
-class TD3(MemberGroup):
+class TD3(DecodedActions):
     """TD3 for a group of seeds: a :class:`TD3Member` per seed, each computing on its own.
 
     Args:
@@ -220,7 +197,7 @@ class TD3(MemberGroup):
         latent_dim: size of s̄.
         action_dim: size of ā.
         decode: how ā becomes an env action in a latent state
-            (:class:`~sarl_cli.policy.latent_decoding.LatentDecoding`), e.g. argmax δ_d(ā).
+            (:class:`~sarl_cli.repr.latent_decoding.LatentDecoding`), e.g. argmax δ_d(ā).
         device: where the networks live.
         seeds: one member per seed, initialised (and its target noise drawn) from it.
     """
@@ -255,19 +232,14 @@ class TD3(MemberGroup):
                 f"{'dqn' if action_space.is_discrete else 'td3-raw'})"
             )
         action_dim = rep.model.config.action_dim
-        return cls(config, rep.latent_dim, action_dim, latent_decoding(config, rep), device, seeds)
-
-    @property
-    def replay_action(self) -> tuple[tuple[int, ...], type]:
-        """Shape and dtype of the action a replay buffer stores: the latent action ā."""
-        return (self.action_dim,), np.float32
-
-    def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
-        """The env actions of latent actions (S, B, dim ā) in latent states (S, B, ·): indices
-        (S, B), or (S, B, d) vectors in the env's box; each seed's decoded in a call of its
-        own."""
-        with torch.no_grad():
-            return per_seed(self.members, lambda _, s, a: self.decode(s, a), latents, greedy)
+        return cls(
+            config,
+            rep.latent_dim,
+            action_dim,
+            decoding_for(rep, config.latent_action_decoding),
+            device,
+            seeds,
+        )
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
@@ -284,26 +256,4 @@ class TD3(MemberGroup):
                 sigma = self.config.exploration_noise
                 noise = np.stack([r.normal(0.0, sigma, self.action_dim) for r in rngs])
                 actions = np.clip(actions + noise, -1.0, 1.0)
-        actions = actions.astype(np.float32)
-        stored = torch.from_numpy(actions).to(self.device)[:, None, :]
-        return actions, self.env_actions(latents[:, None, :], stored)[:, 0].cpu().numpy()
-
-
-def latent_decoding(config: PolicyConfig, rep: Representation) -> LatentDecoding:
-    """How ``config`` turns ā into an env action of ``rep``'s actions (one line where the
-    setting does not apply to them)."""
-    if not rep.action_space.is_discrete:
-        if config.latent_action_decoding == "nearest-code":
-            raise SarlError(
-                "latent_action_decoding nearest-code picks among K discrete actions; "
-                f"{rep.action_space.describe()} has no finite set of codes (use decoder)"
-            )
-        return BoxDecoder(rep)
-    if config.latent_action_decoding == "nearest-code":
-        return NearestCode(rep.model)
-    return ArgmaxDecoder(rep.model.action_decoder)
-
-
-def _pair(latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-    """[s̄, ā] (B, in) as the (2, B, in) input of a seed's twin critics (one copy, expanded)."""
-    return torch.cat([latent, action], dim=-1).expand(2, -1, -1)
+        return self.decoded(latents, actions.astype(np.float32))

@@ -141,6 +141,34 @@ class MemberGroup:
             member.load_state_dict(state)
 
 
+class DecodedActions(MemberGroup):
+    """The group side of agents whose actors output ā ∈ [−1, 1]^dim ā, which ``decode`` (a
+    :class:`~sarl_cli.repr.latent_decoding.LatentDecoding`) turns into env actions: TD3, SAC.
+    Replay stores ā."""
+
+    decode: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+    action_dim: int
+    device: torch.device
+
+    @property
+    def replay_action(self) -> tuple[tuple[int, ...], type]:
+        """Shape and dtype of the action a replay buffer stores: the latent action ā."""
+        return (self.action_dim,), np.float32
+
+    def env_actions(self, latents: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
+        """The env actions of latent actions (S, B, dim ā) in latent states (S, B, ·): indices
+        (S, B), or (S, B, d) vectors in the env's box; each seed's decoded in a call of its
+        own."""
+        with torch.no_grad():
+            return per_seed(self.members, lambda _, s, a: self.decode(s, a), latents, greedy)
+
+    def decoded(self, latents: torch.Tensor, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(actions, env actions)`` of one float32 latent action (S, dim ā) per seed in the
+        latent states (S, dim s̄): what :meth:`Agent.act` returns."""
+        stored = torch.from_numpy(actions).to(self.device)[:, None, :]
+        return actions, self.env_actions(latents[:, None, :], stored)[:, 0].cpu().numpy()
+
+
 def seeded(build: Callable[[], nn.Module], seed: int) -> nn.Module:
     """``build()`` under ``torch.manual_seed(seed)`` (a member's initial weights are those of
     its seed, whatever else is built), without disturbing the global RNG."""

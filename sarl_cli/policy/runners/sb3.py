@@ -5,7 +5,7 @@ The model learns on the env rebuilt from the dataset's recipe and seen through t
 representation (:mod:`sarl_cli.wrappers`); SB3 runs its own loop, and sarl keeps its books
 beside it: each episode's record (:class:`_Recorded`), a greedy evaluation every
 ``eval_every`` env steps from the fixed starts every sarl algorithm uses
-(:class:`~sarl_cli.policy.evaluation.GroupEvaluator`), with SB3's latest ``train/`` values
+(:class:`~sarl_cli.policy.engine.evaluation.GroupEvaluator`), with SB3's latest ``train/`` values
 as its update metrics, and at the end the checkpoint, provenance and TensorBoard events that
 ``plot curves``, ``load_policy`` and the reports read. Training stops at exactly ``steps``
 env steps. A run cannot resume (SB3 does not save a rollout in progress); the stage refuses
@@ -26,12 +26,14 @@ from stable_baselines3.common.logger import Logger
 from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import with_prefix
 from sarl_cli.envs.third_party import ObsSpec, make_env
-from sarl_cli.policy.env_actions import env_action
-from sarl_cli.policy.evaluation import GroupEvaluator
-from sarl_cli.policy.loop import SeedJob, save_seed, seed_metadata
+from sarl_cli.policy.agents.sb3 import SB3Agent, new_model
+from sarl_cli.policy.engine.env_actions import env_action
+from sarl_cli.policy.engine.evaluation import GroupEvaluator
+from sarl_cli.policy.engine.job import SeedJob
+from sarl_cli.policy.engine.seed_files import save_seed, seed_metadata
+from sarl_cli.policy.engine.seed_state import SeedState
 from sarl_cli.policy.run_folder import EPISODES, EVALS
-from sarl_cli.policy.sb3_agent import SB3Agent, algorithm_class, new_model, takes_env_actions
-from sarl_cli.policy.seed_state import SeedState
+from sarl_cli.policy.sb3_settings import algorithm_class, takes_env_actions
 from sarl_cli.repr.api import load_representation
 from sarl_cli.wrappers import LatentActions, LatentObservation
 
@@ -41,7 +43,7 @@ PROGRESS_EVERY = 100
 
 class _Recorded(gym.Wrapper):
     """A seed's env with sarl's episode records: every step goes through its
-    :class:`~sarl_cli.policy.seed_state.SeedState`, and each episode's end is logged."""
+    :class:`~sarl_cli.policy.engine.seed_state.SeedState`, and each episode's end is logged."""
 
     def __init__(self, member: SeedState, repeat: int) -> None:
         super().__init__(member.env)
@@ -86,6 +88,17 @@ def train_metrics(logger: Logger) -> dict[str, float]:
         for key, value in values
         if key.startswith("train/") and isinstance(value, int | float)
     }
+
+
+def run_sb3_group(
+    jobs: list[SeedJob],
+    on_progress: Callable[[int], None] | None = None,
+    on_eval: Callable[[int, dict[str, Any]], None] | None = None,
+    on_status: Callable[[str | None], None] | None = None,
+) -> list[dict[str, Any]]:
+    """The runner of ``--algo sb3:NAME``: SB3 trains one model per seed, so a group's seeds
+    run one after another."""
+    return [run_sb3_seed(job, on_progress, on_eval, on_status) for job in jobs]
 
 
 def run_sb3_seed(

@@ -13,22 +13,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-
-class EnsembleLinear(nn.Module):
-    """``members`` independent linear layers as one batched matmul: (E, B, in) -> (E, B, out).
-
-    Each member is initialised like ``nn.Linear``. A seed's twin critics are one such layer
-    of two members, so both critics update in the matrix products of one.
-    """
-
-    def __init__(self, members: int, in_features: int, out_features: int) -> None:
-        super().__init__()
-        layers = [nn.Linear(in_features, out_features) for _ in range(members)]
-        self.weight = nn.Parameter(torch.stack([layer.weight.T for layer in layers]).detach())
-        self.bias = nn.Parameter(torch.stack([layer.bias[None] for layer in layers]).detach())
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.baddbmm(self.bias, x, self.weight)
+from sarl_cli.policy.agents.networks import EnsembleLinear
 
 
 class _Layer:

@@ -2,9 +2,9 @@
 representation (the baseline of issue #26: what learning ψ_e and δ_d adds on continuous
 actions).
 
-It is :class:`~sarl_cli.policy.td3.TD3` itself, networks, updates and checks included; only
+It is :class:`~sarl_cli.policy.agents.td3.TD3` itself, networks, updates and checks included; only
 its actions differ. The tanh actor's output in [−1, 1]^d is the env action rescaled, mapped
-affinely onto the box (:class:`~sarl_cli.policy.latent_decoding.BoxScaling`), so the replay
+affinely onto the box (:class:`~sarl_cli.repr.latent_decoding.BoxScaling`), so the replay
 stores env actions normalised to [−1, 1]^d, the start steps draw them uniformly in the box, and
 exploration and target-smoothing noise are in units of half the box's width. Any
 representation will do for the latent states (``mdp-h`` by default, as for DQN).
@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import SarlError
+from sarl_cli.policy.agents.td3 import TD3
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.policy.latent_decoding import BoxScaling
-from sarl_cli.policy.td3 import TD3
+from sarl_cli.repr.latent_decoding import BoxScaling
 
 if TYPE_CHECKING:
     from sarl_cli.repr.api import Representation
