@@ -4,9 +4,9 @@ the TD3 update, and the rest (replay, bookkeeping).
 
 Collects a small dataset and fits a one-epoch sarl representation with the strided encoder
 (the shares do not depend on how good it is), then runs fit-policy's own training loop
-(:class:`sarl_cli.policy.engine.loop.LearningGroup`, one seed) with a timer on each part: first
-until the replay holds a batch (untimed), then ``--steps`` timed agent steps, each updating TD3 once. No
-evaluation runs in the timed window. Needs the ``dmc`` extra.
+(:class:`sarl_cli.policy.engine.loop.LearningGroup`, one seed) with a timer on each part:
+first until the replay holds a batch (untimed), then ``--steps`` timed agent steps, each
+updating TD3 once. No evaluation runs in the timed window. Needs the ``dmc`` extra.
 
     python benchmarks/dmc_step_shares.py --task cartpole-swingup --repeat 8 --steps 300
 """

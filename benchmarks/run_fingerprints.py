@@ -2,14 +2,14 @@
 
 A refactor of the policy engine must change no run's numbers. This script trains small runs
 of every registered algorithm on a 3x3 maze (and td3 and td3-raw on a box env), then prints,
-per seed file, the SHA-256 of what the run computed: the log lines, every checkpoint tensor,
-and the checkpoint metadata without the fields that name the code (its version and module
-digests) or the machine. Run it once from each checkout on the same inputs and diff the
-outputs:
+per seed file, the SHA-256 of what the run computed: the log lines (without the fields that
+time the run), every checkpoint tensor, and the checkpoint metadata without the fields that
+name the code (its version and module digests) or the machine. Run it once from each
+checkout on the same inputs and diff the outputs:
 
     python benchmarks/run_fingerprints.py --work /tmp/fp --make-inputs   # once, any checkout
-    PYTHONPATH=OLD python benchmarks/run_fingerprints.py --work /tmp/fp > old.txt
-    PYTHONPATH=NEW python benchmarks/run_fingerprints.py --work /tmp/fp > new.txt
+    PYTHONPATH=OLD python benchmarks/run_fingerprints.py --work /tmp/fp --runs-dir old > old.txt
+    PYTHONPATH=NEW python benchmarks/run_fingerprints.py --work /tmp/fp --runs-dir new > new.txt
     diff old.txt new.txt
 
 The inputs (datasets and representations) are made once, so both runs read the same bytes.
@@ -30,6 +30,8 @@ import torch
 
 #: Metadata fields that name the code or the machine, not what the run computed.
 UNCOMPARED = {"code", "sarl_version", "created", "numerics", "provenance", "machine"}
+#: Logged fields that time a run (wall seconds differ run to run on any code).
+TIMINGS = {"plan_seconds"}
 
 #: (run name, fit-policy arguments after --repr); the representation is named in each.
 RUNS = {
@@ -73,8 +75,19 @@ def checkpoint_lines(path: Path) -> list[str]:
     lines = [f"  {name} {digest(t.numpy().tobytes())}"
              for name, t in sorted(saved["state_dict"].items())]  # fmt: skip
     kept = {k: v for k, v in saved["metadata"].items() if k not in UNCOMPARED}
+    if kept.get("last_eval"):
+        kept["last_eval"] = untimed(kept["last_eval"])
     lines.append(f"  metadata {digest(json.dumps(kept, sort_keys=True).encode())}")
     return lines
+
+
+def untimed(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k not in TIMINGS}
+
+
+def log_digest(path: Path) -> str:
+    records = [untimed(json.loads(line)) for line in path.read_text().splitlines()]
+    return digest("\n".join(json.dumps(r) for r in records).encode())
 
 
 def fingerprint(run: Path) -> list[str]:
@@ -86,7 +99,7 @@ def fingerprint(run: Path) -> list[str]:
         if path.suffix == ".pt":
             lines += [f"{name}", *checkpoint_lines(path)]
         else:
-            lines.append(f"{name} {digest(path.read_bytes())}")
+            lines.append(f"{name} {log_digest(path)}")
     return lines
 
 
@@ -95,12 +108,13 @@ def main() -> None:
     parser.add_argument("--work", type=Path, required=True, help="folder of inputs and runs")
     parser.add_argument("--make-inputs", action="store_true", help="collect and fit the inputs")
     parser.add_argument("--runs", default=",".join(RUNS), help="comma-separated run names")
+    parser.add_argument("--runs-dir", default="runs", help="run folders go to WORK/RUNS_DIR")
     args = parser.parse_args()
     if args.make_inputs:
         make_inputs(args.work)
     for name in args.runs.split(","):
         rep, options = RUNS[name]
-        out = args.work / "runs" / name
+        out = args.work / args.runs_dir / name
         shutil.rmtree(out, ignore_errors=True)
         env = ENVS[rep.split("-")[0]]
         midway = [] if "sb3" in name else MIDWAY

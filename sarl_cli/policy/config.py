@@ -10,6 +10,7 @@ from typing import Any
 
 from sarl_cli.errors import UsageError
 from sarl_cli.policy.registry import ALGORITHMS, algorithm, is_sb3
+from sarl_cli.policy.sb3_settings import split_settings
 from sarl_cli.precision import PRECISIONS, check_precision
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
@@ -62,6 +63,13 @@ class PolicyConfig(Settings):
         "only), the action a whose code ψ_e(s̄, a) lies nearest ā, which splits the box into "
         "K state-dependent cells that all exist (beyond the paper)",
         "decoder",
+    )
+    init_temperature: float = _help(
+        "SAC: the entropy temperature α it starts from (CURL's and DrQ's 0.1; from 1.0 the "
+        "temperature took over 1,500 steps to fall on PointGoal, whose rewards are small); it "
+        "then tunes α so the policy's entropy tracks −dim ā (Haarnoja et al. 2018's second "
+        "paper)",
+        0.1,
     )
     epsilon: float = _help("DQN: ε of ε-greedy exploration (Table 2)", 0.25)
     double_q: bool = _help(
@@ -155,6 +163,8 @@ class PolicyConfig(Settings):
         if self.plan_model not in PLAN_MODELS:
             known = ", ".join(PLAN_MODELS)
             raise UsageError(f"unknown plan_model {self.plan_model!r}; known: {known}")
+        if not self.init_temperature > 0:
+            raise UsageError(f"init_temperature must be positive, got {self.init_temperature}")
         if self.preact_penalty < 0:
             raise UsageError(f"preact_penalty must be >= 0, got {self.preact_penalty}")
         if self.latent_action_decoding not in LATENT_ACTION_DECODINGS:
@@ -174,10 +184,23 @@ def with_settings(config: PolicyConfig, changes: dict[str, Any]) -> PolicyConfig
     settings and the SB3 algorithm's own keyword arguments (one line for a key of neither)."""
     if not is_sb3(config.algo):
         return config.replace(**changes)
-    from sarl_cli.policy.sb3_settings import split_settings
-
     run, kwargs = split_settings(config.algo, changes)
     return config.replace(**run, sb3_kwargs={**config.sb3_kwargs, **kwargs})
+
+
+def changed_settings(recorded: dict[str, Any] | None, config: PolicyConfig) -> list[str] | None:
+    """The settings of ``config`` that differ from a checkpoint's ``recorded`` ones, as
+    today's config reads them (None where they name a setting that no longer exists)."""
+    settings = None if recorded is None else recorded_settings(recorded)
+    if settings is None:
+        return None
+    return sorted(k for k, v in config.to_dict().items() if settings.get(k) != v)
+
+
+def extends(recorded: dict[str, Any], config: PolicyConfig) -> bool:
+    """Whether ``config`` asks a run of the ``recorded`` settings to train on: every setting
+    the same but ``steps``, which is larger (``fit-policy --resume --steps N``)."""
+    return changed_settings(recorded, config) == ["steps"] and config.steps > recorded["steps"]
 
 
 def recorded_settings(recorded: dict[str, Any]) -> dict[str, Any] | None:

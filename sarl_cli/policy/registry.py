@@ -93,6 +93,14 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
             (DISCRETE, BOX),
         ),
         AlgorithmEntry(
+            "sac",
+            "sarl_cli.policy.agents.sac:SAC",
+            "sarl",
+            "SAC with the automatic entropy temperature, on latent actions decoded by δ_d as "
+            "TD3's, or without an action encoder in the env's box rescaled (beyond the paper)",
+            (DISCRETE, BOX),
+        ),
+        AlgorithmEntry(
             "dqn", "sarl_cli.policy.agents.dqn:DQN", "mdp-h", "DQN on env actions (baseline)"
         ),
         AlgorithmEntry(

@@ -12,6 +12,9 @@ written with each checkpoint and all a records folder keeps. Against the inputs 
 - **resumable**: unfinished, with exactly the same settings (an execution setting too: a
   resume replays the open episode and must reach the recorded latent), and recording its open
   episode; a folder with logs but no checkpoint yet is resumable from its start;
+- **extendable**: finished or not, recording its open episode, with the same settings but a
+  larger ``steps``: ``--resume`` trains it on from its checkpoint to the bits of a run
+  trained to the larger count in one go;
 - **stale**: anything else, with the reason in words.
 """
 
@@ -22,18 +25,24 @@ from pathlib import Path
 from typing import Any
 
 from sarl_cli.checkpoint import load_checkpoint, load_sidecar, sidecar_path
-from sarl_cli.policy.config import PolicyConfig, recorded_settings
+from sarl_cli.policy.config import PolicyConfig, changed_settings, extends
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 
 #: Settings of how a run computes, not what: never a reason to redo a finished seed.
 EXECUTION_SETTINGS = ("encoder_precision",)
-NEW, COMPLETE, RESUMABLE, STALE = "new", "complete", "resumable", "stale"
+NEW, COMPLETE, RESUMABLE, EXTENDABLE, STALE = (
+    "new",
+    "complete",
+    "resumable",
+    "extendable",
+    "stale",
+)
 
 
 @dataclass(frozen=True)
 class SeedStatus:
-    """A seed folder's :data:`NEW`, :data:`COMPLETE`, :data:`RESUMABLE` or :data:`STALE`, and
-    for a stale one, why (``"trained with other settings (steps)"``)."""
+    """A seed folder's :data:`NEW`, :data:`COMPLETE`, :data:`RESUMABLE`, :data:`EXTENDABLE` or
+    :data:`STALE`, and for a stale one, why (``"trained with other settings (tau)"``)."""
 
     state: str
     reason: str = ""
@@ -75,18 +84,22 @@ def status_of(
         recorded = EnvRecipe(meta["env_id"], meta["env_kwargs"], meta.get("env_obs", {}))
         if recorded != env:
             return SeedStatus(STALE, "trained on another env or env kwargs")
-    settings = recorded_settings(meta["config"])
-    if settings is None:
+    changed = changed_settings(meta["config"], config)
+    if changed is None:
         return SeedStatus(STALE, "trained with settings that no longer exist")
-    changed = sorted(k for k, v in config.to_dict().items() if settings.get(k) != v)
     complete = meta["progress"]["complete"]
     if complete and set(changed) <= set(EXECUTION_SETTINGS):
         return SeedStatus(COMPLETE)
-    if changed:
+    if changed == ["steps"] and complete and config.steps < meta["config"]["steps"]:
+        trained = meta["config"]["steps"]
+        return SeedStatus(
+            STALE, f"trained for {trained} env steps; --resume trains on to more, never fewer"
+        )
+    if changed and not extends(meta["config"], config):
         return SeedStatus(STALE, f"trained with other settings ({', '.join(changed)})")
     if "open_episode" not in meta:
         return SeedStatus(STALE, "written by an older sarl, which recorded no open episode")
-    return SeedStatus(RESUMABLE)
+    return SeedStatus(EXTENDABLE if changed else RESUMABLE)
 
 
 def sidecar_status(folder: Path, config: PolicyConfig, repr_sha: str) -> SeedStatus:

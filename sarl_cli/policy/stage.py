@@ -36,6 +36,7 @@ from sarl_cli.policy.run_folder import (
 )
 from sarl_cli.policy.seed_status import (
     COMPLETE,
+    EXTENDABLE,
     NEW,
     RESUMABLE,
     STALE,
@@ -159,10 +160,11 @@ def plan_jobs(
         if resume and status.state == COMPLETE:
             done.append(seed)
             continue
-        if resume and status.state == RESUMABLE and is_sb3(config.algo):
+        if resume and status.state in (RESUMABLE, EXTENDABLE) and is_sb3(config.algo):
             raise UsageError(
-                f"{folder} is an unfinished {config.algo} seed, and SB3 runs cannot resume "
-                "(SB3 saves no rollout in progress); pass --force to run it again"
+                f"{folder} is an {'unfinished' if status.state == RESUMABLE else 'extended'} "
+                f"{config.algo} seed, and SB3 runs cannot resume (SB3 saves no rollout in "
+                "progress); pass --force to run it again"
             )
         if force and not resume and folder.exists():
             atomic.check_replaceable(folder, SEED_FOLDER)
@@ -174,7 +176,7 @@ def plan_jobs(
             str(repr_path.resolve()),
             sha,
             str(folder.resolve()),
-            resume=resume and status.state == RESUMABLE,
+            resume=resume and status.state in (RESUMABLE, EXTENDABLE),
             device=device,
             env_obs=env_obs,
             data_path=str(data_path.resolve()) if data_path else None,
@@ -346,7 +348,7 @@ def fit_policies(
         tensorboard,
     )
     metas = [load_checkpoint(seed_folder(folder, s) / CHECKPOINT, "policy")[0] for s in done]
-    steps = 0 if from_dataset else len(jobs) * config.steps
+    steps = 0 if from_dataset else sum(config.steps - resume_step(job) for job in jobs)
     progress.start(f"{config.algo} on {short_name(resolved.env_id)}", steps)
     # A plan is solved once per group and takes no env steps: one group solves it once per run.
     groups = seed_groups(jobs, 1 if from_dataset else workers)

@@ -2,9 +2,8 @@
 
 ε-greedy exploration with a constant ε (Table 2), a Polyak-averaged target network, the Huber
 loss, and one update per env step; ``double_q`` swaps in the Double DQN target (beyond the
-paper). :meth:`DQN.reference_update` is the textbook update with
-autograd; :meth:`DQN.update`, the one training runs, computes the same gradient by hand, and a
-test holds the two to the same numbers. A group holds a :class:`DQNMember` per seed, each
+paper). The update is the textbook one, with autograd; its loss is a method of its own
+(:meth:`DQNMember.q_loss`). A group holds a :class:`DQNMember` per seed, each
 computing in calls of its own (:mod:`~sarl_cli.policy.agents.protocol`).
 """
 
@@ -19,7 +18,6 @@ import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.actions import ActionSpace
-from sarl_cli.policy.agents.explicit_mlp import ExplicitMLP
 from sarl_cli.policy.agents.protocol import (
     FusedAdamStep,
     MemberGroup,
@@ -28,7 +26,6 @@ from sarl_cli.policy.agents.protocol import (
     member_state,
     per_seed,
     seeded,
-    soft_update_params,
 )
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.torch_utils import mlp
@@ -51,43 +48,26 @@ class DQNMember:
         self.q_opt = torch.optim.Adam(self.q.parameters(), lr=config.lr, fused=True)
         self.q_step = FusedAdamStep(self.q_opt)
         self.sync_target = SoftUpdate(self.q_target, self.q)
-        self.q_net, self.q_target_net = ExplicitMLP(self.q), ExplicitMLP(self.q_target)
         self.updates = 0
 
-    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """The textbook DQN update (Mnih et al. 2015) with autograd and Adam."""
+    def q_loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """The Huber loss of Q(s̄, a) against y, and Q(s̄, a) itself (B,)."""
         cfg = self.config
         with torch.no_grad():  # y = r + γ (1 − d) max_a' Q⁻(s̄', a')
             best_next = self.next_value(self.q_target, self.q, batch["next_latent"])
             target = batch["reward"] + cfg.gamma * (1.0 - batch["terminal"]) * best_next
         q = self.q(batch["latent"]).gather(1, batch["action"][:, None]).squeeze(1)
-        loss = F.smooth_l1_loss(q, target)
-        self.q_opt.zero_grad()
-        loss.backward()
-        self.q_opt.step()
-        soft_update_params(self.q, self.q_target, cfg.tau)
-        self.updates += 1
-        return {"q_loss": loss.detach(), "q_mean": q.detach().mean()}
+        return F.smooth_l1_loss(q, target), q
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """:meth:`reference_update`, with the gradient written out by hand (same numbers)."""
-        cfg = self.config
-        action = batch["action"][:, None]
-        best_next = self.next_value(
-            lambda x: self.q_target_net.forward(x)[0],
-            lambda x: self.q_net.forward(x)[0],
-            batch["next_latent"],
-        )
-        target = torch.addcmul(batch["reward"], 1.0 - batch["terminal"], best_next, value=cfg.gamma)
-        q_all, inputs = self.q_net.forward(batch["latent"])
-        q = q_all.gather(1, action).squeeze(1)  # (B,)
-        # Huber loss (δ = 1), mean over the batch: its gradient is the clipped error / B.
-        grad_q = (q - target).clamp_(-1.0, 1.0).div_(len(q))
-        self.q_net.backward(inputs, torch.zeros_like(q_all).scatter_(1, action, grad_q[:, None]))
+        """One DQN update (Mnih et al. 2015) with autograd and Adam, then the target follows."""
+        loss, q = self.q_loss(batch)
+        self.q_opt.zero_grad()
+        loss.backward()
         self.q_step.step()
-        self.sync_target(cfg.tau)
+        self.sync_target(self.config.tau)
         self.updates += 1
-        return {"q_loss": F.smooth_l1_loss(q, target), "q_mean": q.mean()}
+        return {"q_loss": loss.detach(), "q_mean": q.detach().mean()}
 
     @torch.no_grad()
     def next_value(self, q_target, q_online, next_latent: torch.Tensor) -> torch.Tensor:

@@ -23,6 +23,10 @@ class EnsembleLinear(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.baddbmm(self.bias, x, self.weight)
 
+    def first(self, x: torch.Tensor) -> torch.Tensor:
+        """The first member alone: (1, B, in) -> (1, B, out)."""
+        return torch.baddbmm(self.bias[:1], x, self.weight[:1])
+
 
 class TwinCritic(nn.Module):
     """Q₁(s̄, ā) and Q₂(s̄, ā) of one seed, each 2×hidden ReLU, evaluated together as the two
@@ -41,6 +45,13 @@ class TwinCritic(nn.Module):
     def forward(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """(2, B): [0] is Q₁, [1] is Q₂."""
         return self.net(pair(latent, action)).view(2, len(latent))
+
+    def q1(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q₁ alone (B,): what TD3's actor maximises, at half the cost of both."""
+        x = torch.cat([latent, action], dim=-1)[None]
+        for layer in self.net:
+            x = layer.first(x) if isinstance(layer, EnsembleLinear) else layer(x)
+        return x.view(len(latent))
 
 
 def pair(latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

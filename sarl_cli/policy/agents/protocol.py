@@ -1,4 +1,5 @@
-"""What a latent agent provides to the training loop, and helpers shared by TD3 and DQN.
+"""What a latent agent provides to the training loop and the evaluator, and the helpers the
+agents share: seed isolation, the member group, member states, fused optimizer steps.
 
 Seed isolation holds by construction: a group's agent is a list of one-seed agents, and every
 computation on a seed's numbers is a call on that seed's tensors only, with the shapes,
@@ -22,24 +23,20 @@ from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import under_prefix, with_prefix
 
 
-class Agent(Protocol):
-    """A learner on latent states for a group of seeds: one member per seed.
+class Policy(Protocol):
+    """What acts greedily on latent states for a group of seeds: every trained agent, the
+    latent planner and SB3's policies. The evaluator and ``load_policy`` use nothing else.
 
-    Every tensor carries a leading seed axis S: latents are (S, B, dim s̄), replay batches
-    (S, B, ...), update metrics (S,). Member i's numbers depend on ``seeds[i]`` only, never on
-    the other members: each member computes in calls of its own (tests hold a member to the
-    same agent built for its seed alone, bit for bit).
-    Registered in :data:`sarl_cli.policy.registry.ALGORITHMS`; the training loop, the policy
-    API and the tests use nothing else of an agent.
+    Every tensor carries a leading seed axis S: latents are (S, B, dim s̄). Member i's numbers
+    depend on ``seeds[i]`` only, never on the other members: each member computes in calls
+    of its own (tests hold a member to the same agent built for its seed alone, bit for bit).
     """
 
-    #: Size of the actor's actions (None for agents that pick env actions directly) and the
-    #: replay action's (shape, dtype).
+    #: Size of the actor's actions (None for agents that pick env actions directly).
     action_dim: int | None
-    replay_action: tuple[tuple[int, ...], type]
 
     @classmethod
-    def build(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]) -> Agent:
+    def build(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]) -> Policy:
         """The agent for ``config`` on representation ``rep`` acting in the env's
         ``action_space``, a member per seed, each initialised from its seed (refusing a
         representation it cannot use; the registry has already refused the wrong kind of
@@ -52,6 +49,24 @@ class Agent(Protocol):
         """The env actions of :meth:`greedy`'s outputs in latent states ``latents``: indices
         (S, B) int64 for discrete actions, (S, B, d) float32 vectors inside a box."""
 
+    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
+        """Member ``index``'s state in the one-seed layout of a policy checkpoint."""
+
+    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
+        """Every member's state at once (one per seed, as :meth:`member_state_dict` gave)."""
+
+
+class Agent(Policy, Protocol):
+    """A learner on latent states for a group of seeds, one member per seed: what the RL loop
+    (:mod:`sarl_cli.policy.engine.loop`) knows of an algorithm. It acts (exploring or not),
+    updates from replay batches (S, B, ...) and returns its metrics, and saves and loads each
+    member's state; the loop writes ``action_dim`` into the checkpoint metadata.
+    Registered in :data:`sarl_cli.policy.registry.ALGORITHMS`.
+    """
+
+    #: The replay action's (shape, dtype): ā (float32) or an env action index (int64).
+    replay_action: tuple[tuple[int, ...], type]
+
     def act(self, latents: torch.Tensor, mode: str, rngs: list[np.random.Generator]):
         """``(stored_actions, env_actions)`` as numpy (S, ...) and (S,) or (S, d) for one
         latent state per seed (S, dim s̄); ``mode`` is ``random`` (the start steps),
@@ -59,15 +74,6 @@ class Agent(Protocol):
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """One gradient update of every member; returns its metrics, (S,) tensors."""
-
-    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """The textbook form of :meth:`update` (autograd), its documentation and test oracle."""
-
-    def member_state_dict(self, index: int) -> dict[str, torch.Tensor]:
-        """Member ``index``'s state in the one-seed layout of a policy checkpoint."""
-
-    def load_member_state_dicts(self, states: list[dict[str, torch.Tensor]]) -> None:
-        """Every member's state at once (one per seed, as :meth:`member_state_dict` gave)."""
 
 
 # -- seed isolation ----------------------------------------------------------------------------
@@ -121,15 +127,8 @@ class MemberGroup:
 
     members: list
 
-    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """Every member's textbook update (autograd), the documentation and test oracle."""
-        parts = seed_batches(batch)
-        return stacked_metrics(
-            [m.reference_update(b) for m, b in zip(self.members, parts, strict=True)]
-        )
-
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """Every member's update, the one training runs."""
+        """Every member's update, each on its own row of the batch."""
         parts = seed_batches(batch)
         return stacked_metrics([m.update(b) for m, b in zip(self.members, parts, strict=True)])
 
@@ -206,13 +205,6 @@ class SoftUpdate:
     def __call__(self, tau: float) -> None:
         with torch.no_grad():
             torch._foreach_lerp_(self.targets, self.sources, tau)
-
-
-@torch.no_grad()
-def soft_update_params(source: nn.Module, target: nn.Module, tau: float) -> None:
-    """θ⁻ ← τ θ + (1 − τ) θ⁻, parameter by parameter (the readable form of SoftUpdate)."""
-    for param, target_param in zip(source.parameters(), target.parameters(), strict=True):
-        target_param.lerp_(param, tau)
 
 
 def flatten_state(state: dict) -> dict[str, torch.Tensor]:

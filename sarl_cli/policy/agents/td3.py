@@ -22,8 +22,7 @@ from torch import nn
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import SarlError
-from sarl_cli.policy.agents.explicit_mlp import ExplicitMLP
-from sarl_cli.policy.agents.networks import TwinCritic, pair
+from sarl_cli.policy.agents.networks import TwinCritic
 from sarl_cli.policy.agents.protocol import (
     DecodedActions,
     FusedAdamStep,
@@ -33,7 +32,6 @@ from sarl_cli.policy.agents.protocol import (
     noise_generator,
     per_seed,
     seeded,
-    soft_update_params,
 )
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.repr.latent_decoding import LatentDecoding, decoding_for
@@ -46,11 +44,10 @@ if TYPE_CHECKING:
 class TD3Member:
     """One seed's TD3: twin critics, delayed actor updates, target policy smoothing.
 
-    Batches are (B, ...) transitions of this seed alone. :meth:`reference_update` is the
-    textbook update, written with autograd as in Fujimoto's ``TD3.py``: read it for the maths.
-    :meth:`update`, the one training runs, is a checked optimisation of it: the same gradients
-    as explicit matrix products (:mod:`explicit_mlp`), and a test holds the two to the same
-    weights, targets and optimizer moments over ten updates.
+    Batches are (B, ...) transitions of this seed alone. The update is Fujimoto's ``TD3.py``
+    with autograd, one comment per step of the paper; its two losses are methods of their own
+    (:meth:`critic_loss`, :meth:`actor_loss`), the parts ``torch.compile`` would take
+    (``benchmarks/compiled_update.py``).
     """
 
     def __init__(
@@ -72,14 +69,9 @@ class TD3Member:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr, fused=True)
         self.critic_step = FusedAdamStep(self.critic_opt)
         self.actor_step = FusedAdamStep(self.actor_opt)
+        self.actor_params = list(self.actor.parameters())
         self.sync_critic = SoftUpdate(self.critic_target, self.critic)
         self.sync_actor = SoftUpdate(self.actor_target, self.actor)
-        # The same networks, differentiated by hand (see explicit_mlp); Q₁ alone for the actor.
-        self.actor_net = ExplicitMLP(self.actor[0])
-        self.actor_target_net = ExplicitMLP(self.actor_target[0])
-        self.critic_net = ExplicitMLP(self.critic.net)
-        self.critic_target_net = ExplicitMLP(self.critic_target.net)
-        self.q1_net = ExplicitMLP(self.critic.net, members=slice(0, 1))
         self.updates = 0
 
     def _target_noise(self, like: torch.Tensor) -> torch.Tensor:
@@ -87,85 +79,51 @@ class TD3Member:
         noise = torch.randn(like.shape, generator=self.noise, device=like.device)
         return noise.mul_(self.config.target_noise)
 
-    def reference_update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """The textbook TD3 update with autograd and Adam (the paper's; :meth:`update`'s oracle).
-
-        The optional ``preact_penalty`` adds λ·mean(pre-tanh²) to the actor loss (0 = TD3).
-        """
+    def critic_loss(
+        self, batch: dict[str, torch.Tensor], noise: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Σᵢ mean (Qᵢ(s̄, ā) − y)² and the current Q estimates (2, B)."""
         cfg = self.config
         s, a, r, s2 = batch["latent"], batch["action"], batch["reward"], batch["next_latent"]
         with torch.no_grad():
             # Select the target policy's action and add clipped noise (target smoothing).
-            noise = self._target_noise(a).clamp(-cfg.noise_clip, cfg.noise_clip)
+            noise = noise.clamp(-cfg.noise_clip, cfg.noise_clip)
             a2 = (self.actor_target(s2) + noise).clamp(-1.0, 1.0)
             # The target Q: the smaller of the two target critics (clipped double Q).
             target_q = self.critic_target(s2, a2).min(dim=0).values
             target_q = r + (1.0 - batch["terminal"]) * cfg.gamma * target_q
         # Current Q estimates, and the critic loss: both critics regress on the target.
-        current_q = self.critic(s, a)  # (2, B)
-        critic_loss = (current_q - target_q).square().mean(dim=1).sum()
+        current_q = self.critic(s, a)
+        return (current_q - target_q).square().mean(dim=1).sum(), current_q
+
+    def actor_loss(self, s: torch.Tensor) -> torch.Tensor:
+        """−mean Q₁(s̄, π̄(s̄)); the optional ``preact_penalty`` adds λ·mean(pre-tanh²)."""
+        pre_tanh = self.actor[0](s)
+        loss = -self.critic.q1(s, torch.tanh(pre_tanh)).mean()
+        return loss + self.config.preact_penalty * pre_tanh.square().mean()
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """One TD3 update: the critics every call, the actor and targets every
+        ``policy_delay`` calls."""
+        cfg = self.config
+        critic_loss, current_q = self.critic_loss(batch, self._target_noise(batch["action"]))
         self.critic_opt.zero_grad()
         critic_loss.backward()
-        self.critic_opt.step()
+        self.critic_step.step()
         self.updates += 1
         metrics = {"critic_loss": critic_loss.detach(), "q_mean": current_q.detach().mean()}
         # Delayed policy updates: the actor maximises Q₁, then the targets follow.
         if self.updates % cfg.policy_delay == 0:
-            pre_tanh = self.actor[0](s)
-            actor_loss = -self.critic(s, torch.tanh(pre_tanh))[0].mean()
-            actor_loss = actor_loss + cfg.preact_penalty * pre_tanh.square().mean()
-            self.actor_opt.zero_grad()
-            actor_loss.backward()
-            self.actor_opt.step()
-            soft_update_params(self.critic, self.critic_target, cfg.tau)
-            soft_update_params(self.actor, self.actor_target, cfg.tau)
-            metrics["actor_loss"] = actor_loss.detach()
-        return metrics
-
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """:meth:`reference_update`, with the gradients written out by hand (same numbers)."""
-        cfg = self.config
-        s, a, r = batch["latent"], batch["action"], batch["reward"]
-        s2, terminal = batch["next_latent"], batch["terminal"]
-        size = len(r)
-        # Target policy smoothing: clipped noise on the target actor's action.
-        noise = self._target_noise(a).clamp_(-cfg.noise_clip, cfg.noise_clip)
-        a2 = self.actor_target_net.forward(s2)[0].tanh_().add_(noise).clamp_(-1.0, 1.0)
-        # Clipped double Q-learning: bootstrap from the smaller target critic.
-        q_next = self.critic_target_net.forward(pair(s2, a2))[0].view(2, size)
-        target = torch.addcmul(r, 1.0 - terminal, q_next.amin(dim=0), value=cfg.gamma)
-        # Both critics regress on the same target: the loss is the sum of the two MSEs, whose
-        # gradient with respect to each Qᵢ is 2(Qᵢ − y)/B.
-        q, inputs = self.critic_net.forward(pair(s, a))
-        error = q.view(2, size) - target
-        self.critic_net.backward(inputs, error.mul(2.0 / size).view(q.shape))
-        self.critic_step.step()
-        self.updates += 1
-        metrics = {"critic_loss": error.square().mean() * 2, "q_mean": q.mean()}
-        # Delayed policy updates: the actor and the targets move every policy_delay steps.
-        if self.updates % cfg.policy_delay == 0:
-            metrics["actor_loss"] = self._update_actor(s)
+            actor_loss = self.actor_loss(batch["latent"])
+            # gradients of the actor alone: the critic only passes them on to ā
+            grads = torch.autograd.grad(actor_loss, self.actor_params)
+            for param, grad in zip(self.actor_params, grads, strict=True):
+                param.grad = grad
+            self.actor_step.step()
             self.sync_critic(cfg.tau)
             self.sync_actor(cfg.tau)
+            metrics["actor_loss"] = actor_loss.detach()
         return metrics
-
-    def _update_actor(self, s: torch.Tensor) -> torch.Tensor:
-        """Maximise Q₁(s̄, π̄(s̄)): the gradient reaches the actor through ā, not the critic."""
-        pre_tanh, actor_inputs = self.actor_net.forward(s)
-        action = torch.tanh(pre_tanh)
-        q1, q1_inputs = self.q1_net.forward(torch.cat([s, action], dim=-1)[None])  # (1, B, 1)
-        loss = -q1.mean()
-        grad_q1 = torch.full_like(q1, -1.0 / q1.shape[1])
-        grad_input = self.q1_net.backward(q1_inputs, grad_q1, weight_grads=False, input_grad=True)
-        # through the tanh: grad · (1 − tanh²), in one op
-        grad_pre = torch.ops.aten.tanh_backward(grad_input[0, :, s.shape[-1] :], action)
-        if self.config.preact_penalty:  # optional: keep the actor out of tanh's flat tails
-            weight = self.config.preact_penalty
-            loss = loss + weight * pre_tanh.square().mean()
-            grad_pre.add_(pre_tanh, alpha=2.0 * weight / pre_tanh.numel())
-        self.actor_net.backward(actor_inputs, grad_pre)
-        self.actor_step.step()
-        return loss
 
     def _parts(self) -> tuple[dict[str, nn.Module], dict[str, torch.optim.Optimizer]]:
         modules = {

@@ -31,7 +31,7 @@ import torch
 
 from sarl_cli.checkpoint import load_checkpoint, under_prefix, with_prefix
 from sarl_cli.errors import SarlError
-from sarl_cli.policy.config import recorded_settings
+from sarl_cli.policy.config import extends, recorded_settings
 from sarl_cli.policy.engine.env_actions import env_action
 from sarl_cli.policy.engine.generators import restore_env_generator
 from sarl_cli.policy.engine.group import SeedGroup
@@ -96,13 +96,20 @@ class LearningGroup(SeedGroup):
         self.latents = self.encode([obs for obs, _ in frames], [info for _, info in frames])
 
     def _resume(self) -> None:
-        """Continue from the checkpoints: weights, replay, RNGs, metric sums, open episodes."""
+        """Continue from the checkpoints: weights, replay, RNGs, metric sums, open episodes;
+        to more steps than they were trained for, where ``--resume --steps`` asks it."""
         metas, states = [], []
         for member in self.members:
             path = member.folder / CHECKPOINT
             meta, state = load_checkpoint(path, "policy")
-            if recorded_settings(meta["config"]) != member.job.config.to_dict():
-                raise SarlError(f"{path} was written with other settings; use --force")
+            asked = member.job.config
+            if recorded_settings(meta["config"]) != asked.to_dict():
+                if not extends(meta["config"], asked):
+                    raise SarlError(f"{path} was written with other settings; use --force")
+                trained = {"from_step": meta["progress"]["env_step"], "to_step": asked.steps}
+                member.extensions = [*meta.get("extensions", []), trained]
+            else:
+                member.extensions = meta.get("extensions", [])
             if "open_episode" not in meta:
                 raise SarlError(f"{path} was written by an older sarl; restart it with --force")
             metas.append(meta)
@@ -195,7 +202,13 @@ class LearningGroup(SeedGroup):
 
     def save_all(self, complete: bool) -> list[dict[str, Any]]:
         """Every seed's resumable checkpoint: agent, replay, metric sums, latent, open episode."""
-        return self.save(complete, self._state, lambda m: {"open_episode": m.open_episode()})
+        return self.save(complete, self._state, self._progress)
+
+    @staticmethod
+    def _progress(member: SeedState) -> dict[str, Any]:
+        """The open episode, and each ``--resume --steps`` extension the seed has had."""
+        extended = {"extensions": member.extensions} if member.extensions else {}
+        return {"open_episode": member.open_episode(), **extended}
 
     def _state(self, index: int) -> dict[str, torch.Tensor]:
         state = with_prefix("agent", self.agent.member_state_dict(index))

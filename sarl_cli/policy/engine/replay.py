@@ -66,6 +66,9 @@ class ReplayBuffer:
     def load_seed_state_dict(self, seed: int, state: dict[str, torch.Tensor]) -> None:
         """Inverse of :meth:`seed_state_dict`; every seed of a group has the same cursor."""
         size, position = (int(v) for v in state["cursor"])
+        # Until a store is full its cursor is its size: a store saved exactly full by a
+        # shorter run (cursor back at 0) goes on filling when a longer one gives it room.
+        position = position if size == self.capacity else size
         if self.size and (size, position) != (self.size, self.position):
             raise ValueError("the seeds of one group have replay stores of different sizes")
         self.size, self.position = size, position

@@ -134,6 +134,8 @@ class SeedState:
         self.ep_return, self.ep_length = 0.0, 0
         self.started: dict[str, Any] = {}  # how the open episode began
         self.actions: list[int | np.ndarray] = []  # the env actions of the open episode
+        #: Each time ``--resume --steps`` trained the seed on: {from_step, to_step}.
+        self.extensions: list[dict[str, int]] = []
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
         """Begin an episode, remembering how (its reset seed, or the generator state before
