@@ -26,7 +26,7 @@ from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 from sarl_cli.checkpoint import load_checkpoint
 from sarl_cli.methods import ReprConfig
-from sarl_cli.methods.config import LEARNED_METHODS
+from sarl_cli.repr_config import LEARNED_METHODS
 
 
 def fit(data: Path, method: str, out: Path, extra: list[str]) -> tuple[dict, float]:

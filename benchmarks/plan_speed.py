@@ -24,11 +24,11 @@ from machine import cpu_times, describe  # noqa: E402  (beside this script)
 from sarl_cli.checkpoint import file_sha256
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
-from sarl_cli.methods.config import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.engine.backends import run_seed
 from sarl_cli.policy.engine.job import SeedJob
 from sarl_cli.repr.stage import fit_representation
+from sarl_cli.repr_config import ReprConfig
 
 
 def main() -> None:

@@ -96,11 +96,11 @@ def eval_steps(out: Path, episodes: int) -> int:
     return total
 
 
-def sb3_seconds_per_step(env_id: str, repr_path: Path, algo: str, args) -> float:
+def sb3_seconds_per_step(repr_path: Path, algo: str, args) -> float:
     """Seconds per env step of one stable-baselines3 run with the same settings."""
     rep = sarl_cli.load_representation(repr_path)
     cfg = PolicyConfig(algo=algo, steps=args.steps, start_steps=args.start_steps)
-    _, seconds = sb3_run(algo, rep, cfg, 0, env_id)
+    _, seconds = sb3_run(algo, rep, cfg, 0)
     return seconds / args.steps
 
 
@@ -141,7 +141,7 @@ def main() -> None:
                 repr_path = representation(env, baseline, tmp)
                 for algo in ("td3", "dqn"):
                     # SB3 runs its seeds one after another: its total rate is one run's
-                    sb3 = 1.0 / sb3_seconds_per_step(ENVS[env], repr_path, algo, args)
+                    sb3 = 1.0 / sb3_seconds_per_step(repr_path, algo, args)
                     for phase in ("train", "eval"):
                         rates: dict[str, list[float]] = {name: [] for name in engines}
                         for r in range(args.repeats):  # alternating, so slow drifts hit all

@@ -113,8 +113,8 @@ SCALE_DEVIATIONS: dict[str, SettingDeviation] = {
 def default_settings() -> dict[str, object]:
     """sarl's defaults for every key of :data:`PAPER_SETTINGS` (``repr.patience`` for the
     paper's method, sarl)."""
-    from sarl_cli.methods.config import ReprConfig
     from sarl_cli.policy.config import PolicyConfig
+    from sarl_cli.repr_config import ReprConfig
 
     configs = {"repr": ReprConfig(method="sarl").to_dict(), "policy": PolicyConfig().to_dict()}
     return {key: configs[key.split(".")[0]][key.split(".")[1]] for key in PAPER_SETTINGS}

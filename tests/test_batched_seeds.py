@@ -20,11 +20,7 @@ from sarl_cli.policy.stage import fit_policies, seed_groups
 
 #: The algorithms that learn from env interaction on discrete actions (box actions:
 #: test_continuous_policy.py).
-LEARNERS = [
-    name
-    for name, e in ALGORITHMS.items()
-    if DISCRETE in e.actions and e.runner == RL_LOOP
-]
+LEARNERS = [name for name, e in ALGORITHMS.items() if DISCRETE in e.actions and e.runner == RL_LOOP]
 #: The default suite runs these end to end with TD3 (DQN's members are held to their seeds by
 #: test_seed_isolation.py, and its resume by test_policy.py); ``pytest -m slow`` runs all.
 END_TO_END = [

@@ -82,7 +82,7 @@ def read_jsonl(path) -> list[dict]:
 
 
 def test_the_registry_says_which_actions_each_algorithm_takes():
-    assert ALGORITHMS["td3"].actions == (DISCRETE, BOX)
+    assert ALGORITHMS["td3"].actions == ALGORITHMS["sac"].actions == (DISCRETE, BOX)
     assert ALGORITHMS["td3-raw"].actions == (BOX,)
     assert ALGORITHMS["td3-raw"].default_method == "mdp-h"
     assert ALGORITHMS["dqn"].actions == ALGORITHMS["plan"].actions == (DISCRETE,)
@@ -90,8 +90,8 @@ def test_the_registry_says_which_actions_each_algorithm_takes():
         with pytest.raises(UsageError) as refused:
             ALGORITHMS[name].check_actions(POINT_BOX, "PointGoal-v0")
         message = str(refused.value)
-        assert "\n" not in message and "[-2, 2]" in message and "td3, td3-raw" in message
-    with pytest.raises(UsageError, match=r"4 discrete actions \(use --algo td3, dqn, plan\)"):
+        assert "\n" not in message and "[-2, 2]" in message and "td3, sac, td3-raw" in message
+    with pytest.raises(UsageError, match=r"4 discrete actions \(use --algo td3, sac, dqn, plan\)"):
         ALGORITHMS["td3-raw"].check_actions(ActionSpace.discrete(4), "sarl/Maze-v0")
     ALGORITHMS["td3"].check_actions(POINT_BOX, "PointGoal-v0")  # both kinds: no refusal
 
@@ -163,7 +163,10 @@ def test_box_scaling_maps_the_unit_box_onto_the_env_box_and_never_leaves_it():
     assert POINT_BOX.contains(scale(torch.zeros(4096, 3), many).numpy())
 
 
-@pytest.mark.parametrize("algo, method", [("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle")])
+@pytest.mark.parametrize(
+    "algo, method",
+    [("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle"), ("sac", "sarl"), ("sac", "mdp-h")],
+)
 def test_env_actions_of_a_box_lie_in_it(algo, method, point):
     """Whatever the actor outputs, the env gets float32 (S, B, d) actions inside its box."""
     rep = sarl_cli.load_representation(point[method])
@@ -174,7 +177,7 @@ def test_env_actions_of_a_box_lie_in_it(algo, method, point):
     assert actions.shape == (2, 500, 2) and actions.dtype == torch.float32
     assert POINT_BOX.contains(actions.reshape(-1, 2).numpy())
     assert actions.reshape(-1, 2).std(0).min() > 0.1  # not one corner: the map is used
-    if algo == "td3":  # the representation's δ_d, clipped: Representation.decode_actions
+    if method == "sarl":  # the representation's δ_d, clipped: Representation.decode_actions
         assert isinstance(agent.decode, BoxDecoder)
         flat = latent_actions.reshape(-1, agent.action_dim).numpy()
         np.testing.assert_array_equal(actions.reshape(-1, 2).numpy(), rep.decode_actions(flat))
@@ -255,7 +258,7 @@ def jobs(path, algo, seeds, out, resume=False, env=POINT, **overrides):
     ]
 
 
-@pytest.mark.parametrize("algo, method", [("td3", "sarl"), ("td3-raw", "oracle")])
+@pytest.mark.parametrize("algo, method", [("td3", "sarl"), ("td3-raw", "oracle"), ("sac", "mdp-h")])
 def test_a_box_seed_logs_the_same_alone_and_among_others(algo, method, point, tmp_path):
     run_group(jobs(point[method], algo, [1], tmp_path / "alone"))
     run_group(jobs(point[method], algo, [0, 1, 2], tmp_path / "among"))
@@ -267,7 +270,7 @@ def test_a_box_seed_logs_the_same_alone_and_among_others(algo, method, point, tm
 @pytest.mark.parametrize(
     "algo, method, env",
     # td3-raw on the oracle runs on the legacy-generator env (the same path, plus its RNG)
-    [("td3", "sarl", POINT), ("td3-raw", "oracle", LEGACY)],
+    [("td3", "sarl", POINT), ("td3-raw", "oracle", LEGACY), ("sac", "sarl", POINT)],
 )
 def test_a_killed_box_run_resumes_to_the_uninterrupted_logs(algo, method, env, point, tmp_path):
     """Checkpoints fall mid-episode: the resume replays the recorded float actions, reaches
@@ -321,9 +324,9 @@ def _one_line_refusal(result, out, fragment: str) -> None:
 
 
 @pytest.mark.parametrize("env", sorted(E2E_ENVS))
-def test_collect_fit_repr_and_td3_and_td3_raw_on_a_box_env(env, tmp_path):
-    """Every stage as a user types it, tiny: collect, fit-repr, fit-policy td3 and td3-raw,
-    load_policy; dqn and plan refuse the env in one line and write nothing."""
+def test_collect_fit_repr_and_td3_td3_raw_and_sac_on_a_box_env(env, tmp_path):
+    """Every stage as a user types it, tiny: collect, fit-repr, fit-policy td3, td3-raw and
+    sac, load_policy; dqn and plan refuse the env in one line and write nothing."""
     data, rep = tmp_path / "d.zarr", tmp_path / "sarl.pt"
     collected = runner.invoke(
         app, ["collect", *E2E_ENVS[env], "--samples", "200", "--out", str(data)]
@@ -336,7 +339,7 @@ def test_collect_fit_repr_and_td3_and_td3_raw_on_a_box_env(env, tmp_path):
     policy_args += ["--set", "start_steps=100", "--set", "eval_episodes=1", "--set", "hidden=32"]
     policy_args += ["--device", "cpu", "--quiet"]
     shape = (1, 16, 16, 6 if env == "mountain-car" else 3)
-    for algo in ("td3", "td3-raw"):
+    for algo in ("td3", "td3-raw", "sac"):
         out = tmp_path / algo
         result = runner.invoke(app, [*policy_args, "--algo", algo, "--out", str(out)])
         assert result.exit_code == 0, result.output

@@ -159,7 +159,7 @@ def test_no_help_text_points_at_a_readme_section():
 def test_fit_repr_set_help_names_every_setting_without_its_own_option():
     from dataclasses import fields
 
-    from sarl_cli.methods.config import ReprConfig
+    from sarl_cli.repr_config import ReprConfig
 
     command = _commands()["fit-repr"]
     options = {param.name for param in command.params}

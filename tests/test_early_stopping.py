@@ -129,7 +129,7 @@ def test_the_relative_margin_stops_a_crawl_at_the_same_epoch_on_any_loss_scale(
 
 
 def test_each_method_has_its_own_default_patience_and_an_explicit_one_wins():
-    from sarl_cli.methods.config import PATIENCE
+    from sarl_cli.repr_config import PATIENCE
 
     assert ReprConfig().patience == PATIENCE["sarl"] == 5
     assert ReprConfig(method="mdp-h").patience == 5

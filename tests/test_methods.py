@@ -8,10 +8,10 @@ import torch
 
 from sarl_cli.data import load_dataset
 from sarl_cli.methods import METHODS, ReprConfig
-from sarl_cli.methods.config import LEARNED_METHODS
 from sarl_cli.methods.losses import contrastive_loss, distance, transition_loss
 from sarl_cli.repr.batching import TrainingData, make_batch
 from sarl_cli.repr.train import build_model
+from sarl_cli.repr_config import LEARNED_METHODS
 
 ALL_METHODS = sorted(LEARNED_METHODS)  # the references (oracle, random) have no losses
 
@@ -165,7 +165,7 @@ def test_jsae_c_contrastive_term_is_active_and_moves_the_encoder(tiny):
 
 
 def test_the_torch_free_method_names_match_the_registry():
-    from sarl_cli.methods.config import METHOD_NAMES
+    from sarl_cli.repr_config import METHOD_NAMES
 
     assert sorted(METHODS) == sorted(METHOD_NAMES)
 
@@ -174,10 +174,10 @@ def test_the_strided_encoder_learns_and_keeps_a_frames_bits_in_any_batch(tiny, t
     """``encoder=strided`` (SAC-AE's shape, for 84x84 frames) trains like the paper's φ_e,
     its first FC layer is a tenth of the paper's on 84x84 frames, and it loads back as
     itself, encoding a frame alone and in a batch to the same bits."""
-    from sarl_cli.methods.config import ENCODER_NAMES
     from sarl_cli.methods.nets import ENCODERS, StridedEncoder, encoder_fc_weights
     from sarl_cli.repr.api import load_representation
     from sarl_cli.repr.stage import fit_representation
+    from sarl_cli.repr_config import ENCODER_NAMES
 
     assert tuple(ENCODERS) == ENCODER_NAMES
     assert encoder_fc_weights("paper", 84, 84) > 9 * encoder_fc_weights("strided", 84, 84)

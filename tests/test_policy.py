@@ -23,11 +23,7 @@ from sarl_cli.repr.api import check_env_matches
 runner = CliRunner()
 #: The algorithms that learn from env interaction on discrete actions (a latent plan does
 #: not: see test_plan.py; box actions: test_continuous_policy.py).
-LEARNERS = [
-    name
-    for name, e in ALGORITHMS.items()
-    if DISCRETE in e.actions and e.runner == RL_LOOP
-]
+LEARNERS = [name for name, e in ALGORITHMS.items() if DISCRETE in e.actions and e.runner == RL_LOOP]
 ENV = ("sarl/Maze-v0", {"size": 3})
 
 
@@ -73,7 +69,11 @@ def test_td3_best_of_four_seeds_learns_a_tiny_maze(tiny_policy_setup, tmp_path):
     assert best["success_rate"] == 1.0 and best["mean_excess_steps"] <= 1.0, finals
 
 
-@pytest.mark.parametrize("algo", LEARNERS)
+#: SAC's resume runs by default on a box (test_continuous_policy.py); here with ``-m slow``.
+RESUMED = [pytest.param(n, marks=pytest.mark.slow) if n == "sac" else n for n in LEARNERS]
+
+
+@pytest.mark.parametrize("algo", RESUMED)
 def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy_setup, tmp_path):
     full = tmp_path / "full"
     run_seed(job(tiny_policy_setup, full, algo, steps=800, checkpoint_every=200))
@@ -102,8 +102,13 @@ def test_evaluations_log_the_mean_update_metrics(algo, tiny_policy_setup, tmp_pa
     evals = read_jsonl(seed_dir / "evals.jsonl")
     assert [e["env_step"] for e in evals] == [250, 500, 750]
     assert "q_mean" not in evals[0]  # no update before start_steps (300) have passed
-    # regression losses are >= 0; TD3's actor loss is -Q, whose sign follows the rewards
-    losses = {"td3": ("critic_loss", "actor_loss"), "dqn": ("q_loss",)}[algo]
+    # regression losses are >= 0; an actor loss is -Q (SAC's minus α·entropy), whose sign
+    # follows the rewards
+    losses = {
+        "td3": ("critic_loss", "actor_loss"),
+        "sac": ("critic_loss", "actor_loss", "alpha", "entropy"),
+        "dqn": ("q_loss",),
+    }[algo]
     for record in evals[1:]:
         assert all(np.isfinite(record[k]) for k in losses) and record[losses[0]] >= 0
         assert np.isfinite(record["q_mean"])
@@ -262,8 +267,8 @@ def test_cli_seeds_in_worker_processes_and_resume(tiny_policy_setup, tmp_path):
     assert (out / "seed-2" / "checkpoint.pt").exists()
     finished = _cli(*args, "--seeds", "3", "--resume", "--workers", "2")  # nothing left to run
     assert finished.exit_code == 0, finished.output
-    changed = _cli(*[a if a != "400" else "500" for a in args], "--seeds", "1", "--resume")
-    assert changed.exit_code != 0 and "other settings (steps)" in changed.output
+    fewer = _cli(*[a if a != "400" else "300" for a in args], "--seeds", "1", "--resume")
+    assert fewer.exit_code != 0 and "trained for 400 env steps" in fewer.output
     moved = [
         a if a != str(tiny_policy_setup["mdp-h"]) else str(tiny_policy_setup["sarl"]) for a in args
     ]

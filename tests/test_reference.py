@@ -14,13 +14,13 @@ from sarl_cli.checkpoint import file_sha256
 from sarl_cli.cli import app
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import METHODS
-from sarl_cli.methods.config import REFERENCE_METHODS, ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.engine.backends import run_seed
 from sarl_cli.policy.engine.job import SeedJob
 from sarl_cli.policy.registry import make_agent
 from sarl_cli.repr.latent_decoding import NearestCode, action_codes, nearest_code
 from sarl_cli.repr.stage import fit_representation
+from sarl_cli.repr_config import REFERENCE_METHODS, ReprConfig
 
 ENV = ("sarl/Maze-v0", {"size": 3})
 

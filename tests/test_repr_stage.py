@@ -16,8 +16,8 @@ from sarl_cli.cli import app
 from sarl_cli.data import load_dataset
 from sarl_cli.errors import SarlError
 from sarl_cli.methods import ReprConfig
-from sarl_cli.methods.config import LEARNED_METHODS
 from sarl_cli.repr.stage import fit_representation
+from sarl_cli.repr_config import LEARNED_METHODS
 
 runner = CliRunner()
 

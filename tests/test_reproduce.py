@@ -275,7 +275,7 @@ def test_a_scale_file_of_a_users_own_runs_and_a_wrong_one_is_one_line(tmp_path):
 
 
 def test_the_robot_scale_runs_the_robot_alone(tmp_path):
-    from sarl_cli.methods.config import LEARNED_METHODS, REFERENCE_METHODS
+    from sarl_cli.repr_config import LEARNED_METHODS, REFERENCE_METHODS
 
     run = _scale_run("robot", tmp_path)
     assert {g.env for g in run.policy_groups()} == {"robot3", "robot8"}

@@ -88,6 +88,7 @@ def test_sac_acts_in_latent_actions_or_the_envs_box(point):  # noqa: F811
     assert isinstance(raw.decode, BoxScaling) and raw.action_dim == 2
 
 
+@pytest.mark.slow  # the box path runs by default in test_continuous_policy.py, end to end
 def test_sac_reaches_the_goal_of_a_box_env(point, tmp_path):  # noqa: F811
     """SAC on the oracle's states, in the env's box rescaled (no action encoder needed for
     ``mdp-h``; the oracle's latent actions are the box itself), reaches PointGoal's centre

@@ -54,6 +54,7 @@ def test_a_finished_run_extends_to_the_bits_of_one_trained_in_one_go(tiny_policy
     assert [e["env_step"] for e in evals] == [200, 400, 600]
 
 
+@pytest.mark.slow
 def test_extending_twice_records_each_extension(tiny_policy_setup, tmp_path):
     rep, run = tiny_policy_setup["sarl"], tmp_path / "run"
     assert fit(rep, run, 200).exit_code == 0
@@ -71,7 +72,12 @@ def test_extending_twice_records_each_extension(tiny_policy_setup, tmp_path):
     "steps, extra, fragment",
     [
         (200, (), "trained for 400 env steps; --resume trains on to more"),
-        (600, ("--set", "tau=0.01"), "trained with other settings (steps, tau)"),
+        pytest.param(
+            600,
+            ("--set", "tau=0.01"),
+            "trained with other settings (steps, tau)",
+            marks=pytest.mark.slow,  # a second refusal: the first holds the rule by default
+        ),
     ],
 )
 def test_fewer_steps_or_other_settings_are_still_refused(

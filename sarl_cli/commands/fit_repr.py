@@ -10,8 +10,8 @@ import typer
 from sarl_cli.commands.common import DeviceOption, parse_key_values
 from sarl_cli.console import console, say
 from sarl_cli.errors import UsageError
-from sarl_cli.methods.config import ReprConfig
 from sarl_cli.paths import DATASET_DIR
+from sarl_cli.repr_config import ReprConfig
 from sarl_cli.settings import setting_help
 
 _REPR = ReprConfig()

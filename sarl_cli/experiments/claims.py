@@ -23,7 +23,7 @@ from sarl_cli.experiments.evidence import (
 )
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.stats import final_evals, interval
-from sarl_cli.methods.config import LEARNED_METHODS
+from sarl_cli.repr_config import LEARNED_METHODS
 
 
 @dataclass(frozen=True)

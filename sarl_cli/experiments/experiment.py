@@ -21,11 +21,11 @@ from sarl_cli.experiments.cost import Cost, log_entries, measured_cost
 from sarl_cli.experiments.groups import POLICY_METHOD, PolicyGroup, Settings
 from sarl_cli.experiments.scale import Scale
 from sarl_cli.methods import ReprConfig
-from sarl_cli.methods.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 from sarl_cli.policy.seed_status import DONE, RESTART, RESUME, group_status
 from sarl_cli.repr.status import representation_up_to_date
+from sarl_cli.repr_config import LEARNED_METHODS, REFERENCE_METHODS
 
 
 class Experiment:

@@ -20,7 +20,7 @@ from sarl_cli.envs.registry import is_grid_maze
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.groups import PolicyGroup
 from sarl_cli.experiments.records import canonical
-from sarl_cli.methods.config import LEARNED_METHODS
+from sarl_cli.repr_config import LEARNED_METHODS
 
 #: The points a figure's panel draws per fit, as ``sarl plot`` draws them.
 MAX_POINTS = 5000

@@ -25,9 +25,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sarl_cli.methods.config import REFERENCE_METHODS
 from sarl_cli.paper import PAPER_SETTINGS
 from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
+from sarl_cli.repr_config import REFERENCE_METHODS
 
 #: PolicyConfig fields and their typed values, as a group or a deviation sets them.
 Settings = tuple[tuple[str, str | float | int | bool], ...]

@@ -51,8 +51,8 @@ from sarl_cli.experiments.stats import (
     success_curves,
 )
 from sarl_cli.experiments.tasks import Execution, build_tasks
-from sarl_cli.methods.config import LEARNED_METHODS, REFERENCE_METHODS
 from sarl_cli.paper import DEVIATIONS
+from sarl_cli.repr_config import LEARNED_METHODS, REFERENCE_METHODS
 
 REPR_COLUMNS = ("hits_at_1", "mrr", "probe_r2", "action_accuracy", "decoder_min_share")
 #: On continuous actions the decoder is a regression: its R² stands in for the last two.

@@ -14,8 +14,8 @@ from importlib import resources
 from pathlib import Path
 
 from sarl_cli.errors import UsageError
-from sarl_cli.methods.config import ENCODER_NAMES, LEARNED_METHODS
 from sarl_cli.paper import SCALE_DEVIATIONS, SettingDeviation
+from sarl_cli.repr_config import ENCODER_NAMES, LEARNED_METHODS
 
 #: The group families a scale's env may name (:mod:`sarl_cli.experiments.groups` builds them).
 GROUP_FAMILIES = (

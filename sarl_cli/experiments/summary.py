@@ -15,7 +15,7 @@ from pathlib import Path
 
 from sarl_cli.experiments.claims import CLAIMS, committed_report
 from sarl_cli.experiments.scale import load_scale, scale_names
-from sarl_cli.methods.config import LEARNED_METHODS
+from sarl_cli.repr_config import LEARNED_METHODS
 
 BEGIN, END = "<!-- generated: {name} (examples/sync_readme.py) -->", "<!-- end: {name} -->"
 #: The representation methods with a docs page each (``docs/methods/NAME.md``).
@@ -357,7 +357,7 @@ def method_capabilities() -> list[dict]:
 
     from sarl_cli.actions import ActionSpace
     from sarl_cli.methods import METHODS
-    from sarl_cli.methods.config import ReprConfig
+    from sarl_cli.repr_config import ReprConfig
 
     spaces = {"discrete": ActionSpace.discrete(4), "box": ActionSpace.box([-1, -1], [1, 1])}
     found = []

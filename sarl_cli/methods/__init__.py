@@ -13,7 +13,7 @@ from sarl_cli.methods import (  # noqa: F401  (registers them)
     sarl,
 )
 from sarl_cli.methods.base import Batch, RepresentationMethod
-from sarl_cli.methods.config import ReprConfig
 from sarl_cli.methods.registry import METHODS, get_method
+from sarl_cli.repr_config import ReprConfig
 
 __all__ = ["METHODS", "Batch", "ReprConfig", "RepresentationMethod", "get_method"]

@@ -16,8 +16,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from sarl_cli.actions import ActionSpace
-from sarl_cli.methods.config import ReprConfig
 from sarl_cli.methods.nets import ENCODERS
+from sarl_cli.repr_config import ReprConfig
 
 
 @dataclass

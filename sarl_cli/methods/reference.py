@@ -24,7 +24,7 @@ from torch import nn
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.methods.base import Batch, RepresentationMethod
-from sarl_cli.methods.config import ReprConfig
+from sarl_cli.repr_config import ReprConfig
 
 
 class CornerActionCode(nn.Module):

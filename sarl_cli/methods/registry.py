@@ -1,13 +1,13 @@
 """Name -> representation method class. A method registers itself with ``@register``.
 
-Its name must also be in :data:`sarl_cli.methods.config.METHOD_NAMES`, the torch-free list the
+Its name must also be in :data:`sarl_cli.repr_config.METHOD_NAMES`, the torch-free list the
 CLI validates ``--method`` against before importing anything heavy.
 """
 
 from __future__ import annotations
 
 from sarl_cli.errors import UsageError
-from sarl_cli.methods.config import METHOD_NAMES
+from sarl_cli.repr_config import METHOD_NAMES
 
 METHODS: dict[str, type] = {}
 

@@ -13,7 +13,7 @@ Modules, in the order data flows through them:
 - ``latent_cache.py``: the encodings of frames an env shows, cached by frame;
 - ``latent_decoding.py``: how a latent action ā becomes an env action through δ_d.
 
-Its hyperparameters, ``ReprConfig``, live in :mod:`sarl_cli.methods.config`, below the
+Its hyperparameters, ``ReprConfig``, live in :mod:`sarl_cli.repr_config`, below the
 methods that read them. This file imports nothing, so importing the package stays free of
 torch.
 """

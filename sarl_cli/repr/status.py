@@ -9,8 +9,8 @@ from pathlib import Path
 from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.data import load_dataset
 from sarl_cli.errors import SarlError
-from sarl_cli.methods.config import ReprConfig
 from sarl_cli.repr.stage import configure_for
+from sarl_cli.repr_config import ReprConfig
 
 #: Settings of how a representation computes, not what: like ``--device``, never a reason to
 #: redo a finished one (a bf16 representation is as good as an fp32 one; each machine picks).

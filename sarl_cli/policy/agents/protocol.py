@@ -145,9 +145,22 @@ class DecodedActions(MemberGroup):
     :class:`~sarl_cli.repr.latent_decoding.LatentDecoding`) turns into env actions: TD3, SAC.
     Replay stores ā."""
 
-    decode: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-    action_dim: int
-    device: torch.device
+    #: The one-seed member class, built as ``member(config, latent_dim, action_dim, device,
+    #: seed)``.
+    member: type
+
+    def __init__(
+        self,
+        config,
+        latent_dim: int,
+        action_dim: int,
+        decode: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+        device,
+        seeds: list[int],
+    ) -> None:
+        self.config, self.decode, self.device = config, decode, device
+        self.action_dim, self.seeds = action_dim, list(seeds)
+        self.members = [self.member(config, latent_dim, action_dim, device, s) for s in seeds]
 
     @property
     def replay_action(self) -> tuple[tuple[int, ...], type]:

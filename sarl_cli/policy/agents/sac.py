@@ -34,7 +34,7 @@ from sarl_cli.policy.agents.protocol import (
     seeded,
 )
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.repr.latent_decoding import BoxScaling, LatentDecoding, decoding_for
+from sarl_cli.repr.latent_decoding import BoxScaling, decoding_for
 from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:
@@ -210,18 +210,7 @@ class SAC(DecodedActions):
         seeds: one member per seed, initialised (and its sampling stream drawn) from it.
     """
 
-    def __init__(
-        self,
-        config: PolicyConfig,
-        latent_dim: int,
-        action_dim: int,
-        decode: LatentDecoding,
-        device,
-        seeds: list[int],
-    ) -> None:
-        self.config, self.decode, self.device = config, decode, device
-        self.action_dim, self.seeds = action_dim, list(seeds)
-        self.members = [SACMember(config, latent_dim, action_dim, device, s) for s in seeds]
+    member = SACMember
 
     @classmethod
     def build(

@@ -34,7 +34,7 @@ from sarl_cli.policy.agents.protocol import (
     seeded,
 )
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.repr.latent_decoding import LatentDecoding, decoding_for
+from sarl_cli.repr.latent_decoding import decoding_for
 from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:
@@ -160,18 +160,7 @@ class TD3(DecodedActions):
         seeds: one member per seed, initialised (and its target noise drawn) from it.
     """
 
-    def __init__(
-        self,
-        config: PolicyConfig,
-        latent_dim: int,
-        action_dim: int,
-        decode: LatentDecoding,
-        device,
-        seeds: list[int],
-    ):
-        self.config, self.decode, self.device = config, decode, device
-        self.action_dim, self.seeds = action_dim, list(seeds)
-        self.members = [TD3Member(config, latent_dim, action_dim, device, s) for s in seeds]
+    member = TD3Member
 
     @classmethod
     def build(

@@ -30,6 +30,8 @@ def plan_group(
     group = SeedGroup(jobs)
     group.evaluate.on_status = on_status
     try:
+        for member in group.members:  # seeded as a learner's, so checkpoints repeat run to run
+            member.reset(seed=member.seed)
         dataset, group.inputs["plan_dataset"] = plan_dataset(group)
         stats = group.agent.solve(dataset)
         for member, record in zip(group.members, group.evaluate(group.agent, 0), strict=True):
