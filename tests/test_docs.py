@@ -177,16 +177,20 @@ def test_the_citation_names_this_version():
 
 def layout_entries(page: str) -> dict[str, str]:
     """The code layout page's entries under ``sarl_cli/``: each top-level name (``cli.py``,
-    ``policy/``) and the text of its entry, continuation lines included."""
+    ``policy/``) and the text of its entry, continuation lines included; a folder's subfolder
+    indented under it (``    agents/``) is an entry of its own (``policy/agents/``)."""
     block = page.split("```\nsarl_cli/\n", 1)[1].split("```", 1)[0]
     entries: dict[str, str] = {}
-    name = None
+    top = name = None
     for line in block.splitlines():
         if re.match(r"^  \S", line):
-            name = line.split()[0]
+            top = name = line.split()[0]
+            entries[name] = line
+        elif re.match(r"^    [\w]+/\s", line) and top is not None:
+            name = top + line.split()[0]
             entries[name] = line
         elif re.match(r"^\S", line):  # datasets/, benchmarks/: outside the package
-            name = None
+            top = name = None
         elif name is not None:
             entries[name] += "\n" + line
     return entries
@@ -206,6 +210,9 @@ def modules_missing_from_layout(page: str, package: Path) -> list[str]:
             continue
         if len(relative.parts) == 1:
             named = re.search(rf"(?<![\w/]){re.escape(path.name)}\b", top_level)
+        elif len(relative.parts) == 3 and "/".join(relative.parts[:2]) + "/" in entries:
+            text = entries["/".join(relative.parts[:2]) + "/"]
+            named = re.search(rf"(?<![\w/]){re.escape(path.name)}\b", text)
         else:
             text = entries.get(relative.parts[0] + "/", "")
             inner = "/".join(relative.parts[1:])
