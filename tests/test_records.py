@@ -34,6 +34,12 @@ def invoke(*args: str):
     return CliRunner().invoke(app, ["reproduce", *args])
 
 
+#: The tests of one budgeted run of the tiny scale (about a minute on 2 cores) run with
+#: ``-m slow``; by default the committed reports' re-render from their records holds the
+#: rendering path, and the budget and refusal tests below hold the driver's rules.
+SLOW_RUN = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     """The tiny scale run once with a budget into a work folder, its report and records in
@@ -48,6 +54,7 @@ def recorded(tmp_path_factory):
     return root, scale, report, result.output
 
 
+@SLOW_RUN
 def test_a_budgeted_run_records_each_chain_with_what_made_it(recorded):
     root, _, report, output = recorded
     store = RecordStore(report.parent / "records" / "tiny")
@@ -75,6 +82,7 @@ def test_a_budgeted_run_records_each_chain_with_what_made_it(recorded):
     assert store.code({"digest": digest})["sources_sha256"].startswith("sha256:")
 
 
+@SLOW_RUN
 def test_the_report_and_figures_render_again_from_the_records_alone(recorded, tmp_path):
     root, scale, report, _ = recorded
     copy = tmp_path / "clone" / "RESULTS.md"  # as a fresh clone holds it: report and records
@@ -95,6 +103,7 @@ def test_the_report_and_figures_render_again_from_the_records_alone(recorded, tm
     assert "![curves maze6](figures/curves-maze6.png)" in text
 
 
+@SLOW_RUN
 def test_a_recorded_chain_never_runs_again_and_another_request_makes_it_stale(recorded, tmp_path):
     root, scale, report, _ = recorded
     clone = tmp_path / "clone"
@@ -115,6 +124,7 @@ def test_a_recorded_chain_never_runs_again_and_another_request_makes_it_stale(re
                       "maze6-oracle-s0": "done", "maze6-random-s0": "done"}  # fmt: skip
 
 
+@SLOW_RUN
 def test_report_only_refuses_to_thin_a_report_and_force_replaces_it(recorded, tmp_path):
     _, scale, report, _ = recorded
     clone = tmp_path / "clone"
@@ -209,6 +219,7 @@ def test_the_records_page_recomputes_a_committed_reports_interval():
     assert f"| maze14-td3-sarl | 3 | {printed} |" in report
 
 
+@SLOW_RUN
 def test_a_recorded_like_chain_on_this_cpu_replaces_the_model(recorded):
     """Estimates come from what like tasks cost when recorded on this CPU, else the model."""
     from sarl_cli.experiments.cost import this_cpu

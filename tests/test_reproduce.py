@@ -125,7 +125,9 @@ def test_policy_groups_are_skipped_resumed_or_restarted(tmp_path):
     assert policy_state(tmp_path, 2, config, "r1") == "done"
     assert policy_state(tmp_path, 2, config, "r2") == "restart"  # another representation
     write(1, True, steps=50)
-    assert policy_state(tmp_path, 2, config, "r1") == "restart"  # other settings
+    assert policy_state(tmp_path, 2, config, "r1") == "resume"  # fewer steps: it trains on
+    write(1, True, steps=200)
+    assert policy_state(tmp_path, 2, config, "r1") == "restart"  # more steps than asked
     write(1, False, batched=False)
     assert policy_state(tmp_path, 2, config, "r1") == "restart"  # the per-seed loop's partial
     write(1, True, batched=False)

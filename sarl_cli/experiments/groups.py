@@ -26,17 +26,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sarl_cli.paper import PAPER_SETTINGS
-from sarl_cli.policy.registry import ALGORITHMS, DISCRETE
+from sarl_cli.policy.registry import ALGORITHMS
 from sarl_cli.repr_config import REFERENCE_METHODS
 
 #: PolicyConfig fields and their typed values, as a group or a deviation sets them.
 Settings = tuple[tuple[str, str | float | int | bool], ...]
 
-#: Each algorithm's representation on discrete actions, the paper's pairing (td3: sarl, dqn:
-#: mdp-h), and the latent plan on sarl's learned MDP.
-POLICY_METHOD = {
-    name: entry.default_method for name, entry in ALGORITHMS.items() if DISCRETE in entry.actions
-}
+#: The algorithms of the reproduction's discrete-action groups, named: the paper's latent TD3
+#: and its DQN baseline, and the latent plan (beyond the paper). An algorithm registered later
+#: (sac) changes no scale; a scale of its own names it.
+REPRODUCED_ALGOS = ("td3", "dqn", "plan")
+#: Each one's representation, the paper's pairing (td3: sarl, dqn: mdp-h), and the latent plan
+#: on sarl's learned MDP.
+POLICY_METHOD = {name: ALGORITHMS[name].default_method for name in REPRODUCED_ALGOS}
 #: The algorithms that run again with unseen distractors: the paper's claim is the latent
 #: TD3's; the plan costs no env step.
 UNSEEN_DISTRACTOR_ALGOS = ("td3", "plan")
