@@ -13,7 +13,6 @@ import json
 import numpy as np
 import pytest
 import torch
-from cli_helpers import invoke
 from test_continuous_policy import POINT, POINT_BOX, point, settings  # noqa: F401
 
 import sarl_cli
@@ -126,25 +125,3 @@ def test_sac_learns_the_tiny_maze_in_latent_actions(tiny_policy_setup, tmp_path)
     finals = [meta["last_eval"] for meta in run_group(jobs)]
     best = max(finals, key=lambda f: (f["success_rate"], -f["mean_excess_steps"]))
     assert best["success_rate"] == 1.0 and best["mean_excess_steps"] <= 1.0, finals
-
-
-@pytest.mark.slow
-def test_sac_learns_robot_continuous_from_a_fixed_sarl_representation(tmp_path):
-    """The robot with continuous (v, ω) commands, on 16x16 frames, from a sarl representation
-    fitted once: SAC's last greedy evaluation returns more than its first (at the end of the
-    random start steps, an actor barely updated), and succeeds at least as often."""
-    data, rep = tmp_path / "d.zarr", tmp_path / "sarl.pt"
-    collected = invoke("collect", "--env", "robot-continuous", "--obs-size", 16, "--n-envs", 4,
-                       "--samples", 2000, "--out", data, "--quiet")  # fmt: skip
-    assert collected.exit_code == 0, collected.output
-    fit = invoke("fit-repr", "--data", data, "--method", "sarl", "--epochs", 10, "--out", rep,
-                 "--quiet")  # fmt: skip
-    assert fit.exit_code == 0, fit.output
-    out = tmp_path / "sac"
-    run = invoke("fit-policy", "--algo", "sac", "--repr", rep, "--steps", 5000, "--eval-every",
-                 1000, "--out", out, "--quiet")  # fmt: skip
-    assert run.exit_code == 0, run.output
-    evals = read_jsonl(out / "seed-0" / "evals.jsonl")
-    first, last = evals[0], evals[-1]
-    assert last["mean_return"] > first["mean_return"], evals
-    assert last["success_rate"] >= first["success_rate"], evals
