@@ -21,6 +21,8 @@ from torch import nn
 
 from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import under_prefix, with_prefix
+from sarl_cli.errors import SarlError
+from sarl_cli.repr.latent_decoding import BoxScaling, decoding_for
 
 
 class Policy(Protocol):
@@ -161,6 +163,23 @@ class DecodedActions(MemberGroup):
         self.config, self.decode, self.device = config, decode, device
         self.action_dim, self.seeds = action_dim, list(seeds)
         self.members = [self.member(config, latent_dim, action_dim, device, s) for s in seeds]
+
+    @classmethod
+    def in_latent_actions(cls, config, rep, device, seeds: list[int]):
+        """The agent acting in ``rep``'s latent actions, decoded as
+        ``config.latent_action_decoding`` says (the caller checks that ``rep`` has them)."""
+        decode = decoding_for(rep, config.latent_action_decoding)
+        return cls(config, rep.latent_dim, rep.model.config.action_dim, decode, device, seeds)
+
+    @classmethod
+    def in_env_box(cls, config, rep, action_space: ActionSpace, device, seeds: list[int]):
+        """The agent acting in the env's box ``action_space``, rescaled to [−1, 1]^d."""
+        if config.latent_action_decoding != "decoder":
+            raise SarlError(
+                f"{config.algo} has no latent actions to decode: leave latent_action_decoding"
+            )
+        decode = BoxScaling(action_space, device)
+        return cls(config, rep.latent_dim, action_space.dim, decode, device, seeds)
 
     @property
     def replay_action(self) -> tuple[tuple[int, ...], type]:

@@ -34,7 +34,6 @@ from sarl_cli.policy.agents.protocol import (
     seeded,
 )
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.repr.latent_decoding import BoxScaling, decoding_for
 from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:
@@ -223,18 +222,14 @@ class SAC(DecodedActions):
     ) -> SAC:
         """SAC in ``rep``'s latent actions, or without an action encoder in the env's box."""
         if rep.has_action_encoder:
-            decode = decoding_for(rep, config.latent_action_decoding)
-            return cls(config, rep.latent_dim, rep.model.config.action_dim, decode, device, seeds)
+            return cls.in_latent_actions(config, rep, device, seeds)
         if action_space.is_discrete:
             raise SarlError(
                 f"sac acts in a latent action space or a box; the {rep.method} representation "
                 f"has no action encoder and the env has {action_space.describe()} (use sarl, "
                 "jsae, jsae-c, oracle or random, or --algo dqn)"
             )
-        if config.latent_action_decoding != "decoder":
-            raise SarlError("sac on the env's box has no latent actions to decode")
-        decode = BoxScaling(action_space, device)
-        return cls(config, rep.latent_dim, action_space.dim, decode, device, seeds)
+        return cls.in_env_box(config, rep, action_space, device, seeds)
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:

@@ -34,7 +34,6 @@ from sarl_cli.policy.agents.protocol import (
     seeded,
 )
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.repr.latent_decoding import decoding_for
 from sarl_cli.torch_utils import mlp
 
 if TYPE_CHECKING:
@@ -178,15 +177,7 @@ class TD3(DecodedActions):
                 "(use sarl, jsae, jsae-c, oracle or random, or --algo "
                 f"{'dqn' if action_space.is_discrete else 'td3-raw'})"
             )
-        action_dim = rep.model.config.action_dim
-        return cls(
-            config,
-            rep.latent_dim,
-            action_dim,
-            decoding_for(rep, config.latent_action_decoding),
-            device,
-            seeds,
-        )
+        return cls.in_latent_actions(config, rep, device, seeds)
 
     @torch.no_grad()
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:

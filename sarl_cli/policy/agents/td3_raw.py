@@ -18,7 +18,6 @@ from sarl_cli.actions import ActionSpace
 from sarl_cli.errors import SarlError
 from sarl_cli.policy.agents.td3 import TD3
 from sarl_cli.policy.config import PolicyConfig
-from sarl_cli.repr.latent_decoding import BoxScaling
 
 if TYPE_CHECKING:
     from sarl_cli.repr.api import Representation
@@ -42,7 +41,4 @@ class TD3Raw(TD3):
                 f"td3-raw acts in a box of continuous actions, not {action_space.describe()} "
                 "(use --algo td3 or dqn)"
             )
-        if config.latent_action_decoding != "decoder":
-            raise SarlError("td3-raw has no latent actions to decode: leave latent_action_decoding")
-        decode = BoxScaling(action_space, device)
-        return cls(config, rep.latent_dim, action_space.dim, decode, device, seeds)
+        return cls.in_env_box(config, rep, action_space, device, seeds)
