@@ -106,7 +106,8 @@ class LearningGroup(SeedGroup):
             if recorded_settings(meta["config"]) != asked.to_dict():
                 if not extends(meta["config"], asked):
                     raise SarlError(f"{path} was written with other settings; use --force")
-                trained = {"from_step": meta["progress"]["env_step"], "to_step": asked.steps}
+                # the budget it had, not where it stopped: an interrupted run extends too
+                trained = {"from_step": meta["config"]["steps"], "to_step": asked.steps}
                 member.extensions = [*meta.get("extensions", []), trained]
             else:
                 member.extensions = meta.get("extensions", [])

@@ -134,7 +134,7 @@ class SeedState:
         self.ep_return, self.ep_length = 0.0, 0
         self.started: dict[str, Any] = {}  # how the open episode began
         self.actions: list[int | np.ndarray] = []  # the env actions of the open episode
-        #: Each time ``--resume --steps`` trained the seed on: {from_step, to_step}.
+        #: Each time ``--resume --steps`` raised the seed's budget: {from_step, to_step}.
         self.extensions: list[dict[str, int]] = []
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict]:
