@@ -438,12 +438,12 @@ def test_each_sensitivity_group_changes_one_setting_of_the_paper_group(tmp_path)
         assert getattr(alone.scale.plan("maze14"), size) == getattr(run.scale.plan("maze14"), size)
 
 
-def test_the_continuous_scale_runs_latent_td3_against_td3_on_raw_actions(tmp_path):
+def test_the_continuous_scale_runs_latent_td3_against_td3_on_raw_actions_and_sac(tmp_path):
     run = _scale_run("continuous", tmp_path)
     groups = [(g.algo, g.method) for g in run.policy_groups()]
-    assert groups == [("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle")]
+    assert groups == [("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle"), ("sac", "sarl")]
     assert {m for _, m, _ in run.repr_jobs()} == {"sarl", "mdp-h", "oracle", "random"}
-    assert len({run.policy_folder(g) for g in run.policy_groups()}) == 3
+    assert len({run.policy_folder(g) for g in run.policy_groups()}) == 4
 
 
 @pytest.mark.usefixtures("fabricated_representations")
@@ -497,7 +497,7 @@ def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp
     metrics = {"sarl": {"probe_r2": 0.6, "decoder_r2": 0.95}, "mdp-h": {"probe_r2": 0.55}}
     for method, values in metrics.items():
         _sidecar(run.representation(env, method, 0), {"metrics": values})
-    success = {"td3-sarl": 0.9, "td3-raw-mdp-h": 0.4, "td3-oracle": 0.95}
+    success = {"td3-sarl": 0.9, "td3-raw-mdp-h": 0.4, "td3-oracle": 0.95, "sac-sarl": 0.95}
 
     def logs(rate):
         def episodes(seed):
@@ -512,12 +512,20 @@ def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp
 
         return episodes, evals
 
-    for group in run.policy_groups():
+    *td3_groups, sac = run.policy_groups()
+    assert (sac.algo, sac.method) == ("sac", "sarl")
+    for group in td3_groups:
         rate = success[f"{group.algo}-{group.method}"]
         _fake_group(run, group, "sarl/RobotContinuous-v0", *logs(rate))
     text = _report(run)
     assert "**Latent TD3 learns faster than TD3 on the raw actions: supported.**" in text
     assert "latent TD3 − TD3 on raw actions = +" in text  # higher success is better
+    sac_line = "**Latent SAC learns faster than latent TD3, on the same representation: "
+    assert f"{sac_line}not decided yet.** Not finished yet: `robot-continuous-sac-sarl`" in text
+    _fake_group(run, sac, "sarl/RobotContinuous-v0", *logs(success["sac-sarl"]))
+    text = _report(run)
+    assert f"{sac_line}supported.** robot-continuous: mean success ratio" in text
+    assert "latent SAC − latent TD3 = +" in text  # the higher success ratio
     _sidecar(run.representation(env, "sarl", 0), {"metrics": {"probe_r2": 0.6, "decoder_r2": 0.5}})
     text = _report(run)
     assert "not decided at this scale" in text and "decoder R² on robot-continuous is 0.50" in text

@@ -43,9 +43,10 @@ POLICY_METHOD = {name: ALGORITHMS[name].default_method for name in REPRODUCED_AL
 #: TD3's; the plan costs no env step.
 UNSEEN_DISTRACTOR_ALGOS = ("td3", "plan")
 REFERENCE_ALGO = "dqn"
-#: Latent TD3 on sarl, TD3 in the env's own box on mdp-h's latent states, and TD3 on the
-#: oracle's true state (the calibration).
-CONTINUOUS_GROUPS = (("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle"))
+#: Latent TD3 on sarl, TD3 in the env's own box on mdp-h's latent states, TD3 on the oracle's
+#: true state (the calibration), and SAC in sarl's latent actions (the agent family of the
+#: published pixel-based scores, CURL's and DrQ's, beside the same TD3).
+CONTINUOUS_GROUPS = (("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle"), ("sac", "sarl"))
 REMEDIES: dict[str, Settings] = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
 CALIBRATION_VARIANTS: dict[str, tuple[str, Settings]] = {
     "table2-lr": ("Table 2's learning rate of 5e-4", (("lr", 5e-4),)),

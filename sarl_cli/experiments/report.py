@@ -213,13 +213,35 @@ def sensitivity(run: Experiment, env: str) -> dict:
 
 def continuous(run: Experiment, env: str) -> dict:
     """Latent TD3 (sarl) against TD3 on the env's own box (mdp-h's latent states), with TD3 on
-    the oracle as the calibration, gated like the discrete claims."""
-    latent, raw, oracle = run.policy_groups(env)
+    the oracle as the calibration, gated like the discrete claims; and latent SAC against the
+    same latent TD3, under the same gate."""
+    latent, raw, oracle, sac = run.policy_groups(env)
     published = published_rows(run.env_id(env))
     shown = {"env": env, "robot": env.startswith("robot"), "published": published}
-    missing = waiting_for(run, [latent, raw, oracle], [(env, "sarl"), (env, "mdp-h")])
+    needs = [(env, "sarl"), (env, "mdp-h")]
+    missing = waiting_for(run, [latent, raw, oracle], needs)
     if missing:
-        return {**shown, "verdict": pending(missing)}
+        waiting = pending(waiting_for(run, [latent, raw, oracle, sac], needs))
+        return {**shown, "verdict": pending(missing), "sac": waiting}
+    problems = continuous_problems(run, env, oracle)
+    td3_folder = run.policy_folder(latent)
+    measured = compare_runs(
+        td3_folder, run.policy_folder(raw), env, names=("latent TD3", "TD3 on raw actions"),
+        parts=repr_parts(run, latent, raw),
+    )  # fmt: skip
+    if missing := waiting_for(run, [sac]):
+        against_td3 = pending(missing)
+    else:
+        against_td3 = gate(*compare_runs(
+            run.policy_folder(sac), td3_folder, env, names=("latent SAC", "latent TD3"),
+            parts=repr_parts(run, sac, latent),
+        ), problems)  # fmt: skip
+    return {**shown, "verdict": gate(*measured, problems), "sac": against_td3}
+
+
+def continuous_problems(run: Experiment, env: str, oracle) -> list[str]:
+    """What keeps a box env's comparisons undecided: sarl's and mdp-h's diagnostics, and the
+    oracle TD3 calibration (its success where the env reports one, else that it learns)."""
     problems = [
         problem
         for method in ("sarl", "mdp-h")
@@ -228,15 +250,10 @@ def continuous(run: Experiment, env: str) -> dict:
     folder = run.policy_folder(oracle)
     if reports_success(folder):
         curves = success_curves(folder)
-        problems += oracle_problems(
+        return problems + oracle_problems(
             env, curves, run.scale.plan(env).policy_steps, agent="oracle TD3"
         )
-    else:  # a return to maximise: the calibration must learn
-        problems += learning_problems(env, return_curves(folder))
-    folders = [run.policy_folder(g) for g in (latent, raw)]
-    names = ("latent TD3", "TD3 on raw actions")
-    measured = compare_runs(*folders, env, names=names, parts=repr_parts(run, latent, raw))
-    return {**shown, "verdict": gate(*measured, problems)}
+    return problems + learning_problems(env, return_curves(folder))  # a return to maximise
 
 
 def remedy_lines(run: Experiment) -> list[str]:
