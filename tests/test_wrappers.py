@@ -64,6 +64,20 @@ def test_make_env_shows_the_maze_through_its_representation(tiny_policy_setup):
         sarl_cli.make_env(rep, size=5)
 
 
+def test_a_representations_arrays_own_their_memory(tiny_policy_setup):
+    """Latents, latent actions, decoded actions and ΔT are numpy arrays of their own, not views
+    of torch tensors: keeping many views (the latent cache on the robot, whose frames all
+    miss) kept their tensors, which pinned 3.4 MB of freed heap each on a 2-core EPYC."""
+    rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])
+    frames = np.random.default_rng(0).integers(0, 256, (3, *rep.model.obs_shape), np.uint8)
+    latents = rep.encode(frames)
+    actions = np.array([0, 1, 2])
+    latent_actions = rep.encode_actions(latents, actions)
+    decoded, delta = rep.decode_actions(latent_actions), rep.transition_delta(latents, actions)
+    for array in (latents, rep.encode(frames[0]), latent_actions, decoded, delta):
+        assert array.base is None and array.flags.owndata
+
+
 @pytest.mark.parametrize("decoding", ["decoder", "nearest-code"])
 def test_latent_actions_decode_as_fit_policy_decodes_them(tiny_policy_setup, decoding):
     rep = sarl_cli.load_representation(tiny_policy_setup["sarl"])

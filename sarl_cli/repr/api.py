@@ -113,8 +113,8 @@ class Representation:
         if single:
             obs = None if obs is None else np.asarray(obs)[None]
             state = None if state is None else np.asarray(state)[None]
-            return self.encode_tensor(obs, state)[0].cpu().numpy()
-        return self.encode_tensor(obs, state).cpu().numpy()
+        latents = self.encode_tensor(obs, state)
+        return owned(latents[0] if single else latents)
 
     @property
     def _single_ndim(self) -> int:
@@ -211,7 +211,7 @@ class Representation:
         states; ``actions`` are (B,) indices, or (B, d) floats for a box."""
         self._require_action_encoder()
         z = self._tensor(latents, torch.float32)
-        return self.model.latent_action(z, self._actions(actions)).float().cpu().numpy()
+        return owned(self.model.latent_action(z, self._actions(actions)).float())
 
     @torch.no_grad()
     def decode_actions(self, latent_actions: np.ndarray) -> np.ndarray:
@@ -221,8 +221,8 @@ class Representation:
         self._require_action_encoder()
         decoded = self.model.decode_actions(self._tensor(latent_actions, torch.float32))
         if self.action_space.is_discrete:
-            return decoded.argmax(-1).cpu().numpy()
-        return self.action_space.clip(decoded.float().cpu().numpy())
+            return owned(decoded.argmax(-1))
+        return self.action_space.clip(owned(decoded.float()))
 
     @torch.no_grad()
     def transition_delta(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -233,7 +233,16 @@ class Representation:
             raise SarlError(f"the {self.method} representation has no latent transition model")
         z = self._tensor(latents, torch.float32)
         x = self.model.latent_action(z, self._actions(actions))
-        return (self.model.predict_next(z, x) - z).float().cpu().numpy()
+        return owned((self.model.predict_next(z, x) - z).float())
+
+
+def owned(tensor: torch.Tensor) -> np.ndarray:
+    """``tensor`` as a numpy array that owns its memory, not a view of the tensor: a kept
+    view keeps the tensor, and a kept small tensor pinned megabytes of the encoder's freed
+    temporaries in glibc's heap (3.4 MB per one-frame encode on a 2-core EPYC), so a caller
+    keeping many results (a latent cache of robot frames: 11 GB per worker) ran out of
+    memory."""
+    return np.array(tensor.cpu())
 
 
 def load_representation(
