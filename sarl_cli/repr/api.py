@@ -242,7 +242,7 @@ def owned(tensor: torch.Tensor) -> np.ndarray:
     temporaries in glibc's heap (3.4 MB per one-frame encode on a 2-core EPYC), so a caller
     keeping many results (a latent cache of robot frames: 11 GB per worker) ran out of
     memory."""
-    return np.array(tensor.cpu())
+    return tensor.cpu().numpy().copy()
 
 
 def load_representation(
