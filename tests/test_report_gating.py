@@ -50,6 +50,26 @@ def test_each_failing_diagnostic_is_named(env, method, metrics, fragment):
     assert len(problems) == 1 and fragment in problems[0]
 
 
+def test_a_failing_diagnostic_names_the_seeds_that_fail_it():
+    """The gate holds on the mean over seeds; its problem says which fits to rerun."""
+    seeds = [
+        {"action_accuracy": 1.0, "probe_r2": 0.99},
+        {"action_accuracy": 1.0, "probe_r2": 0.98},
+        {"action_accuracy": 0.733, "probe_r2": 0.97},
+    ]
+    mean = {"action_accuracy": 2.733 / 3, "probe_r2": 0.98}
+    (problem,) = representation_problems("maze5-distractors", "sarl", mean, seeds)
+    assert problem.endswith("is 0.91 (< 0.99; seed 2 at 0.73 fails)"), problem
+    low = [{"probe_r2": 0.5}, {"probe_r2": 0.95}, {"probe_r2": float("nan")}]
+    (problem,) = representation_problems("maze6", "mdp-h", {"probe_r2": 0.6}, low)
+    assert problem.endswith("(< 0.9; seeds 0 at 0.50, 2 at nan fail)"), problem
+    (problem,) = representation_problems("maze6", "mdp-h", {"probe_r2": 0.5}, low[:1] * 2)
+    assert problem.endswith("; every seed fails: 0 at 0.50, 1 at 0.50)"), problem
+    # one seed: its value is the mean already
+    (problem,) = representation_problems("maze6", "mdp-h", {"probe_r2": 0.5}, low[:1])
+    assert problem.endswith("is 0.50 (< 0.9)"), problem
+
+
 def test_the_probe_threshold_depends_on_the_env():
     between = {"action_accuracy": 1.0, "probe_r2": (PROBE_R2["robot"] + PROBE_R2["maze"]) / 2}
     assert representation_problems("robot8", "sarl", between) == []

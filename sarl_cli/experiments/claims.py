@@ -14,11 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sarl_cli.experiments.comparisons import compare_on, oracle_calibration
-from sarl_cli.experiments.diagnostics import gate, representation_problems
+from sarl_cli.experiments.diagnostics import gate
 from sarl_cli.experiments.evidence import (
     Verdict,
     mean_repr_metrics,
     pending,
+    repr_problems,
     waiting_for,
 )
 from sarl_cli.experiments.experiment import Experiment
@@ -89,9 +90,7 @@ def decide_grid(run: Experiment, claim: Claim) -> Verdict:
             ),
         ]
         # converged training is the input here (the probe is the claim's own measure)
-        problems += [
-            p for p in representation_problems(env, "sarl", means["sarl"]) if "action accuracy" in p
-        ]
+        problems += [p for p in repr_problems(run, env, "sarl") if "action accuracy" in p]
     held = sum(ok for _, ok in checks)
     verdict = (
         "supported" if held == len(checks) else ("partly supported" if held else "not supported")
@@ -143,7 +142,7 @@ def decide_robustness(run: Experiment, claim: Claim) -> Verdict:
         + "; ".join(parts)
         + f". *Robust* means within {margin} of the distractor-free success."
     )
-    problems = representation_problems(env, "sarl", mean_repr_metrics(run, env, "sarl"))
+    problems = repr_problems(run, env, "sarl")
     problems += oracle_calibration(run, env, counts[0])
     return gate(verdict, evidence, problems)
 

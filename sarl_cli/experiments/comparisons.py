@@ -15,9 +15,8 @@ from sarl_cli.experiments.diagnostics import (
     calibration_variant_finding,
     gate,
     oracle_problems,
-    representation_problems,
 )
-from sarl_cli.experiments.evidence import Verdict, mean_repr_metrics, pending, waiting_for
+from sarl_cli.experiments.evidence import Verdict, pending, repr_problems, waiting_for
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.groups import CALIBRATION_VARIANTS, PolicyGroup
 from sarl_cli.experiments.stats import (
@@ -70,12 +69,10 @@ def repr_parts(run: Experiment, *groups) -> tuple[int, ...]:
 
 
 def policy_input_problems(run: Experiment, env: str, distractors=None) -> list[str]:
-    """The diagnostics of a policy claim on ``env``: the seed-0 representations that the
+    """The diagnostics of a policy claim on ``env``: the representations (every seed) that the
     policies act through, and whether oracle DQN learns the env within the budget."""
     problems = [
-        problem
-        for method in ("sarl", "mdp-h")
-        for problem in representation_problems(env, method, mean_repr_metrics(run, env, method))
+        problem for method in ("sarl", "mdp-h") for problem in repr_problems(run, env, method)
     ]
     return problems + oracle_calibration(run, env, distractors)
 

@@ -57,22 +57,50 @@ def thresholds_text(returns: bool = False) -> str:
     return text
 
 
-def representation_problems(env: str, method: str, metrics: dict[str, float]) -> list[str]:
-    """Why a representation is not yet what its claim needs (empty when it passes)."""
+def representation_problems(
+    env: str, method: str, metrics: dict[str, float], seeds: Sequence[dict[str, float]] = ()
+) -> list[str]:
+    """Why a representation is not yet what its claim needs (empty when it passes). Each
+    diagnostic holds on ``metrics``, the mean over the seeds its policies train on; where it
+    fails, the seeds that fail it on their own are named from ``seeds`` (each seed's metrics,
+    in seed order), so a reader sees which fits to rerun."""
     problems = []
-    accuracy = metrics.get("action_accuracy")
-    if method == "sarl" and "decoder_r2" in metrics:  # continuous actions: a regression
-        r2 = metrics["decoder_r2"]
-        if not r2 >= SARL_DECODER_R2:
-            problems.append(f"sarl's decoder R² on {env} is {r2:.2f} (< {SARL_DECODER_R2})")
-    elif method == "sarl" and (accuracy is None or accuracy < SARL_ACTION_ACCURACY):
-        shown = "missing" if accuracy is None else f"{accuracy:.2f}"
-        problems.append(f"sarl's action accuracy on {env} is {shown} (< {SARL_ACTION_ACCURACY})")
-    threshold, r2 = probe_threshold(env), metrics.get("probe_r2")
-    if r2 is None or not r2 >= threshold:
-        shown = "missing" if r2 is None else f"{r2:.2f}"
-        problems.append(f"{method}'s probe R² on {env} is {shown} (< {threshold})")
+    for key, label, threshold in _diagnostics(env, method, metrics):
+        value = metrics.get(key)
+        if _passes(value, threshold):
+            continue
+        shown = "missing" if value is None else f"{value:.2f}"
+        which = _failing_seeds(key, threshold, seeds)
+        problems.append(f"{method}'s {label} on {env} is {shown} (< {threshold}{which})")
     return problems
+
+
+def _diagnostics(env: str, method: str, metrics: dict[str, float]) -> list[tuple[str, str, float]]:
+    """(metric, its name in a report, the least value that passes) for a method's fit."""
+    checks = []
+    if method == "sarl" and "decoder_r2" in metrics:  # continuous actions: a regression
+        checks.append(("decoder_r2", "decoder R²", SARL_DECODER_R2))
+    elif method == "sarl":
+        checks.append(("action_accuracy", "action accuracy", SARL_ACTION_ACCURACY))
+    return [*checks, ("probe_r2", "probe R²", probe_threshold(env))]
+
+
+def _passes(value: float | None, threshold: float) -> bool:
+    return value is not None and value >= threshold  # NaN fails
+
+
+def _failing_seeds(key: str, threshold: float, seeds: Sequence[dict[str, float]]) -> str:
+    """``; seed 2 fails at 0.73`` (nothing for one seed: the mean is that seed's)."""
+    if len(seeds) < 2:
+        return ""
+    values = [m.get(key) for m in seeds]
+    failing = [(s, v) for s, v in enumerate(values) if not _passes(v, threshold)]
+    if not failing:
+        return ""
+    shown = [f"{s} at {'missing' if v is None else f'{v:.2f}'}" for s, v in failing]
+    if len(failing) == len(seeds):
+        return f"; every seed fails: {', '.join(shown)}"
+    return f"; seed{'s' * (len(shown) > 1)} {', '.join(shown)} fail{'s' * (len(shown) == 1)}"
 
 
 def mean_curve(curves: Sequence[Sequence[tuple[int, float]]]) -> list[tuple[int, float]]:

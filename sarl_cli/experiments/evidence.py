@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 
+from sarl_cli.experiments.diagnostics import representation_problems
 from sarl_cli.experiments.experiment import Experiment
 
 Verdict = tuple[str, str]
@@ -22,12 +23,28 @@ def repr_metrics(run: Experiment, env: str, method: str, seed: int = 0) -> dict[
     return json.loads(checkpoint.with_name(checkpoint.name + ".json").read_text())["metrics"]
 
 
+def seed_repr_metrics(run: Experiment, env: str, method: str) -> list[dict[str, float]]:
+    """The held-out metrics of each representation seed a method's policies train on."""
+    return [repr_metrics(run, env, method, s) for s in range(run.repr_seeds(env, method))]
+
+
 def mean_repr_metrics(run: Experiment, env: str, method: str) -> dict[str, float]:
     """The held-out metrics of the representations a method's policies train on, each the
     mean over their seeds (one seed's own where there is one)."""
-    metrics = [repr_metrics(run, env, method, s) for s in range(run.repr_seeds(env, method))]
-    keys = dict.fromkeys(key for m in metrics for key in m)
-    return {key: float(np.mean([m[key] for m in metrics if key in m])) for key in keys}
+    return mean_metrics(seed_repr_metrics(run, env, method))
+
+
+def mean_metrics(seeds: list[dict[str, float]]) -> dict[str, float]:
+    """Each metric's mean over the seeds that record it."""
+    keys = dict.fromkeys(key for m in seeds for key in m)
+    return {key: float(np.mean([m[key] for m in seeds if key in m])) for key in keys}
+
+
+def repr_problems(run: Experiment, env: str, method: str) -> list[str]:
+    """The diagnostics a method's representations fail on ``env``, on the mean over their
+    seeds, each naming the seeds that fail it."""
+    seeds = seed_repr_metrics(run, env, method)
+    return representation_problems(env, method, mean_metrics(seeds), seeds)
 
 
 def waiting_for(run: Experiment, groups=(), reprs=()) -> list[str]:

@@ -31,10 +31,15 @@ from sarl_cli.experiments.diagnostics import (
     gate,
     learning_problems,
     oracle_problems,
-    representation_problems,
     thresholds_text,
 )
-from sarl_cli.experiments.evidence import mean_repr_metrics, pending, repr_metrics, waiting_for
+from sarl_cli.experiments.evidence import (
+    mean_repr_metrics,
+    pending,
+    repr_metrics,
+    repr_problems,
+    waiting_for,
+)
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.figures import figures, ready
 from sarl_cli.experiments.groups import POLICY_METHOD
@@ -243,9 +248,7 @@ def continuous_problems(run: Experiment, env: str, oracle) -> list[str]:
     """What keeps a box env's comparisons undecided: sarl's and mdp-h's diagnostics, and the
     oracle TD3 calibration (its success where the env reports one, else that it learns)."""
     problems = [
-        problem
-        for method in ("sarl", "mdp-h")
-        for problem in representation_problems(env, method, mean_repr_metrics(run, env, method))
+        problem for method in ("sarl", "mdp-h") for problem in repr_problems(run, env, method)
     ]
     folder = run.policy_folder(oracle)
     if reports_success(folder):
@@ -294,7 +297,7 @@ def planning_rows(run: Experiment) -> list[str]:
             finals = final_evals(run.policy_folder(group))
             success = np.array([f["success_rate"] for f in finals])
             excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
-            problems = representation_problems(env, "sarl", mean_repr_metrics(run, env, "sarl"))
+            problems = repr_problems(run, env, "sarl")
             state = "passes the diagnostics" if not problems else "; ".join(problems)
             count = group.distractors
             tag = env if count is None else f"{env}, {count} distractor{'s' * (count != 1)}"
