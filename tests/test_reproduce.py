@@ -1080,6 +1080,45 @@ def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
     assert "On the evaluations over training: mean evaluation episode length" in lines
 
 
+@pytest.mark.usefixtures("fabricated_representations")
+def test_claim_3_reads_tds_success_on_each_representation_seed_beside_its_accuracy(tmp_path):
+    """Policy seed k trains on representation k mod 3: the verdict's evidence shows whether
+    a low mean success is one undertrained fit's, and the gate names that fit."""
+    run = _scale_run("decisive", tmp_path)
+    env, env_id = "maze5-distractors", "sarl/Maze5Distractors-v0"
+    accuracy = [1.0, 1.0, 0.733]
+    for seed in range(3):
+        metrics = {"probe_r2": 0.99, "action_accuracy": accuracy[seed]}
+        _sidecar(run.representation(env, "sarl", seed), {"metrics": metrics})
+
+    def episodes(seed):
+        return [
+            {"episode": k, "env_step": 150 * (k + 1), "length": 20, "return": 0.0, "success": 1}
+            for k in range(20)
+        ]
+
+    def evals(rate_of_seed):
+        return lambda seed: [
+            {"env_step": 3000, "mean_length": 10.0, "mean_return": 0.0}
+            | {"success_rate": rate_of_seed(seed)}
+        ]
+
+    for n in run.scale.plan(env).unseen_distractors:  # repr seed 2 fails, the others succeed
+        group = run.group(env, "td3", n)
+        _fake_group(run, group, env_id, episodes, evals(lambda seed: float(seed % 3 != 2)))
+    _fake_group(run, run.oracle_group(env, 0), env_id, episodes, evals(lambda seed: 1.0))
+    claim = next(c for c in CLAIMS if c.number == 3)
+    verdict, evidence = claim.decide(run, claim)
+    assert verdict == "not decided at this scale", verdict
+    assert "action accuracy on maze5-distractors is 0.91 (< 0.99; seed 2 at 0.73 fails)" in evidence
+    assert (
+        "By representation seed, TD3's mean final success at 0, 1, 2, 3 distractors: "
+        "representation seed 0 (action accuracy 1.00): 1.00, 1.00, 1.00, 1.00; representation "
+        "seed 1 (action accuracy 1.00): 1.00, 1.00, 1.00, 1.00; representation seed 2 (action "
+        "accuracy 0.73): 0.00, 0.00, 0.00, 0.00."
+    ) in evidence
+
+
 def test_an_interrupted_group_resumes_and_a_stale_one_restarts(tmp_path, monkeypatch):
     """What the graph runs for a policy task follows sarl's rule for its seeds: nothing when
     done, `--resume` for an interrupted share, `--force` for a stale one."""

@@ -20,6 +20,7 @@ from sarl_cli.experiments.evidence import (
     mean_repr_metrics,
     pending,
     repr_problems,
+    seed_repr_metrics,
     waiting_for,
 )
 from sarl_cli.experiments.experiment import Experiment
@@ -120,12 +121,13 @@ def decide_robustness(run: Experiment, claim: Claim) -> Verdict:
     if missing:
         return pending(missing)
     rng = np.random.default_rng(2)
-    parts, successes = [], []
+    parts, successes, finals = [], [], []
     for n in counts:
         folder = run.policy_folder(run.group(env, "td3", n))
         success = np.array([f["success_rate"] for f in final_evals(folder)])
         low, high = interval(success, rng, run.repr_seeds(env, "sarl"))
         successes.append(success.mean())
+        finals.append(success)
         parts.append(
             f"{n} distractor{'s' * (n != 1)}: {success.mean():.2f} [{low:.2f}, {high:.2f}], "
             f"best 3 {np.sort(success)[-3:].mean():.2f}"
@@ -141,10 +143,29 @@ def decide_robustness(run: Experiment, claim: Claim) -> Verdict:
         "TD3 final greedy success, all seeds [95% CI] and the best 3 (the paper's statistic): "
         + "; ".join(parts)
         + f". *Robust* means within {margin} of the distractor-free success."
+        + by_representation_seed(run, env, counts, finals)
     )
     problems = repr_problems(run, env, "sarl")
     problems += oracle_calibration(run, env, counts[0])
     return gate(verdict, evidence, problems)
+
+
+def by_representation_seed(run: Experiment, env: str, counts, finals: list[np.ndarray]) -> str:
+    """TD3's mean final success on each representation seed at each distractor count, beside
+    that seed's action accuracy: whether a low mean is one fit's (empty for one seed)."""
+    group = run.group(env, "td3", counts[0])
+    if run.repr_seeds(env, "sarl") < 2:
+        return ""
+    accuracy = [m.get("action_accuracy") for m in seed_repr_metrics(run, env, "sarl")]
+    rows = []
+    for seed, policies in run.seed_parts(group):
+        shown = ", ".join(f"{success[policies].mean():.2f}" for success in finals)
+        acc = "missing" if accuracy[seed] is None else f"{accuracy[seed]:.2f}"
+        rows.append(f"representation seed {seed} (action accuracy {acc}): {shown}")
+    return (
+        f" By representation seed, TD3's mean final success at {', '.join(map(str, counts))} "
+        f"distractors: {'; '.join(rows)}."
+    )
 
 
 COMPARISON = "mean over training of the learning curve, TD3 − DQN over all seeds with a bootstrap interval, then on the best 3"  # noqa: E501
