@@ -90,7 +90,7 @@ def _passes(value: float | None, threshold: float) -> bool:
 
 
 def _failing_seeds(key: str, threshold: float, seeds: Sequence[dict[str, float]]) -> str:
-    """``; seed 2 fails at 0.73`` (nothing for one seed: the mean is that seed's)."""
+    """``; seed 2 at 0.73 fails`` (nothing for one seed: the mean is that seed's)."""
     if len(seeds) < 2:
         return ""
     values = [m.get(key) for m in seeds]
