@@ -153,9 +153,9 @@ def decide_robustness(run: Experiment, claim: Claim) -> Verdict:
 def by_representation_seed(run: Experiment, env: str, counts, finals: list[np.ndarray]) -> str:
     """TD3's mean final success on each representation seed at each distractor count, beside
     that seed's action accuracy: whether a low mean is one fit's (empty for one seed)."""
-    group = run.group(env, "td3", counts[0])
     if run.repr_seeds(env, "sarl") < 2:
         return ""
+    group = run.group(env, "td3", counts[0])
     accuracy = [m.get("action_accuracy") for m in seed_repr_metrics(run, env, "sarl")]
     rows = []
     for seed, policies in run.seed_parts(group):
