@@ -47,8 +47,8 @@ def test_the_docs_site_builds_strictly(tmp_path):
     assert result.returncode == 0, result.stderr
     site = tmp_path / "site"
     decisive = (site / "results" / "decisive.html").read_text()
-    assert "Reproduction results" in decisive and 'src="figures-decisive/pca-maze6.png"' in decisive
-    assert (site / "results" / "figures-decisive" / "pca-maze6.png").exists()
+    assert "Reproduction results" in decisive and 'src="figures-decisive/curves-maze5-distractors.png"' in decisive
+    assert (site / "results" / "figures-decisive" / "curves-maze5-distractors.png").exists()
     # the five claims' page links each deciding report's page, not its file
     claims = (site / "results" / "index.html").read_text()
     assert 'href="robot.html"' in claims and "RESULTS-robot.md" not in claims.split("<h2")[1]
