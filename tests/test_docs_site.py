@@ -47,8 +47,9 @@ def test_the_docs_site_builds_strictly(tmp_path):
     assert result.returncode == 0, result.stderr
     site = tmp_path / "site"
     decisive = (site / "results" / "decisive.html").read_text()
-    assert "Reproduction results" in decisive and 'src="figures-decisive/curves-maze5-distractors.png"' in decisive
-    assert (site / "results" / "figures-decisive" / "curves-maze5-distractors.png").exists()
+    figure = "figures-decisive/curves-maze5-distractors.png"
+    assert "Reproduction results" in decisive and f'src="{figure}"' in decisive
+    assert (site / "results" / figure).exists()
     # the five claims' page links each deciding report's page, not its file
     claims = (site / "results" / "index.html").read_text()
     assert 'href="robot.html"' in claims and "RESULTS-robot.md" not in claims.split("<h2")[1]
