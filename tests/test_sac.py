@@ -125,3 +125,38 @@ def test_sac_learns_the_tiny_maze_in_latent_actions(tiny_policy_setup, tmp_path)
     finals = [meta["last_eval"] for meta in run_group(jobs)]
     best = max(finals, key=lambda f: (f["success_rate"], -f["mean_excess_steps"]))
     assert best["success_rate"] == 1.0 and best["mean_excess_steps"] <= 1.0, finals
+
+
+#: The continuous scale's robot-continuous sizes (its one sarl fit, then SAC on it), with six
+#: of its ten policy seeds.
+ROBOT_SAMPLES, ROBOT_EPOCHS, ROBOT_SAC_STEPS, ROBOT_SAC_SEEDS = 10_000, 20, 30_000, 6
+
+
+@pytest.mark.slow  # about an hour on 2 cores: the 20-epoch fit is 40 minutes of it
+def test_sac_learns_robot_continuous_from_a_fixed_sarl_representation(tmp_path):
+    """SAC on sarl's latent states of the robot's 48x48 camera, acting through sarl's latent
+    actions of (v, ω), improves on its first evaluation: its mean return over the last three
+    evaluations rises by at least 1 and it reaches the goal from some starts. On the 2-core
+    Zen 3 these sizes gave a rise of 2.5 and a success of 0.31 (seeds 0-5; the ten seeds of the
+    same run: 2.15 and 0.27; the first evaluation's success 0.06)."""
+    from test_robot_stages import invoke
+
+    data = tmp_path / "datasets" / "robot-continuous.zarr"
+    rep = tmp_path / "runs" / "repr" / "robot-continuous-sarl-s0.pt"
+    out = tmp_path / "runs" / "policy" / "robot-continuous-sac-sarl"
+    invoke("collect", "--env", "robot-continuous", "--samples", str(ROBOT_SAMPLES),
+           "--out", str(data))  # fmt: skip
+    invoke("fit-repr", "--method", "sarl", "--data", str(data), "--epochs", str(ROBOT_EPOCHS),
+           "--patience", "0", "--seed", "0", "--out", str(rep))  # fmt: skip
+    invoke("fit-policy", "--algo", "sac", "--repr", str(rep), "--env", "robot-continuous",
+           "--steps", str(ROBOT_SAC_STEPS), "--seeds", str(ROBOT_SAC_SEEDS),
+           "--eval-every", str(ROBOT_SAC_STEPS // 10), "--set", "eval_episodes=5",
+           "--workers", "2", "--out", str(out))  # fmt: skip
+    runs = [read_jsonl(out / f"seed-{s}" / "evals.jsonl") for s in range(ROBOT_SAC_SEEDS)]
+    assert all(len(evals) == 10 for evals in runs)
+    assert all(np.isfinite(e["alpha"]) and e["alpha"] > 0 for evals in runs for e in evals)
+    first = np.mean([evals[0]["mean_return"] for evals in runs])
+    last = np.mean([e["mean_return"] for evals in runs for e in evals[-3:]])
+    success = np.mean([e["success_rate"] for evals in runs for e in evals[-3:]])
+    assert last - first >= 1.0, (first, last)
+    assert success >= 0.1, success
