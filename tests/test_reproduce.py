@@ -613,7 +613,9 @@ def test_a_claim_whose_runs_are_unfinished_waits_for_them(tmp_path):
 @pytest.mark.usefixtures("fabricated_representations")
 def test_runs_made_with_other_settings_or_another_representation_are_not_read(tmp_path):
     """A scale resized (or a representation refitted) before its groups rerun: the finished
-    old runs read as unfinished, so the report never tables them under the new headings."""
+    old runs read as unfinished, so the report never tables them under the new headings. The
+    count is by representation part: a stale seed voids the seeds that train on its
+    representation seed (0, 3, 6, 9 on seed 0 of three), not the others."""
     from sarl_cli.checkpoint import load_checkpoint, save_checkpoint
 
     run = _scale_run("sensitivity", tmp_path)
@@ -624,10 +626,12 @@ def test_runs_made_with_other_settings_or_another_representation_are_not_read(tm
         meta["config"]["lr"] = 1e-3
         save_checkpoint(last, "policy", state, meta, True)
     verdict, evidence = comparisons.compare_on(run, "maze14")
-    assert verdict == "not decided yet" and "`maze14-dqn-mdp-h` (0 of 10 seeds)" in evidence
+    assert verdict == "not decided yet" and "`maze14-dqn-mdp-h` (6 of 10 seeds)" in evidence
     assert "| maze14-td3-sarl | 10 |" in "\n".join(policy_rows(run, "maze14"))
     run.representation("maze14", "sarl", 0).write_bytes(b"refitted")
-    assert "`maze14-td3-sarl` (0 of 10 seeds)" in comparisons.compare_on(run, "maze14")[1]
+    assert "`maze14-td3-sarl` (6 of 10 seeds)" in comparisons.compare_on(run, "maze14")[1]
+    run.representation("maze14", "sarl", 1).with_suffix(".pt.json").unlink()  # not made yet
+    assert "| maze14-td3-sarl | 3 of 10 finished |" in policy_rows(run, "maze14")
 
 
 def test_a_longer_oracle_run_shares_the_budget_runs_evaluation_grid(tmp_path):

@@ -197,15 +197,18 @@ class Experiment:
         return DONE if states == {DONE} else RESUME
 
     def seeds_complete(self, group: PolicyGroup) -> int:
-        """How many of a group's seeds finished on the scale's current inputs: none where any
-        seed was made with other settings or another representation, so old runs are never
-        tabled under new headings."""
-        if self.group_state(group) == RESTART:
-            return 0
+        """How many of a group's seeds finished on the scale's current inputs, counted by
+        representation part: a part whose representation is not made yet, or whose seeds were
+        made with other settings or another representation, counts none, so old runs are
+        never tabled under new headings."""
+        checkpoints = self.seed_checkpoints(group)
         done = 0
-        for path in self.seed_checkpoints(group):
-            sidecar = sidecar_path(path)
-            done += sidecar.exists() and json.loads(sidecar.read_text())["progress"]["complete"]
+        for repr_seed, seeds in self.seed_parts(group):
+            if self.part_state(group, repr_seed) == RESTART:
+                continue
+            for seed in seeds:
+                sidecar = sidecar_path(checkpoints[seed])
+                done += sidecar.exists() and json.loads(sidecar.read_text())["progress"]["complete"]
         return done
 
     # -- what made it ------------------------------------------------------------------------
