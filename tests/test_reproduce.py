@@ -830,7 +830,7 @@ def test_a_half_written_store_or_old_sidecar_reads_as_not_up_to_date(tmp_path):
     (run.dataset("robot8") / "zarr.json").write_text("{not json")
     _sidecar(run.representation("robot8", "sarl", 0), {"config": {"method": "sarl"}})
     assert not run.repr_up_to_date("robot8", "sarl", 0)
-    assert run.group_state(run.group("robot8", "td3")) == "restart"
+    assert run.part_state(run.group("robot8", "td3"), 0) == "restart"
 
 
 def test_the_header_says_what_the_report_is_rendered_from_and_what_it_waits_for(tmp_path):

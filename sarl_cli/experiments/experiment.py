@@ -23,7 +23,7 @@ from sarl_cli.experiments.scale import Scale
 from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
-from sarl_cli.policy.seed_status import DONE, RESTART, RESUME, group_status
+from sarl_cli.policy.seed_status import RESTART, group_status
 from sarl_cli.repr.status import representation_up_to_date
 from sarl_cli.repr_config import LEARNED_METHODS, REFERENCE_METHODS
 
@@ -187,14 +187,6 @@ class Experiment:
         folder, config = self.policy_folder(group), self.policy_config(group)
         sha = self.representation_sha256(group.env, group.method, repr_seed)
         return group_status(folder, seeds, config, sha)
-
-    def group_state(self, group: PolicyGroup) -> str:
-        """The group's state over all its parts: ``restart`` if any part must restart,
-        ``done`` if every part is, else ``resume``."""
-        states = {self.part_state(group, r) for r, _ in self.seed_parts(group)}
-        if RESTART in states:
-            return RESTART
-        return DONE if states == {DONE} else RESUME
 
     def seeds_complete(self, group: PolicyGroup) -> int:
         """How many of a group's seeds finished on the scale's current inputs, counted by
