@@ -71,8 +71,9 @@ def test_each_claim_reads_its_deciding_report_with_the_controls_beside_a_contrad
 
 def test_the_measured_cost_sums_the_log_by_stage_old_lines_by_their_wall_time(tmp_path):
     burn = [sys.executable, "-c", "sum(i * i for i in range(3_000_000))"]
-    code, wall, cpu = run_measured(burn)
-    assert code == 0 and cpu > 0.05 and wall >= cpu * 0.5
+    ran = run_measured(burn)
+    assert ran.code == 0 and ran.cpu_s > 0.05 and ran.wall_s >= ran.cpu_s * 0.5
+    assert not ran.stopped
     log = tmp_path / "commands.log"
     log.write_text("sarl fit-repr --method sarl --out a.pt --force  # 3600 s\n")
     log_command(tmp_path, "sarl fit-policy --algo td3 --out p", 1800, 5400)

@@ -463,6 +463,40 @@ def test_killed_policy_runs_resume_to_the_uninterrupted_logs(ws):
             assert cut == (ws / "full" / "seed-0" / log).read_text()
 
 
+@pytest.mark.slow  # three runs of two seeds in worker processes: about 30 s alone, 80 s loaded
+def test_a_policy_run_stopped_at_its_deadline_resumes_to_the_uninterrupted_logs(ws):
+    """What a budgeted reproduction does to a chain longer than its job: the policy command
+    and its worker processes get a Ctrl-C at the deadline once a checkpoint is written, and
+    a later ``--resume`` ends where an uninterrupted run ends, seed for seed."""
+    from sarl_cli.experiments.cost import Deadline, run_measured
+
+    def args(out):
+        policy = ["fit-policy", "--algo", "dqn", "--repr", ws / "r.pt", "--steps", "1200"]
+        every = ["--set", "eval_every=200", "--set", "checkpoint_every=200"]
+        return [*policy, *every, "--seeds", "2", "--workers", "2", "--out", out]
+
+    run_cli(args(ws / "full"))
+    cut, ran = ws / "cut", []
+    argv = [sys.executable, "-m", "sarl_cli", *map(str, args(cut))]
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    thread = threading.Thread(
+        target=lambda: ran.append(run_measured(argv, time.time() + 600, **quiet))
+    )
+    thread.start()
+    wait_for(lambda: (cut / "seed-0" / "checkpoint.pt.json").exists())
+    Deadline.stop_all()  # the deadline, now
+    thread.join(timeout=120)
+    assert ran and ran[0].stopped
+    sidecars = [cut / f"seed-{k}" / "checkpoint.pt.json" for k in range(2)]
+    progress = [json.loads(p.read_text())["progress"] for p in sidecars if p.exists()]
+    assert not all(p["complete"] for p in progress) or len(progress) < 2  # it stopped short
+    run_cli([*args(cut), "--resume"])
+    for seed in range(2):
+        for log in ("episodes.jsonl", "evals.jsonl"):
+            mine = (cut / f"seed-{seed}" / log).read_text()
+            assert mine == (ws / "full" / f"seed-{seed}" / log).read_text()
+
+
 # --- corrupt stored attributes, array headers and checkpoint metadata ------------------------
 
 

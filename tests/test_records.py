@@ -163,8 +163,9 @@ def test_a_budget_starts_no_chain_whose_estimate_does_not_fit(tmp_path):
     args = ["--scale", str(scale), "--work", str(tmp_path / "w"), "--budget", "5.2"]
     result = invoke(*args, "--device", "cpu")
     assert result.exit_code == 0, result.output
-    assert re.search(r"not started: maze6-sarl-s0, estimated \d+ min, more than a whole job of "
-                     r"0 min", result.output)  # fmt: skip
+    assert re.search(r"not started: maze6-sarl-s0, estimated [\d.]+ min, collect maze6 needs "
+                     r"[\d.]+ min, more than a whole job of 0.2 min, and cannot resume",
+                     result.output)  # fmt: skip
     assert "0 chains ran and were recorded; 4 left for a later job" in result.output
     assert not (tmp_path / "w" / "runs").exists()
     assert "0 of 4 chains are recorded" in (tmp_path / "w" / "RESULTS.md").read_text()

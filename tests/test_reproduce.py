@@ -1165,7 +1165,7 @@ def test_local_jobs_run_chains_at_once_and_a_budget_starts_only_what_fits(tmp_pa
 
     lock, running, peak = threading.Lock(), [0], [0]
 
-    def fake_chain(chain, plan, quiet):
+    def fake_chain(chain, plan, quiet, mode):
         with lock:
             running[0] += 1
             peak[0] = max(peak[0], running[0])
@@ -1179,7 +1179,7 @@ def test_local_jobs_run_chains_at_once_and_a_budget_starts_only_what_fits(tmp_pa
     chains = [Chain(name, "maze6", "sarl", 0, ()) for name in ("a", "b", "c")]
     estimates = {"a": Estimate(1, "model"), "b": Estimate(1, "model"), "c": Estimate(90, "model")}
     store = RecordStore(tmp_path / "records")
-    deadline = time.monotonic() + 30 * 60  # 30 minutes: c's 90 never fits
+    deadline = time.time() + 30 * 60  # 30 minutes: c's 90 never fits
     plan = runner.ChainRun(None, None, store, estimates, deadline)
     assert sorted(runner.run_chains_local(chains, plan, jobs=2)) == ["a", "b"]
     assert peak[0] == 2 and store.names() == ["a", "b"]

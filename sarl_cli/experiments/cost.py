@@ -14,10 +14,13 @@ import functools
 import json
 import os
 import re
+import signal
 import subprocess
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 LOG = "commands.log"
 #: ``sarl collect ... # 70 s`` (older lines), ``... # 70 s, 131 cpu s, on AMD EPYC (AVX512)``.
@@ -33,14 +36,79 @@ def this_cpu() -> str:
     return probe_hardware(resolve_device("cpu")).describe()
 
 
-def run_measured(argv: list[str], **popen) -> tuple[int, float, float]:
-    """Run ``argv`` to its end: its exit code, wall seconds and CPU seconds (user and system,
-    of the process and the children it waited for)."""
+#: Seconds a command stopped at its deadline gets to exit on its Ctrl-C before it is killed.
+STOP_GRACE_SECONDS = 60.0
+
+
+class Measured(NamedTuple):
+    """A command's exit code, wall seconds, CPU seconds (user and system, of the process and
+    the children it waited for), and whether it was stopped before its end."""
+
+    code: int
+    wall_s: float
+    cpu_s: float
+    stopped: bool = False
+
+
+class Deadline:
+    """Stops one command's process group at a :func:`time.time`, or at once (the runner was
+    interrupted): the Ctrl-C of a terminal first, a kill :data:`STOP_GRACE_SECONDS` later."""
+
+    running: set[Deadline] = set()  # the commands a Ctrl-C of the runner must stop
+
+    def __init__(self, pid: int, at: float):
+        self.pid, self.stopped, self.exited = pid, threading.Event(), threading.Event()
+        self.timer = threading.Timer(max(at - time.time(), 0.0), self.stop)
+        self.timer.daemon = True
+
+    def __enter__(self) -> Deadline:
+        Deadline.running.add(self)
+        self.timer.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.exited.set()
+        self.timer.cancel()
+        Deadline.running.discard(self)
+        _signal_group(self.pid, signal.SIGKILL)  # any worker the command left behind
+
+    def stop(self) -> None:
+        self.stopped.set()
+        _signal_group(self.pid, signal.SIGINT)
+        if not self.exited.wait(STOP_GRACE_SECONDS):
+            _signal_group(self.pid, signal.SIGKILL)
+
+    @classmethod
+    def stop_all(cls) -> None:
+        """Stop every running command now, each in a thread of its own (each may wait)."""
+        for deadline in list(cls.running):
+            threading.Thread(target=deadline.stop, daemon=True).start()
+
+
+def run_measured(argv: list[str], stop_at: float | None = None, **popen) -> Measured:
+    """Run ``argv`` to its end, or with ``stop_at`` (a :func:`time.time`) until then: the
+    command and its worker processes run in a process group of their own, which
+    :class:`Deadline` stops (``fit-policy`` keeps its finished checkpoints on a Ctrl-C)."""
     started = time.perf_counter()
-    process = subprocess.Popen(argv, **popen)
-    _, status, usage = os.wait4(process.pid, 0)
+    if stop_at is None:
+        process = subprocess.Popen(argv, **popen)
+        _, status, usage = os.wait4(process.pid, 0)
+        stopped = False
+    else:
+        process = subprocess.Popen(argv, process_group=0, **popen)
+        with Deadline(process.pid, stop_at) as deadline:
+            _, status, usage = os.wait4(process.pid, 0)
+        stopped = deadline.stopped.is_set()
     process.returncode = os.waitstatus_to_exitcode(status)
-    return process.returncode, time.perf_counter() - started, usage.ru_utime + usage.ru_stime
+    wall, cpu = time.perf_counter() - started, usage.ru_utime + usage.ru_stime
+    return Measured(process.returncode, wall, cpu, stopped)
+
+
+def _signal_group(pgid: int, sig: signal.Signals) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass  # the group has ended
 
 
 def log_command(work: Path, line: str, seconds: float, cpu_seconds: float) -> None:

@@ -5,9 +5,10 @@ A chain (:mod:`sarl_cli.experiments.chains`) runs only where its records are mis
 made for another request; inside it a task runs only where its artifact is not finished on its
 inputs in the work folder (sarl's own rules), so a chain killed part-way resumes its policy
 seeds. With ``--budget`` only the chains whose estimate fits in the time left start, those of
-the claims with the fewest finished inputs first. The report is always rendered from the
-records, so the same command renders it byte for byte on any machine, and it never replaces
-a report of more finished chains without ``--force``.
+the claims with the fewest finished inputs first; a chain longer than a whole job runs
+part-way, and a later job on the same work folder goes on with it. The report is always
+rendered from the records, so the same command renders it byte for byte on any machine, and it
+never replaces a report of more finished chains without ``--force``.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from sarl_cli.experiments.census import standing_lines
 from sarl_cli.experiments.chains import Chain, build_chains, recorded_state
 from sarl_cli.experiments.claims import CLAIMS
 from sarl_cli.experiments.cost import this_cpu
-from sarl_cli.experiments.estimates import Estimate, estimate, recorded_seconds
+from sarl_cli.experiments.estimates import Estimate, estimate, recorded_seconds, task_estimate
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.figures import draw_figures
 from sarl_cli.experiments.recorded import recorded_experiment
@@ -34,7 +35,7 @@ from sarl_cli.experiments.records import RecordStore
 from sarl_cli.experiments.report import Invocation, render_report
 from sarl_cli.experiments.runner import ChainRun, run_chains_local, run_chains_ray
 from sarl_cli.experiments.scale import Scale, load_scale
-from sarl_cli.experiments.tasks import Commands, Execution, build_tasks
+from sarl_cli.experiments.tasks import Commands, Execution, Task, build_tasks
 
 REPORT_TITLE = "# Reproduction results"
 REPORT = ArtifactKind(
@@ -103,7 +104,7 @@ def reproduce(request: Request) -> Path:
 
 # -- running ----------------------------------------------------------------------------------
 def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) -> None:
-    started = time.monotonic()
+    started = time.time()
     work.mkdir(parents=True, exist_ok=True)
     experiment = Experiment(scale, work, work / "figures")
     chains = build_chains(experiment, build_tasks(experiment, request.execution))
@@ -125,6 +126,13 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
             recorded = recorded_seconds(experiment, chains, list(store.chains()), cpu)
         return estimate(experiment, chain, pending(chain, decide), recorded)
 
+    def task_minutes(task: Task) -> float:
+        """What is left of a task now (0: finished in the work folder)."""
+        if decide(task)[0] is None:
+            return 0.0
+        recorded = recorded_seconds(experiment, chains, list(store.chains()), cpu)
+        return task_estimate(experiment, task, recorded)[0]
+
     recorded = recorded_seconds(experiment, chains, list(store.chains()), cpu)
     estimates = {c.name: estimate_of(c, recorded) for c in todo}
     order = by_claims(experiment, chains, todo, states)
@@ -135,7 +143,15 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
     say(f"estimated {left_hours:.1f} h of wall time for the {len(todo)} chains")
     job = None if request.budget is None else request.budget - BUDGET_MARGIN
     plan = ChainRun(
-        experiment, decide, store, estimates, deadline, ESTIMATE_SLACK, job, estimate_of
+        experiment,
+        decide,
+        store,
+        estimates,
+        deadline,
+        ESTIMATE_SLACK,
+        job,
+        estimate_of,
+        task_minutes,
     )
     if request.backend == "ray":
         finished = run_chains_ray(order, plan, request.address)
@@ -143,6 +159,9 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
         finished = run_chains_local(order, plan, request.jobs)
     skipped = [c.name for c in order if c.name not in finished]
     say(f"{len(finished)} chains ran and were recorded; {len(skipped)} left for a later job")
+    for name, task in plan.part_way.items():
+        say(f"{name} ran part-way, to {task}: a later job with --work {work} goes on from there "
+            "(elsewhere it starts over)")  # fmt: skip
     if skipped and deadline is not None:
         hours = sum(estimates[name].minutes for name in skipped) / 60
         say(f"about {hours:.1f} h of chains remain: {', '.join(skipped[:6])}"

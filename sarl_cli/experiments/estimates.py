@@ -9,11 +9,14 @@ replaces.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
+from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.experiments.chains import Chain, runs_task
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.tasks import Task
+from sarl_cli.policy.seed_status import RESUME
 
 #: Seconds per transition and epoch of a fit (maze14, 8000 transitions, one epoch, 2 cores:
 #: docs/notes/performance.md, "A maze14 representation epoch on an AVX2 EPYC").
@@ -93,19 +96,46 @@ def modelled_seconds(experiment: Experiment, task: Task) -> float:
     return START_SECONDS + seeds * steps / STEPS_PER_SECOND[family(group.env)]
 
 
+def share_left(experiment: Experiment, task: Task) -> float:
+    """The share of a task's work still to do: a policy task's seeds resume from their
+    checkpoints (the env steps they recorded), every other task starts over."""
+    if task.kind != "fit-policy":
+        return 1.0
+    group, repr_seed = task.target
+    if experiment.part_state(group, repr_seed) != RESUME:
+        return 1.0
+    steps = experiment.policy_config(group).steps
+    checkpoints = experiment.seed_checkpoints(group)
+    seeds = dict(experiment.seed_parts(group))[repr_seed]
+    trained = 0
+    for seed in seeds:
+        sidecar = sidecar_path(checkpoints[seed])
+        if sidecar.exists():
+            trained += min(json.loads(sidecar.read_text())["progress"]["env_step"], steps)
+    return 1.0 - trained / (steps * len(seeds))
+
+
+def task_estimate(
+    experiment: Experiment, task: Task, recorded: dict[tuple, float]
+) -> tuple[float, str]:
+    """The wall minutes of what is left of one unfinished task, and their basis."""
+    key = like_key(experiment, task)
+    if key in recorded:
+        seconds, basis = recorded[key], "recorded"
+    else:
+        seconds, basis = modelled_seconds(experiment, task), "model"
+    return seconds * share_left(experiment, task) / 60, basis
+
+
 def estimate(
     experiment: Experiment, chain: Chain, pending: list[Task], recorded: dict[tuple, float]
 ) -> Estimate:
     """The wall minutes of the chain's ``pending`` tasks (those not already finished in the
-    work folder)."""
-    seconds, bases = 0.0, set()
+    work folder; a policy task's resumed seeds count what they have left)."""
+    minutes, bases = 0.0, set()
     for task in pending:
-        key = like_key(experiment, task)
-        if key in recorded:
-            seconds += recorded[key]
-            bases.add("recorded")
-        else:
-            seconds += modelled_seconds(experiment, task)
-            bases.add("model")
+        task_minutes, basis = task_estimate(experiment, task, recorded)
+        minutes += task_minutes
+        bases.add(basis)
     basis = " and ".join(sorted(bases)) or "nothing left to run"
-    return Estimate(seconds / 60, basis)
+    return Estimate(minutes, basis)

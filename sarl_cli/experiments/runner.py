@@ -2,9 +2,13 @@
 
 Each task of a chain runs its ``sarl`` command in a process of its own (``python -m
 sarl_cli``), so tasks share nothing but files, and a cluster worker runs exactly what a local
-job would. Every
-command run is appended to ``commands.log`` with its wall and CPU seconds
+job would. Every command run is appended to ``commands.log`` with its wall and CPU seconds
 (:mod:`sarl_cli.experiments.cost`), so any artifact can be rebuilt by hand and its cost read.
+
+Under a budget a chain starts where its estimate fits the time left. A chain longer than a
+whole job of that budget would never start so: a local job runs it *part-way* instead, each
+task while it fits, its policy tasks until the deadline (they resume from their checkpoints),
+and a later job on the same work folder goes on from there and records it.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from pathlib import Path
 
 from sarl_cli.errors import SarlError
 from sarl_cli.experiments.chains import Chain
-from sarl_cli.experiments.cost import log_command, run_measured
+from sarl_cli.experiments.cost import Deadline, log_command, run_measured
 from sarl_cli.experiments.estimates import Estimate
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.records import RecordStore
@@ -29,6 +33,16 @@ from sarl_cli.experiments.tasks import Task
 #: What decides a task's command: (the command, or None when up to date; whether it redoes
 #: an artifact of other code).
 Decide = Callable[[Task], tuple[list[str] | None, bool]]
+#: How a chain runs under a budget: to its end, or part-way (a chain longer than a job).
+WHOLE, PART_WAY = "whole", "part-way"
+#: The fewest minutes a policy task is started for part-way: it keeps only its checkpoints
+#: (every ``checkpoint_every`` env steps), so a shorter slice would keep little or nothing.
+MIN_SLICE_MINUTES = 10.0
+
+
+def as_minutes(value: float) -> str:
+    """Minutes as the runner prints them: whole ones, tenths below 10."""
+    return f"{value:.1f}" if value < 10 else f"{value:.0f}"
 
 
 class TaskFailed(SarlError):
@@ -41,11 +55,15 @@ class Outcome:
     ran: bool
     refit: bool = False
     seconds: float = 0.0
+    stopped: bool = False  # at the deadline, before its end
 
 
-def run_task(task: Task, decide: Decide, work: Path, quiet: bool) -> Outcome:
-    """Bring one task's artifact up to date; with ``quiet``, its output goes to
-    ``<work>/logs/<task>.log`` instead of this terminal (several tasks run at once)."""
+def run_task(
+    task: Task, decide: Decide, work: Path, quiet: bool, stop_at: float | None = None
+) -> Outcome:
+    """Bring one task's artifact up to date, or with ``stop_at`` (a :func:`time.time`) as far
+    as it gets by then; with ``quiet``, its output goes to ``<work>/logs/<task>.log`` instead
+    of this terminal (several tasks run at once)."""
     command, refit = decide(task)
     if command is None:
         return Outcome(task.name, ran=False)
@@ -56,21 +74,26 @@ def run_task(task: Task, decide: Decide, work: Path, quiet: bool) -> Outcome:
         log.parent.mkdir(parents=True, exist_ok=True)
         print(f"start: {line}  (log: {log})", flush=True)
         with open(log, "w") as out:
-            code, seconds, cpu_seconds = run_measured(argv, stdout=out, stderr=subprocess.STDOUT)
+            ran = run_measured(argv, stop_at, stdout=out, stderr=subprocess.STDOUT)
     else:
         print(f"\n$ {line}", flush=True)
-        code, seconds, cpu_seconds = run_measured(argv)
-    log_command(work, line, seconds, cpu_seconds)
-    if code:
-        raise TaskFailed(f"stopped: `{line}` exited with {code}")
-    return Outcome(task.name, ran=True, refit=refit, seconds=seconds)
+        ran = run_measured(argv, stop_at)
+    log_command(work, line, ran.wall_s, ran.cpu_s)
+    if ran.stopped:
+        print(
+            f"stopped at the deadline: {task.name}, after {as_minutes(ran.wall_s / 60)} min",
+            flush=True,
+        )
+    elif ran.code:
+        raise TaskFailed(f"stopped: `{line}` exited with {ran.code}")
+    return Outcome(task.name, True, refit, ran.wall_s, ran.stopped)
 
 
 @dataclass
 class ChainRun:
     """What every chain of one invocation shares: its experiment and commands, the records
-    it writes to, each chain's estimate, and the deadline a chain must fit before (None: no
-    budget) with the slack its estimate gets."""
+    it writes to, each chain's estimate, and the deadline (a :func:`time.time`; None: no
+    budget) a chain must fit before, with the slack its estimate gets."""
 
     experiment: Experiment
     decide: Decide
@@ -82,27 +105,73 @@ class ChainRun:
     job_minutes: float | None = None
     #: A chain's estimate again, from what is recorded by then (a like chain this job ran).
     reestimate: Callable[[Chain], Estimate] | None = None
+    #: What is left of one task in minutes, from the work folder (0: it is finished); without
+    #: it no chain runs part-way.
+    task_minutes: Callable[[Task], float] | None = None
     finished: list[str] = field(default_factory=list)
+    #: The chains a part-way run left unfinished, with the task each stopped before or in.
+    part_way: dict[str, str] = field(default_factory=dict)
 
-    def fits(self, chain: Chain) -> bool:
-        """Whether the chain's estimate fits before the deadline; says why not where not, and
-        where it would not fit in a whole job of this budget either."""
+    def admit(self, chain: Chain, part_way: bool = True) -> str | None:
+        """How the chain may start now: :data:`WHOLE` where its estimate fits before the
+        deadline; :data:`PART_WAY` where it is longer than a whole job of this budget and its
+        next task may start (``part_way``); else None, saying why."""
         if self.deadline is None:
-            return True
+            return WHOLE
         if self.reestimate is not None:
             self.estimates[chain.name] = self.reestimate(chain)
         needed = self.estimates[chain.name].minutes * self.slack
-        left = (self.deadline - time.monotonic()) / 60
+        left = self.minutes_left()
         if needed <= left or needed == 0:  # nothing to run: only its records, in the margin
-            return True
-        whole = self.job_minutes is not None and needed > self.job_minutes
-        why = (
-            f"more than a whole job of {self.job_minutes:.0f} min"
-            if whole
-            else (f"{max(left, 0):.0f} min left in the budget")
-        )
-        print(f"not started: {chain.name}, estimated {needed:.0f} min, {why}", flush=True)
-        return False
+            return WHOLE
+        too_long = self.job_minutes is not None and needed > self.job_minutes
+        if too_long and part_way and self.task_minutes is not None:
+            task = self.next_task(chain)
+            why = self.why_not_start(task)
+            if why is None:
+                print(f"part-way: {chain.name}, estimated {as_minutes(needed)} min, more than a "
+                      f"whole job of {as_minutes(self.job_minutes)} min; from {task.name}",
+                      flush=True)  # fmt: skip
+                return PART_WAY
+        else:
+            why = (
+                f"more than a whole job of {as_minutes(self.job_minutes)} min"
+                if too_long
+                else f"{as_minutes(max(left, 0))} min left in the budget"
+            )
+        print(f"not started: {chain.name}, estimated {as_minutes(needed)} min, {why}", flush=True)
+        return None
+
+    def minutes_left(self) -> float:
+        return float("inf") if self.deadline is None else (self.deadline - time.time()) / 60
+
+    def next_task(self, chain: Chain) -> Task | None:
+        """The chain's first task not finished in the work folder (None: all are)."""
+        return next((t for t in chain.tasks if self.task_minutes(t) > 0), None)
+
+    def why_not_start(self, task: Task | None) -> str | None:
+        """Why a part-way chain's ``task`` may not start now (None: it may). A policy task
+        runs until the deadline, given :data:`MIN_SLICE_MINUTES`; any other task cannot
+        resume, so it starts only where its estimate fits."""
+        if task is None:
+            return None
+        needed, left = self.task_minutes(task) * self.slack, self.minutes_left()
+        if task.kind == "fit-policy":
+            if left >= MIN_SLICE_MINUTES:
+                return None
+            return f"{as_minutes(left)} min left, under the {MIN_SLICE_MINUTES:.0f} of a slice"
+        if needed <= left:
+            return None
+        if self.job_minutes is not None and needed > self.job_minutes:
+            whole = f"more than a whole job of {as_minutes(self.job_minutes)} min"
+            return f"{task.name} needs {as_minutes(needed)} min, {whole}, and cannot resume"
+        left_now = f"{as_minutes(max(left, 0))} min left in the budget"
+        return f"{task.name} needs {as_minutes(needed)} min, {left_now}"
+
+    def leave(self, chain: Chain, task: Task, why: str) -> None:
+        """Note a part-way chain left before its end (a later job on this work folder goes on)."""
+        self.part_way[chain.name] = task.name
+        print(f"left part-way: {chain.name} at {task.name} ({why})", flush=True)
 
     def record(self, chain: Chain, record: dict, codes: dict, minutes: float, left: int) -> None:
         """Write a finished chain's records and say what it cost against its estimate, and
@@ -129,16 +198,27 @@ class ChainRun:
         )
 
 
-def run_chain(chain: Chain, plan: ChainRun, quiet: bool) -> tuple[dict, dict, float]:
+def run_chain(
+    chain: Chain, plan: ChainRun, quiet: bool, mode: str = WHOLE
+) -> tuple[dict, dict, float] | None:
     """Run a chain's unfinished tasks in order, then read its record from the work folder:
-    (the record, the code records it names, its wall minutes)."""
+    (the record, the code records it names, its wall minutes). :data:`PART_WAY`: each task
+    only where :meth:`ChainRun.why_not_start` allows, a policy task until the deadline; None
+    where it stops before its end."""
     from sarl_cli.experiments.chains import chain_record
     from sarl_cli.experiments.figures import fit_points
 
     started = time.monotonic()
     ex = plan.experiment
     for task in chain.tasks:
-        run_task(task, plan.decide, ex.work, quiet)
+        stop_at = None
+        if mode == PART_WAY and plan.task_minutes(task) > 0:
+            why = plan.why_not_start(task)
+            if why is not None:
+                return plan.leave(chain, task, why)
+            stop_at = plan.deadline if task.kind == "fit-policy" else None
+        if run_task(task, plan.decide, ex.work, quiet, stop_at).stopped:
+            return plan.leave(chain, task, "stopped at the deadline; its seeds resume")
     points = fit_points(ex, chain.env, chain.method, chain.seed)
     record, codes = chain_record(ex, chain, points)
     return record, codes, (time.monotonic() - started) / 60
@@ -146,28 +226,36 @@ def run_chain(chain: Chain, plan: ChainRun, quiet: bool) -> tuple[dict, dict, fl
 
 def run_chains_local(order: list[Chain], plan: ChainRun, jobs: int) -> list[str]:
     """Run the chains in ``order``, ``jobs`` at once (their datasets first, which chains
-    share), each started only if it fits the budget; record each as it finishes. On a
-    failure, start nothing more, let the running chains finish, and raise it."""
+    share), each started only as :meth:`ChainRun.admit` allows; record each as it finishes. On
+    a failure, start nothing more, let the running chains finish, and raise it; on a Ctrl-C,
+    stop the commands it runs part-way too (each in a process group of its own)."""
     if jobs > 1:
         for task in dict.fromkeys(t for c in order for t in c.tasks if t.kind == "collect"):
             run_task(task, plan.decide, plan.experiment.work, quiet=False)
     waiting, running = list(order), {}
     failure: BaseException | None = None
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        while waiting or running:
-            while failure is None and waiting and len(running) < jobs:
-                chain = waiting.pop(0)
-                if plan.fits(chain):
-                    running[pool.submit(run_chain, chain, plan, jobs > 1)] = chain
-            if not running:
-                break
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in done:
-                chain = running.pop(future)
-                try:
-                    plan.record(chain, *future.result(), left=len(waiting) + len(running))
-                except BaseException as exc:  # noqa: BLE001 - re-raised once the rest stop
-                    failure = failure or exc
+        try:
+            while waiting or running:
+                while failure is None and waiting and len(running) < jobs:
+                    chain = waiting.pop(0)
+                    mode = plan.admit(chain)
+                    if mode is not None:
+                        running[pool.submit(run_chain, chain, plan, jobs > 1, mode)] = chain
+                if not running:
+                    break
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in done:
+                    chain = running.pop(future)
+                    try:
+                        finished = future.result()
+                        if finished is not None:
+                            plan.record(chain, *finished, left=len(waiting) + len(running))
+                    except BaseException as exc:  # noqa: BLE001 - re-raised once the rest stop
+                        failure = failure or exc
+        except KeyboardInterrupt:
+            Deadline.stop_all()
+            raise
     if failure is not None:
         raise failure
     return plan.finished
@@ -192,8 +280,8 @@ def run_chains_ray(order: list[Chain], plan: ChainRun, address: str | None) -> l
         ray.get([ray.remote(remote_task).remote(task) for task in collects])
         runner = ray.remote(remote_chain)
         refs = {}
-        for chain in order:
-            if plan.fits(chain):
+        for chain in order:  # part-way runs want a work folder that stays: local jobs only
+            if plan.admit(chain, part_way=False):
                 cpus = max(t.cpus for t in chain.tasks)
                 refs[runner.options(num_cpus=cpus, name=chain.name).remote(chain)] = chain
         waiting = list(refs)

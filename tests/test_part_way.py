@@ -1,0 +1,233 @@
+"""Chains longer than a whole job of a budget: a local job runs them part-way (each task while
+it fits, a policy task until the deadline, stopped as a Ctrl-C stops it), and a later job on the
+same work folder goes on from what is left; a command stopped at its deadline takes its worker
+processes with it."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from sarl_cli.experiments import cost, runner
+from sarl_cli.experiments.chains import Chain
+from sarl_cli.experiments.estimates import Estimate, share_left
+from sarl_cli.experiments.records import RecordStore
+from sarl_cli.experiments.tasks import Task
+from sarl_cli.policy.seed_status import RESTART, RESUME
+
+
+def gone(pid: int) -> bool:
+    """Whether ``pid`` has exited (a zombie no init reaps counts as exited)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return True
+    return state in ("Z", "X")
+
+
+def wait_gone(pid: int, seconds: float = 10.0) -> bool:
+    ends = time.monotonic() + seconds
+    while time.monotonic() < ends:
+        if gone(pid):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_a_command_stopped_at_its_deadline_takes_its_workers_with_it(tmp_path):
+    """The command gets a Ctrl-C at its deadline, and so does the worker it started (as a
+    terminal's Ctrl-C reaches a whole process group); a run without a deadline is untouched."""
+    child_pid = tmp_path / "worker.pid"
+    script = (
+        "import subprocess, sys, time\n"
+        "worker = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])\n"
+        f"open({str(child_pid)!r}, 'w').write(str(worker.pid))\n"
+        "time.sleep(60)\n"
+    )
+    started = time.monotonic()
+    ran = cost.run_measured([sys.executable, "-c", script], stop_at=time.time() + 2.0)
+    assert ran.stopped and ran.code != 0
+    assert time.monotonic() - started < 30
+    assert wait_gone(int(child_pid.read_text()))
+    quick = cost.run_measured([sys.executable, "-c", "pass"], stop_at=time.time() + 60)
+    assert quick.code == 0 and not quick.stopped
+
+
+def test_a_command_that_ignores_the_ctrl_c_is_killed_after_the_grace(monkeypatch):
+    monkeypatch.setattr(cost, "STOP_GRACE_SECONDS", 1.0)
+    stubborn = "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(60)"
+    started = time.monotonic()
+    ran = cost.run_measured([sys.executable, "-c", stubborn], stop_at=time.time() + 1.0)
+    assert ran.stopped and ran.code == -9
+    assert time.monotonic() - started < 30
+
+
+def test_stopping_every_running_command_at_once_is_what_a_ctrl_c_of_the_runner_does():
+    sleeper = [sys.executable, "-c", "import time; time.sleep(60)"]
+    process = subprocess.Popen(sleeper, process_group=0)  # as run_measured starts one
+    with cost.Deadline(process.pid, time.time() + 3600):
+        assert len(cost.Deadline.running) == 1
+        cost.Deadline.stop_all()
+        process.wait(timeout=30)
+    assert process.returncode != 0 and not cost.Deadline.running
+
+
+# -- the scheduler, without commands ------------------------------------------------------------
+def policy_task(name: str) -> Task:
+    return Task(name, "fit-policy", (None, 0), cpus=2)
+
+
+def fit_task(name: str) -> Task:
+    return Task(name, "fit-repr", ("maze6", "sarl", 0))
+
+
+class FakeJob:
+    """A job of ``job`` minutes whose tasks take ``minutes`` (0: finished), each policy task
+    stopped at the deadline unless ``finishes`` names it; it records what ran and how."""
+
+    def __init__(self, tmp_path: Path, minutes: dict[str, float], job: float, finishes=()):
+        self.minutes, self.finishes, self.calls = dict(minutes), set(finishes), []
+        self.store = RecordStore(tmp_path / "records")
+        self.deadline = time.time() + job * 60
+        self.job = job
+
+    def plan(self, chains: list[Chain]) -> runner.ChainRun:
+        def estimate(chain: Chain) -> Estimate:
+            return Estimate(sum(self.minutes[t.name] for t in chain.tasks), "model")
+
+        estimates = {c.name: estimate(c) for c in chains}
+        return runner.ChainRun(
+            SimpleNamespace(work=Path("w")), None, self.store, estimates, self.deadline,
+            1.0, self.job, estimate, lambda task: self.minutes[task.name],
+        )  # fmt: skip
+
+    def run_task(self, task, decide, work, quiet, stop_at=None):
+        self.calls.append((task.name, stop_at))
+        stopped = task.kind == "fit-policy" and task.name not in self.finishes
+        if not stopped:
+            self.minutes[task.name] = 0.0
+        return runner.Outcome(task.name, True, stopped=stopped)
+
+
+@pytest.fixture
+def job(tmp_path, monkeypatch):
+    from sarl_cli.experiments import chains, figures
+
+    def make(minutes, job_minutes, finishes=()):
+        fake = FakeJob(tmp_path, minutes, job_minutes, finishes)
+        monkeypatch.setattr(runner, "run_task", fake.run_task)
+        return fake
+
+    def record(ex, chain, points):
+        return {
+            "chain": chain.name,
+            "request": {"dataset": {}},
+            "dataset": {"fingerprint": "f"},
+        }, {}
+
+    monkeypatch.setattr(figures, "fit_points", lambda *args: {})
+    monkeypatch.setattr(chains, "chain_record", record)
+    return make
+
+
+def test_a_chain_longer_than_a_job_runs_its_fit_then_its_policies_until_the_deadline(job, capsys):
+    """The fit fits, so it runs to its end; the policy task runs until the deadline and is
+    stopped there; the chain is left part-way, unrecorded, naming where it stopped."""
+    fake = job({"fit-repr a": 20, "fit-policy a": 300}, job_minutes=60)
+    chain = Chain("a", "maze6", "sarl", 0, (fit_task("fit-repr a"), policy_task("fit-policy a")))
+    plan = fake.plan([chain])
+    assert runner.run_chains_local([chain], plan, jobs=1) == []
+    assert fake.calls == [("fit-repr a", None), ("fit-policy a", fake.deadline)]
+    assert plan.part_way == {"a": "fit-policy a"} and fake.store.names() == []
+    out = capsys.readouterr().out
+    assert "part-way: a, estimated 320 min, more than a whole job of 60 min; from fit-repr a" in out
+    assert "left part-way: a at fit-policy a (stopped at the deadline; its seeds resume)" in out
+
+
+def test_a_later_job_goes_on_from_what_is_left_and_records_the_chain(job):
+    """The fit is finished in the work folder (0 minutes left), so the next job starts at the
+    policy task; when the policy task ends before the deadline the chain is recorded."""
+    fake = job({"fit-repr a": 0, "fit-policy a": 300}, job_minutes=60, finishes={"fit-policy a"})
+    chain = Chain("a", "maze6", "sarl", 0, (fit_task("fit-repr a"), policy_task("fit-policy a")))
+    assert runner.run_chains_local([chain], fake.plan([chain]), jobs=1) == ["a"]
+    assert fake.calls == [("fit-repr a", None), ("fit-policy a", fake.deadline)]
+    assert fake.store.names() == ["a"]
+
+
+def test_a_fit_longer_than_a_whole_job_never_starts_because_it_cannot_resume(job, capsys):
+    fake = job({"fit-repr b": 90, "fit-policy b": 10}, job_minutes=60)
+    chain = Chain("b", "maze6", "sarl", 0, (fit_task("fit-repr b"), policy_task("fit-policy b")))
+    assert runner.run_chains_local([chain], fake.plan([chain]), jobs=1) == []
+    assert fake.calls == []
+    assert (
+        "not started: b, estimated 100 min, fit-repr b needs 90 min, more than a whole job of 60 "
+        "min, and cannot resume" in capsys.readouterr().out
+    )
+
+
+def test_a_part_way_chain_stops_before_a_fit_that_no_longer_fits(job, capsys):
+    """A reference fit after a long policy task: the policy task ended early, but the fit
+    left no longer fits the time left, so the chain stops before it rather than overrun."""
+    minutes = {"fit-policy c": 100, "fit-repr c": 59}
+    fake = job(minutes, job_minutes=60, finishes={"fit-policy c"})
+    chain = Chain("c", "maze6", "sarl", 0, (policy_task("fit-policy c"), fit_task("fit-repr c")))
+    plan = fake.plan([chain])
+    fake.deadline = plan.deadline = time.time() + 30 * 60  # half the job has gone
+    assert runner.run_chains_local([chain], plan, jobs=1) == []
+    assert [name for name, _ in fake.calls] == ["fit-policy c"]
+    assert plan.part_way == {"c": "fit-repr c"}
+    assert "fit-repr c needs 59 min, 30 min left in the budget" in capsys.readouterr().out
+
+
+def test_no_policy_slice_starts_in_the_last_minutes(job, capsys):
+    fake = job({"fit-policy d": 300}, job_minutes=60)
+    chain = Chain("d", "maze6", "sarl", 0, (policy_task("fit-policy d"),))
+    plan = fake.plan([chain])
+    plan.deadline = time.time() + 5 * 60
+    assert runner.run_chains_local([chain], plan, jobs=1) == [] and fake.calls == []
+    assert "5.0 min left, under the 10 of a slice" in capsys.readouterr().out
+
+
+def test_a_ray_run_never_runs_a_chain_part_way(job, capsys):
+    fake = job({"fit-policy e": 300}, job_minutes=60)
+    chain = Chain("e", "maze6", "sarl", 0, (policy_task("fit-policy e"),))
+    assert fake.plan([chain]).admit(chain, part_way=False) is None
+    assert "more than a whole job of 60 min" in capsys.readouterr().out
+
+
+# -- what a resumed policy task has left ---------------------------------------------------------
+def test_a_resumed_policy_task_is_estimated_by_the_steps_its_seeds_have_left(tmp_path):
+    """Two seeds of 1000 steps each, one at 600 and one at 200: 60% of the work is left; a
+    task that starts over counts whole."""
+    checkpoints = [tmp_path / f"seed-{k}" / "checkpoint.pt" for k in range(3)]
+    for checkpoint, step in zip(checkpoints[:2], (600, 200), strict=True):
+        checkpoint.parent.mkdir()
+        progress = {"complete": False, "env_step": step}
+        Path(f"{checkpoint}.json").write_text(json.dumps({"progress": progress}))
+    state = [RESUME]
+    ex = SimpleNamespace(
+        part_state=lambda group, repr_seed: state[0],
+        policy_config=lambda group: SimpleNamespace(steps=1000),
+        seed_checkpoints=lambda group: checkpoints,
+        seed_parts=lambda group: [(0, [0, 1]), (1, [2])],
+    )
+    assert share_left(ex, Task("p", "fit-policy", ("group", 0))) == pytest.approx(0.6)
+    assert share_left(ex, Task("p", "fit-policy", ("group", 1))) == 1.0  # no checkpoint yet
+    state[0] = RESTART
+    assert share_left(ex, Task("p", "fit-policy", ("group", 0))) == 1.0
+    assert share_left(ex, Task("f", "fit-repr", ("maze6", "sarl", 0))) == 1.0
+
+
+def test_the_process_group_of_a_stopped_command_is_its_own(tmp_path):
+    """A stopped command runs in a group of its own, so stopping it never signals the runner."""
+    out = tmp_path / "pgid"
+    script = f"import os; open({str(out)!r}, 'w').write(str(os.getpgid(0)))"
+    assert cost.run_measured([sys.executable, "-c", script], stop_at=time.time() + 60).code == 0
+    assert int(out.read_text()) != os.getpgid(0)
