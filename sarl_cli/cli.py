@@ -9,39 +9,74 @@ a markup-free console, never through rich markup.
 
 from __future__ import annotations
 
+import importlib
+import sys
+
 import typer
 
-from sarl_cli.commands import collect, fit_policy, fit_repr, info, plot, reproduce
 from sarl_cli.commands.common import reports_errors
 
-app = typer.Typer(
-    name="sarl",
-    help=(
-        "Learn low-dimensional state and action representations with MDP-homomorphism "
-        "losses, then learn policies in the latent spaces.\n\n"
-        "Stages: collect -> fit-repr -> fit-policy -> plot. Each reads the files the previous "
-        "one wrote; with defaults, `sarl collect --env maze6`, `sarl fit-repr` and "
-        "`sarl plot pca` chain in a fresh folder."
-    ),
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    # Plain click help: rich help would mark every flag (--help included) as taking <bool>.
-    rich_markup_mode=None,
+HELP = (
+    "Learn low-dimensional state and action representations with MDP-homomorphism "
+    "losses, then learn policies in the latent spaces.\n\n"
+    "Stages: collect -> fit-repr -> fit-policy -> plot. Each reads the files the previous "
+    "one wrote; with defaults, `sarl collect --env maze6`, `sarl fit-repr` and "
+    "`sarl plot pca` chain in a fresh folder."
 )
+#: Each command's name and the module under :mod:`sarl_cli.commands` that defines it.
+COMMANDS = {
+    "collect": "collect",
+    "info": "info",
+    "fit-repr": "fit_repr",
+    "fit-policy": "fit_policy",
+    "plot": "plot",
+    "reproduce": "reproduce",
+}
 
-app.command()(reports_errors(collect.collect))
-app.command()(reports_errors(info.info))
-app.command("fit-repr")(reports_errors(fit_repr.fit_repr))
-app.command("fit-policy")(reports_errors(fit_policy.fit_policy))
-app.add_typer(plot.plot_app, name="plot")
-app.command(epilog=reproduce.scales_epilog())(reports_errors(reproduce.reproduce))
+
+def build_app(only: str | None = None) -> typer.Typer:
+    """The ``sarl`` app with every command, or with ``only`` that one: a process that runs
+    one command imports only that command's module, so the code census of what it writes
+    (:mod:`sarl_cli.provenance`) names no other command's options and help."""
+    app = typer.Typer(
+        name="sarl",
+        help=HELP,
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        # Plain click help: rich help would mark every flag (--help included) as taking <bool>.
+        rich_markup_mode=None,
+    )
+    app.callback()(lambda: None)  # a group even with one command: `sarl NAME ...` as always
+    for name in [only] if only else COMMANDS:
+        add_command(app, name)
+    return app
+
+
+def add_command(app: typer.Typer, name: str) -> None:
+    module = importlib.import_module(f"sarl_cli.commands.{COMMANDS[name]}")
+    if name == "plot":
+        app.add_typer(module.plot_app, name="plot")
+    elif name == "reproduce":
+        app.command(epilog=module.scales_epilog())(reports_errors(module.reproduce))
+    else:
+        app.command(name)(reports_errors(getattr(module, COMMANDS[name])))
+
+
+def __getattr__(name: str):
+    """``sarl_cli.cli.app``: the app with every command, built on first use."""
+    if name != "app":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()["app"] = built = build_app()
+    return built
 
 
 def main() -> None:
     """Entry point of the ``sarl`` console script. It notes the code it starts with first, so
-    what a long command writes names that code even if the checkout changes while it runs."""
+    what a long command writes names that code even if the checkout changes while it runs;
+    then it builds the app with only the command named (every command for ``sarl --help``)."""
     from sarl_cli.provenance import started_with
 
     started_with()
-    app()
+    named = sys.argv[1] if len(sys.argv) > 1 and sys.argv[1] in COMMANDS else None
+    build_app(named)()

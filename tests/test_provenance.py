@@ -168,3 +168,22 @@ def test_an_artifact_names_the_code_its_process_started_with(tmp_path, monkeypat
     finally:
         provenance.started_with.cache_clear()
         provenance.code_version.cache_clear()
+
+
+def test_a_command_imports_only_its_own_command_module(tmp_path):
+    """`sarl collect` in a process of its own (as the reproduction runs every task): its
+    dataset's code census names collect's command and none of the others, so editing
+    another command's options or help leaves the dataset's code equivalent."""
+    import subprocess
+    import sys
+
+    from sarl_cli.data import read_metadata
+
+    out = tmp_path / "d.zarr"
+    args = ["collect", "--env", "sarl/Maze-v0", "--env-kwarg", "size=3", "--samples", "50"]
+    command = [sys.executable, "-m", "sarl_cli", *args, "--out", str(out)]
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    ran = read_metadata(out)["code"]["modules"]
+    assert {"cli.py", "commands/common.py", "commands/collect.py"} <= set(ran)
+    others = [m for m in ran if m.startswith(("commands/", "experiments/", "plotting/"))]
+    assert sorted(others) == ["commands/__init__.py", "commands/collect.py", "commands/common.py"]

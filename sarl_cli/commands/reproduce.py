@@ -51,7 +51,9 @@ def reproduce(
         typer.Option(
             help="Minutes this job may run: start only the chains whose estimate fits in the "
             "time left (5 minutes are kept back to write and commit the records). Estimates "
-            "come from recorded like chains on this CPU, else a model. Default: no limit."
+            "come from recorded like chains on this CPU, else a model. A chain longer than a "
+            "whole job runs part-way (local jobs): its fits where they fit, its policies until "
+            "the time is up; the next job with this --work resumes it. Default: no limit."
         ),
     ] = None,
     chains: Annotated[
