@@ -95,7 +95,7 @@ class PolicyConfig(Settings):
     checkpoint_every: int = _help("env steps between resumable checkpoints", 5_000)
     encoder_precision: str = _help(
         f"floating point of the frozen encoder φ_e: {', '.join(PRECISIONS)}. auto is fp32: "
-        "benchmarks/frozen_encoder.py measured bf16 no faster at 1 frame per call and 5x "
+        "benchmarks/frozen_encoder.py measured bf16 no faster at 1 frame per call and 3-5x "
         "slower at 10, even on an AMX CPU; bf16 holds φ_e's weights in bf16 (latents stay "
         "fp32)",
         "auto",

@@ -113,5 +113,6 @@ class LossFunction:
 def compile_by_default(hardware: Hardware) -> bool:
     """Whether ``fit-repr`` compiles when neither ``--compile`` nor ``--no-compile`` is given:
     only where ``benchmarks/repr_limit.py`` showed the compile time paid back within the
-    first epoch of a default-size dataset (see the README's Performance section)."""
+    first epoch of a default-size dataset (docs/guide/performance.md, "Precision and
+    compilation")."""
     return False

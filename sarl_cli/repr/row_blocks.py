@@ -13,8 +13,10 @@ which costs the same weight reads per row as a matrix-vector product. A kernel's
 taken to depend on shapes and strides, never on the values it multiplies (true of the BLAS
 and oneDNN kernels torch calls).
 
-Padding is cheap where it is used: the encoder's first linear layer reads 7.2M weights for
-any row count up to a block, so a block of 16 rows costs about what one row does.
+Padding costs less than it seems where it is used: the encoder's first linear layer reads its
+7.2M weights once per call whatever the row count, so a 16-row block took 8.3 ms against
+2.9 ms for one row (2-core AMD EPYC Zen 4; docs/notes/performance.md), and a group's frames fill one
+or two blocks.
 """
 
 from __future__ import annotations
