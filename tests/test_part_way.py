@@ -151,6 +151,21 @@ def test_a_chain_longer_than_a_job_runs_its_fit_then_its_policies_until_the_dead
     assert "left part-way: a at fit-policy a (stopped at the deadline; its seeds resume)" in out
 
 
+def test_the_chains_a_job_can_finish_run_before_one_longer_than_a_job(job):
+    """A long chain first in the claims' order still waits for the short one behind it: run
+    part-way it would hold the job's one slot until the deadline."""
+    fake = job({"fit-policy long": 300, "fit-policy short": 10}, job_minutes=60)
+    chains = [
+        Chain("long", "maze6", "sarl", 0, (policy_task("fit-policy long"),)),
+        Chain("short", "maze6", "sarl", 1, (policy_task("fit-policy short"),)),
+    ]
+    fake.finishes = {"fit-policy short"}
+    plan = fake.plan(chains)
+    assert runner.run_chains_local(chains, plan, jobs=1) == ["short"]
+    assert [name for name, _ in fake.calls] == ["fit-policy short", "fit-policy long"]
+    assert plan.part_way == {"long": "fit-policy long"}
+
+
 def test_a_later_job_goes_on_from_what_is_left_and_records_the_chain(job):
     """The fit is finished in the work folder (0 minutes left), so the next job starts at the
     policy task; when the policy task ends before the deadline the chain is recorded."""

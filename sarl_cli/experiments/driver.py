@@ -6,7 +6,8 @@ made for another request; inside it a task runs only where its artifact is not f
 inputs in the work folder (sarl's own rules), so a chain killed part-way resumes its policy
 seeds. With ``--budget`` only the chains whose estimate fits in the time left start, those of
 the claims with the fewest finished inputs first; a chain longer than a whole job runs
-part-way, and a later job on the same work folder goes on with it. The report is always
+part-way, after the chains the job can finish, and a later job on the same work folder goes on
+with it. The report is always
 rendered from the records, so the same command renders it byte for byte on any machine, and it
 never replaces a report of more finished chains without ``--force``.
 """

@@ -224,6 +224,16 @@ def run_chain(
     return record, codes, (time.monotonic() - started) / 60
 
 
+def finishable_first(order: list[Chain], plan: ChainRun) -> list[Chain]:
+    """``order`` with the chains longer than a whole job after those a job can finish, each in
+    its own order: a chain run part-way holds its slot until the deadline."""
+    if plan.job_minutes is None:
+        return list(order)
+    return sorted(
+        order, key=lambda c: plan.estimates[c.name].minutes * plan.slack > plan.job_minutes
+    )
+
+
 def run_chains_local(order: list[Chain], plan: ChainRun, jobs: int) -> list[str]:
     """Run the chains in ``order``, ``jobs`` at once (their datasets first, which chains
     share), each started only as :meth:`ChainRun.admit` allows; record each as it finishes. On
@@ -232,7 +242,7 @@ def run_chains_local(order: list[Chain], plan: ChainRun, jobs: int) -> list[str]
     if jobs > 1:
         for task in dict.fromkeys(t for c in order for t in c.tasks if t.kind == "collect"):
             run_task(task, plan.decide, plan.experiment.work, quiet=False)
-    waiting, running = list(order), {}
+    waiting, running = finishable_first(order, plan), {}
     failure: BaseException | None = None
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         try:
