@@ -246,3 +246,20 @@ def test_the_process_group_of_a_stopped_command_is_its_own(tmp_path):
     script = f"import os; open({str(out)!r}, 'w').write(str(os.getpgid(0)))"
     assert cost.run_measured([sys.executable, "-c", script], stop_at=time.time() + 60).code == 0
     assert int(out.read_text()) != os.getpgid(0)
+
+
+def test_the_model_counts_agent_steps_where_an_action_repeats(tmp_path):
+    """DMC's budgets count env steps and render once per agent step: cartpole's 100k env
+    steps at action repeat 8 cost what 12.5k agent steps do."""
+    from sarl_cli.experiments.chains import build_chains
+    from sarl_cli.experiments.estimates import START_SECONDS, STEPS_PER_SECOND, modelled_seconds
+    from sarl_cli.experiments.experiment import Experiment
+    from sarl_cli.experiments.scale import load_scale
+    from sarl_cli.experiments.tasks import Execution, build_tasks
+
+    run = Experiment(load_scale("dmc"), tmp_path, tmp_path / "figures")
+    chains = {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
+    (task, *_) = chains["cartpole_swingup-oracle-s0"].policy_tasks
+    seeds = len(dict(run.seed_parts(task.target[0]))[0])
+    expected = START_SECONDS + seeds * 100_000 / 8 / STEPS_PER_SECOND["other"]
+    assert modelled_seconds(run, task) == pytest.approx(expected)

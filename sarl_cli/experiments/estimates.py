@@ -24,9 +24,10 @@ FIT_SECONDS = {"sarl": 4.65e-3, "mdp-h": 3.93e-3, "d-mdp": 3.61e-3, "jsae": 5.08
                "jsae-c": 6.05e-3}  # fmt: skip
 #: The references fit no network by gradient (oracle) or one epoch at most (random).
 REFERENCE_FIT_SECONDS = 2e-4
-#: Policy env steps per second of a whole group on 2 cores (``benchmarks/seed_batching.py``:
+#: Policy agent steps per second of a whole group on 2 cores (``benchmarks/seed_batching.py``:
 #: maze14 TD3 353-367, DQN 493-641; robot3 TD3 157-181, DQN 149-190; the DMC suite renders
-#: each step, about two thirds of a step's time).
+#: each agent step, about two thirds of its time). With ``action_repeat`` N a run's steps
+#: count env steps, N to an agent step.
 STEPS_PER_SECOND = {"maze": 350.0, "robot": 160.0, "other": 60.0}
 #: Transitions collected per second (random actions: the env's step and its frame).
 COLLECT_PER_SECOND = {"maze": 2000.0, "robot": 150.0, "other": 60.0}
@@ -92,8 +93,8 @@ def modelled_seconds(experiment: Experiment, task: Task) -> float:
     if group.algo == "plan":
         return START_SECONDS * 2
     seeds = len(dict(experiment.seed_parts(group))[repr_seed])
-    steps = experiment.policy_config(group).steps
-    return START_SECONDS + seeds * steps / STEPS_PER_SECOND[family(group.env)]
+    agent_steps = experiment.policy_config(group).steps / (scale.plan(group.env).action_repeat or 1)
+    return START_SECONDS + seeds * agent_steps / STEPS_PER_SECOND[family(group.env)]
 
 
 def share_left(experiment: Experiment, task: Task) -> float:
