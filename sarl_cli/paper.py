@@ -102,10 +102,10 @@ SCALE_DEVIATIONS: dict[str, SettingDeviation] = {
         "10k); chosen after the greedy calibration failed and claim 5's statistic was measured, "
         "which that statistic (success over training episodes) does not depend on",
         (("eval_epsilon", 0.05),),
-        caveat="this verdict passes its calibration only under the ε-greedy evaluation the "
-        "header names, chosen after the greedy calibration failed (0.78) and after this "
-        "statistic was measured; the statistic reads training episodes, not evaluations, so the "
-        "protocol decides only whether the claim gets a verdict",
+        caveat="the ε-greedy evaluations the header names were chosen after the greedy "
+        "calibration failed and after this statistic was measured; the statistic reads training "
+        "episodes, not evaluations, so the protocol decides only whether the claim gets a "
+        "verdict",
     ),
 }
 

@@ -336,9 +336,12 @@ def test_a_scales_dqn_deviation_reaches_every_dqn_group_of_its_env_and_its_comma
     tuning = {g.name for g in run.policy_groups("robot8") if g.role == "tuning"}
     assert tuning == {"robot8-dqn-mdp-h-table2", "robot8-td3-sarl-tuned"}
     assert any(g.method == "random" and g.env == "robot8" for g in run.policy_groups())
-    # its evaluation protocol reaches every algorithm on robot8, the variants too, not robot3
+    # its evaluation protocol reaches every algorithm on robot8, the variants too but the one
+    # that checks the verdict under greedy evaluations; not robot3
     epsilon = {g.name: run.policy_config(g).eval_epsilon for g in run.policy_groups()}
-    assert {epsilon[g.name] for g in run.policy_groups("robot8")} == {0.05}
+    greedy = run.calibration_variant("robot8", None, "greedy").name
+    assert {epsilon[g.name] for g in run.policy_groups("robot8")} == {0.05, 0.0}
+    assert [name for name in epsilon if epsilon[name] == 0.0 and "robot8" in name] == [greedy]
     assert {g.algo for g in run.policy_groups("robot8")} == {"td3", "dqn", "plan"}
     assert {epsilon[g.name] for g in run.policy_groups("robot3")} == {0.0}
 
@@ -855,10 +858,11 @@ def test_the_header_says_what_the_report_is_rendered_from_and_what_it_waits_for(
 
 
 @pytest.mark.usefixtures("fabricated_representations")
-def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_path):
-    """Claim 5 gets a verdict only with its inputs passing, and then says beside it that its
-    calibration passed under the ε-greedy protocol chosen after the greedy one failed; robot3,
-    without that deviation, and a claim not decided say nothing of it."""
+def test_a_verdict_on_robot8_says_whether_it_depends_on_its_evaluation_protocol(tmp_path):
+    """Claim 5 gets a verdict only with its inputs passing; beside it, from the oracle's greedy
+    calibration variant, whether the verdict would read the same under Table 2's greedy
+    evaluations, and the caveat of the ε-greedy protocol chosen after the greedy one failed.
+    robot3, evaluated greedily, says nothing of it."""
     run = _scale_run("robot", tmp_path)
     passing = {"sarl": {"probe_r2": 0.67, "action_accuracy": 1.0}, "mdp-h": {"probe_r2": 0.69}}
 
@@ -896,20 +900,46 @@ def test_a_verdict_on_robot8_states_the_caveat_of_its_evaluation_protocol(tmp_pa
     assert "At the tuned setting (lr 0.0001 for both): robot8:" in text
     assert "Both settings agree." in text
     assert "On the evaluations over training: mean evaluation success, TD3 − DQN = -0.30" in text
-    assert "Note: this verdict passes its calibration only under the ε-greedy evaluation" in text
+    assert (
+        "Whether it depends on the ε = 0.05 evaluations waits for `robot8-dqn-oracle-greedy`"
+        in text
+    )
+    assert "Note: the ε-greedy evaluations the header names were chosen after the greedy" in text
+    greedy = run.calibration_variant("robot8", None, "greedy")
+    assert dict(run.settings(greedy)) == {"lr": 1e-4, "eval_epsilon": 0.0}  # only its protocol
+    _fake_group(run, greedy, "sarl/Robot8-v0", *logs(0.7, steps))
+    verdict, text = comparisons.compare_on(run, "robot8")
+    assert verdict == "contradicted"
+    assert (
+        "Under greedy evaluations (Table 2's protocol) oracle DQN's final success on robot8 is "
+        "0.70: its calibration fails there, and this claim would read not decided at this "
+        "scale: the verdict depends on the ε = 0.05 evaluations." in text
+    )
+    shutil.rmtree(run.policy_folder(greedy))
+    _fake_group(run, greedy, "sarl/Robot8-v0", *logs(0.9, steps))
+    text = comparisons.compare_on(run, "robot8")[1]
+    assert (
+        "its calibration passes there, and the verdict would read the same (contradicted)" in text
+    )
     shutil.rmtree(run.policy_folder(tuned))
     _fake_group(run, tuned, "sarl/Robot8-v0", *logs(0.6, steps))
     verdict, text = comparisons.compare_on(run, "robot8")
     assert verdict.startswith("contradicted at Table 2's setting (lr 0.0005 for both); not shown")
     assert "The two settings disagree." in text
     verdict, text = comparisons.compare_on(run, "robot3")
-    assert verdict == "contradicted" and "Note:" not in text
+    assert verdict == "contradicted" and "Note:" not in text and "greedy" not in text
+    assert run.calibration_variant("robot3", None, "greedy") not in run.policy_groups()
 
     oracle = run.group("robot8", "dqn", method="oracle", role="reference")
     shutil.rmtree(run.policy_folder(oracle))
     _fake_group(run, oracle, "sarl/Robot8-v0", *logs(0.5, run.scale.plan("robot8").policy_steps))
     verdict, text = comparisons.compare_on(run, "robot8")
-    assert verdict == "not decided at this scale" and "Note:" not in text
+    assert verdict == "not decided at this scale"  # the ε-greedy calibration fails; greedy passes
+    assert (
+        "its calibration passes there, and this claim would read contradicted at Table 2's "
+        "setting (lr 0.0005 for both); not shown at the tuned setting (lr 0.0001 for both): the "
+        "verdict depends on the ε = 0.05 evaluations." in text
+    )
 
 
 TINY_SCALE = """
@@ -1082,6 +1112,25 @@ def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
     assert "TD3 on the oracle − DQN on the oracle = -50.00" in lines
     assert "- maze14, exploration: " in lines and "(contradicted)" in lines
     assert "On the evaluations over training: mean evaluation episode length" in lines
+
+
+def test_the_action_space_control_sets_td3_on_the_oracle_beside_dqn_at_its_learning_rate(tmp_path):
+    """On robot8 the scale's oracle DQN trains at 1e-4 (a deviation), TD3 on the oracle at
+    Table 2's 5e-4: the control reads the oracle's calibration variant at 5e-4 instead; robot3
+    has no deviation and reads the scale's oracle."""
+    run = _scale_run("robot", tmp_path)
+    for env in ("robot8", "robot3"):
+        td3_oracle = next(
+            g for g in run.policy_groups(env) if g.algo == "td3" and g.role == "control"
+        )
+        lr = run.policy_config(td3_oracle).lr
+        group, name = comparisons.oracle_like(run, env, lr)
+        assert run.policy_config(group).lr == lr == 5e-4
+        expected = run.calibration_variant(env, None, "table2-lr") if env == "robot8" else None
+        assert group == (expected or run.oracle_group(env))
+        assert name == (
+            "DQN on the oracle at Table 2's learning rate" if expected else "DQN on the oracle"
+        )
 
 
 @pytest.mark.usefixtures("fabricated_representations")

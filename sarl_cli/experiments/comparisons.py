@@ -15,6 +15,7 @@ from sarl_cli.experiments.diagnostics import (
     calibration_variant_finding,
     gate,
     oracle_problems,
+    protocol_dependence,
 )
 from sarl_cli.experiments.evidence import Verdict, pending, repr_problems, waiting_for
 from sarl_cli.experiments.experiment import Experiment
@@ -71,10 +72,13 @@ def repr_parts(run: Experiment, *groups) -> tuple[int, ...]:
 def policy_input_problems(run: Experiment, env: str, distractors=None) -> list[str]:
     """The diagnostics of a policy claim on ``env``: the representations (every seed) that the
     policies act through, and whether oracle DQN learns the env within the budget."""
-    problems = [
-        problem for method in ("sarl", "mdp-h") for problem in repr_problems(run, env, method)
-    ]
-    return problems + oracle_calibration(run, env, distractors)
+    return representation_problems(run, env) + oracle_calibration(run, env, distractors)
+
+
+def representation_problems(run: Experiment, env: str) -> list[str]:
+    """The diagnostics of the representations (every seed) a policy claim's policies act
+    through."""
+    return [problem for method in ("sarl", "mdp-h") for problem in repr_problems(run, env, method)]
 
 
 def oracle_calibration(run: Experiment, env: str, distractors=None) -> list[str]:
@@ -200,10 +204,45 @@ def compare_on(run: Experiment, env: str, level: float = 0.95) -> Verdict:
         text += " Both settings agree." if same else " The two settings disagree."
         measured = (verdict, text)
     verdict, text = gate(*measured, policy_input_problems(run, env))
+    protocol = evaluation_protocol_note(run, env, verdict, measured)
+    if protocol:
+        text += f" {protocol}"
     caveats = [d.caveat for d in run.scale.deviations(env) if d.caveat]
-    if caveats and verdict != "not decided at this scale":
+    if caveats:
         text += f" Note: {'; '.join(caveats)}."
     return verdict, text
+
+
+def evaluation_protocol_note(
+    run: Experiment, env: str, verdict: str, measured: tuple[str, str]
+) -> str | None:
+    """Where the scale evaluates ``env``'s oracle otherwise than greedily (a deviation), whether
+    the verdict depends on it, from the oracle's greedy calibration variant (None where the
+    oracle is evaluated greedily)."""
+    epsilon = run.policy_config(run.oracle_group(env)).eval_epsilon
+    if epsilon == 0 or not run.scale.runs(env, "calibration-variants"):
+        return None
+    greedy = run.calibration_variant(env, None, "greedy")
+    missing = waiting_for(run, [greedy])
+    if missing:
+        waits = ", ".join(missing)
+        return f"Whether it depends on the ε = {epsilon:g} evaluations waits for {waits}."
+    curves = success_curves(run.policy_folder(greedy))
+    budget = run.scale.plan(env).policy_steps
+    others = representation_problems(run, env)
+    return protocol_dependence(env, verdict, measured, others, curves, budget, epsilon)
+
+
+def oracle_like(run: Experiment, env: str, lr: float) -> tuple[PolicyGroup, str]:
+    """The oracle DQN group to set beside TD3 on the oracle trained at ``lr``, and its name: the
+    scale's, or its calibration variant at Table 2's learning rate where a deviation changed the
+    scale's DQN learning rate, so the action-space control compares like with like."""
+    oracle = run.oracle_group(env)
+    if run.policy_config(oracle).lr != lr and run.scale.runs(env, "calibration-variants"):
+        variant = run.calibration_variant(env, None, "table2-lr")
+        if run.policy_config(variant).lr == lr:
+            return variant, "DQN on the oracle at Table 2's learning rate"
+    return oracle, "DQN on the oracle"
 
 
 def made_of(run: Experiment, env: str) -> list[str]:
@@ -211,7 +250,8 @@ def made_of(run: Experiment, env: str) -> list[str]:
     space (DQN on sarl against DQN on mdp-h), the action space (TD3 against DQN, both on the
     true state) and exploration (the evaluations beside the training episodes)."""
     dqn_sarl, td3_oracle = (g for g in run.policy_groups(env) if g.role == "control")
-    dqn, oracle = run.group(env, "dqn"), run.oracle_group(env)
+    dqn = run.group(env, "dqn")
+    oracle, oracle_name = oracle_like(run, env, run.policy_config(td3_oracle).lr)
     missing = waiting_for(run, [dqn_sarl, td3_oracle, dqn, oracle, run.group(env, "td3")])
     if missing:
         return [f"- {env}: {pending(missing)[1]}"]
@@ -221,8 +261,14 @@ def made_of(run: Experiment, env: str) -> list[str]:
     )  # fmt: skip
     action = compare_runs(
         run.policy_folder(td3_oracle), run.policy_folder(oracle), env,
-        names=("TD3 on the oracle", "DQN on the oracle"),
+        names=("TD3 on the oracle", oracle_name),
     )  # fmt: skip
+    rates = run.policy_config(td3_oracle).lr, run.policy_config(oracle).lr
+    if rates[0] != rates[1]:
+        action = (
+            action[0],
+            f"{action[1]} (learning rates differ: TD3 {rates[0]:g}, DQN {rates[1]:g})",
+        )
     td3 = run.group(env, "td3")
     training = compare_runs(
         run.policy_folder(td3), run.policy_folder(dqn), env, parts=repr_parts(run, td3, dqn)

@@ -199,6 +199,34 @@ def gate(verdict: str, evidence: str, problems: Sequence[str]) -> tuple[str, str
     return NOT_DECIDED, f"Inputs fail the diagnostics: {'; '.join(problems)}. Measured: {evidence}"
 
 
+def protocol_dependence(
+    env: str,
+    verdict: str,
+    measured: tuple[str, str],
+    other_problems: Sequence[str],
+    greedy_curves: Sequence[Sequence[tuple[int, float]]],
+    budget: int,
+    epsilon: float,
+) -> str:
+    """Whether ``verdict``, gated on an oracle evaluated ε-greedily, would read the same with
+    the oracle evaluated greedily (Table 2's protocol). ``measured`` is the (verdict, evidence)
+    before the gate, ``other_problems`` the diagnostics that do not depend on the protocol,
+    ``greedy_curves`` the oracle's success curves under greedy evaluations."""
+    greedy_problems = oracle_problems(env, greedy_curves, budget)
+    greedy = gate(*measured, [*other_problems, *greedy_problems])[0]
+    final = float(np.mean([curve[-1][1] for curve in greedy_curves if curve]))
+    depends = (
+        f"the verdict would read the same ({greedy}): it does not depend on"
+        if greedy == verdict
+        else f"this claim would read {greedy}: the verdict depends on"
+    )
+    return (
+        f"Under greedy evaluations (Table 2's protocol) oracle DQN's final success on {env} is "
+        f"{final:.2f}: its calibration {'fails' if greedy_problems else 'passes'} there, and "
+        f"{depends} the ε = {epsilon:g} evaluations."
+    )
+
+
 def calibration_variant_finding(
     env: str,
     scale_curves: Sequence[Sequence[tuple[int, float]]],

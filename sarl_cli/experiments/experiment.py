@@ -76,12 +76,14 @@ class Experiment:
         groups = []
         for name in self.scale.envs if env is None else (env,):
             plan, dqn = self.scale.plan(name), self.scale.dqn_deviation(name)
+            deviations = dict(self.scale.deviation_settings(name, families.REFERENCE_ALGO))
             groups += families.env_groups(
                 name,
                 plan.groups,
                 plan.unseen_distractors,
                 plan.oracle_curve_steps,
                 dqn.settings if dqn else (),
+                deviations.get("eval_epsilon", 0.0),
             )
         return groups
 

@@ -48,12 +48,16 @@ REFERENCE_ALGO = "dqn"
 #: published pixel-based scores, CURL's and DrQ's, beside the same TD3).
 CONTINUOUS_GROUPS = (("td3", "sarl"), ("td3-raw", "mdp-h"), ("td3", "oracle"), ("sac", "sarl"))
 REMEDIES: dict[str, Settings] = {"nearest-code": (("latent_action_decoding", "nearest-code"),)}
+#: The oracle calibration at other settings: what would let the budget suffice, and (``greedy``)
+#: the scale's own settings evaluated greedily, as Table 2 does, where a deviation evaluates
+#: otherwise: whether a verdict depends on that protocol.
 CALIBRATION_VARIANTS: dict[str, tuple[str, Settings]] = {
     "table2-lr": ("Table 2's learning rate of 5e-4", (("lr", 5e-4),)),
     "double-q": (
         "the Double DQN target (beyond the paper) at Table 2's learning rate",
         (("lr", 5e-4), ("double_q", True)),
     ),
+    "greedy": ("greedy evaluations (Table 2's protocol)", (("eval_epsilon", 0.0),)),
 }
 #: One TD3 or DQN setting changed from the paper's groups (σ 0.35, 1000 start steps, ε 0.25).
 #: λ = 0.1 puts the pre-tanh penalty of a saturated actor (pre-tanh ≈ 3) at the scale of its
@@ -156,9 +160,12 @@ def env_groups(
     distractors: tuple[int, ...] = (),
     curve_steps: int | None = None,
     dqn_settings: Settings = (),
+    eval_epsilon: float = 0.0,
 ) -> list[PolicyGroup]:
     """Every group of the ``families`` an env runs, in the order the families are named;
-    ``dqn_settings`` are those of the scale's DQN deviation on the env, if any."""
+    ``dqn_settings`` are those of the scale's DQN deviation on the env, if any, and
+    ``eval_epsilon`` the ε its oracle is evaluated at (the greedy calibration variant runs only
+    where it is not 0)."""
     counts = distractors or (None,)
     build = {
         "paper": lambda: [
@@ -173,7 +180,9 @@ def env_groups(
         ],
         "oracle-curve": lambda: [oracle_curve(env, counts[0], curve_steps)],
         "calibration-variants": lambda: [
-            calibration_variant(env, counts[0], tag) for tag in CALIBRATION_VARIANTS
+            calibration_variant(env, counts[0], tag)
+            for tag in CALIBRATION_VARIANTS
+            if tag != "greedy" or eval_epsilon
         ],
         "remedy": lambda: [
             paper_group(env, "td3", settings=settings, role="beyond", remedy=remedy)
