@@ -899,6 +899,10 @@ def test_a_verdict_on_robot8_says_whether_it_depends_on_its_evaluation_protocol(
     assert text.startswith("At Table 2's setting (lr 0.0005 for both): robot8:")
     assert "At the tuned setting (lr 0.0001 for both): robot8:" in text
     assert "Both settings agree." in text
+    assert (  # each representation seed's share of the policy seeds, both sides
+        "By representation seed, the mean over training of TD3 on sarl's seeds 0, 1, 2: 0.33, "
+        "0.33, 0.33; DQN on mdp-h's seeds 0, 1, 2: 0.67, 0.67, 0.67." in text
+    )
     assert "On the evaluations over training: mean evaluation success, TD3 − DQN = -0.30" in text
     assert (
         "Whether it depends on the ε = 0.05 evaluations waits for `robot8-dqn-oracle-greedy`"
@@ -1112,6 +1116,41 @@ def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
     assert "TD3 on the oracle − DQN on the oracle = -50.00" in lines
     assert "- maze14, exploration: " in lines and "(contradicted)" in lines
     assert "On the evaluations over training: mean evaluation episode length" in lines
+
+
+@pytest.mark.usefixtures("fabricated_representations")
+def test_a_comparison_shows_each_representation_seeds_share_of_the_policy_seeds(tmp_path):
+    """Policy seeds 0, 3, 6 and 9 train on sarl's seed 0: when only they do badly, the
+    breakdown by representation seed shows it is that fit's."""
+    import re
+
+    run = _scale_run("robot", tmp_path)
+    steps = run.scale.plan("robot3").policy_steps
+
+    def episodes(rate_of):
+        def make(seed):
+            return [
+                {"episode": k, "env_step": steps // 10 * (k + 1), "length": 50, "return": 0.0}
+                | {"success": k < 10 * rate_of(seed)}
+                for k in range(10)
+            ]
+
+        return make
+
+    def evals(seed):
+        return [{"env_step": steps, "success_rate": 0.5, "mean_return": 0.0}]
+
+    td3, dqn = run.group("robot3", "td3"), run.group("robot3", "dqn")
+    _fake_group(run, td3, "sarl/Robot3-v0", episodes(lambda k: 0.1 if k % 3 == 0 else 0.7), evals)
+    _fake_group(run, dqn, "sarl/Robot3-v0", episodes(lambda k: 0.5), evals)
+    text = comparisons.per_representation_seed(run, td3, dqn)
+    found = re.search(r"TD3 on sarl's seeds 0, 1, 2: ([\d.]+), ([\d.]+), ([\d.]+); DQN on mdp-h's "
+                      r"seeds 0, 1, 2: ([\d.]+), ([\d.]+), ([\d.]+)\.$", text)  # fmt: skip
+    assert found, text
+    first, second, third, *dqn_means = map(float, found.groups())
+    assert first < second == third and len(set(dqn_means)) == 1
+    oracle = run.oracle_group("robot3")
+    assert comparisons.per_representation_seed(run, oracle, oracle) == ""  # one seed each
 
 
 def test_the_action_space_control_sets_td3_on_the_oracle_beside_dqn_at_its_learning_rate(tmp_path):

@@ -143,6 +143,22 @@ def pairings(run: Experiment, env: str) -> list[tuple[str, PolicyGroup, PolicyGr
     ]
 
 
+def per_representation_seed(run: Experiment, td3: PolicyGroup, dqn: PolicyGroup) -> str:
+    """Each group's mean over training on each of its representation seeds (policy seed k
+    trains on seed k mod their number): whether one fit makes the difference (empty where
+    each group has one)."""
+    if repr_parts(run, td3, dqn) == (1, 1):
+        return ""
+    sides = []
+    for group, name in ((td3, "TD3"), (dqn, "DQN")):
+        means = curve_stats(run.policy_folder(group))[0]
+        parts = run.seed_parts(group)
+        shown = ", ".join(f"{means[seeds].mean():.2f}" for _, seeds in parts)
+        sides.append(f"{name} on {group.method}'s seed{'s' * (len(parts) > 1)} "
+                     f"{', '.join(str(r) for r, _ in parts)}: {shown}")  # fmt: skip
+    return f" By representation seed, the mean over training of {'; '.join(sides)}."
+
+
 def evaluation_reading(
     run: Experiment,
     env: str,
@@ -192,6 +208,7 @@ def compare_on(run: Experiment, env: str, level: float = 0.95) -> Verdict:
     for label, td3, dqn in pairs:
         folders = (run.policy_folder(td3), run.policy_folder(dqn))
         verdict, text = compare_runs(*folders, env, level=level, parts=repr_parts(run, td3, dqn))
+        text += per_representation_seed(run, td3, dqn)
         text += " " + evaluation_reading(run, env, td3, dqn, verdict, level)
         readings.append((label, verdict, text))
     if len(readings) == 1:
