@@ -97,10 +97,12 @@ SCALE_DEVIATIONS: dict[str, SettingDeviation] = {
     ),
     "robot8-eval-epsilon": SettingDeviation(
         "ε-greedy evaluations at ε = 0.05 (Mnih et al. 2015) in place of greedy ones, because "
-        "greedy policies on robot8 loop between an action and its exact reverse (oracle DQN's "
-        "greedy success 0.78 at 40k steps, its own ε = 0.25 training episodes 0.99 over its last "
-        "10k); chosen after the greedy calibration failed and claim 5's statistic was measured, "
-        "which that statistic (success over training episodes) does not depend on",
+        "greedy policies on robot8 loop between an action and its exact reverse (when this was "
+        "chosen, at the one-seed robot scale of sarl 0.1: oracle DQN's greedy success 0.78 at "
+        "40k steps, its own ε = 0.25 training episodes 0.99 over their last 10k); chosen after "
+        "the greedy calibration failed and claim 5's statistic was measured, which that "
+        "statistic (success over training episodes) does not depend on; the greedy calibration "
+        "variant measures it again at this scale",
         (("eval_epsilon", 0.05),),
         caveat="the ε-greedy evaluations the header names were chosen after the greedy "
         "calibration failed and after this statistic was measured; the statistic reads training "
