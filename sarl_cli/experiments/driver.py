@@ -7,9 +7,9 @@ inputs in the work folder (sarl's own rules), so a chain killed part-way resumes
 seeds. With ``--budget`` only the chains whose estimate fits in the time left start, those of
 the claims with the fewest finished inputs first; a chain longer than a whole job runs
 part-way, after the chains the job can finish, and a later job on the same work folder goes on
-with it. The report is always
-rendered from the records, so the same command renders it byte for byte on any machine, and it
-never replaces a report of more finished chains without ``--force``.
+with it. The report is always rendered from the records, so the same command renders it byte
+for byte on any machine, and it never replaces a report of more finished chains without
+``--force``.
 """
 
 from __future__ import annotations
@@ -121,20 +121,20 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
     decide = Commands(experiment, request.execution)
     cpu = this_cpu()
 
+    def recorded_now() -> dict[tuple, float]:
+        """Like tasks' costs from the records as they are now (a like chain this job ran counts)."""
+        return recorded_seconds(experiment, chains, list(store.chains()), cpu)
+
     def estimate_of(chain: Chain, recorded: dict | None = None) -> Estimate:
-        """From the records as they are now (a like chain this job ran counts)."""
-        if recorded is None:
-            recorded = recorded_seconds(experiment, chains, list(store.chains()), cpu)
-        return estimate(experiment, chain, pending(chain, decide), recorded)
+        return estimate(experiment, chain, pending(chain, decide), recorded or recorded_now())
 
     def task_minutes(task: Task) -> float:
         """What is left of a task now (0: finished in the work folder)."""
         if decide(task)[0] is None:
             return 0.0
-        recorded = recorded_seconds(experiment, chains, list(store.chains()), cpu)
-        return task_estimate(experiment, task, recorded)[0]
+        return task_estimate(experiment, task, recorded_now())[0]
 
-    recorded = recorded_seconds(experiment, chains, list(store.chains()), cpu)
+    recorded = recorded_now()
     estimates = {c.name: estimate_of(c, recorded) for c in todo}
     order = by_claims(experiment, chains, todo, states)
     deadline = None

@@ -152,10 +152,11 @@ class ChainRun:
     def why_not_start(self, task: Task | None) -> str | None:
         """Why a part-way chain's ``task`` may not start now (None: it may). A policy task
         runs until the deadline, given :data:`MIN_SLICE_MINUTES`; any other task cannot
-        resume, so it starts only where its estimate fits."""
-        if task is None:
+        resume, so it starts only where its estimate fits. A finished task always may."""
+        minutes = 0.0 if task is None else self.task_minutes(task)
+        if minutes == 0:
             return None
-        needed, left = self.task_minutes(task) * self.slack, self.minutes_left()
+        needed, left = minutes * self.slack, self.minutes_left()
         if task.kind == "fit-policy":
             if left >= MIN_SLICE_MINUTES:
                 return None
@@ -212,7 +213,7 @@ def run_chain(
     ex = plan.experiment
     for task in chain.tasks:
         stop_at = None
-        if mode == PART_WAY and plan.task_minutes(task) > 0:
+        if mode == PART_WAY:
             why = plan.why_not_start(task)
             if why is not None:
                 return plan.leave(chain, task, why)
