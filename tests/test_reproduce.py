@@ -1116,6 +1116,14 @@ def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
     assert "TD3 on the oracle − DQN on the oracle = -50.00" in lines
     assert "- maze14, exploration: " in lines and "(contradicted)" in lines
     assert "On the evaluations over training: mean evaluation episode length" in lines
+    assert "diagnostics fail" not in lines
+
+    for seed in range(run.repr_seeds("maze14", "sarl")):
+        metrics = {"probe_r2": 0.99, "action_accuracy": 0.5}
+        _sidecar(run.representation("maze14", "sarl", seed), {"metrics": metrics})
+    lines = _report(run).split("## What each contradiction is made of")[1].split("\n## ")[0]
+    assert "- maze14: the claims' diagnostics fail on these inputs, so the lines above" in lines
+    assert "not the parts of a verdict: sarl's action accuracy on maze14 is 0.50" in lines
 
 
 @pytest.mark.usefixtures("fabricated_representations")

@@ -265,7 +265,8 @@ def oracle_like(run: Experiment, env: str, lr: float) -> tuple[PolicyGroup, str]
 def made_of(run: Experiment, env: str) -> list[str]:
     """What a TD3-against-DQN verdict on ``env`` is made of, from the controls: the state
     space (DQN on sarl against DQN on mdp-h), the action space (TD3 against DQN, both on the
-    true state) and exploration (the evaluations beside the training episodes)."""
+    true state) and exploration (the evaluations beside the training episodes). Where the
+    claim's diagnostics fail, a last line says so: the controls read the same inputs."""
     dqn_sarl, td3_oracle = (g for g in run.policy_groups(env) if g.role == "control")
     dqn = run.group(env, "dqn")
     oracle, oracle_name = oracle_like(run, env, run.policy_config(td3_oracle).lr)
@@ -290,10 +291,17 @@ def made_of(run: Experiment, env: str) -> list[str]:
     training = compare_runs(
         run.policy_folder(td3), run.policy_folder(dqn), env, parts=repr_parts(run, td3, dqn)
     )[0]
-    return [
+    lines = [
         f"- {env}, state space ({state[0]}): {state[1]}",
         f"- {env}, action space ({action[0]}): {action[1]}",
         f"- {env}, exploration: the paper's statistic reads the training episodes, where DQN "
         f"explores ε-greedily and TD3 with Gaussian noise on ā ({training}). "
         + evaluation_reading(run, env, td3, dqn, training),
     ]
+    problems = policy_input_problems(run, env)
+    if problems:
+        lines.append(
+            f"- {env}: the claims' diagnostics fail on these inputs, so the lines above are "
+            f"measurements, not the parts of a verdict: {'; '.join(problems)}."
+        )
+    return lines
