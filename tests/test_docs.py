@@ -43,6 +43,13 @@ def test_the_guides_env_table_matches_the_registry():
         assert int(rows[entry.env_id][2]) == entry.max_episode_steps
 
 
+def test_the_reproducing_guide_names_every_group_family():
+    from sarl_cli.experiments.scale import GROUP_FAMILIES
+
+    text = (GUIDE / "reproducing.md").read_text()
+    assert [f for f in GROUP_FAMILIES if f"`{f}`" not in text] == []
+
+
 def test_every_guarantee_names_a_test_that_exists():
     guarantees = (GUIDE / "guarantees.md").read_text()
     named = re.findall(r"`(test_\w+\.py)?(?:::(test_\w+))?`", guarantees)
