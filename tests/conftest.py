@@ -9,6 +9,16 @@ from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs_in_a_temporary_folder(tmp_path_factory):
+    """stable-baselines3 makes a folder under the system's temp dir for every model trained
+    without a logger; the suite's go with its other temporary files."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(scope="session")
 def maze6_store(tmp_path_factory):
     """A 600-transition maze6 store (seed 0, 8 parallel envs) and its attributes."""
