@@ -30,6 +30,9 @@ from sarl_cli.repr.api import Representation
 from sarl_cli.repr.stage import fit_representation
 
 SIZE = 4
+#: The dataset fields a plan is solved from.
+PLAN_FIELDS = ("obs", "next_obs", "action", "reward", "terminated")
+SOUTH = 2
 
 
 class ExactMaze(nn.Module):
@@ -72,15 +75,22 @@ class ExactMaze(nn.Module):
         return torch.where(reached, 1.0, -distance / self.maze.max_distance)
 
 
-def plan_on(maze: MazeConfig, env_kwargs: dict, tmp_path, plan_model: str) -> LatentPlanner:
-    """A planner on :class:`ExactMaze`'s open-room model, solved from random data of the env."""
+def plan_on(
+    maze: MazeConfig, env_kwargs: dict, tmp_path, plan_model: str, drop=None, **settings
+) -> LatentPlanner:
+    """A planner on :class:`ExactMaze`'s open-room model, solved from random data of the env
+    (less the transitions ``drop`` marks, given the data's states and actions)."""
     store = tmp_path / "d.zarr"
     if not store.exists():
         collect(resolve_env("sarl/Maze-v0", env_kwargs), CollectConfig(2000, n_envs=8), store)
     rep = Representation(ExactMaze(maze), {"env_id": "sarl/Maze-v0"})
-    config = PolicyConfig(algo="plan", plan_model=plan_model)
+    config = PolicyConfig(algo="plan", plan_model=plan_model, **settings)
     planner = LatentPlanner.build(config, rep, ActionSpace.discrete(4), "cpu", [0])
-    planner.stats = planner.solve(load_dataset(store))
+    data = load_dataset(store)
+    if drop is not None:
+        keep = ~drop(np.asarray(data["state"]).astype(int), np.asarray(data["action"]))
+        data = {key: np.asarray(data[key])[keep] for key in PLAN_FIELDS}
+    planner.stats = planner.solve(data)
     return planner
 
 
@@ -120,6 +130,39 @@ def test_observed_transitions_overrule_a_model_that_ignores_walls(tmp_path):
     observed = plan_on(maze, {"layout": layout}, tmp_path, "observed")
     assert not shortest_path_optimal(learned, maze)
     assert shortest_path_optimal(observed, maze)
+
+
+def test_excluding_untried_pairs_keeps_the_plan_off_a_wall_no_data_ran_into(tmp_path):
+    """The dataset never tries S into the wall from the top row (maze14's recorded failure: a
+    pair only T̄ values, and the open-room model moves through the wall there). Valued by the
+    model, the plan walks into the wall forever; with those pairs excluded it goes round."""
+    layout = ["....", "###.", "....", "G..."]
+    maze = MazeConfig.from_kwargs(layout=layout)
+
+    def south_from_the_top_row(state, action):
+        return (state[:, 0] == 0) & (state[:, 1] < 3) & (action == SOUTH)
+
+    plans = {
+        untried: plan_on(
+            maze,
+            {"layout": layout},
+            tmp_path,
+            "observed",
+            south_from_the_top_row,
+            plan_untried=untried,
+        )
+        for untried in ("model", "excluded")
+    }
+    assert not shortest_path_optimal(plans["model"], maze)
+    assert shortest_path_optimal(plans["excluded"], maze)
+    # 13 free cells × 4 actions; the goal is never left, so it keeps every action
+    assert plans["excluded"].stats["plan_excluded_share"] == pytest.approx(3 / 52, abs=1e-4)
+    assert "plan_excluded_share" not in plans["model"].stats
+    top_row = torch.tensor([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
+    assert torch.isinf(plans["excluded"].q_values(top_row)[:, SOUTH]).all()
+    restored = LatentPlanner(plans["excluded"].config, plans["excluded"].rep, 4, "cpu")
+    restored.load_member_state_dicts([plans["excluded"].member_state_dict(0)])
+    assert torch.equal(restored.q_values(top_row), plans["excluded"].q_values(top_row))
 
 
 def test_a_plan_on_a_learned_sarl_representation_reaches_the_goal(
@@ -182,7 +225,14 @@ def test_a_representation_without_a_reward_model_is_refused(tiny_maze_store, tmp
 
 
 @pytest.mark.parametrize(
-    "value", ["n_prototypes=0", "plan_temperature=0", "plan_tolerance=-1", "plan_model=exact"]
+    "value",
+    [
+        "n_prototypes=0",
+        "plan_temperature=0",
+        "plan_tolerance=-1",
+        "plan_model=exact",
+        "plan_untried=none",
+    ],
 )
 def test_plan_settings_are_validated(value):
     with pytest.raises(UsageError):

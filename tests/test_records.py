@@ -25,6 +25,7 @@ from sarl_cli.experiments.records import RecordStore, gzip_json
 from sarl_cli.experiments.scale import load_scale, scale_names
 from sarl_cli.experiments.summary import SNAPSHOT
 from sarl_cli.experiments.tasks import Execution, build_tasks
+from sarl_cli.policy.config import plan_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_CHAINS = ["maze6-mdp-h-s0", "maze6-oracle-s0", "maze6-random-s0", "maze6-sarl-s0"]
@@ -175,6 +176,65 @@ def test_a_chain_record_is_the_same_bytes_for_the_same_record():
     record = {"chain": "a", "values": [1.5, None, "x"]}
     assert gzip_json(record) == gzip_json(json.loads(json.dumps(record)))
     assert json.loads(gzip.decompress(gzip_json(record))) == record
+
+
+def recorded_chain(tmp_path, scale: str, name: str):
+    """A copy of a committed scale's records, one chain of the scale's, and its record."""
+    records = tmp_path / "records"
+    shutil.copytree(ROOT / "examples" / "records" / scale, records)
+    store = RecordStore(records)
+    run = Experiment(load_scale(scale), tmp_path / "w", tmp_path / "f")
+    chain = next(c for c in build_chains(run, build_tasks(run, Execution())) if c.name == name)
+    return store, run, chain, store.read(name)
+
+
+def state_after(store, run, chain, record, edit) -> str:
+    """The chain's state once its record's request is edited in place by ``edit``."""
+    changed = json.loads(json.dumps(record))
+    edit(changed["request"])
+    store.chain_path(chain.name).write_bytes(gzip_json(changed))
+    return recorded_state(store, run, chain)
+
+
+def test_a_setting_added_since_a_chain_was_recorded_leaves_it_done_at_its_former_value(tmp_path):
+    """A record from before a setting existed (here ``min_rel_delta``, and the plan's settings
+    on learners, which never read them) is done while the setting keeps its former value; one
+    naming a setting that no longer exists is stale."""
+    store, run, chain, record = recorded_chain(tmp_path, "smoke", "maze6-mdp-h-s0")
+    assert recorded_state(store, run, chain) == "done"
+
+    def older(request):
+        del request["representation"]["min_rel_delta"]
+        for policy in request["policies"].values():
+            for name in plan_settings():
+                policy["config"].pop(name, None)
+
+    def retired(request):
+        next(iter(request["policies"].values()))["config"]["a_retired_setting"] = 1
+
+    assert state_after(store, run, chain, record, older) == "done"
+    assert state_after(store, run, chain, record, retired) == "stale"
+
+
+def test_a_plan_recorded_before_plan_untried_counts_as_model_and_is_stale(tmp_path):
+    """``plan_untried`` came with the default ``excluded``; a plan recorded before it valued
+    untried pairs by T̄ and R̄ (``model``), so its chain is stale, and a learner's is not."""
+    store, run, chain, record = recorded_chain(tmp_path, "smoke", "maze6-sarl-s0")
+    assert recorded_state(store, run, chain) == "done"
+    plans = [n for n, p in record["request"]["policies"].items() if p["algo"] == "plan"]
+    assert plans
+
+    def before_plan_untried(request):
+        for policy in request["policies"].values():
+            policy["config"].pop("plan_untried", None)
+
+    def learners_before_it(request):
+        for policy in request["policies"].values():
+            if policy["algo"] != "plan":
+                policy["config"].pop("plan_untried", None)
+
+    assert state_after(store, run, chain, record, before_plan_untried) == "stale"
+    assert state_after(store, run, chain, record, learners_before_it) == "done"
 
 
 @pytest.mark.parametrize("scale", scale_names())

@@ -9,7 +9,9 @@ had finished in the work folder where that is still there.
 A chain's *request* is what the scale asks of it (the dataset's recipe, the representation's
 settings, each policy task's settings and seeds). A recorded chain whose request equals the
 scale's, and whose policies trained on the representation it records, is finished: no machine
-runs it again.
+runs it again. A record is read as today's settings read it (:func:`request_read_today`), so a
+setting added since, at the default that computes what the code computed before it existed,
+leaves the records it does not change finished.
 """
 
 from __future__ import annotations
@@ -28,10 +30,12 @@ from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.records import RecordStore, code_reference
 from sarl_cli.experiments.tasks import Task
 from sarl_cli.plotting.curves import read_log
+from sarl_cli.policy.config import recorded_settings, what_it_reads
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS, seed_folder
 from sarl_cli.policy.seed_status import DONE
 from sarl_cli.policy.seed_status import EXECUTION_SETTINGS as POLICY_EXECUTION
 from sarl_cli.repr.status import what_it_computes
+from sarl_cli.repr_config import ReprConfig
 
 
 @dataclass(frozen=True)
@@ -81,7 +85,7 @@ def chain_request(experiment: Experiment, chain: Chain) -> dict:
             "env_id": ex.env_id(group.env),
             "distractors": group.distractors,
             "seeds": dict(ex.seed_parts(group))[repr_seed],
-            "config": {k: v for k, v in settings.items() if k not in (*POLICY_EXECUTION, "seed")},
+            "config": what_a_policy_computes(settings),
         }
     return {
         "dataset": {
@@ -95,13 +99,39 @@ def chain_request(experiment: Experiment, chain: Chain) -> dict:
     }
 
 
+def what_a_policy_computes(settings: dict) -> dict:
+    """A policy task's settings without those that say how it computes, which seed it is, or
+    that its algorithm never reads."""
+    return {
+        k: v for k, v in what_it_reads(settings).items() if k not in (*POLICY_EXECUTION, "seed")
+    }
+
+
+def request_read_today(request: dict) -> dict | None:
+    """A recorded request in today's settings: each setting added since it was recorded at
+    its value from before (its default, or what ``from_checkpoint`` says), so that it compares
+    equal to the scale's request when nothing it computes has changed; None where it names a
+    setting that no longer exists."""
+    try:
+        representation = what_it_computes(ReprConfig.from_checkpoint(request["representation"]))
+    except TypeError:
+        return None
+    policies = {}
+    for name, policy in request["policies"].items():
+        settings = recorded_settings(policy["config"])
+        if settings is None:
+            return None
+        policies[name] = {**policy, "config": what_a_policy_computes(settings)}
+    return {**request, "representation": representation, "policies": policies}
+
+
 def recorded_state(store: RecordStore, experiment: Experiment, chain: Chain) -> str:
     """``done`` for a chain recorded with the scale's request and policies made of its
     representation; ``stale`` for one recorded with another request; ``new`` for none."""
     if not store.chain_path(chain.name).exists():
         return "new"
     record = store.read(chain.name)
-    if record["request"] != chain_request(experiment, chain):
+    if request_read_today(record["request"]) != chain_request(experiment, chain):
         return "stale"
     sha = record["representation"]["sha256"]
     made_of_it = all(

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from sarl_cli.checkpoint import sidecar_path
-from sarl_cli.experiments.chains import Chain, build_chains, chain_request
+from sarl_cli.experiments.chains import Chain, build_chains, chain_request, request_read_today
 from sarl_cli.experiments.cost import Cost, cost_of
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.records import RecordStore
@@ -41,6 +41,8 @@ class RecordedExperiment(Experiment):
         #: What the scale asks of each chain now, computed once (the report asks often).
         self.requests = {c.name: chain_request(self, c) for c in chains}
         self.records = {r["chain"]: r for r in store.chains() if r["chain"] in self.chains}
+        #: What each recorded chain was asked, in today's settings (None: a retired setting).
+        self.made = {name: request_read_today(r["request"]) for name, r in self.records.items()}
         for record in self.records.values():
             self._lay_out(record)
 
@@ -71,16 +73,16 @@ class RecordedExperiment(Experiment):
 
     def dataset_up_to_date(self, env: str) -> bool:
         return any(
-            record["request"]["dataset"] == self.requests[name]["dataset"]
-            for name, record in self.records.items()
+            made is not None and made["dataset"] == self.requests[name]["dataset"]
+            for name, made in self.made.items()
             if self.chains[name].env == env
         )
 
     def repr_up_to_date(self, env: str, method: str, seed: int) -> bool:
         record, request = self._current(env, method, seed)
-        if record is None:
+        made = None if record is None else self.made[record["chain"]]
+        if made is None:
             return False
-        made = record["request"]
         return (made["dataset"], made["representation"]) == (
             request["dataset"],
             request["representation"],

@@ -68,7 +68,7 @@ class Policy:
 def restore_agent(meta: dict, state: dict, rep: Representation, device):
     """The agent a policy checkpoint holds, with its weights (a checkpoint from before box
     actions records only ``n_actions``: K discrete ones)."""
-    config = PolicyConfig(**meta["config"])
+    config = PolicyConfig.from_checkpoint(meta["config"])
     agent = make_agent(config, rep, action_space_of(meta), device, [config.seed])
     agent.load_member_state_dicts([under_prefix("agent", state)])
     return agent

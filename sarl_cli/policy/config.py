@@ -5,7 +5,7 @@ The dataclass is the one source of these numbers; it is written into every polic
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from sarl_cli.errors import UsageError
@@ -22,6 +22,9 @@ LATENT_ACTION_DECODINGS = ("decoder", "nearest-code")
 SB3_ACTIONS = ("latent", "env")
 #: Sources of the latent plan's abstract MDP (see :mod:`sarl_cli.policy.agents.plan`).
 PLAN_MODELS = ("observed", "learned")
+#: What the latent plan makes of a (prototype, action) the dataset never took
+#: (``plan_untried``; see :mod:`sarl_cli.policy.agents.plan`).
+PLAN_UNTRIED = ("model", "excluded")
 
 
 @dataclass(frozen=True)
@@ -117,6 +120,13 @@ class PolicyConfig(Settings):
         "and T̄ and R̄ only where it did not",
         "observed",
     )
+    plan_untried: str = _help(
+        "plan: a (prototype, action) pair the dataset never took from a prototype it left by "
+        "other actions: 'model', valued by T̄ and R̄ like any pair; or 'excluded', no option of "
+        "the plan's, in value iteration and in acting (batch-constrained, as BCQ is: the data "
+        "holds no evidence of it). A prototype the dataset never left keeps every action",
+        "excluded",
+    )
     sb3_actions: str = _help(
         "sb3:NAME: 'latent', latent actions ā decoded by δ_d (every algorithm but DQN), or "
         "'env', the env's own actions (PPO or A2C on the K discrete actions, SAC in the env's "
@@ -130,6 +140,13 @@ class PolicyConfig(Settings):
             "given as --set key=value"
         },
     )
+
+    @classmethod
+    def from_checkpoint(cls, recorded: dict[str, Any]) -> PolicyConfig:
+        """The config a checkpoint or record holds, in today's fields: a setting added since
+        counts at its value before it existed (``plan_untried`` at ``model``: T̄ and R̄ valued
+        every untried pair), any other at its default. A retired setting is a TypeError."""
+        return cls(**{"plan_untried": "model", **recorded})
 
     def validate(self) -> PolicyConfig:
         algorithm(self.algo)  # one line for an unknown algo, or sb3:NAME without the extra
@@ -163,6 +180,9 @@ class PolicyConfig(Settings):
         if self.plan_model not in PLAN_MODELS:
             known = ", ".join(PLAN_MODELS)
             raise UsageError(f"unknown plan_model {self.plan_model!r}; known: {known}")
+        if self.plan_untried not in PLAN_UNTRIED:
+            known = ", ".join(PLAN_UNTRIED)
+            raise UsageError(f"unknown plan_untried {self.plan_untried!r}; known: {known}")
         if not self.init_temperature > 0:
             raise UsageError(f"init_temperature must be positive, got {self.init_temperature}")
         if self.preact_penalty < 0:
@@ -188,13 +208,28 @@ def with_settings(config: PolicyConfig, changes: dict[str, Any]) -> PolicyConfig
     return config.replace(**run, sb3_kwargs={**config.sb3_kwargs, **kwargs})
 
 
+def plan_settings() -> tuple[str, ...]:
+    """The settings only ``--algo plan`` reads (their help starts ``plan:``)."""
+    return tuple(f.name for f in fields(PolicyConfig) if f.metadata["help"].startswith("plan:"))
+
+
+def what_it_reads(settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` without those its algorithm never reads (the plan's, for a learner), so a
+    plan setting added or changed leaves every learner's run as it was."""
+    if settings["algo"] == "plan":
+        return settings
+    unread = plan_settings()
+    return {k: v for k, v in settings.items() if k not in unread}
+
+
 def changed_settings(recorded: dict[str, Any] | None, config: PolicyConfig) -> list[str] | None:
-    """The settings of ``config`` that differ from a checkpoint's ``recorded`` ones, as
-    today's config reads them (None where they name a setting that no longer exists)."""
+    """The settings of ``config`` that its algorithm reads and that differ from a checkpoint's
+    ``recorded`` ones, as today's config reads them (None where they name a setting that no
+    longer exists)."""
     settings = None if recorded is None else recorded_settings(recorded)
     if settings is None:
         return None
-    return sorted(k for k, v in config.to_dict().items() if settings.get(k) != v)
+    return sorted(k for k, v in what_it_reads(config.to_dict()).items() if settings.get(k) != v)
 
 
 def extends(recorded: dict[str, Any], config: PolicyConfig) -> bool:
@@ -207,7 +242,7 @@ def recorded_settings(recorded: dict[str, Any]) -> dict[str, Any] | None:
     """A checkpoint's settings as today's config reads them: a setting added since it was
     written counts at its default; None where it names a setting that no longer exists."""
     try:
-        return PolicyConfig(**recorded).to_dict()
+        return PolicyConfig.from_checkpoint(recorded).to_dict()
     except TypeError:
         return None
 

@@ -22,14 +22,22 @@ Pol et al. 2020 (PRAE), the origin of the ``mdp-h`` baseline, and uses no env st
   of 8000), and T̄'s 8% misses fall on moves into walls, which it predicts to succeed, so the
   plan walks into a wall forever. The dataset was collected anyway, and it already holds those
   facts; the latent space still decides which frames are the same state.
+- **Untried pairs** (``plan_untried``): ``excluded``, the default, makes a pair the dataset
+  never took no option where it took other actions from that prototype, in value iteration and
+  in acting (batch-constrained, as BCQ constrains to the data's actions); ``model`` values it
+  by T̄ and R̄ like any other (with ``plan_model=learned``, PRAE's plan). Why: on maze14, with
+  ``model``, the plans of all three recorded sarl representations failed from the same 45 of
+  195 starts, each stuck at one bottom-edge cell whose SE move leaves the grid: the dataset
+  never tried it there, and T̄, which never saw it, predicts a move. Excluded, they reach the
+  goal from all 195 by shortest paths.
 - **Terminal states**: a prototype is terminal when most of the frames it stands for ended
   episodes in the dataset (were the ``next_obs`` of terminated transitions). Entering one ends
   the episode: its value is not bootstrapped.
 - **Solve**: Q(i, a) = R̄ᵢₐ + γ Σⱼ wᵢₐⱼ (1 − terminalⱼ) Vⱼ, V = maxₐ Q, iterated from V = 0
   until max |ΔV| < ``plan_tolerance`` (γ is the policy config's ``gamma``).
 - **Act**: s̄ = φ_e(o); the prototypes' Q(i, a), weighted by the same kernel around s̄
-  (k(s̄, s̄ᵢ) ∝ exp(−‖s̄ − s̄ᵢ‖² / τ)); the greedy action is the argmax. On a maze, whose frames
-  are the prototypes, this is the plan's own row.
+  (k(s̄, s̄ᵢ) ∝ exp(−‖s̄ − s̄ᵢ‖² / τ)); the greedy action is the argmax over the options of the
+  prototype nearest s̄. On a maze, whose frames are the prototypes, this is the plan's own row.
 """
 
 from __future__ import annotations
@@ -94,6 +102,7 @@ class LatentPlanner:
         self.prototypes = torch.zeros(0, rep.latent_dim)
         self.q_table = torch.zeros(0, n_actions)
         self.terminal = torch.zeros(0, dtype=torch.bool)
+        self.options = torch.zeros(0, n_actions, dtype=torch.bool)
         self.tau = torch.tensor(1.0)
 
     @classmethod
@@ -136,16 +145,22 @@ class LatentPlanner:
         self.terminal = torch.from_numpy(ended).to(self.device)
         self.tau = self._temperature(self.prototypes)
         rewards, weights = self._model(self.prototypes)  # (P, A), (P, A, P)
+        counts, reward_sum = self._tally(transitions)
+        visits = counts.sum(dim=1)
         observed = 0.0
         if self.config.plan_model == "observed":
-            observed = self._observe(rewards, weights, transitions)
+            observed = self._observe(rewards, weights, counts, reward_sum)
+        self.options = self._options(visits.view(-1, self.n_actions) > 0)
         iterations = self._value_iteration(rewards, weights)
-        return {
+        stats = {
             "plan_prototypes": len(latents),
             "plan_observed_share": round(observed, 4),
             "plan_iterations": iterations,
             "plan_seconds": round(time.perf_counter() - started, 2),
         }
+        if self.config.plan_untried == "excluded":
+            stats["plan_excluded_share"] = round(float((~self.options).float().mean()), 4)
+        return stats
 
     def _encode(self, frames: np.ndarray) -> np.ndarray:
         starts = range(0, len(frames), ENCODE_BATCH)
@@ -161,11 +176,10 @@ class LatentPlanner:
         members = kmeans.fit_predict(latents)
         return kmeans.cluster_centers_.astype(np.float32), members
 
-    def _observe(self, rewards: torch.Tensor, weights: torch.Tensor, seen: Transitions) -> float:
-        """Replace, in place, the model's rewards and next-prototype weights of every
-        (prototype, action) the dataset took by the mean reward and the empirical next-prototype
-        distribution it observed there; returns the share of pairs so replaced."""
-        n, actions = weights.shape[0], self.n_actions
+    def _tally(self, seen: Transitions) -> tuple[torch.Tensor, torch.Tensor]:
+        """How often the dataset went from each (prototype, action) to each prototype, (P·A, P),
+        and the rewards it summed there, (P·A,)."""
+        n, actions = len(self.prototypes), self.n_actions
         pair = torch.from_numpy(seen.source * actions + seen.action).to(self.device)
         target = torch.from_numpy(seen.target).to(self.device)
         counts = torch.zeros(n * actions, n, device=self.device)
@@ -174,12 +188,32 @@ class LatentPlanner:
         )
         reward_sum = torch.zeros(n * actions, device=self.device)
         reward_sum.index_add_(0, pair, torch.from_numpy(seen.reward).to(self.device))
+        return counts, reward_sum
+
+    def _observe(
+        self,
+        rewards: torch.Tensor,
+        weights: torch.Tensor,
+        counts: torch.Tensor,
+        reward_sum: torch.Tensor,
+    ) -> float:
+        """Replace, in place, the model's rewards and next-prototype weights of every
+        (prototype, action) the dataset took by the mean reward and the empirical next-prototype
+        distribution it observed there; returns the share of pairs so replaced."""
+        n = weights.shape[0]
         visits = counts.sum(dim=1)
         taken = visits > 0
-        flat_rewards, flat_weights = rewards.view(-1), weights.view(n * actions, n)
+        flat_rewards, flat_weights = rewards.view(-1), weights.view(n * self.n_actions, n)
         flat_rewards[taken] = reward_sum[taken] / visits[taken]
         flat_weights[taken] = counts[taken] / visits[taken, None]
         return float(taken.float().mean())
+
+    def _options(self, tried: torch.Tensor) -> torch.Tensor:
+        """(P, A): the actions the plan may take from each prototype, under ``plan_untried``:
+        all, or the ones the dataset ``tried`` there (all where it tried none)."""
+        if self.config.plan_untried == "model":
+            return torch.ones_like(tried)
+        return tried | ~tried.any(dim=1, keepdim=True)
 
     def _temperature(self, prototypes: torch.Tensor) -> torch.Tensor:
         squared = torch.cdist(prototypes, prototypes).square_()
@@ -209,7 +243,8 @@ class LatentPlanner:
         values = torch.zeros(len(self.prototypes), device=self.device)
         iterations, change = 0, float("inf")
         while change >= self.config.plan_tolerance and iterations < MAX_ITERATIONS:
-            updated = (rewards + gamma * weights @ (alive * values)).amax(dim=1)
+            q = rewards + gamma * weights @ (alive * values)
+            updated = q.masked_fill(~self.options, -torch.inf).amax(dim=1)
             change = float((updated - values).abs().max())
             values, iterations = updated, iterations + 1
         self.q_table = rewards + gamma * weights @ (alive * values)
@@ -219,10 +254,12 @@ class LatentPlanner:
 
     @torch.no_grad()
     def q_values(self, latents: torch.Tensor) -> torch.Tensor:
-        """(..., A): the prototypes' Q(i, a), weighted by the kernel around each latent."""
+        """(..., A): the prototypes' Q(i, a), weighted by the kernel around each latent; −inf
+        for an action that is no option of the nearest prototype's."""
         flat = latents.reshape(-1, latents.shape[-1]).float()
         logits = -torch.cdist(flat, self.prototypes).square_() / self.tau
         q = torch.softmax(logits, dim=-1) @ self.q_table
+        q = q.masked_fill(~self.options[logits.argmax(dim=-1)], -torch.inf)
         return q.view(*latents.shape[:-1], -1)
 
     def greedy(self, latents: torch.Tensor) -> torch.Tensor:
@@ -240,6 +277,7 @@ class LatentPlanner:
             "prototypes": self.prototypes.cpu(),
             "q_table": self.q_table.cpu(),
             "terminal": self.terminal.cpu(),
+            "options": self.options.cpu(),
             "tau": self.tau.cpu(),
         }
 
@@ -248,4 +286,7 @@ class LatentPlanner:
         self.prototypes = state["prototypes"].to(self.device)
         self.q_table = state["q_table"].to(self.device)
         self.terminal = state["terminal"].to(self.device)
+        # a plan saved before plan_untried existed lets every action be taken
+        options = state.get("options", torch.ones_like(self.q_table, dtype=torch.bool))
+        self.options = options.to(self.device)
         self.tau = state["tau"].to(self.device)
