@@ -263,3 +263,31 @@ def test_the_model_counts_agent_steps_where_an_action_repeats(tmp_path):
     seeds = len(dict(run.seed_parts(task.target[0]))[0])
     expected = START_SECONDS + seeds * 100_000 / 8 / STEPS_PER_SECOND["other"]
     assert modelled_seconds(run, task) == pytest.approx(expected)
+
+
+def test_the_model_prices_frames_that_never_repeat_and_a_chain_beside_it(tmp_path):
+    """A robot fit costs more per transition than a maze fit of the method (every frame is
+    encoded at every step), and every modelled task is slower with another chain beside it:
+    robot8's sarl fit, modelled for --jobs 2, is the 2.5 hours it took beside one (not the half
+    hour of an idle maze rate)."""
+    from sarl_cli.experiments.chains import build_chains
+    from sarl_cli.experiments.estimates import (
+        FIT_SECONDS,
+        JOBS_SLOWDOWN,
+        START_SECONDS,
+        modelled_seconds,
+    )
+    from sarl_cli.experiments.experiment import Experiment
+    from sarl_cli.experiments.scale import load_scale
+    from sarl_cli.experiments.tasks import Execution, build_tasks
+
+    run = Experiment(load_scale("robot"), tmp_path, tmp_path / "figures")
+    chains = {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
+    fit = next(t for t in chains["robot8-sarl-s0"].tasks if t.kind == "fit-repr")
+    maze_rate = START_SECONDS + 20_000 * 20 * FIT_SECONDS["sarl"]
+    assert modelled_seconds(run, fit) > 1.5 * maze_rate
+    policy = chains["robot8-sarl-s0"].policy_tasks[0]
+    for task in (fit, policy):
+        alone, beside = modelled_seconds(run, task), modelled_seconds(run, task, jobs=2)
+        assert beside == pytest.approx(JOBS_SLOWDOWN[task.kind] * alone) and beside > alone
+    assert 2 * 3600 < modelled_seconds(run, fit, jobs=2) < 3 * 3600

@@ -126,13 +126,14 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
         return recorded_seconds(experiment, chains, list(store.chains()), cpu)
 
     def estimate_of(chain: Chain, recorded: dict | None = None) -> Estimate:
-        return estimate(experiment, chain, pending(chain, decide), recorded or recorded_now())
+        recorded = recorded or recorded_now()
+        return estimate(experiment, chain, pending(chain, decide), recorded, request.jobs)
 
     def task_minutes(task: Task) -> float:
         """What is left of a task now (0: finished in the work folder)."""
         if decide(task)[0] is None:
             return 0.0
-        return task_estimate(experiment, task, recorded_now())[0]
+        return task_estimate(experiment, task, recorded_now(), request.jobs)[0]
 
     recorded = recorded_now()
     estimates = {c.name: estimate_of(c, recorded) for c in todo}

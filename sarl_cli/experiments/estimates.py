@@ -22,6 +22,19 @@ from sarl_cli.policy.seed_status import RESUME
 #: docs/notes/performance.md, "A maze14 representation epoch on an AVX2 EPYC").
 FIT_SECONDS = {"sarl": 4.65e-3, "mdp-h": 3.93e-3, "d-mdp": 3.61e-3, "jsae": 5.08e-3,
                "jsae-c": 6.05e-3}  # fmt: skip
+#: A fit's seconds per transition and epoch against a maze's of the same method: the robot's
+#: frames never repeat, so every step encodes every frame (a maze's distinct frames are few).
+#: Measured from the records, both beside one other chain on the 2-core Zen 3: sarl on
+#: robot-continuous 23.2e-3 s (10000 transitions × 20 epochs in 4640 s) against maze14's
+#: 12.2e-3 s (8000 × 40, 3901 s, the mean of three seeds). Other envs: unmeasured, the robot's.
+FIT_FRAMES_FACTOR = {"maze": 1.0, "robot": 1.9, "other": 1.9}
+#: How much slower a task runs while another chain runs beside it (``--jobs 2`` on 2 cores),
+#: by kind, from the records against the rates above. A fit (2 threads) suffers most: maze14's
+#: sarl fits took 97.5 s an epoch so (the mean of three seeds) against 37.2 s on the idle
+#: machine. Policy groups lose less, and a policy task resumes where a deadline stops it, so
+#: the lower end is taken: TD3 on robot-continuous 135 steps/s and DQN on maze14 320, against
+#: 160 and 350 (TD3 on maze14: 175 against 350). The datasets are collected before chains run.
+JOBS_SLOWDOWN = {"collect": 1.0, "fit-repr": 2.6, "fit-policy": 1.2}
 #: The references fit no network by gradient (oracle) or one epoch at most (random).
 REFERENCE_FIT_SECONDS = 2e-4
 #: Policy agent steps per second of a whole group on 2 cores (``benchmarks/seed_batching.py``:
@@ -78,8 +91,14 @@ def recorded_seconds(
     return {key: sum(v) / len(v) for key, v in seen.items()}
 
 
-def modelled_seconds(experiment: Experiment, task: Task) -> float:
-    """The model's wall seconds of a task."""
+def modelled_seconds(experiment: Experiment, task: Task, jobs: int = 1) -> float:
+    """The model's wall seconds of a task while ``jobs`` chains run at once."""
+    seconds = alone_seconds(experiment, task)
+    return seconds * JOBS_SLOWDOWN[task.kind] if jobs > 1 else seconds
+
+
+def alone_seconds(experiment: Experiment, task: Task) -> float:
+    """The model's wall seconds of a task with the machine to itself."""
     scale = experiment.scale
     if task.kind == "collect":
         env = task.target[0]
@@ -87,7 +106,7 @@ def modelled_seconds(experiment: Experiment, task: Task) -> float:
     if task.kind == "fit-repr":
         env, method, _ = task.target
         plan = scale.plan(env)
-        rate = FIT_SECONDS.get(method, REFERENCE_FIT_SECONDS)
+        rate = FIT_SECONDS.get(method, REFERENCE_FIT_SECONDS) * FIT_FRAMES_FACTOR[family(env)]
         return START_SECONDS + plan.samples * plan.epochs * rate
     group, repr_seed = task.target
     if group.algo == "plan":
@@ -117,25 +136,31 @@ def share_left(experiment: Experiment, task: Task) -> float:
 
 
 def task_estimate(
-    experiment: Experiment, task: Task, recorded: dict[tuple, float]
+    experiment: Experiment, task: Task, recorded: dict[tuple, float], jobs: int = 1
 ) -> tuple[float, str]:
-    """The wall minutes of what is left of one unfinished task, and their basis."""
+    """The wall minutes of what is left of one unfinished task, and their basis, while
+    ``jobs`` chains run at once (a recorded like task's time is taken as it was)."""
     key = like_key(experiment, task)
     if key in recorded:
         seconds, basis = recorded[key], "recorded"
     else:
-        seconds, basis = modelled_seconds(experiment, task), "model"
+        seconds, basis = modelled_seconds(experiment, task, jobs), "model"
     return seconds * share_left(experiment, task) / 60, basis
 
 
 def estimate(
-    experiment: Experiment, chain: Chain, pending: list[Task], recorded: dict[tuple, float]
+    experiment: Experiment,
+    chain: Chain,
+    pending: list[Task],
+    recorded: dict[tuple, float],
+    jobs: int = 1,
 ) -> Estimate:
     """The wall minutes of the chain's ``pending`` tasks (those not already finished in the
-    work folder; a policy task's resumed seeds count what they have left)."""
+    work folder; a policy task's resumed seeds count what they have left), ``jobs`` chains
+    running at once."""
     minutes, bases = 0.0, set()
     for task in pending:
-        task_minutes, basis = task_estimate(experiment, task, recorded)
+        task_minutes, basis = task_estimate(experiment, task, recorded, jobs)
         minutes += task_minutes
         bases.add(basis)
     basis = " and ".join(sorted(bases)) or "nothing left to run"
