@@ -44,7 +44,7 @@ class ReprConfig(Settings):
 
     method: str = _help(f"representation method: {', '.join(METHOD_NAMES)}", "sarl")
     encoder: str = _help(
-        "φ_e's architecture: 'paper' (§4.4: two stride-1 convolutions, FC 64, 32, latent) or "
+        "φ_e's architecture: 'paper' (§4.3: two stride-1 convolutions, FC 64, 32, latent) or "
         "'strided' (for frames of 84x84 and up: four 3x3 convolutions of 32 filters, the "
         "first at stride 2, FC 64 with LayerNorm, 32, latent; SAC-AE's and CURL's shape)",
         "paper",

@@ -1,4 +1,4 @@
-"""The networks every method shares (paper §4.4, SPEC §4.1).
+"""The networks every method shares (paper §4.3, SPEC §4.1).
 
 Pixel inputs are uint8 (B, H, W, C) frames; :func:`to_input` scales them to [0, 1] and permutes
 to NCHW *without* a copy, which is the channels_last layout the CPU convolutions prefer.

@@ -1,4 +1,4 @@
-"""TD3 in the latent action space (Fujimoto et al. 2018; the paper's §2.3 and §4.4).
+"""TD3 in the latent action space (Fujimoto et al. 2018; the paper's §2.3 and §4.3).
 
 The actor maps s̄ to ā ∈ [−1, 1]^dim ā; the env receives what the frozen action decoder δ_d of
 the representation makes of it (:mod:`~sarl_cli.repr.latent_decoding`): argmax δ_d(ā) for
