@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -39,6 +40,30 @@ def wait_gone(pid: int, seconds: float = 10.0) -> bool:
             return True
         time.sleep(0.05)
     return False
+
+
+@pytest.fixture(autouse=True)
+def _commands_hear_ctrl_c():
+    """As ``sarl reproduce`` does before it starts a command, however the suite was started
+    (a background job ignores SIGINT); the suite's own handler comes back after each test."""
+    before = signal.getsignal(signal.SIGINT)
+    cost.let_commands_hear_ctrl_c()
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_a_background_runner_still_stops_its_commands_with_a_ctrl_c():
+    """Started as ``nohup sarl reproduce … &``, the runner ignores SIGINT and so would its
+    commands; it stays deaf itself, but a deadline's Ctrl-C stops its command well before the
+    kill that follows the grace."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # what a shell's background job starts with
+    cost.let_commands_hear_ctrl_c()
+    assert signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, signal.default_int_handler)
+    started = time.monotonic()
+    sleeper = [sys.executable, "-c", "import time; time.sleep(60)"]
+    ran = cost.run_measured(sleeper, stop_at=time.time() + 1.0)
+    assert ran.stopped and ran.code != 0 and ran.code != -signal.SIGKILL
+    assert time.monotonic() - started < cost.STOP_GRACE_SECONDS / 2
 
 
 def test_a_command_stopped_at_its_deadline_takes_its_workers_with_it(tmp_path):

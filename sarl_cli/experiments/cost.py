@@ -50,6 +50,17 @@ class Measured(NamedTuple):
     stopped: bool = False
 
 
+def let_commands_hear_ctrl_c() -> None:
+    """Make the commands this process starts from now on take a Ctrl-C, as :class:`Deadline`
+    stops them. A job started in the background by a shell (``nohup sarl reproduce … &``)
+    ignores SIGINT, and its commands inherit that, so a deadline's Ctrl-C would go unheard and
+    only the kill after the grace would stop them, losing what they had not checkpointed. A
+    handler that does nothing keeps this process deaf to it (as the shell asked) while the
+    commands, whose handlers reset at exec, start with the default one. Main thread only."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, lambda signum, frame: None)
+
+
 class Deadline:
     """Stops one command's process group at a :func:`time.time`, or at once (the runner was
     interrupted): the Ctrl-C of a terminal first, a kill :data:`STOP_GRACE_SECONDS` later."""

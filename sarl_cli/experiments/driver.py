@@ -27,7 +27,7 @@ from sarl_cli.errors import UsageError
 from sarl_cli.experiments.census import standing_lines
 from sarl_cli.experiments.chains import Chain, build_chains, recorded_state
 from sarl_cli.experiments.claims import CLAIMS
-from sarl_cli.experiments.cost import this_cpu
+from sarl_cli.experiments.cost import let_commands_hear_ctrl_c, this_cpu
 from sarl_cli.experiments.estimates import Estimate, estimate, recorded_seconds, task_estimate
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.figures import draw_figures
@@ -106,6 +106,7 @@ def reproduce(request: Request) -> Path:
 # -- running ----------------------------------------------------------------------------------
 def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) -> None:
     started = time.time()
+    let_commands_hear_ctrl_c()
     work.mkdir(parents=True, exist_ok=True)
     experiment = Experiment(scale, work, work / "figures")
     chains = build_chains(experiment, build_tasks(experiment, request.execution))
