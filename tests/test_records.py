@@ -25,7 +25,7 @@ from sarl_cli.experiments.records import RecordStore, gzip_json
 from sarl_cli.experiments.scale import load_scale, scale_names
 from sarl_cli.experiments.summary import SNAPSHOT
 from sarl_cli.experiments.tasks import Execution, build_tasks
-from sarl_cli.policy.config import plan_settings
+from sarl_cli.policy.config import settings_owned_by
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_CHAINS = ["maze6-mdp-h-s0", "maze6-oracle-s0", "maze6-random-s0", "maze6-sarl-s0"]
@@ -197,16 +197,16 @@ def state_after(store, run, chain, record, edit) -> str:
 
 
 def test_a_setting_added_since_a_chain_was_recorded_leaves_it_done_at_its_former_value(tmp_path):
-    """A record from before a setting existed (here ``min_rel_delta``, and the plan's settings
-    on learners, which never read them) is done while the setting keeps its former value; one
-    naming a setting that no longer exists is stale."""
+    """A record from before a setting existed (here ``min_rel_delta``, and the plan's and the
+    SB3 algorithms' settings on learners, which never read them) is done while the setting
+    keeps its former value; one naming a setting that no longer exists is stale."""
     store, run, chain, record = recorded_chain(tmp_path, "smoke", "maze6-mdp-h-s0")
     assert recorded_state(store, run, chain) == "done"
 
     def older(request):
         del request["representation"]["min_rel_delta"]
         for policy in request["policies"].values():
-            for name in plan_settings():
+            for name in (*settings_owned_by("plan:"), *settings_owned_by("sb3:NAME:")):
                 policy["config"].pop(name, None)
 
     def retired(request):

@@ -10,7 +10,7 @@ from typing import Any
 
 from sarl_cli.errors import UsageError
 from sarl_cli.policy.registry import ALGORITHMS, algorithm, is_sb3
-from sarl_cli.policy.sb3_settings import split_settings
+from sarl_cli.policy.sb3_settings import RUN_SETTINGS, split_settings
 from sarl_cli.precision import PRECISIONS, check_precision
 from sarl_cli.settings import Settings
 from sarl_cli.settings import setting as _help
@@ -208,17 +208,24 @@ def with_settings(config: PolicyConfig, changes: dict[str, Any]) -> PolicyConfig
     return config.replace(**run, sb3_kwargs={**config.sb3_kwargs, **kwargs})
 
 
-def plan_settings() -> tuple[str, ...]:
-    """The settings only ``--algo plan`` reads (their help starts ``plan:``)."""
-    return tuple(f.name for f in fields(PolicyConfig) if f.metadata["help"].startswith("plan:"))
+def settings_owned_by(prefix: str) -> tuple[str, ...]:
+    """The settings only one kind of algorithm reads, named by their help's ``prefix``
+    (``plan:`` the plan's, ``sb3:NAME:`` the SB3 algorithms')."""
+    return tuple(f.name for f in fields(PolicyConfig) if f.metadata["help"].startswith(prefix))
 
 
 def what_it_reads(settings: dict[str, Any]) -> dict[str, Any]:
-    """``settings`` without those its algorithm never reads (the plan's, for a learner), so a
-    plan setting added or changed leaves every learner's run as it was."""
-    if settings["algo"] == "plan":
-        return settings
-    unread = plan_settings()
+    """``settings`` without those its algorithm never reads: an SB3 run reads its
+    :data:`~sarl_cli.policy.sb3_settings.RUN_SETTINGS` and its own keyword arguments, any other
+    algorithm neither the SB3 settings nor, but the plan, the plan's. So a setting added or
+    changed for one kind of algorithm leaves every other kind's runs as they were."""
+    algo = settings["algo"]
+    if is_sb3(algo):
+        read = {"algo", *RUN_SETTINGS, *settings_owned_by("sb3:NAME:")}
+        return {k: v for k, v in settings.items() if k in read}
+    unread = settings_owned_by("sb3:NAME:")
+    if algo != "plan":
+        unread += settings_owned_by("plan:")
     return {k: v for k, v in settings.items() if k not in unread}
 
 
