@@ -149,7 +149,7 @@ class LatentPlanner:
         visits = counts.sum(dim=1)
         observed = 0.0
         if self.config.plan_model == "observed":
-            observed = self._observe(rewards, weights, counts, reward_sum)
+            observed = self._observe(rewards, weights, counts, reward_sum, visits)
         self.options = self._options(visits.view(-1, self.n_actions) > 0)
         iterations = self._value_iteration(rewards, weights)
         stats = {
@@ -196,12 +196,12 @@ class LatentPlanner:
         weights: torch.Tensor,
         counts: torch.Tensor,
         reward_sum: torch.Tensor,
+        visits: torch.Tensor,
     ) -> float:
         """Replace, in place, the model's rewards and next-prototype weights of every
         (prototype, action) the dataset took by the mean reward and the empirical next-prototype
         distribution it observed there; returns the share of pairs so replaced."""
         n = weights.shape[0]
-        visits = counts.sum(dim=1)
         taken = visits > 0
         flat_rewards, flat_weights = rewards.view(-1), weights.view(n * self.n_actions, n)
         flat_rewards[taken] = reward_sum[taken] / visits[taken]
