@@ -4,6 +4,7 @@ from fabricated runs; and the whole pipeline (slow)."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -854,7 +855,8 @@ def test_the_header_says_what_the_report_is_rendered_from_and_what_it_waits_for(
     )
     measured = "measured, summed over the commands that made what is recorded: no command has"
     assert f"The scale's cost: {run.scale.cost}; {measured}" in rendered
-    assert "Machines:" not in rendered and "20" not in rendered  # no machine, no date
+    assert "Machines:" not in rendered  # no machine
+    assert not re.search(r"\b20\d\d-\d\d-\d\d", rendered)  # no date
 
 
 @pytest.mark.usefixtures("fabricated_representations")
