@@ -61,6 +61,8 @@ def test_a_budgeted_run_records_each_chain_with_what_made_it(recorded):
     store = RecordStore(report.parent / "records" / "tiny")
     assert store.names() == TINY_CHAINS
     assert "0 of 4 chains are recorded; 4 to run" in output
+    estimated = r"estimated [\d.]+ h of chains for the 4 chains \(their wall time, one at a time\)"
+    assert re.search(estimated, output)
     line = r"recorded maze6-sarl-s0 \(\d this run, \d left, about [\d.]+ h of them\): "
     assert re.search(line + r"estimated [\d.]+ min \(model\), took [\d.]+ min", output)
     record = store.read("maze6-sarl-s0")

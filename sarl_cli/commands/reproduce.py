@@ -20,9 +20,8 @@ def reproduce(
     scale: Annotated[
         str,
         typer.Option(
-            help="A scale of sarl's (smoke, quick, decisive, robot, sensitivity, continuous, "
-            "paper; listed below with their costs) or the path of a scale file of the same "
-            "shape (sarl_cli/experiments/scales/*.toml)."
+            help="A scale of sarl's (each listed below with its cost) or the path of a scale "
+            "file of the same shape (sarl_cli/experiments/scales/*.toml)."
         ),
     ] = "quick",
     work: Annotated[

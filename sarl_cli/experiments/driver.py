@@ -143,7 +143,9 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
     if request.budget is not None:
         deadline = started + (request.budget - BUDGET_MARGIN) * 60
     left_hours = sum(e.minutes for e in estimates.values()) / 60
-    say(f"estimated {left_hours:.1f} h of wall time for the {len(todo)} chains")
+    say(f"estimated {left_hours:.1f} h of chains for the {len(todo)} chains"
+        + (f", about {left_hours / request.jobs:.1f} h of wall time at {request.jobs} at a time"
+           if request.jobs > 1 else " (their wall time, one at a time)"))  # fmt: skip
     job = None if request.budget is None else request.budget - BUDGET_MARGIN
     plan = ChainRun(
         experiment,
