@@ -215,9 +215,9 @@ def settings_owned_by(prefix: str) -> tuple[str, ...]:
 
 
 def what_it_reads(settings: dict[str, Any]) -> dict[str, Any]:
-    """``settings`` without those its algorithm never reads: an SB3 run reads its
-    :data:`~sarl_cli.policy.sb3_settings.RUN_SETTINGS` and its own keyword arguments, any other
-    algorithm neither the SB3 settings nor, but the plan, the plan's. So a setting added or
+    """``settings`` without those its algorithm never reads: an SB3 run reads only its
+    :data:`~sarl_cli.policy.sb3_settings.RUN_SETTINGS` and the SB3 settings; the plan reads no
+    SB3 setting; a learner reads neither the SB3 settings nor the plan's. So a setting added or
     changed for one kind of algorithm leaves every other kind's runs as they were."""
     algo = settings["algo"]
     if is_sb3(algo):
