@@ -104,15 +104,22 @@ def under_prefix(prefix: str, state: dict[str, Any]) -> dict[str, Any]:
     return {key[len(start) :]: value for key, value in state.items() if key.startswith(start)}
 
 
-def _reads_as_checkpoint(path: Path, kind: str) -> bool:
+def load_marked(path: Path, format_name: str) -> dict[str, Any] | None:
+    """The payload of a torch file whose metadata names ``format_name`` as its format, None
+    for anything else (memory-mapped, so telling sarl's files from others reads no weights)."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             payload = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
     except Exception:
-        return False
+        return None
     meta = payload.get("metadata") if isinstance(payload, dict) else None
-    return isinstance(meta, dict) and meta.get("format") == FORMAT_NAME and meta.get("kind") == kind
+    return payload if isinstance(meta, dict) and meta.get("format") == format_name else None
+
+
+def _reads_as_checkpoint(path: Path, kind: str) -> bool:
+    payload = load_marked(path, FORMAT_NAME)
+    return payload is not None and payload["metadata"].get("kind") == kind
 
 
 def checkpoint_kind(kind: str) -> ArtifactKind:

@@ -36,6 +36,9 @@ MIN_REL_DELTA = 0.15
 METHOD_NAMES = LEARNED_METHODS + REFERENCE_METHODS
 #: φ_e's architectures (:data:`sarl_cli.methods.nets.ENCODERS` builds them).
 ENCODER_NAMES = ("paper", "strided")
+#: Settings of how a representation computes, not what: like ``--device``, never a reason to
+#: redo a finished one (a bf16 representation is as good as an fp32 one; each machine picks).
+EXECUTION_SETTINGS = ("precision",)
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,11 @@ class ReprConfig(Settings):
     def __post_init__(self) -> None:
         if self.patience is None:  # the method's own (an unknown method is refused later)
             object.__setattr__(self, "patience", PATIENCE.get(self.method, 0))
+
+    def what_it_computes(self) -> dict[str, Any]:
+        """The config as a dict without :data:`EXECUTION_SETTINGS`: what makes two
+        representations the same."""
+        return {k: v for k, v in self.to_dict().items() if k not in EXECUTION_SETTINGS}
 
     @classmethod
     def from_checkpoint(cls, recorded: dict[str, Any]) -> ReprConfig:

@@ -16,7 +16,11 @@ from sarl_cli.errors import SarlError, UsageError
 DeviceOption = Annotated[str, typer.Option(help="auto (cuda if available), cpu or cuda.")]
 
 #: What Ctrl-C leaves behind, per command (others write atomically, so nothing).
-INTERRUPTED = {"fit_policy": "finished checkpoints are kept; rerun with --resume to continue"}
+INTERRUPTED = {
+    "fit_policy": "finished checkpoints are kept; rerun with --resume to continue",
+    "fit_repr": "a trained method keeps its finished epochs in <out>.partial; "
+    "rerun with --resume to continue",
+}
 
 
 def reports_errors(command):

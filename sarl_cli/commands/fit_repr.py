@@ -59,7 +59,23 @@ def fit_repr(
         Path | None,
         typer.Option(help="Checkpoint path. Default: runs/repr/<env>-<method>-s<seed>.pt."),
     ] = None,
-    force: Annotated[bool, typer.Option(help="Replace an existing checkpoint.")] = False,
+    force: Annotated[
+        bool,
+        typer.Option(
+            help="Replace an existing checkpoint, and an interrupted fit's <out>.partial "
+            "(started over where it is not resumed)."
+        ),
+    ] = False,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            help="Continue the interrupted fit in <out>.partial (written after every epoch): "
+            "its weights, Adam moments, random streams and history, so it ends as the fit "
+            "never stopped would. Refused for a fit of other settings or data (--force starts "
+            "over); with none there it starts at epoch 1, so a job that may be stopped can "
+            "always pass it."
+        ),
+    ] = False,
     set_: Annotated[
         list[str] | None,
         typer.Option(
@@ -135,6 +151,7 @@ def fit_repr(
             tensorboard,
             compile=compile_,
             note=lambda text: say(text, err=True),  # shown even with --quiet
+            resume=resume,
         )
     _print_metrics(run.metadata["metrics"], f"{method} on {run.metadata['env_id']} (held-out)")
     if run.metadata["skipped_metrics"]:

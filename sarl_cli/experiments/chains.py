@@ -34,7 +34,6 @@ from sarl_cli.policy.config import recorded_settings, what_it_reads
 from sarl_cli.policy.run_folder import CHECKPOINT, EPISODES, EVALS, seed_folder
 from sarl_cli.policy.seed_status import DONE
 from sarl_cli.policy.seed_status import EXECUTION_SETTINGS as POLICY_EXECUTION
-from sarl_cli.repr.status import what_it_computes
 from sarl_cli.repr_config import ReprConfig
 
 
@@ -94,7 +93,7 @@ def chain_request(experiment: Experiment, chain: Chain) -> dict:
             "seed": 0,
             "frames": ex.frames(env),
         },
-        "representation": what_it_computes(config),
+        "representation": config.what_it_computes(),
         "policies": policies,
     }
 
@@ -113,7 +112,7 @@ def request_read_today(request: dict) -> dict | None:
     equal to the scale's request when nothing it computes has changed; None where it names a
     setting that no longer exists."""
     try:
-        representation = what_it_computes(ReprConfig.from_checkpoint(request["representation"]))
+        representation = ReprConfig.from_checkpoint(request["representation"]).what_it_computes()
     except TypeError:
         return None
     policies = {}

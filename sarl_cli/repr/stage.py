@@ -20,11 +20,19 @@ from sarl_cli.envs.registry import is_grid_maze, probe_targets, short_name
 from sarl_cli.errors import UsageError, WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.paths import REPR_DIR
-from sarl_cli.precision import Precision, probe_hardware
+from sarl_cli.precision import Precision, probe_hardware, resolve_precision
 from sarl_cli.repr.batching import TrainingData
 from sarl_cli.repr.compiled import compile_by_default
 from sarl_cli.repr.evaluate import evaluate
-from sarl_cli.repr.train import TrainResult, build_model, train_representation
+from sarl_cli.repr.resume import (
+    FitIdentity,
+    PartialFit,
+    discard_partial,
+    partial_path,
+    save_partial,
+    start_from,
+)
+from sarl_cli.repr.train import FitProgress, TrainResult, build_model, train_representation
 from sarl_cli.tensorboard import RunWriter, event_folder, open_writer
 from sarl_cli.torch_utils import seed_everything
 
@@ -112,6 +120,7 @@ def fit_representation(
     tensorboard: bool = False,
     compile: bool | None = None,
     note: Callable[[str], None] | None = None,
+    resume: bool = False,
 ) -> ReprRun:
     """Train ``config.method`` on the dataset at ``data_path``, evaluate it, save a checkpoint.
 
@@ -126,6 +135,10 @@ def fit_representation(
     and ``compile`` (None: :func:`~sarl_cli.repr.compiled.compile_by_default`) sends its losses
     through torch.compile; the checkpoint records both as they ran. ``note(line)`` (default
     ``progress.log``) hears the warning about emulated bf16 and the compile notes.
+
+    A trained method writes its state after every epoch to ``<out>.partial``
+    (:mod:`sarl_cli.repr.resume`); with ``resume`` the fit goes on from it, to the checkpoint
+    the fit never stopped would have written. A partial fit is replaced only with ``force``.
     """
     config.validate()
     dataset = load_dataset(data_path)
@@ -136,7 +149,7 @@ def fit_representation(
     hparams = {**config.to_dict(), "env_id": meta["env_id"], "data": str(data_path)}
     writer = open_writer(event_folder(out) if tensorboard else None, hparams)
     try:
-        options = RunOptions(compile, note or progress.log)
+        options = RunOptions(compile, note or progress.log, resume, force)
         return _fit(
             data_path, dataset, config, features, device, out, force, progress, writer, options
         )
@@ -162,15 +175,6 @@ def _fit(
     method = get_method(config.method)
     started = time.perf_counter()
 
-    steps: list[int] = []  # per epoch, once training starts
-
-    def on_start(steps_per_epoch: int) -> None:
-        steps.append(steps_per_epoch)
-        what = f"fit-repr {config.method}" + (
-            "" if method.reads_state else f", {config.encoder} φ_e"
-        )
-        progress.start(what, config.epochs * steps_per_epoch)
-
     def on_epoch(epoch: int, means: dict[str, float]) -> None:
         train = {k: v for k, v in means.items() if not k.startswith(HELD_OUT)}
         held_out = {k.removeprefix(HELD_OUT): v for k, v in means.items() if k.startswith(HELD_OUT)}
@@ -183,17 +187,10 @@ def _fit(
 
     if not method.reads_state:
         check_encoder_size(meta["obs_shape"], data_path, config.encoder)
+    segments: list[dict[str, Any]] = []
     if method.trainable:
-        result = train_representation(
-            dataset,
-            config,
-            device,
-            lambda epoch, losses: progress.advance(1),
-            on_epoch,
-            on_start,
-            compile=options.compile_on(device),
-            on_note=options.note,
-            on_horizon=lambda epochs: progress.retotal(epochs * steps[0]),
+        result, segments = train_resumably(
+            dataset, config, device, out, progress, options, on_epoch
         )
     else:
         result = build_reference(dataset, config, features, device)
@@ -229,21 +226,83 @@ def _fit(
         "epochs_run": result.epochs_run,
         "best_epoch": result.best_epoch,
         "device": str(device),
-        "train_seconds": round(train_seconds, 1),
+        # a resumed fit's runs together (a reference's build has no segments)
+        "train_seconds": round(sum(s["train_seconds"] for s in segments) or train_seconds, 1),
+        "segments": segments,
         "torch_version": torch.__version__,
         **execution_record(result, config, device, options.compile),
     }
     written = save_or_recover(out, model.state_dict(), metadata, force, Path(data_path))
+    discard_partial(partial_path(out))
     return ReprRun(out, written, model)
+
+
+def train_resumably(
+    dataset: Dataset,
+    config: ReprConfig,
+    device: torch.device,
+    out: Path,
+    progress: StageProgress,
+    options: RunOptions,
+    on_epoch: Callable[[int, dict[str, float]], None],
+) -> tuple[TrainResult, list[dict[str, Any]]]:
+    """Train ``config.method`` from epoch 1, or from the partial fit beside ``out`` (with
+    ``options.resume``), keeping the fit there after every epoch; returns the result and
+    the runs that trained it (the checkpoint's ``segments``)."""
+    started = time.perf_counter()
+    precision = resolve_precision(config.precision, device)
+    if precision.warning:
+        options.note(precision.warning)
+    saved = partial_path(out)
+    identity = FitIdentity(config.what_it_computes(), dataset.meta["fingerprint"])
+    partial = start_from(saved, identity, device, options.resume, options.force, options.note)
+    done = partial.epochs_done if partial else 0
+    earlier = list(partial.segments) if partial else []
+    steps: list[int] = []  # per epoch, once training starts
+
+    def segment(last_epoch: int) -> dict[str, Any]:
+        seconds = round(time.perf_counter() - started, 1)
+        return {"first_epoch": done + 1, "last_epoch": last_epoch, "train_seconds": seconds,
+                "hardware": precision.hardware.describe(), "precision": precision.used}  # fmt: skip
+
+    def keep(state: FitProgress) -> None:
+        save_partial(saved, PartialFit(identity, state, [*earlier, segment(state.epochs_done)]))
+
+    def on_start(steps_per_epoch: int) -> None:
+        steps.append(steps_per_epoch)
+        what = f"fit-repr {config.method}" + (
+            "" if get_method(config.method).reads_state else f", {config.encoder} φ_e"
+        )
+        what += f" (from epoch {done + 1})" if done else ""
+        progress.start(what, (config.epochs - done) * steps_per_epoch)
+
+    result = train_representation(
+        dataset,
+        config,
+        device,
+        lambda epoch, losses: progress.advance(1),
+        on_epoch,
+        on_start,
+        compile=options.compile_on(device),
+        precision=precision,
+        on_note=options.note,
+        on_horizon=lambda epochs: progress.retotal((epochs - done) * steps[0]),
+        resume=partial.progress if partial else None,
+        on_progress=keep,
+    )
+    return result, [*earlier, segment(result.epochs_run)]
 
 
 @dataclass(frozen=True)
 class RunOptions:
-    """How a run computes, beside its config: ``compile`` (None: the default for the device)
-    and where its one-line notes go."""
+    """How a run computes, beside its config: ``compile`` (None: the default for the device),
+    where its one-line notes go, and whether it resumes a partial fit."""
 
     compile: bool | None
     note: Callable[[str], None]
+    resume: bool = False
+    #: Whether a partial fit of other settings (or one not resumed) may be started over.
+    force: bool = False
 
     def compile_on(self, device: torch.device) -> bool:
         return compile_by_default(probe_hardware(device)) if self.compile is None else self.compile

@@ -12,15 +12,6 @@ from sarl_cli.errors import SarlError
 from sarl_cli.repr.stage import configure_for
 from sarl_cli.repr_config import ReprConfig
 
-#: Settings of how a representation computes, not what: like ``--device``, never a reason to
-#: redo a finished one (a bf16 representation is as good as an fp32 one; each machine picks).
-EXECUTION_SETTINGS = ("precision",)
-
-
-def what_it_computes(config: ReprConfig) -> dict:
-    """``config`` as a dict without :data:`EXECUTION_SETTINGS`."""
-    return {k: v for k, v in config.to_dict().items() if k not in EXECUTION_SETTINGS}
-
 
 def representation_up_to_date(path: Path, config: ReprConfig, dataset: Path) -> bool:
     """A checkpoint trained with exactly ``config`` on ``dataset`` as it is now: the same
@@ -38,5 +29,5 @@ def representation_up_to_date(path: Path, config: ReprConfig, dataset: Path) -> 
         recorded = meta["inputs"]["dataset"]["fingerprint"]
     except (SarlError, OSError, KeyError, ValueError, TypeError):  # TypeError: a retired setting
         return False
-    inputs = (what_it_computes(trained), recorded)
-    return inputs == (what_it_computes(configured), data.meta["fingerprint"])
+    inputs = (trained.what_it_computes(), recorded)
+    return inputs == (configured.what_it_computes(), data.meta["fingerprint"])

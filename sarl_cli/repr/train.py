@@ -10,6 +10,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -101,6 +102,54 @@ class EarlyStopping:
         if self.best_state is not None:
             self.model.load_state_dict(self.best_state)
 
+    def state(self) -> dict[str, Any]:
+        """What :meth:`load` needs to go on as if never stopped: the best and the mark."""
+        return {
+            "best_loss": self.best_loss,
+            "best_epoch": self.best_epoch,
+            "best_state": self.best_state,
+            "mark_loss": self.mark_loss,
+            "mark_epoch": self.mark_epoch,
+        }
+
+    def load(self, state: dict[str, Any]) -> None:
+        self.best_loss, self.best_epoch = state["best_loss"], state["best_epoch"]
+        self.best_state = state["best_state"]
+        self.mark_loss, self.mark_epoch = state["mark_loss"], state["mark_epoch"]
+
+
+@dataclass
+class FitProgress:
+    """A fit between two epochs: all that its next epoch starts from, so a fit continued from
+    it takes the same steps as one never stopped (the same weights, Adam moments, batch order,
+    negatives and early-stopping marks). Its tensors are the live ones: save it before the
+    next step. :mod:`sarl_cli.repr.resume` keeps it on disk."""
+
+    epochs_done: int
+    model: dict[str, torch.Tensor]
+    optimizer: dict[str, Any]
+    stopping: dict[str, Any]
+    history: list[dict[str, float]]
+    #: The loop's random streams: the batch order's numpy generator, the negatives' torch
+    #: generator, and torch's global one (nothing in training draws from it; kept anyway).
+    rng: dict[str, Any]
+
+
+def loop_generators(rng: np.random.Generator, generator: torch.Generator) -> dict[str, Any]:
+    return {
+        "batch_order": rng.bit_generator.state,
+        "negatives": generator.get_state(),
+        "torch": torch.get_rng_state(),
+    }
+
+
+def restore_generators(
+    state: dict[str, Any], rng: np.random.Generator, generator: torch.Generator
+) -> None:
+    rng.bit_generator.state = state["batch_order"]
+    generator.set_state(state["negatives"])
+    torch.set_rng_state(state["torch"])
+
 
 def early_stop_summary(
     history: list[dict[str, float]], config: ReprConfig, best_epoch: int
@@ -155,6 +204,8 @@ def train_representation(
     precision: Precision | None = None,
     on_note: Callable[[str], None] | None = None,
     on_horizon: Callable[[int], None] | None = None,
+    resume: FitProgress | None = None,
+    on_progress: Callable[[FitProgress], None] | None = None,
 ) -> TrainResult:
     """Fit ``config.method`` on ``dataset``; returns the model, data and per-epoch mean losses.
 
@@ -173,6 +224,10 @@ def train_representation(
     notes: a warning about emulated bf16, the compile time after the first epoch, a failed
     compilation. ``on_horizon(epochs)`` hears, after every epoch, how many epochs the run
     takes if the loss improves no further (what a time-left estimate should aim at).
+
+    ``on_progress(progress)`` hears the :class:`FitProgress` after every epoch but the last,
+    and ``resume`` continues a fit from one (``config`` and ``dataset`` must be those it was
+    made with: :mod:`sarl_cli.repr.resume` checks), to the same bits as the fit never stopped.
     """
     config.validate()
     note = on_note or (lambda line: None)
@@ -191,10 +246,18 @@ def train_representation(
     losses_of = LossFunction(model, compile, note)
     result = TrainResult(model, data, precision=precision, losses=losses_of)
     stopping = EarlyStopping(model, config.patience, config.min_delta, config.min_rel_delta)
+    first_epoch = 0
+    if resume is not None:
+        model.load_state_dict(resume.model)
+        optimizer.load_state_dict(resume.optimizer)
+        stopping.load(resume.stopping)
+        restore_generators(resume.rng, rng, generator)
+        result.history = list(resume.history)
+        first_epoch = result.epochs_run = resume.epochs_done
     if on_start:
         on_start(steps_per_epoch)
     model.train()
-    for epoch in range(config.epochs):
+    for epoch in range(first_epoch, config.epochs):
         order = rng.permutation(data.train)
         sums: dict[str, float] = {}
         for step in range(steps_per_epoch):
@@ -213,7 +276,7 @@ def train_representation(
         held_out = held_out_losses(model, data, config.seed, losses=losses_of)
         means |= {f"held_out_{k.removeprefix('loss_')}": v for k, v in held_out.items()}
         model.train()
-        if epoch == 0 and losses_of.compiled:
+        if epoch == first_epoch and losses_of.compiled:
             note(
                 f"torch.compile: {losses_of.compile_seconds:.1f} s to compile the training "
                 "step and the held-out evaluation"
@@ -227,6 +290,16 @@ def train_representation(
             on_epoch(epoch, means)
         if stop:
             break
+        if on_progress and epoch + 1 < config.epochs:
+            state = FitProgress(
+                epoch + 1,
+                model.state_dict(),
+                optimizer.state_dict(),
+                stopping.state(),
+                result.history,
+                loop_generators(rng, generator),
+            )
+            on_progress(state)
     stopping.restore()
     result.best_epoch = stopping.best_epoch if config.patience else result.epochs_run
     model.eval()
