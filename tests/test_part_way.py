@@ -106,36 +106,47 @@ def test_stopping_every_running_command_at_once_is_what_a_ctrl_c_of_the_runner_d
 
 # -- the scheduler, without commands ------------------------------------------------------------
 def policy_task(name: str) -> Task:
-    return Task(name, "fit-policy", (None, 0), cpus=2)
+    return Task(name, "fit-policy", (SimpleNamespace(algo="td3"), 0), cpus=2)
 
 
-def fit_task(name: str) -> Task:
-    return Task(name, "fit-repr", ("maze6", "sarl", 0))
+def fit_task(name: str, method: str = "sarl") -> Task:
+    return Task(name, "fit-repr", ("maze6", method, 0))
 
 
 class FakeJob:
-    """A job of ``job`` minutes whose tasks take ``minutes`` (0: finished), each policy task
-    stopped at the deadline unless ``finishes`` names it; it records what ran and how."""
+    """A job of ``job`` minutes whose tasks take ``minutes`` (0: finished), each task given a
+    deadline stopped there where it needs more time than is left, unless ``finishes`` names
+    it (it ended sooner than estimated); it records what ran and how. Its fits have 20
+    epochs, ``epochs_done`` of them kept."""
 
     def __init__(self, tmp_path: Path, minutes: dict[str, float], job: float, finishes=()):
         self.minutes, self.finishes, self.calls = dict(minutes), set(finishes), []
         self.store = RecordStore(tmp_path / "records")
         self.deadline = time.time() + job * 60
         self.job = job
+        self.epochs_done = 0
 
     def plan(self, chains: list[Chain]) -> runner.ChainRun:
         def estimate(chain: Chain) -> Estimate:
             return Estimate(sum(self.minutes[t.name] for t in chain.tasks), "model")
 
         estimates = {c.name: estimate(c) for c in chains}
+        experiment = SimpleNamespace(
+            work=Path("w"),
+            scale=SimpleNamespace(plan=lambda env: SimpleNamespace(epochs=20)),
+            repr_epochs_done=lambda env, method, seed: self.epochs_done,
+        )
         return runner.ChainRun(
-            SimpleNamespace(work=Path("w")), None, self.store, estimates, self.deadline,
+            experiment, None, self.store, estimates, self.deadline,
             1.0, self.job, estimate, lambda task: self.minutes[task.name],
         )  # fmt: skip
 
     def run_task(self, task, decide, work, quiet, stop_at=None):
         self.calls.append((task.name, stop_at))
-        stopped = task.kind == "fit-policy" and task.name not in self.finishes
+        left = None if stop_at is None else (stop_at - time.time()) / 60
+        stopped = (
+            left is not None and self.minutes[task.name] > left and task.name not in self.finishes
+        )
         if not stopped:
             self.minutes[task.name] = 0.0
         return runner.Outcome(task.name, True, stopped=stopped)
@@ -169,7 +180,7 @@ def test_a_chain_longer_than_a_job_runs_its_fit_then_its_policies_until_the_dead
     chain = Chain("a", "maze6", "sarl", 0, (fit_task("fit-repr a"), policy_task("fit-policy a")))
     plan = fake.plan([chain])
     assert runner.run_chains_local([chain], plan, jobs=1) == []
-    assert fake.calls == [("fit-repr a", None), ("fit-policy a", fake.deadline)]
+    assert fake.calls == [("fit-repr a", fake.deadline), ("fit-policy a", fake.deadline)]
     assert plan.part_way == {"a": "fit-policy a"} and fake.store.names() == []
     out = capsys.readouterr().out
     assert "part-way: a, estimated 320 min, more than a whole job of 60 min; from fit-repr a" in out
@@ -197,13 +208,14 @@ def test_a_later_job_goes_on_from_what_is_left_and_records_the_chain(job):
     fake = job({"fit-repr a": 0, "fit-policy a": 300}, job_minutes=60, finishes={"fit-policy a"})
     chain = Chain("a", "maze6", "sarl", 0, (fit_task("fit-repr a"), policy_task("fit-policy a")))
     assert runner.run_chains_local([chain], fake.plan([chain]), jobs=1) == ["a"]
-    assert fake.calls == [("fit-repr a", None), ("fit-policy a", fake.deadline)]
+    assert fake.calls == [("fit-repr a", fake.deadline), ("fit-policy a", fake.deadline)]
     assert fake.store.names() == ["a"]
 
 
-def test_a_fit_longer_than_a_whole_job_never_starts_because_it_cannot_resume(job, capsys):
+def test_a_reference_fit_longer_than_a_whole_job_never_starts_because_it_cannot_resume(job, capsys):
     fake = job({"fit-repr b": 90, "fit-policy b": 10}, job_minutes=60)
-    chain = Chain("b", "maze6", "sarl", 0, (fit_task("fit-repr b"), policy_task("fit-policy b")))
+    first = fit_task("fit-repr b", method="oracle")
+    chain = Chain("b", "maze6", "oracle", 0, (first, policy_task("fit-policy b")))
     assert runner.run_chains_local([chain], fake.plan([chain]), jobs=1) == []
     assert fake.calls == []
     assert (
@@ -212,12 +224,45 @@ def test_a_fit_longer_than_a_whole_job_never_starts_because_it_cannot_resume(job
     )
 
 
+def test_a_learned_fit_longer_than_a_whole_job_runs_until_the_deadline_and_keeps_its_epochs(
+    job, capsys
+):
+    """A robot8 fit of 150 minutes in 60-minute jobs: each job trains it until the deadline
+    (its partial fit keeps the epochs); the job whose slice holds what is left finishes it and
+    records the chain."""
+    fake = job({"fit-repr b": 150, "fit-policy b": 10}, job_minutes=60)
+    chain = Chain("b", "maze6", "sarl", 0, (fit_task("fit-repr b"), policy_task("fit-policy b")))
+    assert runner.run_chains_local([chain], fake.plan([chain]), jobs=1) == []
+    assert fake.calls == [("fit-repr b", fake.deadline)]
+    out = capsys.readouterr().out
+    assert "left part-way: b at fit-repr b (stopped at the deadline; its epochs are kept)" in out
+    fake = job({"fit-repr b": 30, "fit-policy b": 10}, job_minutes=60)  # a later job
+    assert runner.run_chains_local([chain], fake.plan([chain]), jobs=1) == ["b"]
+    assert [name for name, _ in fake.calls] == ["fit-repr b", "fit-policy b"]
+
+
+def test_a_fit_is_started_part_way_only_for_two_of_its_epochs(job, capsys):
+    """Of a 20-epoch fit with 10 epochs kept, 200 minutes are left: 20 an epoch, so a slice
+    starts only with 40 minutes left (a shorter one would keep at most one epoch)."""
+    fake = job({"fit-repr f": 200}, job_minutes=60)
+    fake.epochs_done = 10
+    chain = Chain("f", "maze6", "sarl", 0, (fit_task("fit-repr f"),))
+    plan = fake.plan([chain])
+    plan.deadline = time.time() + 35 * 60
+    assert runner.run_chains_local([chain], plan, jobs=1) == [] and fake.calls == []
+    assert "min left, under the 40 of a slice" in capsys.readouterr().out
+    plan.deadline = time.time() + 45 * 60
+    assert runner.run_chains_local([chain], plan, jobs=1) == []
+    assert fake.calls == [("fit-repr f", plan.deadline)]
+
+
 def test_a_part_way_chain_stops_before_a_fit_that_no_longer_fits(job, capsys):
     """A reference fit after a long policy task: the policy task ended early, but the fit
     left no longer fits the time left, so the chain stops before it rather than overrun."""
     minutes = {"fit-policy c": 100, "fit-repr c": 59}
     fake = job(minutes, job_minutes=60, finishes={"fit-policy c"})
-    chain = Chain("c", "maze6", "sarl", 0, (policy_task("fit-policy c"), fit_task("fit-repr c")))
+    last = fit_task("fit-repr c", method="oracle")
+    chain = Chain("c", "maze6", "oracle", 0, (policy_task("fit-policy c"), last))
     plan = fake.plan([chain])
     fake.deadline = plan.deadline = time.time() + 30 * 60  # half the job has gone
     assert runner.run_chains_local([chain], plan, jobs=1) == []
@@ -262,7 +307,19 @@ def test_a_resumed_policy_task_is_estimated_by_the_steps_its_seeds_have_left(tmp
     assert share_left(ex, Task("p", "fit-policy", ("group", 1))) == 1.0  # no checkpoint yet
     state[0] = RESTART
     assert share_left(ex, Task("p", "fit-policy", ("group", 0))) == 1.0
-    assert share_left(ex, Task("f", "fit-repr", ("maze6", "sarl", 0))) == 1.0
+    assert share_left(ex, Task("c", "collect", ("maze6",))) == 1.0
+
+
+def test_a_resumed_fit_is_estimated_by_the_epochs_it_has_left():
+    kept = [0]
+    ex = SimpleNamespace(
+        scale=SimpleNamespace(plan=lambda env: SimpleNamespace(epochs=20)),
+        repr_epochs_done=lambda env, method, seed: kept[0],
+    )
+    fit = Task("f", "fit-repr", ("robot8", "sarl", 0))
+    assert share_left(ex, fit) == 1.0
+    kept[0] = 15
+    assert share_left(ex, fit) == pytest.approx(0.25)
 
 
 def test_the_process_group_of_a_stopped_command_is_its_own(tmp_path):

@@ -1233,6 +1233,31 @@ def test_an_interrupted_group_resumes_and_a_stale_one_restarts(tmp_path, monkeyp
         assert (command if command is None else command[-1]) == expected
 
 
+def test_an_interrupted_fit_resumes_and_its_log_keeps_every_run_since_its_fresh_start(
+    tmp_path, monkeypatch
+):
+    """A fit with epochs kept in its partial fit runs `--resume --force`, one without runs
+    `--force` alone; so the chain's logged commands are the fresh start and every resume
+    after it (its cost counts each slice), and a later fresh start drops them."""
+    from sarl_cli.experiments.chains import logged_commands
+    from sarl_cli.experiments.cost import LOG
+
+    run = _scale_run("robot", tmp_path)
+    task = next(t for t in build_tasks(run, Execution()) if t.kind == "fit-repr")
+    chain = next(c for c in build_chains(run, build_tasks(run, Execution())) if task in c.tasks)
+    decide = Commands(run, Execution())
+    monkeypatch.setattr(Experiment, "repr_up_to_date", lambda self, *target: False)
+    lines = []
+    for kept in (0, 7, 0, 12):
+        monkeypatch.setattr(Experiment, "repr_epochs_done", lambda self, *t, kept=kept: kept)
+        command = decide(task)[0]
+        assert ("--resume" in command) == (kept > 0) and command[-1] == "--force"
+        lines.append(f"sarl {' '.join(command)}  # {100 + kept} s, {200 + kept} cpu s, on a CPU")
+    (tmp_path / LOG).write_text("\n".join(lines) + "\n")
+    mine = [e for e in logged_commands(run, chain) if e["command"].split()[1] == "fit-repr"]
+    assert [e["wall_s"] for e in mine] == [100, 112]  # the second fresh start and its resume
+
+
 def test_the_policies_run_before_the_fits_only_the_comparison_reads(tmp_path):
     """In a scale's task order each task follows its inputs, and every policy comes before the
     representations no policy trains on (d-mdp, jsae, jsae-c), so a long run's policy claims

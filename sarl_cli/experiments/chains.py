@@ -202,7 +202,8 @@ def runs_task(experiment: Experiment, task: Task, command: str) -> bool:
 
 def logged_commands(experiment: Experiment, chain: Chain) -> list[dict]:
     """The ``commands.log`` lines that made the chain's artifacts as they are now: each
-    task's last run, and for a policy task every resume since its last fresh start."""
+    task's last run, and every run that resumed it since its last fresh start (``--force``
+    without ``--resume``): a policy task's seeds, a representation fit stopped part-way."""
     path = experiment.work / LOG
     lines = path.read_text().splitlines() if path.exists() else []
     matches = [m for m in map(LINE.match, lines) if m]
@@ -212,7 +213,9 @@ def logged_commands(experiment: Experiment, chain: Chain) -> list[dict]:
         for match in matches:
             command = entry_of(match)["command"]
             if runs_task(experiment, task, command):
-                mine = [] if "--force" in shlex.split(command) else mine  # a fresh start
+                args = shlex.split(command)
+                fresh = "--force" in args and "--resume" not in args
+                mine = [] if fresh else mine
                 mine.append(match)  # drops what it redid
         found += [relative_to_work(entry_of(match), experiment.work) for match in mine]
     return found

@@ -118,7 +118,10 @@ def alone_seconds(experiment: Experiment, task: Task) -> float:
 
 def share_left(experiment: Experiment, task: Task) -> float:
     """The share of a task's work still to do: a policy task's seeds resume from their
-    checkpoints (the env steps they recorded), every other task starts over."""
+    checkpoints (the env steps they recorded), a representation fit from its partial fit (the
+    epochs it kept), a dataset starts over."""
+    if task.kind == "fit-repr":
+        return epochs_left(experiment, task) / experiment.scale.plan(task.target[0]).epochs
     if task.kind != "fit-policy":
         return 1.0
     group, repr_seed = task.target
@@ -133,6 +136,13 @@ def share_left(experiment: Experiment, task: Task) -> float:
         if sidecar.exists():
             trained += min(json.loads(sidecar.read_text())["progress"]["env_step"], steps)
     return 1.0 - trained / (steps * len(seeds))
+
+
+def epochs_left(experiment: Experiment, task: Task) -> int:
+    """The epochs a representation fit has left: its scale's, less those its partial fit
+    kept."""
+    env, method, seed = task.target
+    return experiment.scale.plan(env).epochs - experiment.repr_epochs_done(env, method, seed)
 
 
 def task_estimate(

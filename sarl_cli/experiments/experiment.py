@@ -24,6 +24,7 @@ from sarl_cli.methods import ReprConfig
 from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.run_folder import CHECKPOINT, seed_folder
 from sarl_cli.policy.seed_status import RESTART, group_status
+from sarl_cli.repr.resume import FitIdentity, epochs_done, partial_path
 from sarl_cli.repr.status import representation_up_to_date
 from sarl_cli.repr_config import LEARNED_METHODS, REFERENCE_METHODS
 
@@ -174,6 +175,18 @@ class Experiment:
             config = self.repr_config(env, method, seed)
             self._up_to_date[key] = representation_up_to_date(out, config, data)
         return self._up_to_date[key]
+
+    def repr_epochs_done(self, env: str, method: str, seed: int) -> int:
+        """The epochs an interrupted fit of the representation keeps in its ``.partial`` on
+        the scale's data and settings: where ``fit-repr --resume`` goes on from (0: none, or a
+        fit of other settings or data, which starts over)."""
+        try:
+            fingerprint = read_metadata(self.dataset(env))["fingerprint"]
+        except (SarlError, OSError):  # no dataset yet
+            return 0
+        settings = self.repr_config(env, method, seed).what_it_computes()
+        return epochs_done(partial_path(self.representation(env, method, seed)),
+                           FitIdentity(settings, fingerprint))  # fmt: skip
 
     def representation_sha256(self, env: str, method: str, seed: int) -> str:
         """The SHA-256 of the checkpoint's bytes, which each policy seed records."""

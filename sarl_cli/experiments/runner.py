@@ -7,8 +7,9 @@ job would. Every command run is appended to ``commands.log`` with its wall and C
 
 Under a budget a chain starts where its estimate fits the time left. A chain longer than a
 whole job of that budget would never start so: a local job runs it *part-way* instead, each
-task while it fits, its policy tasks until the deadline (they resume from their checkpoints),
-and a later job on the same work folder goes on from there and records it.
+task while it fits, its resumable tasks until the deadline (policy seeds resume from their
+checkpoints, a representation fit from its last epoch), and a later job on the same work
+folder goes on from there and records it.
 """
 
 from __future__ import annotations
@@ -25,19 +26,22 @@ from pathlib import Path
 from sarl_cli.errors import SarlError
 from sarl_cli.experiments.chains import Chain
 from sarl_cli.experiments.cost import Deadline, log_command, run_measured
-from sarl_cli.experiments.estimates import Estimate
+from sarl_cli.experiments.estimates import Estimate, epochs_left
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.records import RecordStore
-from sarl_cli.experiments.tasks import Task
+from sarl_cli.experiments.tasks import Task, resumable
 
 #: What decides a task's command: (the command, or None when up to date; whether it redoes
 #: an artifact of other code).
 Decide = Callable[[Task], tuple[list[str] | None, bool]]
 #: How a chain runs under a budget: to its end, or part-way (a chain longer than a job).
 WHOLE, PART_WAY = "whole", "part-way"
-#: The fewest minutes a policy task is started for part-way: it keeps only its checkpoints
-#: (every ``checkpoint_every`` env steps), so a shorter slice would keep little or nothing.
+#: The fewest minutes a resumable task is started for part-way: a policy task keeps only its
+#: checkpoints (every ``checkpoint_every`` env steps), a representation fit only its finished
+#: epochs, so a shorter slice would keep little or nothing.
 MIN_SLICE_MINUTES = 10.0
+#: A representation fit is started part-way only for at least this many of its epochs.
+MIN_SLICE_EPOCHS = 2
 
 
 def as_minutes(value: float) -> str:
@@ -150,17 +154,19 @@ class ChainRun:
         return next((t for t in chain.tasks if self.task_minutes(t) > 0), None)
 
     def why_not_start(self, task: Task | None) -> str | None:
-        """Why a part-way chain's ``task`` may not start now (None: it may). A policy task
-        runs until the deadline, given :data:`MIN_SLICE_MINUTES`; any other task cannot
-        resume, so it starts only where its estimate fits. A finished task always may."""
+        """Why a part-way chain's ``task`` may not start now (None: it may). A
+        :func:`~sarl_cli.experiments.tasks.resumable` task runs until the deadline, given
+        :meth:`slice_minutes`; any other starts only where its estimate fits. A finished task
+        always may."""
         minutes = 0.0 if task is None else self.task_minutes(task)
         if minutes == 0:
             return None
         needed, left = minutes * self.slack, self.minutes_left()
-        if task.kind == "fit-policy":
-            if left >= MIN_SLICE_MINUTES:
+        if resumable(task):
+            least = self.slice_minutes(task, needed)
+            if left >= least:
                 return None
-            return f"{as_minutes(left)} min left, under the {MIN_SLICE_MINUTES:.0f} of a slice"
+            return f"{as_minutes(left)} min left, under the {as_minutes(least)} of a slice"
         if needed <= left:
             return None
         if self.job_minutes is not None and needed > self.job_minutes:
@@ -168,6 +174,15 @@ class ChainRun:
             return f"{task.name} needs {as_minutes(needed)} min, {whole}, and cannot resume"
         left_now = f"{as_minutes(max(left, 0))} min left in the budget"
         return f"{task.name} needs {as_minutes(needed)} min, {left_now}"
+
+    def slice_minutes(self, task: Task, needed: float) -> float:
+        """The fewest minutes ``task`` (``needed`` minutes from its end) is started for:
+        :data:`MIN_SLICE_MINUTES`, and for a representation fit :data:`MIN_SLICE_EPOCHS` of
+        its epochs."""
+        if task.kind != "fit-repr":
+            return MIN_SLICE_MINUTES
+        per_epoch = needed / max(epochs_left(self.experiment, task), 1)
+        return max(MIN_SLICE_MINUTES, MIN_SLICE_EPOCHS * per_epoch)
 
     def leave(self, chain: Chain, task: Task, why: str) -> None:
         """Note a part-way chain left before its end (a later job on this work folder goes on)."""
@@ -204,8 +219,8 @@ def run_chain(
 ) -> tuple[dict, dict, float] | None:
     """Run a chain's unfinished tasks in order, then read its record from the work folder:
     (the record, the code records it names, its wall minutes). :data:`PART_WAY`: each task
-    only where :meth:`ChainRun.why_not_start` allows, a policy task until the deadline; None
-    where it stops before its end."""
+    only where :meth:`ChainRun.why_not_start` allows, a resumable one until the deadline;
+    None where it stops before its end."""
     from sarl_cli.experiments.chains import chain_record
     from sarl_cli.experiments.figures import fit_points
 
@@ -217,9 +232,10 @@ def run_chain(
             why = plan.why_not_start(task)
             if why is not None:
                 return plan.leave(chain, task, why)
-            stop_at = plan.deadline if task.kind == "fit-policy" else None
+            stop_at = plan.deadline if resumable(task) else None
         if run_task(task, plan.decide, ex.work, quiet, stop_at).stopped:
-            return plan.leave(chain, task, "stopped at the deadline; its seeds resume")
+            what = "its seeds resume" if task.kind == "fit-policy" else "its epochs are kept"
+            return plan.leave(chain, task, f"stopped at the deadline; {what}")
     points = fit_points(ex, chain.env, chain.method, chain.seed)
     record, codes = chain_record(ex, chain, points)
     return record, codes, (time.monotonic() - started) / 60

@@ -4,7 +4,7 @@ Datasets feed representations, and representations feed policy groups (the figur
 from the records, :mod:`sarl_cli.experiments.figures`). A
 task asks sarl's own rules whether its artifact is finished on its inputs *when it runs*,
 after its inputs were brought up to date, so a rerun runs nothing that is finished, resumes
-unfinished policy seeds, and redoes what is stale.
+unfinished policy seeds and interrupted representation fits, and redoes what is stale.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from pathlib import Path
 
 from sarl_cli.experiments.experiment import Experiment, artifact_code
 from sarl_cli.experiments.groups import PolicyGroup
+from sarl_cli.methods import get_method
+from sarl_cli.policy.registry import is_sb3
 from sarl_cli.policy.seed_status import DONE, RESTART, RESUME
 from sarl_cli.provenance import equivalence
 
@@ -39,6 +41,16 @@ class Execution:
     device: str = "auto"
     workers: int = 2
     refit_other_code: bool = False
+
+
+def resumable(task: Task) -> bool:
+    """Whether a task stopped part-way goes on where it stopped when run again: a policy
+    task (its seeds' checkpoints; not SB3's, which keep no rollout in progress) and a
+    trained representation (its partial fit); a dataset and a reference representation
+    start over."""
+    if task.kind == "fit-policy":
+        return not is_sb3(task.target[0].algo)
+    return task.kind == "fit-repr" and get_method(task.target[1]).trainable
 
 
 def as_set_value(value: str | float | int | bool) -> str:
@@ -120,6 +132,9 @@ class Commands:
         refit = ex.repr_up_to_date(env, method, seed) and self._other_code(out)
         if ex.repr_up_to_date(env, method, seed) and not refit:
             return None, False
+        # --resume only onto a partial fit of this one: so commands.log tells a fresh start
+        # (--force alone) from a run that goes on (--resume --force), as for policies
+        resume = not refit and ex.repr_epochs_done(env, method, seed) > 0
         return [
             "fit-repr", "--method", method, "--data", str(ex.dataset(env)),
             "--epochs", str(config.epochs),
@@ -128,7 +143,8 @@ class Commands:
             "--seed", str(seed),
             *(["--set", f"encoder={config.encoder}"] if ex.scale.plan(env).encoder else []),
             "--precision", config.precision,  # auto: bf16 only where computed natively
-            "--device", self.execution.device, "--out", str(out), "--force",
+            "--device", self.execution.device, "--out", str(out),
+            *(["--resume"] if resume else []), "--force",
         ], refit  # fmt: skip
 
     def fit_policy(self, group: PolicyGroup, repr_seed: int):
