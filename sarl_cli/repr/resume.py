@@ -153,7 +153,8 @@ def start_from(
         partial = load_partial(path, device)
         why = partial.identity.difference(identity)
         if why is None:
-            note(f"resuming {path}: {partial.epochs_done} epochs done")
+            done = partial.epochs_done
+            note(f"resuming {path}: {done} epoch{'s' if done > 1 else ''} done")
             return partial
         if not force:
             raise UsageError(
