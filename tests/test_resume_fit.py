@@ -10,10 +10,18 @@ import torch
 from sarl_cli.console import StageProgress
 from sarl_cli.errors import OutputExistsError, UsageError
 from sarl_cli.methods import ReprConfig
+from sarl_cli.repr import resume
 from sarl_cli.repr.resume import FitIdentity, epochs_done, partial_path
 from sarl_cli.repr.stage import fit_representation
 
 CPU = torch.device("cpu")
+
+
+@pytest.fixture(autouse=True)
+def _keep_every_epoch(monkeypatch):
+    """These fits' epochs take a fraction of a second: keep each (a test below keeps the
+    default)."""
+    monkeypatch.setattr(resume, "KEEP_EVERY_SECONDS", 0.0)
 
 
 class Stop(KeyboardInterrupt):
@@ -43,7 +51,7 @@ def same_weights(a: dict, b: dict) -> bool:
     "config",
     [
         ReprConfig(method="sarl", epochs=4, patience=0, lr=3e-3),
-        ReprConfig(method="jsae-c", epochs=4, lr=3e-3),
+        pytest.param(ReprConfig(method="jsae-c", epochs=4, lr=3e-3), marks=pytest.mark.slow),
         # early stopping's marks and best weights go across the stop too
         ReprConfig(method="mdp-h", epochs=6, patience=2, min_rel_delta=0.0, lr=3e-3),
     ],
@@ -136,3 +144,15 @@ def test_resume_with_nothing_to_resume_starts_at_epoch_one(tiny_maze_store, tmp_
     run = fit(tiny_maze_store, config, tmp_path / "r.pt", resume=True, note=notes.append)
     assert run.metadata["epochs_run"] == 2
     assert any(n.startswith("nothing to resume at") for n in notes)
+
+
+def test_a_partial_fit_is_kept_at_most_every_keep_every_seconds(tiny_maze_store, tmp_path):
+    """Each partial fit is three times the model: a fit of sub-second epochs keeps none
+    within its first minute, so a stop there leaves nothing, and a rerun needs no --force."""
+    resume.KEEP_EVERY_SECONDS = 60.0  # the default (the fixture puts it back to 0 after)
+    config = ReprConfig(method="sarl", epochs=4, patience=0)
+    out = tmp_path / "r.pt"
+    with pytest.raises(Stop):
+        fit(tiny_maze_store, config, out, progress=stopping_after(3, 4))
+    assert not partial_path(out).exists()
+    assert fit(tiny_maze_store, config, out).metadata["segments"][0]["first_epoch"] == 1

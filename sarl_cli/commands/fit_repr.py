@@ -69,7 +69,8 @@ def fit_repr(
     resume: Annotated[
         bool,
         typer.Option(
-            help="Continue the interrupted fit in <out>.partial (written after every epoch): "
+            help="Continue the interrupted fit in <out>.partial (written after an epoch, at "
+            "most once a minute): "
             "its weights, Adam moments, random streams and history, so it ends as the fit "
             "never stopped would. Refused for a fit of other settings or data (--force starts "
             "over); with none there it starts at epoch 1, so a job that may be stopped can "

@@ -1,14 +1,14 @@
 """An interrupted fit's state, kept beside its checkpoint, so ``sarl fit-repr --resume`` goes on.
 
-After every epoch but the last, a fit writes ``<out>.partial`` atomically (a Ctrl-C or a kill
-mid-write leaves the previous one whole): a :class:`~sarl_cli.repr.train.FitProgress` and the
-:class:`FitIdentity` it belongs to. A fit resumed from it takes the steps the fit never stopped
-would have taken, so on the same machine it ends with the same bits; the finished checkpoint
-lists each run that trained it (its ``segments``: epochs, seconds, hardware, precision), and
-replaces the partial file. A partial fit is refused for a fit of other settings or data. Its
-precision may differ, as a finished checkpoint's may (:data:`~sarl_cli.repr_config.
-EXECUTION_SETTINGS`): the weights and Adam's moments are fp32 either way, and each segment
-records the precision its steps ran in.
+After an epoch (not the last), at most every :data:`KEEP_EVERY_SECONDS`, a fit writes
+``<out>.partial`` atomically (a Ctrl-C or a kill mid-write leaves the previous one whole): a
+:class:`~sarl_cli.repr.train.FitProgress` and the :class:`FitIdentity` it belongs to. A fit
+resumed from it takes the steps the fit never stopped would have taken, so on the same machine
+it ends with the same bits; the finished checkpoint lists each run that trained it (its
+``segments``: epochs, seconds, hardware, precision), and replaces the partial file. A partial
+fit is refused for a fit of other settings or data. Its precision may differ, as a finished
+checkpoint's may (:data:`~sarl_cli.repr_config.EXECUTION_SETTINGS`): the weights and Adam's
+moments are fp32 either way, and each segment records the precision its steps ran in.
 """
 
 from __future__ import annotations
@@ -28,6 +28,10 @@ from sarl_cli.repr.train import FitProgress
 
 #: The schema marker of a partial fit file, and its version.
 MARKER, VERSION = "sarl-partial-fit", 1
+#: The least seconds between two partial fits written: each holds the weights and Adam's two
+#: moments (three times the model; about 0.2-0.7 s to write on a 2-core EPYC even for a 3x3
+#: maze's encoder), against maze epochs of seconds. A robot8 epoch (minutes) is kept every time.
+KEEP_EVERY_SECONDS = 60.0
 
 
 def partial_path(out: Path) -> Path:

@@ -21,6 +21,7 @@ from sarl_cli.errors import UsageError, WriteError
 from sarl_cli.methods import ReprConfig, RepresentationMethod, get_method
 from sarl_cli.paths import REPR_DIR
 from sarl_cli.precision import Precision, probe_hardware, resolve_precision
+from sarl_cli.repr import resume
 from sarl_cli.repr.batching import TrainingData
 from sarl_cli.repr.compiled import compile_by_default
 from sarl_cli.repr.evaluate import evaluate
@@ -136,7 +137,7 @@ def fit_representation(
     through torch.compile; the checkpoint records both as they ran. ``note(line)`` (default
     ``progress.log``) hears the warning about emulated bf16 and the compile notes.
 
-    A trained method writes its state after every epoch to ``<out>.partial``
+    A trained method writes its state between epochs to ``<out>.partial``
     (:mod:`sarl_cli.repr.resume`); with ``resume`` the fit goes on from it, to the checkpoint
     the fit never stopped would have written. A partial fit is replaced only with ``force``.
     """
@@ -247,7 +248,8 @@ def train_resumably(
     on_epoch: Callable[[int, dict[str, float]], None],
 ) -> tuple[TrainResult, list[dict[str, Any]]]:
     """Train ``config.method`` from epoch 1, or from the partial fit beside ``out`` (with
-    ``options.resume``), keeping the fit there after every epoch; returns the result and
+    ``options.resume``), keeping the fit there after an epoch at most every
+    :data:`~sarl_cli.repr.resume.KEEP_EVERY_SECONDS`; returns the result and
     the runs that trained it (the checkpoint's ``segments``)."""
     started = time.perf_counter()
     precision = resolve_precision(config.precision, device)
@@ -265,8 +267,13 @@ def train_resumably(
         return {"first_epoch": done + 1, "last_epoch": last_epoch, "train_seconds": seconds,
                 "hardware": precision.hardware.describe(), "precision": precision.used}  # fmt: skip
 
+    kept_at = [started]
+
     def keep(state: FitProgress) -> None:
+        if time.perf_counter() - kept_at[0] < resume.KEEP_EVERY_SECONDS:
+            return
         save_partial(saved, PartialFit(identity, state, [*earlier, segment(state.epochs_done)]))
+        kept_at[0] = time.perf_counter()
 
     def on_start(steps_per_epoch: int) -> None:
         steps.append(steps_per_epoch)
