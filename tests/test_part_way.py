@@ -280,6 +280,18 @@ def test_no_policy_slice_starts_in_the_last_minutes(job, capsys):
     assert "5.0 min left, under the 10 of a slice" in capsys.readouterr().out
 
 
+def test_a_resumable_task_that_fits_the_time_left_starts_under_a_slice(job):
+    """The slice keeps a part-way run from being too short to keep anything; a task that
+    ends in the time left needs none."""
+    fake = job({"fit-policy d": 300, "fit-repr d": 4}, job_minutes=60)
+    chain = Chain("d", "maze6", "sarl", 0, (fit_task("fit-repr d"), policy_task("fit-policy d")))
+    plan = fake.plan([chain])
+    plan.deadline = time.time() + 6 * 60
+    fit, policy = chain.tasks
+    assert plan.why_not_start(fit) is None
+    assert plan.why_not_start(policy).endswith("min left, under the 10 of a slice")
+
+
 def test_a_ray_run_never_runs_a_chain_part_way(job, capsys):
     fake = job({"fit-policy e": 300}, job_minutes=60)
     chain = Chain("e", "maze6", "sarl", 0, (policy_task("fit-policy e"),))

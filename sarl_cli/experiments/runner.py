@@ -156,15 +156,15 @@ class ChainRun:
     def why_not_start(self, task: Task | None) -> str | None:
         """Why a part-way chain's ``task`` may not start now (None: it may). A
         :func:`~sarl_cli.experiments.tasks.resumable` task runs until the deadline, given
-        :meth:`slice_minutes`; any other starts only where its estimate fits. A finished task
-        always may."""
+        :meth:`slice_minutes`; any other starts only where its estimate fits. A finished task,
+        and one whose estimate fits, always may."""
         minutes = 0.0 if task is None else self.task_minutes(task)
         if minutes == 0:
             return None
         needed, left = minutes * self.slack, self.minutes_left()
         if resumable(task):
             least = self.slice_minutes(task, needed)
-            if left >= least:
+            if needed <= left or left >= least:
                 return None
             return f"{as_minutes(left)} min left, under the {as_minutes(least)} of a slice"
         if needed <= left:
