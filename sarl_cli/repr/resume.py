@@ -75,7 +75,8 @@ class PartialFit:
 
 
 def _read(path: Path) -> dict[str, Any] | None:
-    """The payload of a partial fit file of this version, None for anything else."""
+    """The payload of a partial fit file of this version, None for anything else (or
+    nothing there)."""
     payload = load_marked(path, MARKER)
     return payload if payload and payload["metadata"].get("format_version") == VERSION else None
 
@@ -110,7 +111,7 @@ def save_partial(path: Path, partial: PartialFit) -> None:
 def epochs_done(path: Path, identity: FitIdentity) -> int:
     """How many epochs the partial fit at ``path`` holds of the fit ``identity`` (0: none,
     or one of another fit): what is left of a fit, for the reproduction's estimates."""
-    payload = _read(path) if path.exists() else None
+    payload = _read(path)
     if payload is None:
         return 0
     meta = payload["metadata"]
@@ -120,7 +121,7 @@ def epochs_done(path: Path, identity: FitIdentity) -> int:
 def load_partial(path: Path, device: torch.device) -> PartialFit | None:
     """The partial fit at ``path`` with its tensors on ``device``; None where there is none
     or the file is not one."""
-    payload = _read(path) if path.exists() else None
+    payload = _read(path)
     if payload is None:
         return None
     meta, saved = payload["metadata"], payload["progress"]
@@ -151,10 +152,10 @@ def start_from(
         if resume:
             note(f"nothing to resume at {path}: starting at epoch 1")
         return None
-    if not PARTIAL.recognises(path):
+    partial = load_partial(path, device)
+    if partial is None:
         raise UsageError(f"{path} is in the way: it is not a partial fit sarl wrote; move it")
     if resume:
-        partial = load_partial(path, device)
         why = partial.identity.difference(identity)
         if why is None:
             done = partial.epochs_done
