@@ -97,11 +97,22 @@ def _cpuinfo_lines() -> list[str]:
 
 
 def cpu_model() -> str:
-    """The CPU's marketing name (``/proc/cpuinfo``'s model name), or what Python knows."""
+    """The CPU's marketing name (``/proc/cpuinfo``'s model name) with its family and model
+    numbers where the kernel gives them, else what Python knows. The numbers tell apart CPUs a
+    hypervisor names alike: an AMD EPYC Zen 1 (family 23 model 1) and Zen 3 (family 25 model
+    1) both read "AMD EPYC", though one is much slower than the other."""
+    fields: dict[str, str] = {}
     for line in _cpuinfo_lines():
-        if line.startswith("model name"):
-            return " ".join(line.partition(":")[2].split())
-    return platform.processor() or platform.machine() or "unknown CPU"
+        if not line.strip():
+            break  # the first processor's block is enough
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), " ".join(value.split()))
+    name = fields.get("model name")
+    if name is None:
+        return platform.processor() or platform.machine() or "unknown CPU"
+    if "cpu family" in fields and "model" in fields:
+        return f"{name}, family {fields['cpu family']} model {fields['model']}"
+    return name
 
 
 @dataclass(frozen=True)

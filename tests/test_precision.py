@@ -74,6 +74,26 @@ def test_a_gpu_without_bf16_units_gets_fp32_and_the_warning_names_it():
     assert resolve_precision("auto", "cuda", new).used == "bf16"
 
 
+#: The head of ``/proc/cpuinfo`` on two development machines a hypervisor names alike.
+ZEN1_CPUINFO = ["processor\t: 0", "vendor_id\t: AuthenticAMD", "cpu family\t: 23",
+                "model\t\t: 1", "model name\t: AMD EPYC", "flags\t\t: fpu avx2"]  # fmt: skip
+ZEN3_CPUINFO = [line.replace("23", "25") for line in ZEN1_CPUINFO]
+
+
+def test_the_cpu_is_named_with_its_family_and_model_so_alike_names_stay_apart(monkeypatch):
+    named = {}
+    for label, lines in (("zen1", ZEN1_CPUINFO), ("zen3", ZEN3_CPUINFO)):
+        second = [line.replace("23", "99").replace("25", "99") for line in lines]
+        monkeypatch.setattr(
+            precision, "_cpuinfo_lines", lambda lines=lines, second=second: [*lines, "", *second]
+        )
+        named[label] = precision.cpu_model()
+    assert named == {"zen1": "AMD EPYC, family 23 model 1", "zen3": "AMD EPYC, family 25 model 1"}
+    only_name = [line for line in ZEN1_CPUINFO if not line.startswith(("cpu family", "model\t"))]
+    monkeypatch.setattr(precision, "_cpuinfo_lines", lambda: only_name)  # e.g. a VM hiding them
+    assert precision.cpu_model() == "AMD EPYC"
+
+
 def test_unknown_precisions_are_refused():
     with pytest.raises(UsageError, match="precision must be one of auto, fp32, bf16"):
         ReprConfig(precision="fp16").validate()
