@@ -121,6 +121,33 @@ def test_a_plan_on_an_exact_latent_model_is_shortest_path_optimal(tmp_path, plan
     assert shortest_path_optimal(planner, maze)
 
 
+def test_a_goal_frame_clustered_with_others_ends_the_episode_it_ended(tmp_path, monkeypatch):
+    """Where k-means puts the goal's frame among frames that ended no episode (on the robot,
+    whose frames never repeat), its prototype is not terminal. The transitions that entered the
+    goal still end there: no value exceeds the one reward of 1 an episode can collect (counted
+    as entries into the goal's prototype, the reward was collected again and again, up to
+    1/(1 − γ) = 100)."""
+    maze = MazeConfig.from_kwargs(size=SIZE)
+
+    def goal_with_its_west_neighbour(self, latents):
+        """Every cell its own prototype, but the goal's, which joins the cell west of it."""
+        cells = [tuple(cell) for cell in latents.astype(int).tolist()]
+        goal, west = maze.goal, (maze.goal[0], maze.goal[1] - 1)
+        kept = sorted(set(cells) - {goal})
+        members = np.array([kept.index(west if cell == goal else cell) for cell in cells])
+        centres = np.stack([latents[members == i].mean(axis=0) for i in range(len(kept))])
+        return centres.astype(np.float32), members
+
+    monkeypatch.setattr(LatentPlanner, "_cluster", goal_with_its_west_neighbour)
+    planner = plan_on(maze, {"size": SIZE}, tmp_path, "observed", n_prototypes=SIZE * SIZE - 1)
+    assert not planner.terminal.any()  # half the goal's prototype's frames ended no episode
+    values = planner.q_table.masked_fill(~planner.options, -torch.inf).amax(dim=1)
+    assert float(values.max()) <= 1.0
+    goal = torch.tensor([maze.goal], dtype=torch.float32)
+    goals_prototype = int(torch.cdist(goal, planner.prototypes).argmin())
+    assert float(values[goals_prototype]) == pytest.approx(1.0)  # one move east, and it ends
+
+
 def test_observed_transitions_overrule_a_model_that_ignores_walls(tmp_path):
     """The open-room model moves through this maze's wall; the dataset saw those moves stay
     put, so only the observed plan goes round the wall (the maze14 failure of a learned T̄)."""

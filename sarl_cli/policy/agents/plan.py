@@ -16,7 +16,9 @@ Pol et al. 2020 (PRAE), the origin of the ``mdp-h`` baseline, and uses no env st
 - **Observed transitions** (``plan_model=observed``, the default; ``learned`` is PRAE's model
   alone): wherever the dataset took action a from a frame of prototype i, the row (i, a) is
   the dataset's own: the mean observed reward and the empirical distribution of next
-  prototypes. T̄ and R̄ fill only the pairs it never tried. Why: on maze14 a sarl
+  prototypes, where a transition that ended its episode leads nowhere (no value is
+  bootstrapped after it, whatever prototype its frame joined). T̄ and R̄ fill only the pairs
+  it never tried. Why: on maze14 a sarl
   representation that passes every diagnostic (action accuracy 1.00, Hits@1 0.92) still plans
   to success 0.00 from T̄ and R̄ alone. R̄ underfits the goal reward (9 terminal transitions
   of 8000), and T̄'s 8% misses fall on moves into walls, which it predicts to succeed, so the
@@ -31,8 +33,12 @@ Pol et al. 2020 (PRAE), the origin of the ``mdp-h`` baseline, and uses no env st
   never tried it there, and T̄, which never saw it, predicts a move. Excluded, they reach the
   goal from all 195 by shortest paths.
 - **Terminal states**: a prototype is terminal when most of the frames it stands for ended
-  episodes in the dataset (were the ``next_obs`` of terminated transitions). Entering one ends
-  the episode: its value is not bootstrapped.
+  episodes in the dataset (were the ``next_obs`` of terminated transitions). Where T̄ leads
+  into one, the episode ends: its value is not bootstrapped. The observed rows end where their
+  transitions did, because k-means can put a goal frame among others that did not end an
+  episode: counted as an entry into that non-terminal prototype, the goal's reward is
+  collected again and again (on robot3, with 6 goal entries in 10,000 transitions, the values
+  so reached 100, the reward's 1/(1 − γ), and the plan succeeded nowhere).
 - **Solve**: Q(i, a) = R̄ᵢₐ + γ Σⱼ wᵢₐⱼ (1 − terminalⱼ) Vⱼ, V = maxₐ Q, iterated from V = 0
   until max |ΔV| < ``plan_tolerance`` (γ is the policy config's ``gamma``).
 - **Act**: s̄ = φ_e(o); the prototypes' Q(i, a), weighted by the same kernel around s̄
@@ -66,12 +72,14 @@ ENCODE_BATCH = 512
 
 
 class Transitions(NamedTuple):
-    """The dataset's transitions between prototypes (indices), with their actions and rewards."""
+    """The dataset's transitions between prototypes (indices), with their actions, rewards and
+    whether they ended their episode."""
 
     source: np.ndarray
     action: np.ndarray
     target: np.ndarray
     reward: np.ndarray
+    terminated: np.ndarray
 
 
 def terminal_prototypes(member: np.ndarray, ended_frames: np.ndarray) -> np.ndarray:
@@ -134,19 +142,20 @@ class LatentPlanner:
         member = np.arange(len(frames))  # each frame's prototype
         if len(latents) > self.config.n_prototypes:
             latents, member = self._cluster(latents)
+        terminated = np.asarray(dataset["terminated"], bool)
         transitions = Transitions(
             source=member[obs_id],
             action=np.asarray(dataset["action"], np.int64),
             target=member[next_id],
             reward=np.asarray(dataset["reward"], np.float32),
+            terminated=terminated,
         )
-        ended = terminal_prototypes(member, next_id[np.asarray(dataset["terminated"], bool)])
+        ended = terminal_prototypes(member, next_id[terminated])
         self.prototypes = torch.from_numpy(latents).to(self.device)
         self.terminal = torch.from_numpy(ended).to(self.device)
         self.tau = self._temperature(self.prototypes)
         rewards, weights = self._model(self.prototypes)  # (P, A), (P, A, P)
-        counts, reward_sum = self._tally(transitions)
-        visits = counts.sum(dim=1)
+        counts, reward_sum, visits = self._tally(transitions)
         observed = 0.0
         if self.config.plan_model == "observed":
             observed = self._observe(rewards, weights, counts, reward_sum, visits)
@@ -176,19 +185,21 @@ class LatentPlanner:
         members = kmeans.fit_predict(latents)
         return kmeans.cluster_centers_.astype(np.float32), members
 
-    def _tally(self, seen: Transitions) -> tuple[torch.Tensor, torch.Tensor]:
-        """How often the dataset went from each (prototype, action) to each prototype, (P·A, P),
-        and the rewards it summed there, (P·A,)."""
+    def _tally(self, seen: Transitions) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """How often the dataset went on from each (prototype, action) to each prototype
+        without ending its episode, (P·A, P); the rewards it summed there, (P·A,); and how
+        often it took each pair, ended or not, (P·A,)."""
         n, actions = len(self.prototypes), self.n_actions
         pair = torch.from_numpy(seen.source * actions + seen.action).to(self.device)
+        went_on = torch.from_numpy(~seen.terminated).to(self.device)
         target = torch.from_numpy(seen.target).to(self.device)
         counts = torch.zeros(n * actions, n, device=self.device)
-        counts.index_put_(
-            (pair, target), torch.ones(len(pair), device=self.device), accumulate=True
-        )
+        ones = torch.ones(int(went_on.sum()), device=self.device)
+        counts.index_put_((pair[went_on], target[went_on]), ones, accumulate=True)
         reward_sum = torch.zeros(n * actions, device=self.device)
         reward_sum.index_add_(0, pair, torch.from_numpy(seen.reward).to(self.device))
-        return counts, reward_sum
+        visits = torch.bincount(pair, minlength=n * actions).float()
+        return counts, reward_sum, visits
 
     def _observe(
         self,
@@ -200,7 +211,8 @@ class LatentPlanner:
     ) -> float:
         """Replace, in place, the model's rewards and next-prototype weights of every
         (prototype, action) the dataset took by the mean reward and the empirical next-prototype
-        distribution it observed there; returns the share of pairs so replaced."""
+        distribution it observed there (its rows sum to the share of the pair's transitions
+        that went on); returns the share of pairs so replaced."""
         n = weights.shape[0]
         taken = visits > 0
         flat_rewards, flat_weights = rewards.view(-1), weights.view(n * self.n_actions, n)
