@@ -1258,6 +1258,22 @@ def test_an_interrupted_fit_resumes_and_its_log_keeps_every_run_since_its_fresh_
     assert [e["wall_s"] for e in mine] == [100, 112]  # the second fresh start and its resume
 
 
+def test_fits_side_by_side_share_the_cores_and_say_so_in_their_commands(tmp_path, monkeypatch):
+    """Local jobs split the machine's cores between their fits (two fits of every core each
+    wait on each other's threads); one job, or Ray, leaves torch its default."""
+    from sarl_cli.experiments import driver
+
+    monkeypatch.setattr(driver.os, "sched_getaffinity", lambda pid: set(range(16)), raising=False)
+    assert [driver.threads_per_fit(jobs, "local") for jobs in (1, 2, 3, 32)] == [None, 8, 5, 1]
+    assert driver.threads_per_fit(4, "ray") is None
+    run = _scale_run("robot", tmp_path)
+    task = next(t for t in build_tasks(run, Execution()) if t.kind == "fit-repr")
+    monkeypatch.setattr(Experiment, "repr_up_to_date", lambda self, *target: False)
+    command = Commands(run, Execution(fit_threads=8))(task)[0]
+    assert command[command.index("--threads") + 1] == "8"
+    assert "--threads" not in Commands(run, Execution())(task)[0]
+
+
 def test_the_policies_run_before_the_fits_only_the_comparison_reads(tmp_path):
     """In a scale's task order each task follows its inputs, and every policy comes before the
     representations no policy trains on (d-mdp, jsae, jsae-c), so a long run's policy claims

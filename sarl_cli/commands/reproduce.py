@@ -72,6 +72,14 @@ def reproduce(
     workers: Annotated[
         int, typer.Option(help="Local processes for the seeds of each policy group.")
     ] = 2,
+    fit_threads: Annotated[
+        int | None,
+        typer.Option(
+            help="Torch threads of each representation fit. Default: this machine's cores "
+            "over --jobs for local jobs (fits of every core each, side by side, wait on each "
+            "other's threads), else torch's default (every core)."
+        ),
+    ] = None,
     backend: Annotated[
         str,
         typer.Option(
@@ -119,7 +127,10 @@ def reproduce(
     from sarl_cli.experiments.tasks import Execution
     from sarl_cli.validation import device_name, integer, positive_number
 
-    execution = Execution(device_name(device), integer("--workers", workers, 1), refit_other_code)
+    threads = None if fit_threads is None else integer("--fit-threads", fit_threads, 1)
+    execution = Execution(
+        device_name(device), integer("--workers", workers, 1), refit_other_code, threads
+    )
     jobs = integer("--jobs", jobs, 1)
     budget_minutes = None if budget is None else positive_number("--budget", budget)
     request = Request(

@@ -18,7 +18,7 @@ import fnmatch
 import os
 import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from sarl_cli.atomic import ArtifactKind, write_bytes_atomic
@@ -87,6 +87,18 @@ def records_beside(report: Path, scale: Scale) -> Path:
     return report.parent / "records" / scale.name
 
 
+def threads_per_fit(jobs: int, backend: str) -> int | None:
+    """A representation fit's torch threads where ``jobs`` chains share this machine: its
+    cores over the jobs. Two fits of torch's default threads on 2 cores run 4 threads, and
+    each parallel region waits at its barrier for a thread the other fit has descheduled
+    (``benchmarks/concurrent_fits.py``). None (torch's default) for one job, or on Ray, which
+    gives each task its own CPUs."""
+    if jobs == 1 or backend != "local":
+        return None
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, (cores or 1) // jobs)
+
+
 def reproduce(request: Request) -> Path:
     """Run the scale's unfinished chains (none with ``report_only``), then render its report
     and figures from the records; the report's path."""
@@ -119,7 +131,10 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
     say(f"{done_before} of {len(selected)} chains are recorded; {len(todo)} to run")
     if not todo:
         return
-    decide = Commands(experiment, request.execution)
+    execution = request.execution
+    if execution.fit_threads is None:
+        execution = replace(execution, fit_threads=threads_per_fit(request.jobs, request.backend))
+    decide = Commands(experiment, execution)
     cpu = this_cpu()
 
     def recorded_now() -> dict[tuple, float]:

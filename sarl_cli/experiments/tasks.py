@@ -35,12 +35,14 @@ class Task:
 
 @dataclass(frozen=True)
 class Execution:
-    """How the commands compute, never what: device, local workers per policy group, and
-    whether finished artifacts made by other code are redone."""
+    """How the commands compute, never what: device, local workers per policy group,
+    whether finished artifacts made by other code are redone, and each representation fit's
+    torch threads (None: torch's default, every core)."""
 
     device: str = "auto"
     workers: int = 2
     refit_other_code: bool = False
+    fit_threads: int | None = None
 
 
 def resumable(task: Task) -> bool:
@@ -135,6 +137,7 @@ class Commands:
         # --resume only onto a partial fit of this one: so commands.log tells a fresh start
         # (--force alone) from a run that goes on (--resume --force), as for policies
         resume = not refit and ex.repr_epochs_done(env, method, seed) > 0
+        threads = self.execution.fit_threads
         return [
             "fit-repr", "--method", method, "--data", str(ex.dataset(env)),
             "--epochs", str(config.epochs),
@@ -143,6 +146,7 @@ class Commands:
             "--seed", str(seed),
             *(["--set", f"encoder={config.encoder}"] if ex.scale.plan(env).encoder else []),
             "--precision", config.precision,  # auto: bf16 only where computed natively
+            *([] if threads is None else ["--threads", str(threads)]),
             "--device", self.execution.device, "--out", str(out),
             *(["--resume"] if resume else []), "--force",
         ], refit  # fmt: skip

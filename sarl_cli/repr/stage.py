@@ -265,7 +265,8 @@ def train_resumably(
     def segment(last_epoch: int) -> dict[str, Any]:
         seconds = round(time.perf_counter() - started, 1)
         return {"first_epoch": done + 1, "last_epoch": last_epoch, "train_seconds": seconds,
-                "hardware": precision.hardware.describe(), "precision": precision.used}  # fmt: skip
+                "hardware": precision.hardware.describe(), "precision": precision.used,
+                "torch_threads": torch.get_num_threads()}  # fmt: skip
 
     kept_at = [started]
 
