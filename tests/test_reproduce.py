@@ -1259,13 +1259,19 @@ def test_an_interrupted_fit_resumes_and_its_log_keeps_every_run_since_its_fresh_
 
 
 def test_fits_side_by_side_share_the_cores_and_say_so_in_their_commands(tmp_path, monkeypatch):
-    """Local jobs split the machine's cores between their fits (two fits of every core each
-    wait on each other's threads); one job, or Ray, leaves torch its default."""
+    """Local jobs split the machine's cores between the fits they run at once (two fits of
+    torch's default threads each wait on each other's threads); a chain alone, or on Ray,
+    leaves torch its default, and an explicit --fit-threads stands."""
     from sarl_cli.experiments import driver
 
     monkeypatch.setattr(driver.os, "sched_getaffinity", lambda pid: set(range(16)), raising=False)
     assert [driver.threads_per_fit(jobs, "local") for jobs in (1, 2, 3, 32)] == [None, 8, 5, 1]
     assert driver.threads_per_fit(4, "ray") is None
+    two_jobs = driver.Request("robot", jobs=2)
+    assert driver.execution_for(two_jobs, chains=15).fit_threads == 8
+    assert driver.execution_for(two_jobs, chains=1).fit_threads is None  # the last chain alone
+    chosen = driver.Request("robot", jobs=2, execution=Execution(fit_threads=3))
+    assert driver.execution_for(chosen, chains=15).fit_threads == 3
     run = _scale_run("robot", tmp_path)
     task = next(t for t in build_tasks(run, Execution()) if t.kind == "fit-repr")
     monkeypatch.setattr(Experiment, "repr_up_to_date", lambda self, *target: False)

@@ -73,6 +73,7 @@ def test_a_resumed_fit_ends_with_the_bits_of_the_fit_never_stopped(
     assert f"resuming {partial_path(out)}: 2 epochs done" in notes
     runs = [(s["first_epoch"], s["last_epoch"]) for s in resumed.metadata["segments"]]
     assert runs == [(1, 2), (3, whole.metadata["epochs_run"])]
+    assert {s["torch_threads"] for s in resumed.metadata["segments"]} == {torch.get_num_threads()}
     assert resumed.metadata["train_seconds"] == pytest.approx(
         sum(s["train_seconds"] for s in resumed.metadata["segments"]), abs=0.15
     )

@@ -75,9 +75,10 @@ def reproduce(
     fit_threads: Annotated[
         int | None,
         typer.Option(
-            help="Torch threads of each representation fit. Default: this machine's cores "
-            "over --jobs for local jobs (fits of every core each, side by side, wait on each "
-            "other's threads), else torch's default (every core)."
+            help="Torch threads of each representation fit. Default: for local jobs, this "
+            "machine's cores over the chains run at once (--jobs, or fewer where fewer are "
+            "left), since fits of torch's default threads side by side wait on each other's "
+            "threads; else torch's default."
         ),
     ] = None,
     backend: Annotated[

@@ -87,16 +87,25 @@ def records_beside(report: Path, scale: Scale) -> Path:
     return report.parent / "records" / scale.name
 
 
-def threads_per_fit(jobs: int, backend: str) -> int | None:
-    """A representation fit's torch threads where ``jobs`` chains share this machine: its
-    cores over the jobs. Two fits of torch's default threads on 2 cores run 4 threads, and
+def threads_per_fit(at_once: int, backend: str) -> int | None:
+    """A representation fit's torch threads where ``at_once`` chains share this machine: its
+    cores over the chains. Two fits of torch's default threads on 2 cores run 4 threads, and
     each parallel region waits at its barrier for a thread the other fit has descheduled
-    (``benchmarks/concurrent_fits.py``). None (torch's default) for one job, or on Ray, which
-    gives each task its own CPUs."""
-    if jobs == 1 or backend != "local":
+    (``benchmarks/concurrent_fits.py``). None (torch's default) for a chain alone, or on Ray
+    (what runs beside a chain there is the cluster's to decide)."""
+    if at_once == 1 or backend != "local":
         return None
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, (cores or 1) // jobs)
+    return max(1, (cores or 1) // at_once)
+
+
+def execution_for(request: Request, chains: int) -> Execution:
+    """The request's execution, with each fit's threads where it leaves them to sarl: the
+    cores over the chains that run at once (``--jobs``, or fewer where fewer are left)."""
+    if request.execution.fit_threads is not None:
+        return request.execution
+    threads = threads_per_fit(min(request.jobs, chains), request.backend)
+    return replace(request.execution, fit_threads=threads)
 
 
 def reproduce(request: Request) -> Path:
@@ -131,10 +140,7 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
     say(f"{done_before} of {len(selected)} chains are recorded; {len(todo)} to run")
     if not todo:
         return
-    execution = request.execution
-    if execution.fit_threads is None:
-        execution = replace(execution, fit_threads=threads_per_fit(request.jobs, request.backend))
-    decide = Commands(experiment, execution)
+    decide = Commands(experiment, execution_for(request, len(todo)))
     cpu = this_cpu()
 
     def recorded_now() -> dict[tuple, float]:

@@ -29,11 +29,14 @@ FIT_SECONDS = {"sarl": 4.65e-3, "mdp-h": 3.93e-3, "d-mdp": 3.61e-3, "jsae": 5.08
 #: 12.2e-3 s (8000 × 40, 3901 s, the mean of three seeds). Other envs: unmeasured, the robot's.
 FIT_FRAMES_FACTOR = {"maze": 1.0, "robot": 1.9, "other": 1.9}
 #: How much slower a task runs while another chain runs beside it (``--jobs 2`` on 2 cores),
-#: by kind, from the records against the rates above. A fit (2 threads) suffers most: maze14's
-#: sarl fits took 97.5 s an epoch so (the mean of three seeds) against 37.2 s on the idle
-#: machine. Policy groups lose less, and a policy task resumes where a deadline stops it, so
-#: the lower end is taken: TD3 on robot-continuous 135 steps/s and DQN on maze14 320, against
-#: 160 and 350 (TD3 on maze14: 175 against 350). The datasets are collected before chains run.
+#: by kind, from the records against the rates above. A fit suffers most: maze14's sarl fits
+#: took 97.5 s an epoch so (the mean of three seeds, each fit on torch's default 2 threads)
+#: against 37.2 s on the idle machine. Fits side by side now run a thread each, which made a
+#: fit beside a fit 0.86x as long (docs/notes/performance.md, "Two fits side by side"); the
+#: records of such fits replace this figure on their CPU. Policy groups lose less, and a
+#: policy task resumes where a deadline stops it, so the lower end is taken: TD3 on
+#: robot-continuous 135 steps/s and DQN on maze14 320, against 160 and 350 (TD3 on maze14: 175
+#: against 350). The datasets are collected before chains run.
 JOBS_SLOWDOWN = {"collect": 1.0, "fit-repr": 2.6, "fit-policy": 1.2}
 #: The references fit no network by gradient (oracle) or one epoch at most (random).
 REFERENCE_FIT_SECONDS = 2e-4

@@ -37,7 +37,7 @@ class Task:
 class Execution:
     """How the commands compute, never what: device, local workers per policy group,
     whether finished artifacts made by other code are redone, and each representation fit's
-    torch threads (None: torch's default, every core)."""
+    torch threads (None: torch's default)."""
 
     device: str = "auto"
     workers: int = 2

@@ -4,8 +4,9 @@ After an epoch (not the last), at most every :data:`KEEP_EVERY_SECONDS`, a fit w
 ``<out>.partial`` atomically (a Ctrl-C or a kill mid-write leaves the previous one whole): a
 :class:`~sarl_cli.repr.train.FitProgress` and the :class:`FitIdentity` it belongs to. A fit
 resumed from it takes the steps the fit never stopped would have taken, so on the same machine
-it ends with the same bits; the finished checkpoint lists each run that trained it (its
-``segments``: epochs, seconds, hardware, precision), and replaces the partial file. A partial
+at the same torch thread count it ends with the same bits; the finished checkpoint lists each
+run that trained it (its ``segments``: epochs, seconds, hardware, precision, torch threads), and
+replaces the partial file. A partial
 fit is refused for a fit of other settings or data. Its precision may differ, as a finished
 checkpoint's may (:data:`~sarl_cli.repr_config.EXECUTION_SETTINGS`): the weights and Adam's
 moments are fp32 either way, and each segment records the precision its steps ran in.

@@ -33,12 +33,12 @@ Pol et al. 2020 (PRAE), the origin of the ``mdp-h`` baseline, and uses no env st
   never tried it there, and T̄, which never saw it, predicts a move. Excluded, they reach the
   goal from all 195 by shortest paths.
 - **Terminal states**: a prototype is terminal when most of the frames it stands for ended
-  episodes in the dataset (were the ``next_obs`` of terminated transitions). Where T̄ leads
-  into one, the episode ends: its value is not bootstrapped. The observed rows end where their
-  transitions did, because k-means can put a goal frame among others that did not end an
-  episode: counted as an entry into that non-terminal prototype, the goal's reward is
-  collected again and again (on robot3, with 6 goal entries in 10,000 transitions, the values
-  so reached 100, the reward's 1/(1 − γ), and the plan succeeded nowhere).
+  episodes in the dataset (were the ``next_obs`` of terminated transitions). Entering one, by
+  an observed transition or by T̄'s prediction, ends the episode: its value is not
+  bootstrapped. The observed rows also end where their transitions did, because k-means can
+  put a goal frame among others that did not end an episode: counted as an entry into that
+  non-terminal prototype, the goal's reward is collected again and again (on robot3, with 6
+  goal entries in 10,000 transitions, the values so reached 100, the reward's 1/(1 − γ)).
 - **Solve**: Q(i, a) = R̄ᵢₐ + γ Σⱼ wᵢₐⱼ (1 − terminalⱼ) Vⱼ, V = maxₐ Q, iterated from V = 0
   until max |ΔV| < ``plan_tolerance`` (γ is the policy config's ``gamma``).
 - **Act**: s̄ = φ_e(o); the prototypes' Q(i, a), weighted by the same kernel around s̄
