@@ -11,8 +11,9 @@ the reproduction runs it, one process per fit) three ways, in rounds that altern
   ``reproduce --jobs 2`` passes).
 
 It prints each way's median seconds per epoch of one fit (the checkpoint's ``train_seconds``
-over its epochs: every training step and the held-out evaluation), its ratio to ``alone``,
-and the machine's throughput in fit epochs per minute.
+over its epochs: every training step, the held-out evaluation, and the data's preparation
+once, a fixed cost that a short fit spreads over fewer epochs), its ratio to ``alone``, and
+the machine's throughput in fit epochs per minute.
 
     python benchmarks/concurrent_fits.py --epochs 2 --rounds 2
     python benchmarks/concurrent_fits.py --data datasets/robot3.zarr --method mdp-h
