@@ -24,7 +24,7 @@ from typing import Any
 
 #: What ``--precision`` accepts.
 PRECISIONS = ("auto", "fp32", "bf16")
-#: What emulated bf16 was measured to cost (issue #25), for the warning.
+#: What emulated bf16 was measured to cost, for the warning (the guide's Performance page).
 EMULATED_BF16_COST = (
     "measured 8.2x slower than fp32 on an AVX2-only AMD EPYC (304 s against 37 s for one "
     "mdp-h epoch on 2,000 robot3 transitions)"

@@ -44,8 +44,8 @@ def fit_repr(
             "--compile/--no-compile",
             help="torch.compile the training step and the held-out evaluation (prints its "
             "compile time; continues eagerly, in one line, if compilation fails). Default: "
-            "off; no machine measured so far pays the compile time back within the first "
-            "epoch (the guide's Performance page).",
+            "off: on the machines measured, the compile time is not paid back within the "
+            "first epoch (the guide's Performance page).",
         ),
     ] = None,
     bf16: Annotated[

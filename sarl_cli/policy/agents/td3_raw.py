@@ -1,6 +1,6 @@
 """``td3-raw``: TD3 on latent states acting in the env's own box, without an action
-representation (the baseline of issue #26: what learning ψ_e and δ_d adds on continuous
-actions).
+representation: the baseline that says what learning ψ_e and δ_d adds on continuous
+actions.
 
 It is :class:`~sarl_cli.policy.agents.td3.TD3` itself, networks, updates and checks included; only
 its actions differ. The tanh actor's output in [−1, 1]^d is the env action rescaled, mapped
