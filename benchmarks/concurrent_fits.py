@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -34,6 +33,7 @@ from machine import cpu_times, describe  # noqa: E402  (beside this script)
 
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.envs import resolve_env
+from sarl_cli.experiments.driver import threads_per_fit
 
 
 def run_fits(data: Path, out: Path, count: int, threads: int | None, args) -> list[float]:
@@ -65,8 +65,7 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=2, help="epochs per fit")
     parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args()
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    split = max(1, (cores or 1) // 2)
+    split = threads_per_fit(2, "local")  # what `reproduce --jobs 2` passes each fit
     ways = {
         "alone": (1, None),
         "2 at once, default threads": (2, None),
