@@ -269,8 +269,14 @@ def test_a_box_seed_logs_the_same_alone_and_among_others(algo, method, point, tm
 
 @pytest.mark.parametrize(
     "algo, method, env",
-    # td3-raw on the oracle runs on the legacy-generator env (the same path, plus its RNG)
-    [("td3", "sarl", POINT), ("td3-raw", "oracle", LEGACY), ("sac", "sarl", POINT)],
+    # td3-raw on the oracle runs on the legacy-generator env (the same path, plus its RNG);
+    # td3 on sarl replays the same float actions as sac on sarl, and td3's own state resumes
+    # in test_policy.py, so it runs with ``-m slow``
+    [
+        pytest.param("td3", "sarl", POINT, marks=pytest.mark.slow),
+        ("td3-raw", "oracle", LEGACY),
+        ("sac", "sarl", POINT),
+    ],
 )
 def test_a_killed_box_run_resumes_to_the_uninterrupted_logs(algo, method, env, point, tmp_path):
     """Checkpoints fall mid-episode: the resume replays the recorded float actions, reaches

@@ -423,6 +423,9 @@ def test_killed_collect_never_leaves_a_store_that_reads_as_complete(ws):
                 read_metadata(partial)
 
 
+# about 17 s: by default, a SIGKILL meets atomic_output in the killed collect above (under --force)
+# and the checkpoint writer in the killed policy runs below
+@pytest.mark.slow
 def test_killed_fit_repr_leaves_no_or_a_complete_checkpoint(ws):
     args = f"fit-repr --method mdp-h --data {ws}/d.zarr --epochs 2 --out {ws}/k.pt".split()
     inputs = snapshot(ws)

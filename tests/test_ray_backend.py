@@ -71,12 +71,10 @@ def ray_address(tmp_path_factory):
     finally:
         if ray.is_initialized():
             ray.shutdown()
-        os.killpg(head.pid, signal.SIGTERM)
-        try:  # a throwaway head: a graceful stop took 33 s, the group's SIGKILL takes none
-            head.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            os.killpg(head.pid, signal.SIGKILL)
-            head.wait()
+        # a throwaway head: a graceful stop took 33 s (SIGTERM never ended it within 5 s),
+        # the group's SIGKILL takes none
+        os.killpg(head.pid, signal.SIGKILL)
+        head.wait()
 
 
 def fit_policy_on_ray(repr_path, address: str, out, *extra: str):
