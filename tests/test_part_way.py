@@ -385,3 +385,57 @@ def test_the_model_prices_frames_that_never_repeat_and_a_chain_beside_it(tmp_pat
         alone, beside = modelled_seconds(run, task), modelled_seconds(run, task, jobs=2)
         assert beside == pytest.approx(JOBS_SLOWDOWN[task.kind] * alone) and beside > alone
     assert 2 * 3600 < modelled_seconds(run, fit, jobs=2) < 3 * 3600
+
+
+def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path):
+    """With robot3's mdp-h chains recorded at a third of the model's fit time, robot8's sarl
+    fit is estimated at the model's time times that third (the median of the like keys);
+    reference fits and plans keep the model, recorded keys their records, other CPUs' records
+    rescale nothing."""
+    from sarl_cli.experiments.chains import build_chains, task_target
+    from sarl_cli.experiments.estimates import cpu_history, modelled_seconds, task_estimate
+    from sarl_cli.experiments.experiment import Experiment
+    from sarl_cli.experiments.scale import load_scale
+    from sarl_cli.experiments.tasks import Execution, build_tasks
+
+    run = Experiment(load_scale("robot"), tmp_path, tmp_path / "figures")
+    chains = {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
+
+    def record(name: str, share: dict[str, float]) -> dict:
+        """A record of the chain whose tasks took ``share[kind]`` of the model's time."""
+        commands = []
+        for task in chains[name].tasks:
+            out, which = task_target(run, task)
+            line = f"sarl {task.kind} --out {out.relative_to(run.work)}"
+            line += f" --seed-list {which}" if which else ""
+            wall = share.get(task.kind, 1.0) * modelled_seconds(run, task, jobs=2)
+            commands.append({"command": line, "wall_s": wall, "cpu": "this CPU"})
+        return {"chain": name, "commands": commands}
+
+    shares = [0.30, 0.35, 0.40]
+    records = [
+        record(f"robot3-mdp-h-s{s}", {"fit-repr": x, "fit-policy": 0.8})
+        for s, x in enumerate(shares)
+    ]
+    records.append(record("robot3-random-s0", {"fit-repr": 0.1, "fit-policy": 0.6}))
+    history = cpu_history(run, list(chains.values()), records, "this CPU", jobs=2)
+    assert history.factors["fit-repr"] == pytest.approx(0.35)  # the random fit counts not
+    assert history.factors["fit-policy"] == pytest.approx(0.8)  # 4 mdp-h keys, random's 1
+
+    def task(chain: str, kind: str, index: int = 0) -> Task:
+        return [t for t in chains[chain].tasks if t.kind == kind][index]
+
+    fit = task("robot8-sarl-s0", "fit-repr")
+    minutes, basis = task_estimate(run, fit, history, jobs=2)
+    assert basis == "model scaled to this CPU"
+    assert minutes * 60 == pytest.approx(0.35 * modelled_seconds(run, fit, jobs=2))
+    reference = task("robot8-oracle-s0", "fit-repr")
+    assert task_estimate(run, reference, history, jobs=2)[1] == "model"
+    plan = next(t for t in chains["robot8-sarl-s0"].policy_tasks if t.target[0].algo == "plan")
+    assert task_estimate(run, plan, history, jobs=2)[1] == "model"
+    mine = task("robot3-mdp-h-s0", "fit-repr")
+    assert task_estimate(run, mine, history, jobs=2) == pytest.approx(
+        (history.seconds[("fit-repr", "robot3", "mdp-h")] / 60, "recorded")
+    )
+    elsewhere = cpu_history(run, list(chains.values()), records, "another CPU", jobs=2)
+    assert elsewhere.factors == {} and task_estimate(run, fit, elsewhere, jobs=2)[1] == "model"

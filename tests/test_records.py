@@ -286,18 +286,18 @@ def test_the_records_page_recomputes_a_committed_reports_interval():
 def test_a_recorded_like_chain_on_this_cpu_replaces_the_model(recorded):
     """Estimates come from what like tasks cost when recorded on this CPU, else the model."""
     from sarl_cli.experiments.cost import this_cpu
-    from sarl_cli.experiments.estimates import estimate, modelled_seconds, recorded_seconds
+    from sarl_cli.experiments.estimates import cpu_history, estimate, modelled_seconds
 
     root, scale, report, _ = recorded
     run = Experiment(load_scale(str(scale)), root / "work", root / "f")
     chains = {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
     records = list(RecordStore(report.parent / "records" / "tiny").chains())
-    seconds = recorded_seconds(run, list(chains.values()), records, this_cpu())
+    history = cpu_history(run, list(chains.values()), records, this_cpu())
     (fit,) = [c for c in records[-1]["commands"] if c["command"].split()[1] == "fit-repr"]
     chain = chains[records[-1]["chain"]]
-    assert seconds[("fit-repr", chain.env, chain.method)] == fit["wall_s"]
-    assert estimate(run, chain, list(chain.tasks), seconds).basis == "recorded"
-    elsewhere = recorded_seconds(run, list(chains.values()), records, "another CPU")
+    assert history.seconds[("fit-repr", chain.env, chain.method)] == fit["wall_s"]
+    assert estimate(run, chain, list(chain.tasks), history).basis == "recorded"
+    elsewhere = cpu_history(run, list(chains.values()), records, "another CPU")
     modelled = estimate(run, chain, list(chain.tasks), elsewhere)
     assert modelled.basis == "model"
     assert modelled.minutes * 60 == pytest.approx(

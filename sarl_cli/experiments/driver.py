@@ -28,7 +28,7 @@ from sarl_cli.experiments.census import standing_lines
 from sarl_cli.experiments.chains import Chain, build_chains, recorded_state
 from sarl_cli.experiments.claims import CLAIMS
 from sarl_cli.experiments.cost import let_commands_hear_ctrl_c, this_cpu
-from sarl_cli.experiments.estimates import Estimate, estimate, recorded_seconds, task_estimate
+from sarl_cli.experiments.estimates import Estimate, History, cpu_history, estimate, task_estimate
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.figures import draw_figures
 from sarl_cli.experiments.recorded import recorded_experiment
@@ -143,13 +143,13 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
     decide = Commands(experiment, execution_for(request, len(todo)))
     cpu = this_cpu()
 
-    def recorded_now() -> dict[tuple, float]:
-        """Like tasks' costs from the records as they are now (a like chain this job ran counts)."""
-        return recorded_seconds(experiment, chains, list(store.chains()), cpu)
+    def recorded_now() -> History:
+        """This CPU's costs from the records as they are now (a chain this job ran counts)."""
+        return cpu_history(experiment, chains, list(store.chains()), cpu, request.jobs)
 
-    def estimate_of(chain: Chain, recorded: dict | None = None) -> Estimate:
-        recorded = recorded or recorded_now()
-        return estimate(experiment, chain, pending(chain, decide), recorded, request.jobs)
+    def estimate_of(chain: Chain, history: History | None = None) -> Estimate:
+        history = history or recorded_now()
+        return estimate(experiment, chain, pending(chain, decide), history, request.jobs)
 
     def task_minutes(task: Task) -> float:
         """What is left of a task now (0: finished in the work folder)."""
@@ -157,8 +157,8 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
             return 0.0
         return task_estimate(experiment, task, recorded_now(), request.jobs)[0]
 
-    recorded = recorded_now()
-    estimates = {c.name: estimate_of(c, recorded) for c in todo}
+    history = recorded_now()
+    estimates = {c.name: estimate_of(c, history) for c in todo}
     order = by_claims(experiment, chains, todo, states)
     deadline = None
     if request.budget is not None:

@@ -3,13 +3,14 @@ recorded on this CPU, else a model of the scale's numbers and measured rates.
 
 "Like" is the same task of another seed: the same env's dataset, the same env and method's
 fit, the same policy group's share of seeds. The model's rates were measured on a 2-core AMD
-EPYC Zen 3 (AVX2, fp32); on another CPU they are a first guess that the first recorded chain
-replaces.
+EPYC Zen 3 (AVX2, fp32); on another CPU they are a first guess, which the CPU's own records
+rescale (:class:`History`) and a recorded like task replaces.
 """
 
 from __future__ import annotations
 
 import json
+import statistics
 from dataclasses import dataclass
 
 from sarl_cli.checkpoint import sidecar_path
@@ -72,12 +73,34 @@ def like_key(experiment: Experiment, task: Task) -> tuple:
     return ("fit-policy", group.name, len(dict(experiment.seed_parts(group))[repr_seed]))
 
 
-def recorded_seconds(
-    experiment: Experiment, chains: list[Chain], records: list[dict], cpu: str
-) -> dict[tuple, float]:
-    """Wall seconds of each like key, from the recorded chains' commands that ran on ``cpu``
-    (the mean where several did)."""
+@dataclass(frozen=True)
+class History:
+    """What tasks cost on one CPU, from its records: the wall seconds of each like key, and by
+    task kind the median of recorded over modelled seconds, which rescales the model for the
+    kind's tasks that have no like record there. (On a 2-core AMD EPYC Zen 5 in bf16 the robot
+    fits took 0.32-0.39 of the model's time, its DQN groups 0.6-1.2.)"""
+
+    seconds: dict[tuple, float]
+    factors: dict[str, float]
+
+
+def rated(task: Task) -> bool:
+    """Whether the model derives the task's time from a measured rate (a dataset, a fit by
+    gradient, an RL group), so that a CPU's factor applies; a reference fit or a plan costs
+    about its start."""
+    if task.kind == "fit-repr":
+        return task.target[1] in FIT_SECONDS
+    return task.kind == "collect" or task.target[0].algo != "plan"
+
+
+def cpu_history(
+    experiment: Experiment, chains: list[Chain], records: list[dict], cpu: str, jobs: int = 1
+) -> History:
+    """The History of ``cpu``, from the recorded chains' commands that ran on it (a like
+    key's mean where several did), the model taken at ``jobs`` chains at once, as the records
+    of a reproduction's CPU usually ran."""
     seen: dict[tuple, list[float]] = {}
+    examples: dict[tuple, Task] = {}
     chains = {c.name: c for c in chains}
     for record in records:
         chain = chains.get(record["chain"])
@@ -90,8 +113,16 @@ def recorded_seconds(
                 if c["cpu"] == cpu and runs_task(experiment, task, c["command"])
             ]
             if spent:
-                seen.setdefault(like_key(experiment, task), []).append(float(sum(spent)))
-    return {key: sum(v) / len(v) for key, v in seen.items()}
+                key = like_key(experiment, task)
+                seen.setdefault(key, []).append(float(sum(spent)))
+                examples.setdefault(key, task)
+    seconds = {key: sum(v) / len(v) for key, v in seen.items()}
+    ratios: dict[str, list[float]] = {}
+    for key, task in examples.items():
+        if rated(task):
+            modelled = modelled_seconds(experiment, task, jobs)
+            ratios.setdefault(task.kind, []).append(seconds[key] / modelled)
+    return History(seconds, {kind: statistics.median(r) for kind, r in ratios.items()})
 
 
 def modelled_seconds(experiment: Experiment, task: Task, jobs: int = 1) -> float:
@@ -149,13 +180,17 @@ def epochs_left(experiment: Experiment, task: Task) -> int:
 
 
 def task_estimate(
-    experiment: Experiment, task: Task, recorded: dict[tuple, float], jobs: int = 1
+    experiment: Experiment, task: Task, history: History, jobs: int = 1
 ) -> tuple[float, str]:
     """The wall minutes of what is left of one unfinished task, and their basis, while
     ``jobs`` chains run at once (a recorded like task's time is taken as it was)."""
     key = like_key(experiment, task)
-    if key in recorded:
-        seconds, basis = recorded[key], "recorded"
+    factor = history.factors.get(task.kind) if rated(task) else None
+    if key in history.seconds:
+        seconds, basis = history.seconds[key], "recorded"
+    elif factor is not None:
+        seconds = modelled_seconds(experiment, task, jobs) * factor
+        basis = "model scaled to this CPU"
     else:
         seconds, basis = modelled_seconds(experiment, task, jobs), "model"
     return seconds * share_left(experiment, task) / 60, basis
@@ -165,7 +200,7 @@ def estimate(
     experiment: Experiment,
     chain: Chain,
     pending: list[Task],
-    recorded: dict[tuple, float],
+    history: History,
     jobs: int = 1,
 ) -> Estimate:
     """The wall minutes of the chain's ``pending`` tasks (those not already finished in the
@@ -173,7 +208,7 @@ def estimate(
     running at once."""
     minutes, bases = 0.0, set()
     for task in pending:
-        task_minutes, basis = task_estimate(experiment, task, recorded, jobs)
+        task_minutes, basis = task_estimate(experiment, task, history, jobs)
         minutes += task_minutes
         bases.add(basis)
     basis = " and ".join(sorted(bases)) or "nothing left to run"
