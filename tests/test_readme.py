@@ -98,7 +98,8 @@ def test_the_docs_pages_with_results_state_them_as_generated_blocks():
     """The home page states the claims, the methods' index its table, each method page its
     metrics, command and cost per epoch, all as generated blocks (the test above holds each to
     what is generated)."""
-    from sarl_cli.experiments.summary import METHOD_PAGES, stated_blocks
+    from sarl_cli.experiments.method_pages import METHOD_PAGES
+    from sarl_cli.experiments.summary import stated_blocks
 
     assert stated_blocks((ROOT / "docs" / "index.md").read_text())["claims"]
     assert stated_blocks((ROOT / "docs" / "methods" / "index.md").read_text())["methods"]
@@ -114,7 +115,9 @@ def test_a_method_page_goes_stale_when_its_report_or_the_notes_change(tmp_path):
     method page's block: the test above then fails until sync_readme.py is run."""
     import shutil
 
-    from sarl_cli.experiments.summary import PERFORMANCE_NOTES, blocks, committed_report
+    from sarl_cli.experiments.claims import committed_report
+    from sarl_cli.experiments.method_pages import PERFORMANCE_NOTES
+    from sarl_cli.experiments.summary import blocks
 
     report, notes = committed_report("decisive"), PERFORMANCE_NOTES
     for path in (report, notes):

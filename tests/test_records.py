@@ -22,8 +22,8 @@ from sarl_cli.experiments.claims import committed_report
 from sarl_cli.experiments.driver import RECORDED_LINE
 from sarl_cli.experiments.experiment import Experiment
 from sarl_cli.experiments.records import RecordStore, gzip_json
+from sarl_cli.experiments.report_text import SNAPSHOT
 from sarl_cli.experiments.scale import load_scale, scale_names
-from sarl_cli.experiments.summary import SNAPSHOT
 from sarl_cli.experiments.tasks import Execution, build_tasks
 from sarl_cli.policy.config import settings_owned_by
 
