@@ -21,7 +21,7 @@ import numpy as np
 
 from sarl_cli.checkpoint import sidecar_path
 from sarl_cli.experiments.comparisons import compare_runs
-from sarl_cli.experiments.report import POLICY_HEADER, policy_row
+from sarl_cli.experiments.report_tables import POLICY_HEADER, policy_row
 from sarl_cli.experiments.stats import curve_stats
 from sarl_cli.precision import probe_hardware
 from sarl_cli.provenance import describe_code

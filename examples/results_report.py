@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sarl_cli.experiments.report import run_folder_rows
+from sarl_cli.experiments.report_tables import run_folder_rows
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -20,11 +20,12 @@ from sarl_cli.data import load_dataset
 from sarl_cli.data.collect import CollectConfig, collect
 from sarl_cli.data.status import dataset_up_to_date
 from sarl_cli.envs import resolve_env
-from sarl_cli.experiments import census, comparisons, groups, report
+from sarl_cli.experiments import census, comparisons, groups
 from sarl_cli.experiments.chains import build_chains
 from sarl_cli.experiments.claims import CLAIMS
 from sarl_cli.experiments.experiment import Experiment
-from sarl_cli.experiments.report import Invocation, policy_rows, render_report
+from sarl_cli.experiments.report import Invocation, render_report
+from sarl_cli.experiments.report_tables import policy_rows, run_folder_rows
 from sarl_cli.experiments.scale import load_scale, scale_names
 from sarl_cli.experiments.tasks import Commands, Execution, build_tasks
 from sarl_cli.methods import ReprConfig
@@ -815,7 +816,7 @@ def _acrobot_like_run(folder: Path, seeds: int = 3) -> None:
 def test_the_report_tables_an_env_without_success_by_return_and_length(tmp_path):
     folder = tmp_path / "Acrobot-v1-dqn-oracle"
     _acrobot_like_run(folder)
-    header, _, row = report.run_folder_rows([folder])
+    header, _, row = run_folder_rows([folder])
     assert "final episode length" in header and "*return*" in header
     cells = [cell.strip() for cell in row.strip("|").split("|")]
     assert cells[:2] == ["Acrobot-v1-dqn-oracle", "3"]
