@@ -390,8 +390,8 @@ def test_the_model_prices_frames_that_never_repeat_and_a_chain_beside_it(tmp_pat
 def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path):
     """With robot3's mdp-h chains recorded at a third of the model's fit time, robot8's sarl
     fit is estimated at the model's time times that third (the median of the like keys);
-    reference fits and plans keep the model, recorded keys their records, other CPUs' records
-    rescale nothing."""
+    reference fits, plans and other env families keep the model, recorded keys their records,
+    other CPUs' records rescale nothing."""
     from sarl_cli.experiments.chains import build_chains, task_target
     from sarl_cli.experiments.estimates import cpu_history, modelled_seconds, task_estimate
     from sarl_cli.experiments.experiment import Experiment
@@ -419,8 +419,11 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     ]
     records.append(record("robot3-random-s0", {"fit-repr": 0.1, "fit-policy": 0.6}))
     history = cpu_history(run, list(chains.values()), records, "this CPU", jobs=2)
-    assert history.factors["fit-repr"] == pytest.approx(0.35)  # the random fit counts not
-    assert history.factors["fit-policy"] == pytest.approx(0.8)  # 4 mdp-h keys, random's 1
+    assert history.factors[("fit-repr", "robot")] == pytest.approx(0.35)  # not random's fit
+    assert history.factors[("fit-policy", "robot")] == pytest.approx(0.8)  # 4 keys at 0.8, 1 at 0.6
+    assert set(history.factors) == {
+        (kind, "robot") for kind in ("collect", "fit-repr", "fit-policy")
+    }
 
     def task(chain: str, kind: str, index: int = 0) -> Task:
         return [t for t in chains[chain].tasks if t.kind == kind][index]
@@ -437,5 +440,9 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     assert task_estimate(run, mine, history, jobs=2) == pytest.approx(
         (history.seconds[("fit-repr", "robot3", "mdp-h")] / 60, "recorded")
     )
+    maze = Experiment(load_scale("decisive"), tmp_path, tmp_path / "figures")
+    maze_chain = build_chains(maze, build_tasks(maze, Execution()))[0]
+    maze_fit = next(t for t in maze_chain.tasks if t.kind == "fit-repr")
+    assert task_estimate(maze, maze_fit, history, jobs=2)[1] == "model"
     elsewhere = cpu_history(run, list(chains.values()), records, "another CPU", jobs=2)
     assert elsewhere.factors == {} and task_estimate(run, fit, elsewhere, jobs=2)[1] == "model"

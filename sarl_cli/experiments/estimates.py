@@ -76,12 +76,20 @@ def like_key(experiment: Experiment, task: Task) -> tuple:
 @dataclass(frozen=True)
 class History:
     """What tasks cost on one CPU, from its records: the wall seconds of each like key, and by
-    task kind the median of recorded over modelled seconds, which rescales the model for the
-    kind's tasks that have no like record there. (On a 2-core AMD EPYC Zen 5 in bf16 the robot
-    fits took 0.32-0.39 of the model's time, its DQN groups 0.6-1.2.)"""
+    task kind and env family the median of recorded over modelled seconds, which rescales the
+    model for the tasks of that kind and family with no like record there. (On a 2-core AMD
+    EPYC Zen 5 in bf16 the robot fits took 0.32-0.39 of the model's time, its DQN groups
+    0.6-1.2. The family counts: on the model's own Zen 3 a maze6 fit took 0.1-0.3 of it, a
+    maze14 fit 0.5-1.4, since a maze6 dataset has fewer distinct frames to encode.)"""
 
     seconds: dict[tuple, float]
-    factors: dict[str, float]
+    factors: dict[tuple[str, str], float]
+
+
+def factor_key(task: Task) -> tuple[str, str]:
+    """The task's kind and its env's family: what one factor of a History covers."""
+    env = task.target[0].env if task.kind == "fit-policy" else task.target[0]
+    return task.kind, family(env)
 
 
 def rated(task: Task) -> bool:
@@ -117,11 +125,11 @@ def cpu_history(
                 seen.setdefault(key, []).append(float(sum(spent)))
                 examples.setdefault(key, task)
     seconds = {key: sum(v) / len(v) for key, v in seen.items()}
-    ratios: dict[str, list[float]] = {}
+    ratios: dict[tuple[str, str], list[float]] = {}
     for key, task in examples.items():
         if rated(task):
             modelled = modelled_seconds(experiment, task, jobs)
-            ratios.setdefault(task.kind, []).append(seconds[key] / modelled)
+            ratios.setdefault(factor_key(task), []).append(seconds[key] / modelled)
     return History(seconds, {kind: statistics.median(r) for kind, r in ratios.items()})
 
 
@@ -185,7 +193,7 @@ def task_estimate(
     """The wall minutes of what is left of one unfinished task, and their basis, while
     ``jobs`` chains run at once (a recorded like task's time is taken as it was)."""
     key = like_key(experiment, task)
-    factor = history.factors.get(task.kind) if rated(task) else None
+    factor = history.factors.get(factor_key(task)) if rated(task) else None
     if key in history.seconds:
         seconds, basis = history.seconds[key], "recorded"
     elif factor is not None:
