@@ -1,7 +1,7 @@
 """Train every representation method on one dataset and print their held-out metrics as a table.
 
-Collects the dataset first if it does not exist. The table is what the fit-repr issue's closing
-note and the results report quote.
+Collects the dataset first if it does not exist. The table has the held-out metrics of the
+reports' "Representations" sections, one row per method and seed, on one dataset.
 
     python examples/compare_representations.py --env maze6 --samples 5000 --epochs 100
 """
