@@ -10,7 +10,6 @@ its replacement has completed (:func:`replacing`).
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
@@ -242,10 +241,6 @@ def seed_groups(jobs: list[SeedJob], workers: int) -> list[list[SeedJob]]:
             groups.append(same_start[start:end])
             start = end
     return groups
-
-
-def default_workers() -> int:
-    return max(1, min(os.cpu_count() or 1, 8))
 
 
 @dataclass(frozen=True)
