@@ -393,7 +393,12 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     reference fits, plans and other env families keep the model, recorded keys their records,
     other CPUs' records rescale nothing."""
     from sarl_cli.experiments.chains import build_chains, task_target
-    from sarl_cli.experiments.estimates import cpu_history, modelled_seconds, task_estimate
+    from sarl_cli.experiments.estimates import (
+        cpu_history,
+        estimate,
+        modelled_seconds,
+        task_estimate,
+    )
     from sarl_cli.experiments.experiment import Experiment
     from sarl_cli.experiments.scale import load_scale
     from sarl_cli.experiments.tasks import Execution, build_tasks
@@ -432,6 +437,10 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     minutes, basis = task_estimate(run, fit, history, jobs=2)
     assert basis == "model scaled to this CPU"
     assert minutes * 60 == pytest.approx(0.35 * modelled_seconds(run, fit, jobs=2))
+    chain = chains["robot8-sarl-s0"]  # its plan keeps the model
+    assert estimate(run, chain, list(chain.tasks), history, 2).basis == (
+        "model scaled to this CPU and model"
+    )
     reference = task("robot8-oracle-s0", "fit-repr")
     assert task_estimate(run, reference, history, jobs=2)[1] == "model"
     plan = next(t for t in chains["robot8-sarl-s0"].policy_tasks if t.target[0].algo == "plan")

@@ -53,10 +53,17 @@ COLLECT_PER_SECOND = {"maze": 2000.0, "robot": 150.0, "other": 60.0}
 START_SECONDS = 15.0
 
 
+#: What a task's estimate comes from: like tasks recorded on this CPU, the model rescaled by
+#: this CPU's records (:class:`History`), or the model alone; a chain's names those of its
+#: tasks in this order.
+RECORDED, SCALED, MODEL = "recorded", "model scaled to this CPU", "model"
+BASES = (RECORDED, SCALED, MODEL)
+
+
 @dataclass(frozen=True)
 class Estimate:
     minutes: float
-    basis: str  # "recorded" (like tasks on this CPU), "model", or a mix
+    basis: str  # what its tasks were estimated from (:data:`BASES`), "and"-joined
 
 
 def family(env: str) -> str:
@@ -195,12 +202,12 @@ def task_estimate(
     key = like_key(experiment, task)
     factor = history.factors.get(factor_key(task)) if rated(task) else None
     if key in history.seconds:
-        seconds, basis = history.seconds[key], "recorded"
+        seconds, basis = history.seconds[key], RECORDED
     elif factor is not None:
         seconds = modelled_seconds(experiment, task, jobs) * factor
-        basis = "model scaled to this CPU"
+        basis = SCALED
     else:
-        seconds, basis = modelled_seconds(experiment, task, jobs), "model"
+        seconds, basis = modelled_seconds(experiment, task, jobs), MODEL
     return seconds * share_left(experiment, task) / 60, basis
 
 
@@ -219,5 +226,6 @@ def estimate(
         task_minutes, basis = task_estimate(experiment, task, history, jobs)
         minutes += task_minutes
         bases.add(basis)
-    basis = " and ".join(sorted(bases)) or "nothing left to run"
-    return Estimate(minutes, basis)
+    named = [basis for basis in BASES if basis in bases]
+    basis = ", ".join(named[:-1]) + " and " + named[-1] if len(named) > 1 else "".join(named)
+    return Estimate(minutes, basis or "nothing left to run")
