@@ -1,10 +1,12 @@
 """How far ``sarl reproduce``'s estimate model is from what the committed records measured.
 
 For each CPU named in a scale's records it prints the factors the driver rescales the model by
-(``cpu_history``: by task kind, the median over like tasks of recorded over modelled wall
-time) and, with ``--rows``, every recorded task beside the model's time for it. The model's
-rates were measured on a 2-core AMD EPYC Zen 3 in fp32; a factor far from 1 on that CPU says
-that a rate in ``sarl_cli/experiments/estimates.py`` is due for a new measurement.
+(``cpu_history``: by task kind and env, the median over like tasks of recorded over modelled
+wall time; by kind and env family, the median of those) and, with ``--rows``, every recorded
+task (its commands in one record summed, as ``cpu_history`` sums them) beside the model's time
+for it. The model's rates were measured on a 2-core AMD EPYC Zen 3 in fp32; a factor far from
+1 on that CPU says that a rate in ``sarl_cli/experiments/estimates.py`` is due for a new
+measurement.
 
     python benchmarks/estimates_against_records.py --scale robot --rows
     python benchmarks/estimates_against_records.py --scale decisive --scale robot
@@ -33,16 +35,17 @@ def task_rows(experiment: Experiment, chains: list, records: list[dict], jobs: i
     for record in records:
         chain = by_name.get(record["chain"])
         for task in chain.tasks if chain else ():
-            for command in record["commands"]:
-                if runs_task(experiment, task, command["command"]):
-                    modelled = modelled_seconds(experiment, task, jobs)
-                    key = " ".join(map(str, like_key(experiment, task)))
-                    rows.append(
-                        f"  {record['chain']:<28} {key:<42} {command['wall_s']:8.0f} "
-                        f"{modelled:8.0f} {command['wall_s'] / modelled:6.2f}"
-                        + ("" if rated(task) else "  (not rated)")
-                        + f"  [{command['cpu']}]"
-                    )
+            mine = [c for c in record["commands"] if runs_task(experiment, task, c["command"])]
+            if not mine:
+                continue
+            wall = sum(c["wall_s"] for c in mine)
+            modelled = modelled_seconds(experiment, task, jobs)
+            key = " ".join(map(str, like_key(experiment, task)))
+            cpus = " and ".join(dict.fromkeys(c["cpu"] for c in mine))
+            rows.append(
+                f"  {record['chain']:<28} {key:<42} {wall:8.0f} {modelled:8.0f} "
+                f"{wall / modelled:6.2f}" + ("" if rated(task) else "  (not rated)") + f"  [{cpus}]"
+            )
     return rows
 
 
@@ -61,11 +64,11 @@ def main() -> None:
             print(f"{name}: {len(records)} recorded chains, model at --jobs {args.jobs}")
             for cpu in cpus:
                 history = cpu_history(experiment, chains, records, cpu, args.jobs)
-                factors = ", ".join(
-                    f"{kind} ({family}) {value:.2f}"
-                    for (kind, family), value in sorted(history.factors.items())
-                )
-                print(f"  {cpu}: recorded/modelled {factors or 'none rated'}")
+                print(f"  {cpu}: recorded/modelled")
+                for level, factors in (("env", history.env_factors),
+                                       ("family", history.family_factors)):  # fmt: skip
+                    cells = ", ".join(f"{k} {w} {v:.2f}" for (k, w), v in sorted(factors.items()))
+                    print(f"    by {level}: {cells or 'none rated'}")
             if args.rows:
                 print(f"  {'chain':<28} {'like task':<42} {'recorded':>8} {'model':>8} ratio")
                 print("\n".join(task_rows(experiment, chains, records, args.jobs)))

@@ -389,11 +389,15 @@ def test_the_model_prices_frames_that_never_repeat_and_a_chain_beside_it(tmp_pat
 
 def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path):
     """With robot3's mdp-h chains recorded at a third of the model's fit time, robot8's sarl
-    fit is estimated at the model's time times that third (the median of the like keys);
-    reference fits, plans and other env families keep the model, recorded keys their records,
-    other CPUs' records rescale nothing."""
+    fit is estimated at the model's time times that third (robot3's factor, the robot family's
+    only one); once a robot8 fit is recorded, robot8's own factor counts. Reference fits,
+    plans and other env families keep the model, recorded keys their records, and other CPUs'
+    records rescale nothing."""
     from sarl_cli.experiments.chains import build_chains, task_target
     from sarl_cli.experiments.estimates import (
+        MODEL,
+        RECORDED,
+        SCALED,
         cpu_history,
         estimate,
         modelled_seconds,
@@ -417,41 +421,47 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
             commands.append({"command": line, "wall_s": wall, "cpu": "this CPU"})
         return {"chain": name, "commands": commands}
 
-    shares = [0.30, 0.35, 0.40]
+    def history_of(records):
+        return cpu_history(run, list(chains.values()), records, "this CPU", jobs=2)
+
+    def task(chain: str, kind: str) -> Task:
+        return next(t for t in chains[chain].tasks if t.kind == kind)
+
     records = [
         record(f"robot3-mdp-h-s{s}", {"fit-repr": x, "fit-policy": 0.8})
-        for s, x in enumerate(shares)
+        for s, x in enumerate([0.30, 0.35, 0.40])
     ]
     records.append(record("robot3-random-s0", {"fit-repr": 0.1, "fit-policy": 0.6}))
-    history = cpu_history(run, list(chains.values()), records, "this CPU", jobs=2)
-    assert history.factors[("fit-repr", "robot")] == pytest.approx(0.35)  # not random's fit
-    assert history.factors[("fit-policy", "robot")] == pytest.approx(0.8)  # 4 keys at 0.8, 1 at 0.6
-    assert set(history.factors) == {
-        (kind, "robot") for kind in ("collect", "fit-repr", "fit-policy")
-    }
-
-    def task(chain: str, kind: str, index: int = 0) -> Task:
-        return [t for t in chains[chain].tasks if t.kind == kind][index]
-
+    history = history_of(records)
+    assert history.env_factors[("fit-repr", "robot3")] == pytest.approx(0.35)  # not random's
+    assert history.env_factors[("fit-policy", "robot3")] == pytest.approx(0.8)  # 4 keys, 1 at 0.6
+    assert history.family_factors == pytest.approx(
+        {("collect", "robot"): 1.0, ("fit-repr", "robot"): 0.35, ("fit-policy", "robot"): 0.8}
+    )
     fit = task("robot8-sarl-s0", "fit-repr")
     minutes, basis = task_estimate(run, fit, history, jobs=2)
-    assert basis == "model scaled to this CPU"
+    assert basis == SCALED
     assert minutes * 60 == pytest.approx(0.35 * modelled_seconds(run, fit, jobs=2))
     chain = chains["robot8-sarl-s0"]  # its plan keeps the model
-    assert estimate(run, chain, list(chain.tasks), history, 2).basis == (
-        "model scaled to this CPU and model"
-    )
-    reference = task("robot8-oracle-s0", "fit-repr")
-    assert task_estimate(run, reference, history, jobs=2)[1] == "model"
-    plan = next(t for t in chains["robot8-sarl-s0"].policy_tasks if t.target[0].algo == "plan")
-    assert task_estimate(run, plan, history, jobs=2)[1] == "model"
+    assert estimate(run, chain, list(chain.tasks), history, 2).basis == f"{SCALED} and {MODEL}"
+    assert task_estimate(run, task("robot8-oracle-s0", "fit-repr"), history, jobs=2)[1] == MODEL
+    plan = next(t for t in chain.policy_tasks if t.target[0].algo == "plan")
+    assert task_estimate(run, plan, history, jobs=2)[1] == MODEL
     mine = task("robot3-mdp-h-s0", "fit-repr")
     assert task_estimate(run, mine, history, jobs=2) == pytest.approx(
-        (history.seconds[("fit-repr", "robot3", "mdp-h")] / 60, "recorded")
+        (history.seconds[("fit-repr", "robot3", "mdp-h")] / 60, RECORDED)
     )
     maze = Experiment(load_scale("decisive"), tmp_path, tmp_path / "figures")
     maze_chain = build_chains(maze, build_tasks(maze, Execution()))[0]
     maze_fit = next(t for t in maze_chain.tasks if t.kind == "fit-repr")
-    assert task_estimate(maze, maze_fit, history, jobs=2)[1] == "model"
+    assert task_estimate(maze, maze_fit, history, jobs=2)[1] == MODEL
+
+    # robot8's own fit, recorded at half the model's time, now prices robot8's fits
+    history = history_of([*records, record("robot8-mdp-h-s0", {"fit-repr": 0.5})])
+    assert task_estimate(run, fit, history, jobs=2)[0] * 60 == pytest.approx(
+        0.5 * modelled_seconds(run, fit, jobs=2)
+    )
+    assert history.family_factors[("fit-repr", "robot")] == pytest.approx((0.35 + 0.5) / 2)
     elsewhere = cpu_history(run, list(chains.values()), records, "another CPU", jobs=2)
-    assert elsewhere.factors == {} and task_estimate(run, fit, elsewhere, jobs=2)[1] == "model"
+    assert elsewhere.env_factors == elsewhere.family_factors == {}
+    assert task_estimate(run, fit, elsewhere, jobs=2)[1] == MODEL

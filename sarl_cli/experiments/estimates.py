@@ -54,16 +54,16 @@ START_SECONDS = 15.0
 
 
 #: What a task's estimate comes from: like tasks recorded on this CPU, the model rescaled by
-#: this CPU's records (:class:`History`), or the model alone; a chain's names those of its
-#: tasks in this order.
-RECORDED, SCALED, MODEL = "recorded", "model scaled to this CPU", "model"
+#: this CPU's records (:class:`History`), or the model alone; a chain's estimate names those
+#: of its tasks in this order.
+RECORDED, SCALED, MODEL = "recorded", "model x this CPU's records", "model"
 BASES = (RECORDED, SCALED, MODEL)
 
 
 @dataclass(frozen=True)
 class Estimate:
     minutes: float
-    basis: str  # what its tasks were estimated from (:data:`BASES`), "and"-joined
+    basis: str  # what its tasks were estimated from (:data:`BASES`), listed in that order
 
 
 def family(env: str) -> str:
@@ -80,23 +80,8 @@ def like_key(experiment: Experiment, task: Task) -> tuple:
     return ("fit-policy", group.name, len(dict(experiment.seed_parts(group))[repr_seed]))
 
 
-@dataclass(frozen=True)
-class History:
-    """What tasks cost on one CPU, from its records: the wall seconds of each like key, and by
-    task kind and env family the median of recorded over modelled seconds, which rescales the
-    model for the tasks of that kind and family with no like record there. (On a 2-core AMD
-    EPYC Zen 5 in bf16 the robot fits took 0.32-0.39 of the model's time, its DQN groups
-    0.6-1.2. The family counts: on the model's own Zen 3 a maze6 fit took 0.1-0.3 of it, a
-    maze14 fit 0.5-1.4, since a maze6 dataset has fewer distinct frames to encode.)"""
-
-    seconds: dict[tuple, float]
-    factors: dict[tuple[str, str], float]
-
-
-def factor_key(task: Task) -> tuple[str, str]:
-    """The task's kind and its env's family: what one factor of a History covers."""
-    env = task.target[0].env if task.kind == "fit-policy" else task.target[0]
-    return task.kind, family(env)
+def task_env(task: Task) -> str:
+    return task.target[0].env if task.kind == "fit-policy" else task.target[0]
 
 
 def rated(task: Task) -> bool:
@@ -108,12 +93,35 @@ def rated(task: Task) -> bool:
     return task.kind == "collect" or task.target[0].algo != "plan"
 
 
+@dataclass(frozen=True)
+class History:
+    """What tasks cost on one CPU, from its records: the wall seconds of each like key, and
+    how far the model is from them there. By task kind and env, ``env_factors`` are the median
+    over the env's like keys of recorded over modelled seconds, and by kind and env family
+    ``family_factors`` the median of the family's env factors: the model errs by env (a maze's
+    fit costs with its distinct frames, which the model does not count), its rates by CPU.
+    Records are taken as run at the ``jobs`` an estimate is for, as a reproduction's records
+    on one CPU usually are (a recorded like task's time is taken as it was, too)."""
+
+    seconds: dict[tuple, float]
+    env_factors: dict[tuple[str, str], float]
+    family_factors: dict[tuple[str, str], float]
+
+    def factor(self, task: Task) -> float | None:
+        """What the model's time for ``task`` is multiplied by: its env's factor, else its
+        family's (None: no rated task of its kind and family is recorded, or it is unrated)."""
+        if not rated(task):
+            return None
+        kind, env = task.kind, task_env(task)
+        return self.env_factors.get((kind, env), self.family_factors.get((kind, family(env))))
+
+
 def cpu_history(
     experiment: Experiment, chains: list[Chain], records: list[dict], cpu: str, jobs: int = 1
 ) -> History:
     """The History of ``cpu``, from the recorded chains' commands that ran on it (a like
-    key's mean where several did), the model taken at ``jobs`` chains at once, as the records
-    of a reproduction's CPU usually ran."""
+    key's mean where several did, each the sum of its task's commands in one record), against
+    the model at ``jobs`` chains at once."""
     seen: dict[tuple, list[float]] = {}
     examples: dict[tuple, Task] = {}
     chains = {c.name: c for c in chains}
@@ -132,12 +140,17 @@ def cpu_history(
                 seen.setdefault(key, []).append(float(sum(spent)))
                 examples.setdefault(key, task)
     seconds = {key: sum(v) / len(v) for key, v in seen.items()}
-    ratios: dict[tuple[str, str], list[float]] = {}
+    by_env: dict[tuple[str, str], list[float]] = {}
     for key, task in examples.items():
         if rated(task):
-            modelled = modelled_seconds(experiment, task, jobs)
-            ratios.setdefault(factor_key(task), []).append(seconds[key] / modelled)
-    return History(seconds, {kind: statistics.median(r) for kind, r in ratios.items()})
+            ratio = seconds[key] / modelled_seconds(experiment, task, jobs)
+            by_env.setdefault((task.kind, task_env(task)), []).append(ratio)
+    env_factors = {key: statistics.median(r) for key, r in by_env.items()}
+    by_family: dict[tuple[str, str], list[float]] = {}
+    for (kind, env), value in env_factors.items():
+        by_family.setdefault((kind, family(env)), []).append(value)
+    family_factors = {key: statistics.median(v) for key, v in by_family.items()}
+    return History(seconds, env_factors, family_factors)
 
 
 def modelled_seconds(experiment: Experiment, task: Task, jobs: int = 1) -> float:
@@ -200,7 +213,7 @@ def task_estimate(
     """The wall minutes of what is left of one unfinished task, and their basis, while
     ``jobs`` chains run at once (a recorded like task's time is taken as it was)."""
     key = like_key(experiment, task)
-    factor = history.factors.get(factor_key(task)) if rated(task) else None
+    factor = history.factor(task)
     if key in history.seconds:
         seconds, basis = history.seconds[key], RECORDED
     elif factor is not None:
