@@ -391,8 +391,8 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     """With robot3's mdp-h chains recorded at a third of the model's fit time, robot8's sarl
     fit is estimated at the model's time times that third (robot3's factor, the robot family's
     only one); once a robot8 fit is recorded, robot8's own factor counts. Reference fits,
-    plans and other env families keep the model, recorded keys their records, and other CPUs'
-    records rescale nothing."""
+    plans, other env families and algorithms keep the model, recorded keys their records, and
+    other CPUs' records rescale nothing."""
     from sarl_cli.experiments.chains import build_chains, task_target
     from sarl_cli.experiments.estimates import (
         MODEL,
@@ -434,10 +434,12 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     records.append(record("robot3-random-s0", {"fit-repr": 0.1, "fit-policy": 0.6}))
     history = history_of(records)
     assert history.env_factors[("fit-repr", "robot3")] == pytest.approx(0.35)  # not random's
-    assert history.env_factors[("fit-policy", "robot3")] == pytest.approx(0.8)  # 4 keys, 1 at 0.6
+    assert history.env_factors[("fit-policy", "robot3 dqn")] == pytest.approx(0.8)  # 1 at 0.6
     assert history.family_factors == pytest.approx(
-        {("collect", "robot"): 1.0, ("fit-repr", "robot"): 0.35, ("fit-policy", "robot"): 0.8}
+        {("collect", "robot"): 1.0, ("fit-repr", "robot"): 0.35, ("fit-policy", "robot dqn"): 0.8}
     )
+    td3 = next(t for t in chains["robot8-sarl-s0"].policy_tasks if t.target[0].algo == "td3")
+    assert task_estimate(run, td3, history, jobs=2)[1] == MODEL  # no TD3 group recorded
     fit = task("robot8-sarl-s0", "fit-repr")
     minutes, basis = task_estimate(run, fit, history, jobs=2)
     assert basis == SCALED

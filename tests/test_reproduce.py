@@ -1281,6 +1281,34 @@ def test_fits_side_by_side_share_the_cores_and_say_so_in_their_commands(tmp_path
     assert "--threads" not in Commands(run, Execution())(task)[0]
 
 
+def test_policy_groups_side_by_side_take_a_worker_per_core_they_get(tmp_path, monkeypatch):
+    """Local jobs give each policy group at most two worker processes and no more than its
+    share of the cores (two groups of two on 2 cores would be four processes taking turns);
+    Ray's groups keep two, and an explicit --workers stands."""
+    from sarl_cli.experiments import driver
+
+    cores = {"count": 2}
+    monkeypatch.setattr(
+        driver.os, "sched_getaffinity", lambda pid: set(range(cores["count"])), raising=False
+    )
+    assert [driver.workers_per_group(jobs, "local") for jobs in (1, 2, 3)] == [2, 1, 1]
+    cores["count"] = 16
+    assert [driver.workers_per_group(jobs, "local") for jobs in (1, 2, 8, 16)] == [2, 2, 2, 1]
+    assert driver.workers_per_group(4, "ray") is None
+    cores["count"] = 2
+    two_jobs = driver.Request("robot", jobs=2)
+    assert driver.execution_for(two_jobs, chains=15).workers == 1
+    assert driver.execution_for(two_jobs, chains=1).workers == 2  # the last chain alone
+    chosen = driver.Request("robot", jobs=2, execution=Execution(workers=3))
+    assert driver.execution_for(chosen, chains=15).workers == 3
+    run = _scale_run("robot", tmp_path)
+    (task, *_) = [t for t in build_tasks(run, Execution()) if t.kind == "fit-policy"]
+    assert task.cpus == 2  # what a Ray task reserves where nothing chose
+    for execution, workers in ((Execution(), "2"), (driver.execution_for(two_jobs, 15), "1")):
+        command = Commands(run, execution)(task)[0]
+        assert command[command.index("--workers") + 1] == workers
+
+
 def test_the_policies_run_before_the_fits_only_the_comparison_reads(tmp_path):
     """In a scale's task order each task follows its inputs, and every policy comes before the
     representations no policy trains on (d-mdp, jsae, jsae-c), so a long run's policy claims

@@ -70,8 +70,13 @@ def reproduce(
         ),
     ] = 1,
     workers: Annotated[
-        int, typer.Option(help="Local processes for the seeds of each policy group.")
-    ] = 2,
+        int | None,
+        typer.Option(
+            help="Local processes for the seeds of each policy group. Default: 2, or this "
+            "machine's cores over the chains run at once where that is fewer (on 2 cores, "
+            "two groups of one worker each ran 1.47x the env steps/s of two groups of two)."
+        ),
+    ] = None,
     fit_threads: Annotated[
         int | None,
         typer.Option(
@@ -129,9 +134,8 @@ def reproduce(
     from sarl_cli.validation import device_name, integer, positive_number
 
     threads = None if fit_threads is None else integer("--fit-threads", fit_threads, 1)
-    execution = Execution(
-        device_name(device), integer("--workers", workers, 1), refit_other_code, threads
-    )
+    workers = None if workers is None else integer("--workers", workers, 1)
+    execution = Execution(device_name(device), workers, refit_other_code, threads)
     jobs = integer("--jobs", jobs, 1)
     budget_minutes = None if budget is None else positive_number("--budget", budget)
     request = Request(

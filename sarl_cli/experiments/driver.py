@@ -36,7 +36,7 @@ from sarl_cli.experiments.records import RecordStore
 from sarl_cli.experiments.report import Invocation, render_report
 from sarl_cli.experiments.runner import ChainRun, run_chains_local, run_chains_ray
 from sarl_cli.experiments.scale import Scale, load_scale
-from sarl_cli.experiments.tasks import Commands, Execution, Task, build_tasks
+from sarl_cli.experiments.tasks import GROUP_WORKERS, Commands, Execution, Task, build_tasks
 
 REPORT_TITLE = "# Reproduction results"
 REPORT = ArtifactKind(
@@ -87,6 +87,12 @@ def records_beside(report: Path, scale: Scale) -> Path:
     return report.parent / "records" / scale.name
 
 
+def cores_per_chain(at_once: int) -> int:
+    """This machine's cores (those this process may run on) over ``at_once`` chains."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, (cores or 1) // at_once)
+
+
 def threads_per_fit(at_once: int, backend: str) -> int | None:
     """A representation fit's torch threads where ``at_once`` chains share this machine: its
     cores over the chains. Two fits of torch's default threads on 2 cores run 4 threads, and
@@ -95,17 +101,30 @@ def threads_per_fit(at_once: int, backend: str) -> int | None:
     (what runs beside a chain there is the cluster's to decide)."""
     if at_once == 1 or backend != "local":
         return None
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, (cores or 1) // at_once)
+    return cores_per_chain(at_once)
+
+
+def workers_per_group(at_once: int, backend: str) -> int | None:
+    """A policy group's worker processes where ``at_once`` chains share this machine: at most
+    :data:`GROUP_WORKERS`, and no more than the cores over the chains. Alone, two workers
+    beat one; two groups of two workers on 2 cores are four processes taking turns, slower
+    than two of one (``benchmarks/concurrent_policies.py``). None (the default) on Ray."""
+    if backend != "local":
+        return None
+    return min(GROUP_WORKERS, cores_per_chain(at_once))
 
 
 def execution_for(request: Request, chains: int) -> Execution:
-    """The request's execution, with each fit's threads where it leaves them to sarl: the
-    cores over the chains that run at once (``--jobs``, or fewer where fewer are left)."""
-    if request.execution.fit_threads is not None:
-        return request.execution
-    threads = threads_per_fit(min(request.jobs, chains), request.backend)
-    return replace(request.execution, fit_threads=threads)
+    """The request's execution, with what it leaves to sarl filled in for the chains that run
+    at once (``--jobs``, or fewer where fewer are left): each fit's threads and each policy
+    group's workers, from this machine's cores over those chains."""
+    at_once = min(request.jobs, chains)
+    execution = request.execution
+    if execution.fit_threads is None:
+        execution = replace(execution, fit_threads=threads_per_fit(at_once, request.backend))
+    if execution.workers is None:
+        execution = replace(execution, workers=workers_per_group(at_once, request.backend))
+    return execution
 
 
 def reproduce(request: Request) -> Path:

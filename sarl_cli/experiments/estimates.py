@@ -80,8 +80,14 @@ def like_key(experiment: Experiment, task: Task) -> tuple:
     return ("fit-policy", group.name, len(dict(experiment.seed_parts(group))[repr_seed]))
 
 
-def task_env(task: Task) -> str:
-    return task.target[0].env if task.kind == "fit-policy" else task.target[0]
+def factor_classes(task: Task) -> tuple[str, str]:
+    """What a task's factors are kept by, at env and at family level: the env (a policy
+    group's with its algorithm, since the model gives every algorithm of a family one rate),
+    and the env's family (with the algorithm)."""
+    if task.kind != "fit-policy":
+        return task.target[0], family(task.target[0])
+    group = task.target[0]
+    return f"{group.env} {group.algo}", f"{family(group.env)} {group.algo}"
 
 
 def rated(task: Task) -> bool:
@@ -96,10 +102,11 @@ def rated(task: Task) -> bool:
 @dataclass(frozen=True)
 class History:
     """What tasks cost on one CPU, from its records: the wall seconds of each like key, and
-    how far the model is from them there. By task kind and env, ``env_factors`` are the median
-    over the env's like keys of recorded over modelled seconds, and by kind and env family
-    ``family_factors`` the median of the family's env factors: the model errs by env (a maze's
-    fit costs with its distinct frames, which the model does not count), its rates by CPU.
+    how far the model is from them there. By task kind and env (:func:`factor_classes`: a
+    policy group's env with its algorithm), ``env_factors`` are the median over the env's like
+    keys of recorded over modelled seconds, and by kind and env family ``family_factors`` the
+    median of the family's env factors: the model errs by env (a maze's fit costs with its
+    distinct frames, which the model does not count) and by algorithm, its rates by CPU.
     Records are taken as run at the ``jobs`` an estimate is for, as a reproduction's records
     on one CPU usually are (a recorded like task's time is taken as it was, too)."""
 
@@ -112,8 +119,9 @@ class History:
         family's (None: no rated task of its kind and family is recorded, or it is unrated)."""
         if not rated(task):
             return None
-        kind, env = task.kind, task_env(task)
-        return self.env_factors.get((kind, env), self.family_factors.get((kind, family(env))))
+        env, family_class = factor_classes(task)
+        kind = task.kind
+        return self.env_factors.get((kind, env), self.family_factors.get((kind, family_class)))
 
 
 def cpu_history(
@@ -140,15 +148,15 @@ def cpu_history(
                 seen.setdefault(key, []).append(float(sum(spent)))
                 examples.setdefault(key, task)
     seconds = {key: sum(v) / len(v) for key, v in seen.items()}
-    by_env: dict[tuple[str, str], list[float]] = {}
+    by_env: dict[tuple[str, str, str], list[float]] = {}
     for key, task in examples.items():
         if rated(task):
             ratio = seconds[key] / modelled_seconds(experiment, task, jobs)
-            by_env.setdefault((task.kind, task_env(task)), []).append(ratio)
-    env_factors = {key: statistics.median(r) for key, r in by_env.items()}
+            by_env.setdefault((task.kind, *factor_classes(task)), []).append(ratio)
+    env_factors = {(kind, env): statistics.median(r) for (kind, env, _), r in by_env.items()}
     by_family: dict[tuple[str, str], list[float]] = {}
-    for (kind, env), value in env_factors.items():
-        by_family.setdefault((kind, family(env)), []).append(value)
+    for kind, env, family_class in by_env:
+        by_family.setdefault((kind, family_class), []).append(env_factors[kind, env])
     family_factors = {key: statistics.median(v) for key, v in by_family.items()}
     return History(seconds, env_factors, family_factors)
 

@@ -35,14 +35,23 @@ class Task:
 
 @dataclass(frozen=True)
 class Execution:
-    """How the commands compute, never what: device, local workers per policy group,
-    whether finished artifacts made by other code are redone, and each representation fit's
-    torch threads (None: torch's default)."""
+    """How the commands compute, never what: device, local worker processes per policy group
+    (None: :data:`GROUP_WORKERS`), whether finished artifacts made by other code are redone,
+    and each representation fit's torch threads (None: torch's default). A seed's numbers are
+    the same in any worker, so the workers change no result."""
 
     device: str = "auto"
-    workers: int = 2
+    workers: int | None = None
     refit_other_code: bool = False
     fit_threads: int | None = None
+
+    @property
+    def group_workers(self) -> int:
+        return GROUP_WORKERS if self.workers is None else self.workers
+
+
+#: A policy group's worker processes where nothing chose them.
+GROUP_WORKERS = 2
 
 
 def resumable(task: Task) -> bool:
@@ -77,7 +86,8 @@ def build_tasks(experiment: Experiment, execution: Execution) -> list[Task]:
         ):
             rep = experiment.representation(group.env, group.method, repr_seed).stem
             deps = (f"fit-repr {rep}",)
-            policies.append(Task(name, "fit-policy", (group, repr_seed), deps, execution.workers))
+            target = (group, repr_seed)
+            policies.append(Task(name, "fit-policy", target, deps, execution.group_workers))
     read = {dep for task in policies for dep in task.deps}
     first = [task for name, task in fits.items() if name in read]
     last = [task for name, task in fits.items() if name not in read]
@@ -182,7 +192,7 @@ class Commands:
             "--steps", str(config.steps), *which,
             "--eval-every", str(config.eval_every),
             "--set", f"eval_episodes={config.eval_episodes}",
-            "--workers", str(self.execution.workers), "--device", self.execution.device,
+            "--workers", str(self.execution.group_workers), "--device", self.execution.device,
             "--out", str(ex.policy_folder(group)),
             "--resume" if state == RESUME else "--force",
         ], refit  # fmt: skip
