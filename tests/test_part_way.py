@@ -342,17 +342,23 @@ def test_the_process_group_of_a_stopped_command_is_its_own(tmp_path):
     assert int(out.read_text()) != os.getpgid(0)
 
 
-def test_the_model_counts_agent_steps_where_an_action_repeats(tmp_path):
-    """DMC's budgets count env steps and render once per agent step: cartpole's 100k env
-    steps at action repeat 8 cost what 12.5k agent steps do."""
+def scale_chains(name: str, tmp_path: Path):
+    """A scale's experiment over an empty work folder, and its chains by name."""
     from sarl_cli.experiments.chains import build_chains
-    from sarl_cli.experiments.estimates import START_SECONDS, STEPS_PER_SECOND, modelled_seconds
     from sarl_cli.experiments.experiment import Experiment
     from sarl_cli.experiments.scale import load_scale
     from sarl_cli.experiments.tasks import Execution, build_tasks
 
-    run = Experiment(load_scale("dmc"), tmp_path, tmp_path / "figures")
-    chains = {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
+    run = Experiment(load_scale(name), tmp_path, tmp_path / "figures")
+    return run, {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
+
+
+def test_the_model_counts_agent_steps_where_an_action_repeats(tmp_path):
+    """DMC's budgets count env steps and render once per agent step: cartpole's 100k env
+    steps at action repeat 8 cost what 12.5k agent steps do."""
+    from sarl_cli.experiments.estimates import START_SECONDS, STEPS_PER_SECOND, modelled_seconds
+
+    run, chains = scale_chains("dmc", tmp_path)
     (task, *_) = chains["cartpole_swingup-oracle-s0"].policy_tasks
     seeds = len(dict(run.seed_parts(task.target[0]))[0])
     expected = START_SECONDS + seeds * 100_000 / 8 / STEPS_PER_SECOND["other"]
@@ -364,19 +370,14 @@ def test_the_model_prices_frames_that_never_repeat_and_a_chain_beside_it(tmp_pat
     encoded at every step), and every modelled task is slower with another chain beside it:
     robot8's sarl fit, modelled for --jobs 2, is the 2.5 hours it took beside one (not the half
     hour of an idle maze rate)."""
-    from sarl_cli.experiments.chains import build_chains
     from sarl_cli.experiments.estimates import (
         FIT_SECONDS,
         JOBS_SLOWDOWN,
         START_SECONDS,
         modelled_seconds,
     )
-    from sarl_cli.experiments.experiment import Experiment
-    from sarl_cli.experiments.scale import load_scale
-    from sarl_cli.experiments.tasks import Execution, build_tasks
 
-    run = Experiment(load_scale("robot"), tmp_path, tmp_path / "figures")
-    chains = {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
+    run, chains = scale_chains("robot", tmp_path)
     fit = next(t for t in chains["robot8-sarl-s0"].tasks if t.kind == "fit-repr")
     maze_rate = START_SECONDS + 20_000 * 20 * FIT_SECONDS["sarl"]
     assert modelled_seconds(run, fit) > 1.5 * maze_rate
@@ -393,7 +394,7 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     only one); once a robot8 fit is recorded, robot8's own factor counts. Reference fits,
     plans, other env families and algorithms keep the model, recorded keys their records, and
     other CPUs' records rescale nothing."""
-    from sarl_cli.experiments.chains import build_chains, task_target
+    from sarl_cli.experiments.chains import task_target
     from sarl_cli.experiments.estimates import (
         MODEL,
         RECORDED,
@@ -403,12 +404,8 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
         modelled_seconds,
         task_estimate,
     )
-    from sarl_cli.experiments.experiment import Experiment
-    from sarl_cli.experiments.scale import load_scale
-    from sarl_cli.experiments.tasks import Execution, build_tasks
 
-    run = Experiment(load_scale("robot"), tmp_path, tmp_path / "figures")
-    chains = {c.name: c for c in build_chains(run, build_tasks(run, Execution()))}
+    run, chains = scale_chains("robot", tmp_path)
 
     def record(name: str, share: dict[str, float]) -> dict:
         """A record of the chain whose tasks took ``share[kind]`` of the model's time."""
@@ -453,8 +450,8 @@ def test_a_cpus_records_rescale_the_model_for_tasks_it_has_not_recorded(tmp_path
     assert task_estimate(run, mine, history, jobs=2) == pytest.approx(
         (history.seconds[("fit-repr", "robot3", "mdp-h")] / 60, RECORDED)
     )
-    maze = Experiment(load_scale("decisive"), tmp_path, tmp_path / "figures")
-    maze_chain = build_chains(maze, build_tasks(maze, Execution()))[0]
+    maze, maze_chains = scale_chains("decisive", tmp_path)
+    maze_chain = next(iter(maze_chains.values()))
     maze_fit = next(t for t in maze_chain.tasks if t.kind == "fit-repr")
     assert task_estimate(maze, maze_fit, history, jobs=2)[1] == MODEL
 
