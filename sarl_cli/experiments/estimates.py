@@ -221,12 +221,10 @@ def task_estimate(
     """The wall minutes of what is left of one unfinished task, and their basis, while
     ``jobs`` chains run at once (a recorded like task's time is taken as it was)."""
     key = like_key(experiment, task)
-    factor = history.factor(task)
     if key in history.seconds:
         seconds, basis = history.seconds[key], RECORDED
-    elif factor is not None:
-        seconds = modelled_seconds(experiment, task, jobs) * factor
-        basis = SCALED
+    elif (factor := history.factor(task)) is not None:
+        seconds, basis = modelled_seconds(experiment, task, jobs) * factor, SCALED
     else:
         seconds, basis = modelled_seconds(experiment, task, jobs), MODEL
     return seconds * share_left(experiment, task) / 60, basis
