@@ -33,6 +33,10 @@ class Task:
     cpus: int = 1
 
 
+#: A policy group's worker processes where nothing chose them.
+GROUP_WORKERS = 2
+
+
 @dataclass(frozen=True)
 class Execution:
     """How the commands compute, never what: device, local worker processes per policy group
@@ -48,10 +52,6 @@ class Execution:
     @property
     def group_workers(self) -> int:
         return GROUP_WORKERS if self.workers is None else self.workers
-
-
-#: A policy group's worker processes where nothing chose them.
-GROUP_WORKERS = 2
 
 
 def resumable(task: Task) -> bool:
