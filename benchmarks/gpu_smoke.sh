@@ -10,7 +10,7 @@
 #
 # Covered: collect (maze6, robot3); fit-repr for all five methods on maze6 (precision auto), sarl
 # with --precision bf16 --compile on robot3 frames; fit-policy td3 on the sarl and dqn on the mdp-h
-# representation (the latent MLPs, ExplicitMLP included, run on the GPU); plot pca and plot
+# representation (the frozen encoder and the latent MLPs run on the GPU); plot pca and plot
 # curves; benchmarks/repr_limit.py --device cuda.
 set -euo pipefail
 

@@ -213,7 +213,7 @@ def resolve_encoder_precision(
 ) -> Precision:
     """The precision of a frozen encoder (``fit-policy``, the Python API). ``auto`` is fp32
     everywhere: ``benchmarks/frozen_encoder.py`` measured bf16 no faster at 1 frame per call
-    and 5x slower at 10, even on an AMX CPU (the frozen encoder's linear layers must give a
+    and 3-5x slower at 10, even on an AMX CPU (the frozen encoder's linear layers must give a
     frame the same latent whatever frames share the call, and the bf16 gemm of its first FC
     layer does not, so that layer runs one matrix-vector product per frame in bf16).
     ``bf16`` runs as asked, with :func:`resolve_precision`'s warning where it is emulated."""
