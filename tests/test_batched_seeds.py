@@ -1,8 +1,8 @@
 """The batched seed engine: a seed's logs are its seed's alone, whatever group it runs in.
 
-The env has a distractor, so frames never repeat and every step's frames of all seeds go
-through one encoder call: the case where batching could leak one seed's numbers into
-another's.
+The env has a distractor, which multiplies its distinct frames (81 on this 3x3 maze against
+9 without), so early in the run the seeds' frames miss the latent cache side by side and share
+encoder calls: the case where batching could leak one seed's numbers into another's.
 """
 
 from __future__ import annotations
