@@ -1,5 +1,5 @@
 """Whether an env's actions can be told apart from one transition, and whether a
-representation's action decoder does: the evidence behind robot8's action accuracy (issue #24).
+representation's action decoder does: what bounds robot8's held-out action accuracy.
 
     python examples/action_identifiability.py runs/repr/robot8-sarl-s0.pt datasets/robot8.zarr
 
