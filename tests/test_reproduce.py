@@ -965,7 +965,8 @@ groups = ["paper"]
 
 
 def tiny_scale(folder: Path) -> Path:
-    """A scale of a user's own: maze6's paper groups, one seed of 100 steps (9 tasks)."""
+    """A scale of a user's own: maze6's paper groups, one seed of 100 steps (8 tasks: the
+    dataset, four fits with the references, three policy groups)."""
     path = folder / "tiny.toml"
     path.write_text(TINY_SCALE)
     return path
@@ -1005,18 +1006,23 @@ def test_the_task_graph_puts_every_task_after_its_inputs(tmp_path):
 def test_two_jobs_run_a_scale_and_a_rerun_runs_nothing(tmp_path):
     """`--jobs 2` brings a user's scale file up to date from a fresh folder, two chains at
     once, each task logging to logs/; the rerun finds every chain recorded and keeps the
-    report as it was (about 35 s on 2 cores: nine subprocesses, each importing torch)."""
+    report as it was (about 45 s on 2 cores: eight subprocesses, each importing torch)."""
     scale = tiny_scale(tmp_path)
     args = ["reproduce", "--scale", str(scale), "--jobs", "2", "--device", "cpu"]
     args += ["--work", str(tmp_path / "work"), "--workers", "1"]
-    first = CliRunner().invoke(app, args)
+    hook = f'echo "$SARL_CHAIN" >> {tmp_path / "recorded.txt"}'
+    first = CliRunner().invoke(app, [*args, "--on-record", hook])
     assert first.exit_code == 0, first.output
     assert "4 chains ran and were recorded" in first.output
+    recorded = (tmp_path / "recorded.txt").read_text().split()
+    written = (tmp_path / "work" / "records").rglob("*.json.gz")
+    assert sorted(recorded) == sorted(path.name.removesuffix(".json.gz") for path in written)
     report = tmp_path / "work" / "RESULTS.md"
     text = report.read_text()
     assert "| maze6-td3-sarl | 1 |" in text and (tmp_path / "work" / "figures").is_dir()
-    assert len((tmp_path / "work" / "commands.log").read_text().splitlines()) == 9
-    assert len(list((tmp_path / "work" / "logs").iterdir())) == 9
+    # one command per task; every task but the collection (run first, in the open) logs
+    assert len((tmp_path / "work" / "commands.log").read_text().splitlines()) == 8
+    assert len(list((tmp_path / "work" / "logs").iterdir())) == 7
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0 and "4 of 4 chains are recorded; 0 to run" in again.output
     assert report.read_text() == text
@@ -1357,6 +1363,61 @@ def test_local_jobs_run_chains_at_once_and_a_budget_starts_only_what_fits(tmp_pa
     plan = runner.ChainRun(None, None, store, estimates, deadline)
     assert sorted(runner.run_chains_local(chains, plan, jobs=2)) == ["a", "b"]
     assert peak[0] == 2 and store.names() == ["a", "b"]
+
+
+def test_on_record_runs_after_each_chain_is_written_and_its_failure_is_a_warning(
+    tmp_path, monkeypatch, capsys
+):
+    """`--on-record` sees each chain's name and the records folder once its record is on
+    disk (what a job needs to commit it); a failing command warns, and the job goes on."""
+    from sarl_cli.experiments import runner
+    from sarl_cli.experiments.chains import Chain
+    from sarl_cli.experiments.estimates import Estimate
+    from sarl_cli.experiments.records import RecordStore
+
+    def fake_chain(chain, plan, quiet, mode):
+        record = {"chain": chain.name, "request": {"dataset": {"samples": 1}}}
+        return {**record, "dataset": {"fingerprint": "sha256:0"}}, {}, 0.005
+
+    monkeypatch.setattr(runner, "run_chain", fake_chain)
+    chains = [Chain(name, "maze6", "sarl", 0, ()) for name in ("a", "b")]
+    store, seen = RecordStore(tmp_path / "records"), tmp_path / "seen.txt"
+    # the hook lists the records folder, so it fails unless its chain's file is there
+    record = '"$SARL_RECORDS/chains/$SARL_CHAIN.json.gz"'
+    hook = f'ls {record} >/dev/null && echo "$SARL_CHAIN" >> {seen}'
+    estimates = {c.name: Estimate(1, "model") for c in chains}
+    plan = runner.ChainRun(None, None, store, estimates, on_record=hook)
+    assert runner.run_chains_local(chains, plan, jobs=1) == ["a", "b"]
+    assert seen.read_text().split() == ["a", "b"]
+    assert "warning" not in capsys.readouterr().out
+
+    other = RecordStore(tmp_path / "other")
+    failing = runner.ChainRun(None, None, other, dict(estimates), on_record="exit 3")
+    assert runner.run_chains_local(chains, failing, jobs=1) == ["a", "b"]
+    out = capsys.readouterr().out
+    assert out.count("warning: --on-record exited with 3 after") == 2
+    assert other.names() == ["a", "b"]
+
+
+def test_on_record_reaches_the_chain_scheduler(tmp_path, monkeypatch):
+    from sarl_cli.experiments import driver
+
+    seen = []
+    monkeypatch.setattr(
+        driver, "run_chains_local", lambda order, plan, jobs: seen.append(plan.on_record) or []
+    )
+    args = ["reproduce", "--scale", str(tiny_scale(tmp_path)), "--work", str(tmp_path / "w")]
+    result = CliRunner().invoke(app, [*args, "--on-record", "git status", "--device", "cpu"])
+    assert result.exit_code == 0, result.output
+    assert seen == ["git status"]
+
+
+def test_a_blank_on_record_is_one_line(tmp_path):
+    result = CliRunner().invoke(app, ["reproduce", "--scale", "smoke", "--on-record", " "])
+    assert result.exit_code == 2
+    assert (
+        result.output.strip() == "error: --on-record: give a shell command, or leave the option out"
+    )
 
 
 def test_an_older_artifact_lists_only_the_changes_its_stage_runs(monkeypatch):

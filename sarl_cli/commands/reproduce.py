@@ -8,12 +8,20 @@ from typing import Annotated
 import typer
 
 from sarl_cli.commands.common import DeviceOption
+from sarl_cli.errors import UsageError
 
 
 def scales_epilog() -> str:
     from sarl_cli.experiments.scale import load_scale, scale_names
 
     return "Scales: " + "; ".join(f"{name}: {load_scale(name).cost}" for name in scale_names())
+
+
+def on_record_command(command: str | None) -> str | None:
+    """``--on-record``'s command, refused in one line where it is blank."""
+    if command is not None and not command.strip():
+        raise UsageError("--on-record: give a shell command, or leave the option out")
+    return command
 
 
 def reproduce(
@@ -113,6 +121,16 @@ def reproduce(
             "whose chains are unrecorded reads 'not decided yet')."
         ),
     ] = False,
+    on_record: Annotated[
+        str | None,
+        typer.Option(
+            help="A shell command to run after each chain is recorded, with SARL_CHAIN (the "
+            "chain's name) and SARL_RECORDS (the records folder) set, e.g. to commit each "
+            "chain's records as it finishes: 'git add \"$SARL_RECORDS\" && git commit -m "
+            '"Records: $SARL_CHAIN" -- "$SARL_RECORDS"\'. A failure is a warning line; the '
+            "job goes on. Default: none."
+        ),
+    ] = None,
     force: Annotated[
         bool,
         typer.Option(
@@ -140,6 +158,6 @@ def reproduce(
     budget_minutes = None if budget is None else positive_number("--budget", budget)
     request = Request(
         scale, work, report, jobs, backend, address, execution, report_only,
-        records, budget_minutes, chains, force,
+        records, budget_minutes, chains, force, on_record_command(on_record),
     )  # fmt: skip
     run_reproduction(request)

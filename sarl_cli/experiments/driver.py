@@ -73,6 +73,7 @@ class Request:
     budget: float | None = None  # minutes
     chains: str | None = None  # a glob of chain names
     force: bool = False
+    on_record: str | None = None  # a shell command run after each chain is recorded
 
 
 def figures_beside(report: Path) -> Path:
@@ -197,6 +198,7 @@ def run_scale(scale: Scale, work: Path, store: RecordStore, request: Request) ->
         job,
         estimate_of,
         task_minutes,
+        request.on_record,
     )
     if request.backend == "ray":
         finished = run_chains_ray(order, plan, request.address)

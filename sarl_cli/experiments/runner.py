@@ -14,6 +14,7 @@ folder goes on from there and records it.
 
 from __future__ import annotations
 
+import os
 import shlex
 import subprocess
 import sys
@@ -112,6 +113,8 @@ class ChainRun:
     #: What is left of one task in minutes, from the work folder (0: it is finished); without
     #: it no chain runs part-way.
     task_minutes: Callable[[Task], float] | None = None
+    #: A shell command run after each chain is recorded (``--on-record``; None: none).
+    on_record: str | None = None
     finished: list[str] = field(default_factory=list)
     #: The chains a part-way run left unfinished, with the task each stopped before or in.
     part_way: dict[str, str] = field(default_factory=dict)
@@ -212,6 +215,20 @@ class ChainRun:
             f"{minutes:.1f} min",
             flush=True,
         )
+        if self.on_record:
+            run_on_record(self.on_record, chain.name, self.store.root)
+
+
+def run_on_record(command: str, chain: str, records: Path) -> None:
+    """Run ``--on-record``'s shell command for a chain just recorded, with ``SARL_CHAIN`` (its
+    name) and ``SARL_RECORDS`` (the records folder) set, so a job can commit each chain's
+    records the moment they exist. Its failure is one warning line: the records are written,
+    and the chains still to run are worth more than the job stopping."""
+    env = {**os.environ, "SARL_CHAIN": chain, "SARL_RECORDS": str(records)}
+    code = subprocess.run(command, shell=True, env=env, check=False).returncode
+    if code:
+        print(f"warning: --on-record exited with {code} after {chain} (its records are "
+              f"written in {records})", flush=True)  # fmt: skip
 
 
 def run_chain(
