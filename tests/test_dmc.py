@@ -169,7 +169,7 @@ def test_a_dmc_scale_runs_through_sarl_reproduce(tmp_path):
     assert "| cartpole_swingup-td3-oracle (beyond the paper) | 1 |" in text
     assert "knn_mse" in text and "gtc_mean" in text
     again = invoke(*args, "--workers", 1)
-    assert again.exit_code == 0 and "0 tasks ran, 9 were up to date" in again.output
+    assert again.exit_code == 0 and "4 of 4 chains are recorded; 0 to run" in again.output
 
 
 def test_gymnasium_mujoco_frames_are_rendered_at_the_size_asked():
