@@ -268,10 +268,15 @@ def load_optimizer_state(optimizer: torch.optim.Optimizer, flat: dict[str, torch
 
 
 def member_state(
-    modules: dict[str, nn.Module], optimizers: dict[str, torch.optim.Optimizer], updates: int
+    modules: dict[str, nn.Module],
+    optimizers: dict[str, torch.optim.Optimizer],
+    updates: int,
+    noise: torch.Generator | None = None,
 ) -> dict[str, torch.Tensor]:
     """One member's flat state: ``name.<key>`` of each module, ``name_opt.<slot>.<field>`` of
-    each module's optimizer, and its update count (copies, not the live tensors)."""
+    each module's optimizer, its update count and, where it draws noise of its own (TD3's
+    target smoothing, SAC's sampling), that generator's position (copies, not the live
+    tensors)."""
     state: dict[str, torch.Tensor] = {}
     for name, module in modules.items():
         state |= with_prefix(name, module.state_dict())
@@ -279,6 +284,8 @@ def member_state(
         state |= with_prefix(f"{name}_opt", optimizer_state(optimizer))
     state = {key: value.detach().clone() for key, value in state.items()}
     state["updates"] = torch.tensor(updates)
+    if noise is not None:
+        state["noise_rng"] = noise.get_state()
     return state
 
 
@@ -286,15 +293,18 @@ def load_member_state(
     modules: dict[str, nn.Module],
     optimizers: dict[str, torch.optim.Optimizer],
     state: dict[str, torch.Tensor],
+    noise: torch.Generator | None = None,
 ) -> int:
     """Inverse of :func:`member_state`; returns the update count. A policy saved for acting
-    only may leave the optimizers out."""
+    only may leave the optimizers and the noise stream out."""
     for name, module in modules.items():
         module.load_state_dict(under_prefix(name, state))
     for name, optimizer in optimizers.items():
         flat = under_prefix(f"{name}_opt", state)
         if flat:
             load_optimizer_state(optimizer, flat)
+    if noise is not None and "noise_rng" in state:
+        noise.set_state(state["noise_rng"])
     return int(state["updates"])
 
 

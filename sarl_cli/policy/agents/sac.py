@@ -186,14 +186,10 @@ class SACMember:
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The one-seed checkpoint layout: networks, temperature, their Adam moments, the
         update count and the sampling stream."""
-        state = member_state(*self._parts(), self.updates)
-        state["noise_rng"] = self.noise.get_state()
-        return state
+        return member_state(*self._parts(), self.updates, self.noise)
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        self.updates = load_member_state(*self._parts(), state)
-        if "noise_rng" in state:  # a policy saved for acting only may leave it out
-            self.noise.set_state(state["noise_rng"])
+        self.updates = load_member_state(*self._parts(), state, self.noise)
 
 
 class SAC(DecodedActions):

@@ -136,14 +136,10 @@ class TD3Member:
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The one-seed checkpoint layout: the actor as ``nn.Linear`` layers, the critics as a
         (2, in, out) pair, their Adam moments alike, the update count and the noise stream."""
-        state = member_state(*self._parts(), self.updates)
-        state["noise_rng"] = self.noise.get_state()
-        return state
+        return member_state(*self._parts(), self.updates, self.noise)
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        self.updates = load_member_state(*self._parts(), state)
-        if "noise_rng" in state:  # a policy saved for acting only may leave it out
-            self.noise.set_state(state["noise_rng"])
+        self.updates = load_member_state(*self._parts(), state, self.noise)
 
 
 class TD3(DecodedActions):
