@@ -98,9 +98,9 @@ def test_resume_continues_without_losing_or_repeating_episodes(algo, tiny_policy
 @pytest.mark.parametrize("algo", LEARNERS)
 def test_evaluations_log_the_mean_update_metrics(algo, tiny_policy_setup, tmp_path):
     seed_dir = tmp_path / "run" / "seed-0"
-    run_seed(job(tiny_policy_setup, seed_dir, algo, steps=750, eval_every=250))
+    run_seed(job(tiny_policy_setup, seed_dir, algo, steps=700, eval_every=250))
     evals = read_jsonl(seed_dir / "evals.jsonl")
-    assert [e["env_step"] for e in evals] == [250, 500, 750]
+    assert [e["env_step"] for e in evals] == [250, 500, 700]  # and the final policy's
     assert "q_mean" not in evals[0]  # no update before start_steps (300) have passed
     # regression losses are >= 0; an actor loss is -Q (SAC's minus α·entropy), whose sign
     # follows the rewards

@@ -19,7 +19,7 @@ from sarl_cli.repr.latent_cache import LatentCache
 
 pytest.importorskip("stable_baselines3")
 
-STEPS, EVAL_EVERY = 600, 200
+STEPS, EVAL_EVERY = 500, 200  # evaluated at 200, 400 and the last step
 PPO_SETTINGS = ("--set", "n_steps=128", "--set", "batch_size=32")
 
 
@@ -47,7 +47,7 @@ def test_an_sb3_run_writes_sarls_seed_folders(ppo_run):
         assert meta["config"]["sb3_kwargs"] == {"n_steps": 128, "batch_size": 32}
         assert meta["action_dim"] == 5 and meta["inputs"]["representation"]["method"] == "sarl"
         evals = records(folder / EVALS)
-        assert [e["env_step"] for e in evals] == list(range(EVAL_EVERY, STEPS + 1, EVAL_EVERY))
+        assert [e["env_step"] for e in evals] == [200, 400, 500]
         assert all(set(EVAL_FIELDS) <= set(e) for e in evals)
         assert "value_loss" in evals[-1]  # SB3's training metrics beside the evaluation
         episodes = records(folder / EPISODES)

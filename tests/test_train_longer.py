@@ -32,7 +32,7 @@ def test_a_finished_run_extends_to_the_bits_of_one_trained_in_one_go(tiny_policy
     rep = tiny_policy_setup["sarl"]
     once, twice = tmp_path / "once", tmp_path / "twice"
     assert fit(rep, once, 700).exit_code == 0
-    assert fit(rep, twice, 300).exit_code == 0
+    assert fit(rep, twice, 400).exit_code == 0
     shorter = seed_files(twice, 0)[0]
     extended = fit(rep, twice, 700, "--resume")
     assert extended.exit_code == 0, extended.output
@@ -43,15 +43,15 @@ def test_a_finished_run_extends_to_the_bits_of_one_trained_in_one_go(tiny_policy
         assert state.keys() == one_go_state.keys()
         assert all(torch.equal(state[k], one_go_state[k]) for k in state)
         assert meta["progress"] == one_go_meta["progress"] and meta["config"]["steps"] == 700
-        assert meta["extensions"] == [{"from_step": 300, "to_step": 700}]
+        assert meta["extensions"] == [{"from_step": 400, "to_step": 700}]
         assert "extensions" not in one_go_meta
-    # the extension kept what the first 300 steps logged, and went on from there
+    # the extension kept what the first 400 steps logged, and went on from there
     logs = seed_files(twice, 0)[0]
     assert all(
         logs[name].startswith(shorter[name]) and logs[name] != shorter[name] for name in LOGS
     )
     evals = [json.loads(line) for line in logs["evals.jsonl"].splitlines()]
-    assert [e["env_step"] for e in evals] == [200, 400, 600]
+    assert [e["env_step"] for e in evals] == [200, 400, 600, 700]  # 700: the final policy
 
 
 @pytest.mark.slow
@@ -66,6 +66,8 @@ def test_extending_twice_records_each_extension(tiny_policy_setup, tmp_path):
         {"from_step": 400, "to_step": 500},
     ]
     assert meta["progress"]["env_step"] == 500 and meta["progress"]["complete"]
+    evals = (run / "seed-1" / "evals.jsonl").read_text().splitlines()
+    assert [json.loads(e)["env_step"] for e in evals] == [200, 400, 500]  # 500: the last step
 
 
 @pytest.mark.parametrize(

@@ -67,7 +67,8 @@ def fit_policy(
     eval_every: Annotated[
         int | None,
         typer.Option(
-            help=f"env steps between greedy evaluations. Default: {_POLICY.eval_every}, or on "
+            help="env steps between greedy evaluations, plus one at the last step. Default: "
+            f"{_POLICY.eval_every}, or on "
             "an env whose episodes last 500 env steps or more (DMC's 1000) 5 episodes every "
             "10000 (--set eval_episodes=N sets the episodes)"
         ),

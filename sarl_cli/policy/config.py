@@ -83,8 +83,9 @@ class PolicyConfig(Settings):
         False,
     )
     eval_every: int = _help(
-        "env steps between greedy evaluations (fit-policy sizes it, and eval_episodes, to "
-        "the env's episodes unless given: see LONG_EPISODE_STEPS)",
+        "env steps between greedy evaluations, with one more at the last step where steps is "
+        "not a multiple of it (fit-policy sizes it, and eval_episodes, to the env's episodes "
+        "unless given: see LONG_EPISODE_STEPS)",
         1_000,
     )
     eval_epsilon: float = _help(
@@ -147,6 +148,11 @@ class PolicyConfig(Settings):
         counts at its value before it existed (``plan_untried`` at ``model``: T̄ and R̄ valued
         every untried pair), any other at its default. A retired setting is a TypeError."""
         return cls(**{"plan_untried": "model", **recorded})
+
+    def evaluates_at(self, step: int) -> bool:
+        """Whether training evaluates after ``step`` env steps: every ``eval_every``, and at
+        the last step, so that a run's final evaluation is of its final policy."""
+        return step % self.eval_every == 0 or step == self.steps
 
     def validate(self) -> PolicyConfig:
         algorithm(self.algo)  # one line for an unknown algo, or sb3:NAME without the extra

@@ -179,7 +179,7 @@ class LearningGroup(SeedGroup):
             metrics = self.agent.update(self.replay.sample(cfg.batch_size, self.rngs, self.device))
             if (self.step // self.repeat) % METRICS_EVERY == 0:
                 self.metrics.add(metrics)
-        if self.step % cfg.eval_every == 0:
+        if cfg.evaluates_at(self.step):
             self._evaluate(on_eval)
         ended = [i for i, o in enumerate(outcomes) if o[2] or o[3]]
         for i in ended:

@@ -27,6 +27,7 @@ from sarl_cli.actions import ActionSpace
 from sarl_cli.checkpoint import with_prefix
 from sarl_cli.envs.third_party import ObsSpec, make_env
 from sarl_cli.policy.agents.sb3 import SB3Agent, new_model
+from sarl_cli.policy.config import PolicyConfig
 from sarl_cli.policy.engine.env_actions import env_action
 from sarl_cli.policy.engine.evaluation import GroupEvaluator
 from sarl_cli.policy.engine.job import SeedJob
@@ -62,21 +63,21 @@ class _Recorded(gym.Wrapper):
 
 
 class _Books(BaseCallback):
-    """Stops SB3 at ``steps`` env steps; evaluates every ``eval_every``, reports progress
-    (SB3 counts agent steps, each ``repeat`` env steps)."""
+    """Stops SB3 at ``config.steps`` env steps; evaluates where ``config.evaluates_at``,
+    reports progress (SB3 counts agent steps, each ``repeat`` env steps)."""
 
-    def __init__(self, steps: int, eval_every: int, repeat: int, evaluate, on_progress) -> None:
+    def __init__(self, config: PolicyConfig, repeat: int, evaluate, on_progress) -> None:
         super().__init__()
-        self.steps, self.eval_every, self.repeat = steps, eval_every, repeat
+        self.config, self.repeat = config, repeat
         self.evaluate, self.on_progress = evaluate, on_progress
 
     def _on_step(self) -> bool:
         step = self.num_timesteps * self.repeat
         if self.on_progress and self.num_timesteps % PROGRESS_EVERY == 0:
             self.on_progress(PROGRESS_EVERY * self.repeat)
-        if step % self.eval_every == 0:
+        if self.config.evaluates_at(step):
             self.evaluate(step, train_metrics(self.model.logger))
-        return step < self.steps
+        return step < self.config.steps
 
 
 def train_metrics(logger: Logger) -> dict[str, float]:
@@ -138,7 +139,7 @@ def run_sb3_seed(
         if on_eval:
             on_eval(member.seed, member.last_eval)
 
-    books = _Books(cfg.steps, cfg.eval_every, repeat, evaluate, on_progress)
+    books = _Books(cfg, repeat, evaluate, on_progress)
     try:
         model.learn(cfg.steps // repeat, callback=books, log_interval=None)
         if on_progress and model.num_timesteps % PROGRESS_EVERY:
