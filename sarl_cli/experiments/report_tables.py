@@ -46,15 +46,18 @@ POLICY_HEADER = [
 
 # -- representations ------------------------------------------------------------------------
 def repr_table(run: Experiment, env: str, methods: tuple[str, ...]) -> list[str]:
-    """Markdown rows, mean ± std over seeds, per method; the references (one seed) last."""
+    """Markdown rows, mean ± std over seeds, per method (one seed's value alone, without a
+    spread it does not have); the references last."""
     rows = []
     columns = BOX_REPR_COLUMNS if run.scale.runs(env, "continuous") else REPR_COLUMNS
     if not env.startswith(("maze", "robot")):  # continuous ground truth (DMC): srl-zoo's too
         columns += CONTINUOUS_STATE_COLUMNS
     for method in (*methods, *REFERENCE_METHODS):
         seeds = run.repr_seeds(env, method)
-        label = f"{method} (reference)" if method in REFERENCE_METHODS else method
-        if method not in REFERENCE_METHODS and seeds != run.scale.plan(env).repr_seeds:
+        label = method
+        if method in REFERENCE_METHODS:
+            label += f" (reference, {seeds} seed{'s' * (seeds != 1)})"
+        elif seeds != run.scale.plan(env).repr_seeds:
             label += f" ({seeds} seed{'s' * (seeds != 1)}: the budget's choice)"
         reps = [run.representation(env, method, s) for s in range(seeds)]
         made = [rep for rep in reps if sidecar_path(rep).exists()]
@@ -65,10 +68,17 @@ def repr_table(run: Experiment, env: str, methods: tuple[str, ...]) -> list[str]
         cells = []
         for column in columns:
             values = np.array([m[column] for m in metrics if column in m])
-            cells.append(f"{values.mean():.3f} ± {values.std():.3f}" if len(values) else "–")
+            cells.append(spread(values))
         rows.append(f"| {label} | " + " | ".join(cells) + " |")
     header = "| method | " + " | ".join(columns) + " |"
     return [header, "|---" * (len(columns) + 1) + "|", *rows]
+
+
+def spread(values: np.ndarray) -> str:
+    """A table cell: mean ± std over seeds, one seed's value alone, or – for none."""
+    if len(values) == 1:
+        return f"{values[0]:.3f}"
+    return f"{values.mean():.3f} ± {values.std():.3f}" if len(values) else "–"
 
 
 def repr_sections(run: Experiment) -> list[dict]:
