@@ -1105,6 +1105,35 @@ def test_the_two_level_bootstrap_counts_the_representations_as_the_noise_they_ar
     assert np.array_equal(*same)
 
 
+def test_a_paired_difference_cancels_what_the_paired_seeds_share():
+    """Seed k with distractors against seed k without (one representation, policy seed and
+    set of starts): a shift common to every pair is read exactly, where resampling the two
+    groups apart lets the seeds' spread swamp it."""
+    import numpy as np
+
+    from sarl_cli.experiments.stats import difference, paired_difference
+
+    base = np.random.default_rng(0).uniform(0.0, 1.0, 12)
+    change, low, high = paired_difference(base + 0.05, base, np.random.default_rng(1), parts=3)
+    assert (change, low, high) == pytest.approx((0.05, 0.05, 0.05))
+    _, apart_low, apart_high = difference(base + 0.05, base, np.random.default_rng(1), parts=(3, 3))
+    assert apart_low < 0 < apart_high
+
+
+@pytest.mark.parametrize(
+    "intervals, verdict",
+    [
+        ([(-0.05, 0.30), (-0.09, 0.10)], "supported"),
+        ([(-0.05, 0.30), (-0.50, -0.20)], "not supported"),
+        ([(-0.30, 0.44), (-0.40, 0.13)], "not shown"),  # the decisive scale's reading
+    ],
+)
+def test_claim_3_reads_the_intervals_of_the_change_not_its_means(intervals, verdict):
+    from sarl_cli.experiments.claims import robustness_verdict
+
+    assert robustness_verdict(intervals, margin=0.1) == verdict
+
+
 @pytest.mark.usefixtures("fabricated_representations")
 def test_the_controls_say_what_a_contradiction_is_made_of(tmp_path):
     """DQN on sarl against DQN on mdp-h (the state space), TD3 against DQN on the oracle (the

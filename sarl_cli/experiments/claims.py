@@ -24,7 +24,7 @@ from sarl_cli.experiments.evidence import (
     waiting_for,
 )
 from sarl_cli.experiments.experiment import Experiment
-from sarl_cli.experiments.stats import final_evals, interval
+from sarl_cli.experiments.stats import final_evals, interval, paired_difference
 from sarl_cli.repr_config import LEARNED_METHODS
 
 
@@ -113,41 +113,59 @@ def decide_comparison(run: Experiment, claim: Claim) -> Verdict:
 
 # -- claim 3 --------------------------------------------------------------------------------
 def decide_robustness(run: Experiment, claim: Claim) -> Verdict:
-    """The latent policy keeps its final success with unseen distractors."""
+    """The latent policy keeps its final success with unseen distractors: with each count,
+    the change in a seed's final success from the distractor-free maze, paired by seed,
+    lies above −margin at the claim's confidence (a non-inferiority reading)."""
     (env,) = claim.envs
     counts = run.scale.plan(env).unseen_distractors
     groups = [run.group(env, "td3", n) for n in counts] + [run.oracle_group(env, counts[0])]
     missing = waiting_for(run, groups, [(env, "sarl")])
     if missing:
         return pending(missing)
-    rng = np.random.default_rng(2)
-    parts, successes, finals = [], [], []
+    rng, seeds = np.random.default_rng(2), run.repr_seeds(env, "sarl")
+    parts, finals = [], []
     for n in counts:
         folder = run.policy_folder(run.group(env, "td3", n))
         success = np.array([f["success_rate"] for f in final_evals(folder)])
-        low, high = interval(success, rng, run.repr_seeds(env, "sarl"))
-        successes.append(success.mean())
+        low, high = interval(success, rng, seeds)
         finals.append(success)
         parts.append(
             f"{n} distractor{'s' * (n != 1)}: {success.mean():.2f} [{low:.2f}, {high:.2f}], "
             f"best 3 {np.sort(success)[-3:].mean():.2f}"
         )
     margin, learned = claim.thresholds["margin"], claim.thresholds["learned"]
-    if successes[0] < learned:
+    level = claim.thresholds["confidence"]
+    changes = [paired_difference(f, finals[0], rng, level, seeds) for f in finals[1:]]
+    if finals[0].mean() < learned:
         verdict = "not testable here (TD3 did not learn the maze without distractors)"
-    elif min(successes[1:]) >= successes[0] - margin:
-        verdict = "supported"
     else:
-        verdict = "not supported"
+        verdict = robustness_verdict([(low, high) for _, low, high in changes], margin)
+    shown = "; ".join(
+        f"{n} distractor{'s' * (n != 1)} {change:+.2f} [{low:+.2f}, {high:+.2f}]"
+        for n, (change, low, high) in zip(counts[1:], changes, strict=True)
+    )
     evidence = (
         "TD3 final greedy success, all seeds [95% CI] and the best 3 (the paper's statistic): "
         + "; ".join(parts)
-        + f". *Robust* means within {margin} of the distractor-free success."
+        + f". Its change from no distractors, paired by seed [{level:.0%} CI]: {shown}. "
+        + f"*Robust* means every such interval lies above −{margin} (within {margin} of the "
+        + f"distractor-free success); one wholly below −{margin} is not robust."
         + by_representation_seed(run, env, counts, finals)
     )
     problems = repr_problems(run, env, "sarl")
     problems += oracle_calibration(run, env, counts[0])
     return gate(verdict, evidence, problems)
+
+
+def robustness_verdict(intervals: list[tuple[float, float]], margin: float) -> str:
+    """Claim 3 from the intervals of the change in success with each distractor count:
+    ``supported`` when every one lies above −``margin``, ``not supported`` when one lies
+    wholly below it, else ``not shown`` (the data cannot tell)."""
+    if all(low > -margin for low, _ in intervals):
+        return "supported"
+    if any(high < -margin for _, high in intervals):
+        return "not supported"
+    return "not shown"
 
 
 def by_representation_seed(run: Experiment, env: str, counts, finals: list[np.ndarray]) -> str:
@@ -194,7 +212,7 @@ CLAIMS = (
         "The latent policy is robust to unseen distractors",
         ("maze5-distractors",),
         "TD3's final success with each number of unseen distractors",
-        {"margin": 0.1, "learned": 0.5},
+        {"margin": 0.1, "learned": 0.5, "confidence": 0.95},
         decide_robustness,
         "decisive",
     ),

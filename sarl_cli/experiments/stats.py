@@ -91,12 +91,21 @@ def difference(a: np.ndarray, b: np.ndarray, rng, level: float = 0.95, parts=(1,
     """mean(a) − mean(b) and its ``level`` bootstrap interval, resampling each group's seeds
     (over two levels where its ``parts`` representation seeds are more than one)."""
     diffs = bootstrap_means(a, rng, parts[0]) - bootstrap_means(b, rng, parts[1])
+    return (float(a.mean() - b.mean()), *percentiles(diffs, level))
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray, rng, level: float = 0.95, parts: int = 1):
+    """mean(a − b) of two groups whose seed k pairs (the same representation, policy seed and
+    evaluation starts), and its ``level`` bootstrap interval, resampling the pairs (over two
+    levels where ``parts`` representation seeds are more than one)."""
+    change = a - b
+    return (float(change.mean()), *percentiles(bootstrap_means(change, rng, parts), level))
+
+
+def percentiles(means: np.ndarray, level: float) -> tuple[float, float]:
+    """The two-sided ``level`` percentile interval of bootstrap ``means``."""
     tail = 100 * (1 - level) / 2
-    return (
-        float(a.mean() - b.mean()),
-        float(np.percentile(diffs, tail)),
-        float(np.percentile(diffs, 100 - tail)),
-    )
+    return float(np.percentile(means, tail)), float(np.percentile(means, 100 - tail))
 
 
 def mean_or_dash(values: np.ndarray) -> str:
