@@ -51,7 +51,8 @@ def test_each_failing_diagnostic_is_named(env, method, metrics, fragment):
 
 
 def test_a_failing_diagnostic_names_the_seeds_that_fail_it():
-    """The gate holds on the mean over seeds; its problem says which fits to rerun."""
+    """The gate holds on the mean over seeds and on each seed; its problem says which fits
+    to rerun."""
     seeds = [
         {"action_accuracy": 1.0, "probe_r2": 0.99},
         {"action_accuracy": 1.0, "probe_r2": 0.98},
@@ -68,6 +69,15 @@ def test_a_failing_diagnostic_names_the_seeds_that_fail_it():
     # one seed: its value is the mean already
     (problem,) = representation_problems("maze6", "mdp-h", {"probe_r2": 0.5}, low[:1])
     assert problem.endswith("is 0.50 (< 0.9)"), problem
+    # a mean that passes does not carry a fit that fails: that fit's policies are in the verdict
+    almost = [{"action_accuracy": 1.0, "probe_r2": 1.0}] * 2 + [
+        seeds[2] | {"action_accuracy": 0.97}
+    ]
+    mean = {"action_accuracy": 2.97 / 3, "probe_r2": 0.99}
+    (problem,) = representation_problems("maze14", "sarl", mean, almost)
+    assert problem.endswith(
+        "is 0.99 over its seeds, but every fit must reach 0.99; seed 2 at 0.97 fails"
+    ), problem
 
 
 def test_the_probe_threshold_depends_on_the_env():

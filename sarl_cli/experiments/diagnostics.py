@@ -40,7 +40,8 @@ def thresholds_text(returns: bool = False) -> str:
     env with no success signal, whose calibration must learn instead."""
     text = (
         f"A claim gets a verdict only when its inputs pass these diagnostics; otherwise it reads "
-        f"*{NOT_DECIDED}*, with the reason. Representations: `sarl`'s held-out action-decoder "
+        f"*{NOT_DECIDED}*, with the reason. Representations, on every seed a claim's policies "
+        "train on: `sarl`'s held-out action-decoder "
         f"accuracy ≥ {SARL_ACTION_ACCURACY} (on continuous actions its decoder R² ≥ "
         f"{SARL_DECODER_R2}); held-out linear-probe R² of the ground-truth state "
         f"≥ {PROBE_R2['maze']} on mazes and ≥ {PROBE_R2['robot']} on the robot. Policies: DQN "
@@ -61,17 +62,23 @@ def representation_problems(
     env: str, method: str, metrics: dict[str, float], seeds: Sequence[dict[str, float]] = ()
 ) -> list[str]:
     """Why a representation is not yet what its claim needs (empty when it passes). Each
-    diagnostic holds on ``metrics``, the mean over the seeds its policies train on; where it
-    fails, the seeds that fail it on their own are named from ``seeds`` (each seed's metrics,
-    in seed order), so a reader sees which fits to rerun."""
+    diagnostic must hold on ``metrics``, the mean over the seeds its policies train on, and on
+    each of ``seeds`` (each seed's metrics, in seed order), since every fit's policies enter
+    the verdict; the seeds that fail are named, so a reader sees which fits to rerun."""
     problems = []
     for key, label, threshold in _diagnostics(env, method, metrics):
         value = metrics.get(key)
-        if _passes(value, threshold):
+        which = _failing_seeds(key, threshold, seeds)
+        if _passes(value, threshold) and not which:
             continue
         shown = "missing" if value is None else f"{value:.2f}"
-        which = _failing_seeds(key, threshold, seeds)
-        problems.append(f"{method}'s {label} on {env} is {shown} (< {threshold}{which})")
+        if _passes(value, threshold):  # the mean passes, but a fit does not
+            problems.append(
+                f"{method}'s {label} on {env} is {shown} over its seeds, but every fit must "
+                f"reach {threshold}{which}"
+            )
+        else:
+            problems.append(f"{method}'s {label} on {env} is {shown} (< {threshold}{which})")
     return problems
 
 
