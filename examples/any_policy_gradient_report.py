@@ -184,9 +184,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("work", type=Path, help="the folder any_policy_gradient.sh filled")
     work = parser.parse_args().work
-    rng = np.random.default_rng(0)
     policies = [
-        policy_row(path, path.name, rng)
+        policy_row(path, path.name)
         for path in sorted((work / "runs" / "policy").iterdir())
         if path.is_dir()
     ]

@@ -24,7 +24,7 @@ from sarl_cli.experiments.evidence import (
     waiting_for,
 )
 from sarl_cli.experiments.experiment import Experiment
-from sarl_cli.experiments.stats import final_evals, interval, paired_difference
+from sarl_cli.experiments.stats import final_evals, interval, paired_difference, quantity_rng
 from sarl_cli.repr_config import LEARNED_METHODS
 
 
@@ -127,7 +127,7 @@ def decide_robustness(run: Experiment, claim: Claim) -> Verdict:
     for n in counts:
         folder = run.policy_folder(run.group(env, "td3", n))
         success = np.array([f["success_rate"] for f in final_evals(folder)])
-        low, high = interval(success, rng, seeds)
+        low, high = interval(success, quantity_rng(folder, "final"), seeds)  # the table's
         finals.append(success)
         parts.append(
             f"{n} distractor{'s' * (n != 1)}: {success.mean():.2f} [{low:.2f}, {high:.2f}], "

@@ -18,6 +18,7 @@ from sarl_cli.experiments.stats import (
     final_outcome,
     interval,
     mean_or_dash,
+    quantity_rng,
 )
 from sarl_cli.repr_config import LEARNED_METHODS, REFERENCE_METHODS
 
@@ -97,7 +98,7 @@ def repr_sections(run: Experiment) -> list[dict]:
 
 
 # -- policies -------------------------------------------------------------------------------
-def policy_row(folder: Path, label: str, rng: np.random.Generator, parts: int = 1) -> str:
+def policy_row(folder: Path, label: str, parts: int = 1) -> str:
     """One run folder's row: its final outcome (success, or the return where the env reports
     none), episode length and excess steps, and its learning curve's mean."""
     finals = final_evals(folder)
@@ -105,8 +106,8 @@ def policy_row(folder: Path, label: str, rng: np.random.Generator, parts: int = 
     length = np.array([f["mean_length"] for f in finals])
     excess = np.array([f.get("mean_excess_steps", np.nan) for f in finals])
     curve, best3, _ = curve_stats(folder)
-    low, high = interval(outcome, rng, parts)
-    clow, chigh = interval(curve, rng, parts)
+    low, high = interval(outcome, quantity_rng(folder, "final"), parts)
+    clow, chigh = interval(curve, quantity_rng(folder, "curve"), parts)
     best = np.sort(outcome)[-3:].mean()  # higher is better for a success rate and a return
     italic = "*" if kind == "return" else ""
     return (
@@ -119,7 +120,6 @@ def policy_row(folder: Path, label: str, rng: np.random.Generator, parts: int = 
 
 def policy_rows(run: Experiment, env: str) -> list[str]:
     """The policy table of one env's groups."""
-    rng = np.random.default_rng(0)
     rows = list(POLICY_HEADER)
     for group in run.policy_groups(env):
         folder = run.policy_folder(group)
@@ -128,14 +128,13 @@ def policy_rows(run: Experiment, env: str) -> list[str]:
         if done < run.scale.policy_seeds:
             rows.append(f"| {label} | {done} of {run.scale.policy_seeds} finished |")
             continue
-        rows.append(policy_row(folder, label, rng, run.repr_seeds(group.env, group.method)))
+        rows.append(policy_row(folder, label, run.repr_seeds(group.env, group.method)))
     return rows
 
 
 def run_folder_rows(folders: list[Path]) -> list[str]:
     """The policy table of any run folders, of any env."""
-    rng = np.random.default_rng(0)
-    return [*POLICY_HEADER, *(policy_row(Path(f), Path(f).name, rng) for f in folders)]
+    return [*POLICY_HEADER, *(policy_row(Path(f), Path(f).name) for f in folders)]
 
 
 def planning_rows(run: Experiment) -> list[str]:

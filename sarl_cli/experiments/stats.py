@@ -6,6 +6,7 @@ report (:mod:`sarl_cli.experiments.report`) turn these numbers into verdicts and
 from __future__ import annotations
 
 import json
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,13 @@ def bootstrap_means(values: np.ndarray, rng: np.random.Generator, parts: int = 1
         total += (padded[rows[:, None], picks] * inside).sum(axis=1)
         count += n
     return total / count
+
+
+def quantity_rng(folder: Path, quantity: str) -> np.random.Generator:
+    """The bootstrap generator of one reported quantity of one run folder (``final``,
+    ``curve``), seeded by both names: wherever a report quotes that quantity, it quotes the
+    same interval, whatever was computed before it."""
+    return np.random.default_rng(zlib.crc32(f"{folder.name}:{quantity}".encode()))
 
 
 def interval(values: np.ndarray, rng: np.random.Generator, parts: int = 1) -> tuple[float, float]:
