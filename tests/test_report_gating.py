@@ -91,11 +91,16 @@ def test_oracle_that_learns_passes_and_one_that_does_not_gives_the_budget():
     assert oracle_problems("robot3", learnt, 2000) == []
     slow = [[(1000, 0.1), (2000, 0.5)], [(1000, 0.3), (2000, 0.7)]]
     (problem,) = oracle_problems("robot3", slow, 2000)
-    assert "final success on robot3 is 0.60" in problem
+    assert (
+        "final success on robot3 is 0.60 (< 0.8) in 2000 env steps, seeds 0 at 0.50, 1 at 0.70"
+        in problem
+    )
     assert "best mean success was 0.60 (step 2000) and its last evaluations read 0.20, 0.60" in (
         problem
     )
     assert problem.endswith("more than 2000 env steps per seed decide only if it still rises")
+    (problem,) = oracle_problems("robot3", [learnt[1], slow[0]], 2000)  # names the one seed
+    assert "is 0.75 (< 0.8) in 2000 env steps, seed 1 at 0.50 ending below it;" in problem
     unstable = [[(1000, 0.9), (2000, 0.5)], [(1000, 0.9), (2000, 0.6)]]
     (problem,) = oracle_problems("robot3", unstable, 2000)
     assert f"reached {ORACLE_SUCCESS} at step 1000 but did not stay" in problem

@@ -161,9 +161,14 @@ def oracle_problems(
             f"its best mean success was {best:.2f} (step {best_step}) and its last evaluations "
             f"read {last}: more than {budget} env steps per seed decide only if it still rises"
         )
+    low = [
+        f"{seed} at {curve[-1][1]:.2f}"
+        for seed, curve in enumerate(curves)  # a finished group's seeds 0..N-1, in order
+        if curve and curve[-1][1] < ORACLE_SUCCESS
+    ]
     problem = (
         f"{agent}'s final success on {env} is {final:.2f} (< {ORACLE_SUCCESS}) in {budget} "
-        f"env steps; {when}"
+        f"env steps, seed{'s' * (len(low) != 1)} {', '.join(low)} ending below it; {when}"
     )
     if longer:
         steps = max(step for curve in longer for step, _ in curve)
