@@ -71,7 +71,7 @@ def main() -> None:
         warm = PolicyConfig().batch_size  # agent steps until the replay holds a batch
         total = warm + args.steps
         config = PolicyConfig(algo="td3").replace(
-            steps=total * args.repeat,
+            steps=(total + 1) * args.repeat,  # one past the window: no last-step evaluation
             start_steps=warm * args.repeat,
             eval_every=2 * total * args.repeat,  # none in the timed window
             eval_episodes=1,

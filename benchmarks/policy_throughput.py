@@ -204,7 +204,9 @@ def main() -> None:
             rates = {"sarl": [], "sb3": []}
             for r in range(args.repeats):
                 folder = tmp / f"{algo}-{r}"
-                job = SeedJob(cfg, "sarl/Maze6-v0", {}, str(ckpt), file_sha256(ckpt), str(folder))
+                # the run evaluates once, at its last step: one episode, not the 20 below
+                timed = cfg.replace(eval_episodes=1)
+                job = SeedJob(timed, "sarl/Maze6-v0", {}, str(ckpt), file_sha256(ckpt), str(folder))
                 start = time.perf_counter()
                 run_seed(job)
                 rates["sarl"].append(args.steps / (time.perf_counter() - start))

@@ -65,13 +65,15 @@ def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, phase: str, args,
     """Wall seconds of one ``sarl fit-policy`` of the seeds, run from the sources in ``tree``
     (on ``PYTHONPATH``, from a folder without sources of its own), and the env steps it took.
 
-    ``train``: ``--steps`` steps per seed and no evaluation. ``eval``: the start steps only
+    ``train``: ``--steps`` steps per seed and one evaluation at the last step, which both
+    engines run (the current one evaluates at a run's last step whatever ``--eval-every``
+    says) and whose env steps are counted. ``eval``: the start steps only
     (random actions, one update) and then one greedy evaluation of ``eval_episodes`` per
     seed, from policies that both engines initialise alike (each seed's weights are drawn
     under ``torch.manual_seed(seed)``), so both play the same episodes.
     """
     steps = args.steps if phase == "train" else args.start_steps
-    every = 10**9 if phase == "train" else steps
+    every = steps  # one evaluation, at the end, in either phase
     command = [
         sys.executable, "-m", "sarl_cli", "fit-policy", "--repr", str(repr_path),
         "--algo", algo, "--seeds", str(args.seeds), "--workers", "1", "--steps", str(steps),
@@ -84,7 +86,7 @@ def fit_policy_seconds(tree: Path, repr_path: Path, algo: str, phase: str, args,
     seconds = time.perf_counter() - start
     if done.returncode:
         raise SystemExit(f"fit-policy from {tree} failed:\n{done.stderr[-2000:]}")
-    return seconds, args.seeds * steps + (phase == "eval") * eval_steps(out, args.eval_episodes)
+    return seconds, args.seeds * steps + eval_steps(out, args.eval_episodes)
 
 
 def eval_steps(out: Path, episodes: int) -> int:

@@ -136,7 +136,7 @@ def header_lines(work: Path) -> list[str]:
     td3 = metadata(folder(work, "td3", "sarl") / "seed-0" / "checkpoint.pt")
     ppo = metadata(folder(work, "sb3-ppo", "sarl") / "seed-0" / "checkpoint.pt")
     numerics, config = td3["numerics"], td3["config"]
-    evals = config["steps"] // config["eval_every"]
+    evals = -(-config["steps"] // config["eval_every"])  # and one at an off-grid last step
     return [
         "# Any policy gradient algorithm? PPO and SAC in sarl's latent action space",
         "",

@@ -269,7 +269,8 @@ def test_every_committed_report_renders_again_from_its_records_or_says_it_cannot
 
 
 def test_the_records_page_recomputes_a_committed_reports_interval():
-    """The records page's plain-Python example prints a row of the committed smoke report."""
+    """The records page's plain-Python example prints a row of the committed decisive report
+    (one whose interval is not all zeros, so another generator would print other bounds)."""
     import subprocess
     import sys
 
@@ -278,8 +279,8 @@ def test_the_records_page_recomputes_a_committed_reports_interval():
     printed = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
     ).stdout.strip()
-    report = (ROOT / "examples" / "RESULTS-smoke.md").read_text()
-    assert f"| maze14-td3-sarl | 3 | {printed} |" in report
+    report = (ROOT / "examples" / "RESULTS-decisive.md").read_text()
+    assert f"| maze14-dqn-random (calibration) | 10 | {printed} |" in report
 
 
 @SLOW_RUN

@@ -17,6 +17,7 @@ from sarl_cli.experiments.diagnostics import (
     representation_problems,
     thresholds_text,
 )
+from sarl_cli.experiments.evidence import mean_metrics
 
 GOOD_SARL = {"action_accuracy": 1.0, "probe_r2": 0.99}
 
@@ -74,6 +75,8 @@ def test_a_failing_diagnostic_names_the_seeds_that_fail_it():
         seeds[2] | {"action_accuracy": 0.97}
     ]
     mean = {"action_accuracy": 2.97 / 3, "probe_r2": 0.99}
+    each = [{"action_accuracy": 0.99, "probe_r2": 0.95}] * 3  # their float mean is 0.98999...
+    assert representation_problems("maze14", "sarl", mean_metrics(each), each) == []
     (problem,) = representation_problems("maze14", "sarl", mean, almost)
     assert problem.endswith(
         "is 0.99 over its seeds, but every fit must reach 0.99; seed 2 at 0.97 fails"

@@ -1126,6 +1126,7 @@ def test_a_paired_difference_cancels_what_the_paired_seeds_share():
         ([(-0.05, 0.30), (-0.09, 0.10)], "supported"),
         ([(-0.05, 0.30), (-0.50, -0.20)], "not supported"),
         ([(-0.30, 0.44), (-0.40, 0.13)], "not shown"),  # the decisive scale's reading
+        ([], "not shown"),  # a scale without unseen distractors reads nothing
     ],
 )
 def test_claim_3_reads_the_intervals_of_the_change_not_its_means(intervals, verdict):

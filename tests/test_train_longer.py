@@ -53,6 +53,18 @@ def test_a_finished_run_extends_to_the_bits_of_one_trained_in_one_go(tiny_policy
     evals = [json.loads(line) for line in logs["evals.jsonl"].splitlines()]
     assert [e["env_step"] for e in evals] == [200, 400, 600, 700]  # 700: the final policy
 
+    # a shorter run that ended off the evaluation grid keeps the evaluation it ended with;
+    # everything it trained is still the one-go run's
+    off_grid = tmp_path / "off-grid"
+    assert fit(rep, off_grid, 300).exit_code == 0
+    assert fit(rep, off_grid, 700, "--resume").exit_code == 0
+    logs, _, state = seed_files(off_grid, 0)
+    one_go_logs, _, one_go_state = seed_files(once, 0)
+    assert all(torch.equal(state[k], one_go_state[k]) for k in one_go_state)
+    assert logs["episodes.jsonl"] == one_go_logs["episodes.jsonl"]
+    evals = [json.loads(line)["env_step"] for line in logs["evals.jsonl"].splitlines()]
+    assert evals == [200, 300, 400, 600, 700]
+
 
 @pytest.mark.slow
 def test_extending_twice_records_each_extension(tiny_policy_setup, tmp_path):

@@ -160,8 +160,9 @@ def decide_robustness(run: Experiment, claim: Claim) -> Verdict:
 def robustness_verdict(intervals: list[tuple[float, float]], margin: float) -> str:
     """Claim 3 from the intervals of the change in success with each distractor count:
     ``supported`` when every one lies above −``margin``, ``not supported`` when one lies
-    wholly below it, else ``not shown`` (the data cannot tell)."""
-    if all(low > -margin for low, _ in intervals):
+    wholly below it, else ``not shown`` (the data cannot tell, or there is no count to
+    read)."""
+    if intervals and all(low > -margin for low, _ in intervals):
         return "supported"
     if any(high < -margin for _, high in intervals):
         return "not supported"

@@ -62,14 +62,16 @@ def representation_problems(
     env: str, method: str, metrics: dict[str, float], seeds: Sequence[dict[str, float]] = ()
 ) -> list[str]:
     """Why a representation is not yet what its claim needs (empty when it passes). Each
-    diagnostic must hold on ``metrics``, the mean over the seeds its policies train on, and on
-    each of ``seeds`` (each seed's metrics, in seed order), since every fit's policies enter
-    the verdict; the seeds that fail are named, so a reader sees which fits to rerun."""
+    diagnostic must hold on each of ``seeds`` (each seed's metrics, in seed order), since every
+    fit's policies enter the verdict, or with one seed or none on ``metrics``, the mean over
+    the seeds its policies train on; the seeds that fail are named, so a reader sees which
+    fits to rerun."""
     problems = []
     for key, label, threshold in _diagnostics(env, method, metrics):
         value = metrics.get(key)
         which = _failing_seeds(key, threshold, seeds)
-        if _passes(value, threshold) and not which:
+        # with several seeds, each passing decides (their float mean may round below)
+        if not which and (len(seeds) > 1 or _passes(value, threshold)):
             continue
         shown = "missing" if value is None else f"{value:.2f}"
         if _passes(value, threshold):  # the mean passes, but a fit does not

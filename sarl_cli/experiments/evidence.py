@@ -41,8 +41,8 @@ def mean_metrics(seeds: list[dict[str, float]]) -> dict[str, float]:
 
 
 def repr_problems(run: Experiment, env: str, method: str) -> list[str]:
-    """The diagnostics a method's representations fail on ``env``, on the mean over their
-    seeds, each naming the seeds that fail it."""
+    """The diagnostics a method's representations fail on ``env``, on each of their seeds,
+    each naming the seeds that fail it."""
     seeds = seed_repr_metrics(run, env, method)
     return representation_problems(env, method, mean_metrics(seeds), seeds)
 

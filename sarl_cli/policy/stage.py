@@ -314,7 +314,7 @@ def fit_policies(
         progress.log(
             f"{resolved.env_id}'s episodes last {resolved.max_episode_steps} env steps: "
             f"evaluating {config.eval_episodes} episodes every {config.eval_every} env steps "
-            "(--eval-every and --set eval_episodes=N set them)"
+            "and at the last (--eval-every and --set eval_episodes=N set them)"
         )
     check_repeat_multiples(config, env_obs.get("action_repeat", 1))
     actions = check_env_builds(resolved, kwargs, env_obs)  # bad values first, named as such

@@ -4,7 +4,7 @@ seed folder.
 The model learns on the env rebuilt from the dataset's recipe and seen through the
 representation (:mod:`sarl_cli.wrappers`); SB3 runs its own loop, and sarl keeps its books
 beside it: each episode's record (:class:`_Recorded`), a greedy evaluation every
-``eval_every`` env steps from the fixed starts every sarl algorithm uses
+``eval_every`` env steps and at the last step, from the fixed starts every sarl algorithm uses
 (:class:`~sarl_cli.policy.engine.evaluation.GroupEvaluator`), with SB3's latest ``train/`` values
 as its update metrics, and at the end the checkpoint, provenance and TensorBoard events that
 ``plot curves``, ``load_policy`` and the reports read. Training stops at exactly ``steps``
