@@ -53,9 +53,15 @@ def test_a_finished_run_extends_to_the_bits_of_one_trained_in_one_go(tiny_policy
     evals = [json.loads(line) for line in logs["evals.jsonl"].splitlines()]
     assert [e["env_step"] for e in evals] == [200, 400, 600, 700]  # 700: the final policy
 
-    # a shorter run that ended off the evaluation grid keeps the evaluation it ended with;
-    # everything it trained is still the one-go run's
-    off_grid = tmp_path / "off-grid"
+
+@pytest.mark.slow
+def test_an_extension_from_off_the_evaluation_grid_keeps_the_evaluation_it_ended_with(
+    tiny_policy_setup, tmp_path
+):
+    """A run that ended at 300 steps (--eval-every 200) evaluated there; trained on to 700 it
+    keeps that evaluation, and everything it trained is still the one-go run's."""
+    rep, once, off_grid = tiny_policy_setup["sarl"], tmp_path / "once", tmp_path / "off-grid"
+    assert fit(rep, once, 700).exit_code == 0
     assert fit(rep, off_grid, 300).exit_code == 0
     assert fit(rep, off_grid, 700, "--resume").exit_code == 0
     logs, _, state = seed_files(off_grid, 0)
