@@ -70,8 +70,8 @@ def representation_problems(
     for key, label, threshold in _diagnostics(env, method, metrics):
         value = metrics.get(key)
         which = _failing_seeds(key, threshold, seeds)
-        # with several seeds, each passing decides (their float mean may round below)
-        if not which and (len(seeds) > 1 or _passes(value, threshold)):
+        # with several seeds each must pass (their float mean may round below the threshold)
+        if (not which) if len(seeds) > 1 else _passes(value, threshold):
             continue
         shown = "missing" if value is None else f"{value:.2f}"
         if _passes(value, threshold):  # the mean passes, but a fit does not

@@ -77,9 +77,11 @@ def repr_table(run: Experiment, env: str, methods: tuple[str, ...]) -> list[str]
 
 def spread(values: np.ndarray) -> str:
     """A table cell: mean ± std over seeds, one seed's value alone, or – for none."""
+    if len(values) == 0:
+        return "–"
     if len(values) == 1:
         return f"{values[0]:.3f}"
-    return f"{values.mean():.3f} ± {values.std():.3f}" if len(values) else "–"
+    return f"{values.mean():.3f} ± {values.std():.3f}"
 
 
 def repr_sections(run: Experiment) -> list[dict]:
