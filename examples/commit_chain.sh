@@ -21,10 +21,12 @@ report="examples/RESULTS-$scale.md"
 records="examples/records/$scale"
 cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), family $(grep -m1 'cpu family' /proc/cpuinfo | cut -d: -f2 | xargs)"
 what="Records: $scale chain ${SARL_CHAIN:-(by hand)} ($cpu)"
+# One && chain: `set -e` does not act inside an `if` condition, so a failed render on a line of
+# its own would be passed over and the records committed under "rendered again".
 render() {
   env PYTHONPATH="$PWD" python -m sarl_cli reproduce --scale "$scale" --report-only \
-    --report "$report" >/dev/null
-  env PYTHONPATH="$PWD" python examples/sync_readme.py >/dev/null
+    --report "$report" >/dev/null &&
+    env PYTHONPATH="$PWD" python examples/sync_readme.py >/dev/null
 }
 if render; then
   synced=$(env PYTHONPATH="$PWD" python -c \

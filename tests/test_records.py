@@ -338,3 +338,54 @@ def test_chains_that_name_none_of_the_scale_and_a_bad_budget_are_one_line(tmp_pa
     bad = invoke(*args, "--budget", "0")
     assert bad.exit_code != 0 and "--budget must be positive" in bad.output
     assert not (tmp_path / "w" / "records").exists()
+
+
+def test_commit_chain_commits_the_records_alone_when_the_report_does_not_render(tmp_path):
+    """``examples/commit_chain.sh``, a job's hook, must not commit under "rendered again" when
+    the render failed (its first command failing inside an ``if`` once passed unnoticed): the
+    records land alone, with a message that says so, and nothing else is committed."""
+    import os
+    import subprocess
+    import sys
+
+    repo = tmp_path / "repo"
+    (repo / "examples").mkdir(parents=True)
+    shutil.copy(ROOT / "examples" / "commit_chain.sh", repo / "examples" / "commit_chain.sh")
+    # The render's last step succeeds here, so only the report's own failure can stop it.
+    (repo / "examples" / "sync_readme.py").write_text("")
+    env = {
+        **os.environ,
+        "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+        "GIT_AUTHOR_NAME": "t",
+        "GIT_AUTHOR_EMAIL": "t@example.org",
+        "GIT_COMMITTER_NAME": "t",
+        "GIT_COMMITTER_EMAIL": "t@example.org",
+        "SARL_CHAIN": "no-such-chain",
+    }
+
+    def git(*args):
+        return subprocess.run(
+            ["git", *args], cwd=repo, env=env, capture_output=True, text=True, check=True
+        ).stdout
+
+    git("init", "-q")
+    git("add", "-A")
+    git("commit", "-q", "-m", "start")
+    record = repo / "examples" / "records" / "no-such-scale" / "chains" / "x.json.gz"
+    record.parent.mkdir(parents=True)
+    record.write_bytes(gzip.compress(b"{}"))
+    (repo / "examples" / "unrelated.txt").write_text("not a record")
+
+    done = subprocess.run(
+        ["bash", "examples/commit_chain.sh", "no-such-scale"],
+        cwd=repo,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "did not render" in done.stderr
+    assert git("log", "-1", "--format=%s").strip().endswith("(its report not rendered again)")
+    assert git("show", "--name-only", "--format=", "HEAD").split() == [
+        "examples/records/no-such-scale/chains/x.json.gz"
+    ]
