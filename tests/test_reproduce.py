@@ -536,9 +536,19 @@ def test_the_continuous_section_compares_success_and_gates_on_the_decoder_r2(tmp
     text = _report(run)
     assert f"{sac_line}supported.** robot-continuous: mean success ratio" in text
     assert "latent SAC − latent TD3 = +" in text  # the higher success ratio
+    # SAC and latent TD3 both train on sarl: mdp-h failing its diagnostics gates only the
+    # comparison that reads it.
+    _sidecar(run.representation(env, "mdp-h", 0), {"metrics": {"probe_r2": 0.3}})
+    text = _report(run)
+    assert (
+        "**Latent TD3 learns faster than TD3 on the raw actions: not decided at this scale.**"
+        in text
+    )
+    assert f"{sac_line}supported.**" in text
     _sidecar(run.representation(env, "sarl", 0), {"metrics": {"probe_r2": 0.6, "decoder_r2": 0.5}})
     text = _report(run)
-    assert "not decided at this scale" in text and "decoder R² on robot-continuous is 0.50" in text
+    assert f"{sac_line}not decided at this scale" in text
+    assert "decoder R² on robot-continuous is 0.50" in text
 
 
 def _maze14_episodes(length: float):

@@ -113,30 +113,31 @@ def sensitivity(run: Experiment, env: str) -> dict:
 
 
 def continuous(run: Experiment, env: str) -> dict:
-    """Latent TD3 (sarl) against TD3 on the env's own box (mdp-h's latent states), with TD3 on
-    the oracle as the calibration, gated like the discrete claims; and latent SAC against the
-    same latent TD3, under the same gate."""
+    """Latent TD3 (sarl) against TD3 on the env's own box (mdp-h's latent states), and latent
+    SAC against the same latent TD3, each with TD3 on the oracle as the calibration and gated
+    like the discrete claims on the representations it reads."""
     latent, raw, oracle, sac = run.policy_groups(env)
     shown = {"env": env, "robot": env.startswith("robot"), **published(run, env)}
-    needs = [(env, "sarl"), (env, "mdp-h")]
-    missing = waiting_for(run, [latent, raw, oracle], needs)
-    if missing:
-        waiting = pending(waiting_for(run, [latent, raw, oracle, sac], needs))
-        return {**shown, "verdict": pending(missing), "sac": waiting}
-    problems = continuous_problems(run, env, oracle)
-    td3_folder = run.policy_folder(latent)
+    return {
+        **shown,
+        "verdict": box_comparison(
+            run, (latent, raw), oracle, names=("latent TD3", "TD3 on raw actions")
+        ),
+        "sac": box_comparison(run, (sac, latent), oracle, names=("latent SAC", "latent TD3")),
+    }
+
+
+def box_comparison(run: Experiment, pair: tuple, oracle, names: tuple[str, str]) -> tuple:
+    """``pair``'s first group against its second on a box env: waiting for the chains that make
+    either or the calibration, else measured and gated on the methods the two train on."""
+    env, methods = pair[0].env, list(dict.fromkeys(group.method for group in pair))
+    if missing := waiting_for(run, [*pair, oracle], [(env, method) for method in methods]):
+        return pending(missing)
     measured = compare_runs(
-        td3_folder, run.policy_folder(raw), env, names=("latent TD3", "TD3 on raw actions"),
-        parts=repr_parts(run, latent, raw),
+        run.policy_folder(pair[0]), run.policy_folder(pair[1]), env, names=names,
+        parts=repr_parts(run, *pair),
     )  # fmt: skip
-    if missing := waiting_for(run, [sac]):
-        against_td3 = pending(missing)
-    else:
-        against_td3 = gate(*compare_runs(
-            run.policy_folder(sac), td3_folder, env, names=("latent SAC", "latent TD3"),
-            parts=repr_parts(run, sac, latent),
-        ), problems)  # fmt: skip
-    return {**shown, "verdict": gate(*measured, problems), "sac": against_td3}
+    return gate(*measured, continuous_problems(run, env, oracle, methods))
 
 
 #: How the published table names the box groups (algo, method).
@@ -184,12 +185,11 @@ def published(run: Experiment, env: str) -> dict:
     return {"published": [*rows, *ours], "spent": spent}
 
 
-def continuous_problems(run: Experiment, env: str, oracle) -> list[str]:
-    """What keeps a box env's comparisons undecided: sarl's and mdp-h's diagnostics, and the
-    oracle TD3 calibration (its success where the env reports one, else that it learns)."""
-    problems = [
-        problem for method in ("sarl", "mdp-h") for problem in repr_problems(run, env, method)
-    ]
+def continuous_problems(run: Experiment, env: str, oracle, methods) -> list[str]:
+    """What keeps a box env's comparison undecided: the diagnostics of the ``methods`` its
+    policies train on, and the oracle TD3 calibration (its success where the env reports one,
+    else that it learns)."""
+    problems = [problem for method in methods for problem in repr_problems(run, env, method)]
     folder = run.policy_folder(oracle)
     if reports_success(folder):
         curves = success_curves(folder)
