@@ -187,6 +187,21 @@ def test_a_chain_longer_than_a_job_runs_its_fit_then_its_policies_until_the_dead
     assert "left part-way: a at fit-policy a (stopped at the deadline; its seeds resume)" in out
 
 
+def test_a_chain_that_runs_over_its_estimate_is_stopped_at_the_deadline(job, capsys):
+    """A chain admitted whole (its estimate fits) whose policy task takes longer than
+    estimated stops at the deadline like a part-way one, unrecorded, and resumes later: the
+    budget is a promise about when the job ends."""
+    fake = job({"fit-policy a": 10}, job_minutes=60)
+    chain = Chain("a", "maze6", "sarl", 0, (policy_task("fit-policy a"),))
+    plan = fake.plan([chain])
+    plan.reestimate = None  # the estimate stays at 10 minutes
+    fake.minutes["fit-policy a"] = 300  # what it really takes
+    assert runner.run_chains_local([chain], plan, jobs=1) == []
+    assert fake.calls == [("fit-policy a", fake.deadline)]
+    assert plan.part_way == {"a": "fit-policy a"} and fake.store.names() == []
+    assert "left part-way: a at fit-policy a (stopped at the deadline" in capsys.readouterr().out
+
+
 def test_the_chains_a_job_can_finish_run_before_one_longer_than_a_job(job):
     """A long chain first in the claims' order still waits for the short one behind it: run
     part-way it would hold the job's one slot until the deadline."""

@@ -232,24 +232,23 @@ def run_on_record(command: str, chain: str, records: Path) -> None:
 
 
 def run_chain(
-    chain: Chain, plan: ChainRun, quiet: bool, mode: str = WHOLE
+    chain: Chain, plan: ChainRun, quiet: bool, mode: str = WHOLE, stoppable: bool = True
 ) -> tuple[dict, dict, float] | None:
     """Run a chain's unfinished tasks in order, then read its record from the work folder:
-    (the record, the code records it names, its wall minutes). :data:`PART_WAY`: each task
-    only where :meth:`ChainRun.why_not_start` allows, a resumable one until the deadline;
-    None where it stops before its end."""
+    (the record, the code records it names, its wall minutes); None where it stops before its
+    end. A resumable task runs until the deadline where the chain is ``stoppable`` (a local
+    job, whose work folder stays), so a chain that runs over its estimate is left part-way
+    rather than past the budget. :data:`PART_WAY`: each task only where
+    :meth:`ChainRun.why_not_start` allows."""
     from sarl_cli.experiments.chains import chain_record
     from sarl_cli.experiments.figures import fit_points
 
     started = time.monotonic()
     ex = plan.experiment
     for task in chain.tasks:
-        stop_at = None
-        if mode == PART_WAY:
-            why = plan.why_not_start(task)
-            if why is not None:
-                return plan.leave(chain, task, why)
-            stop_at = plan.deadline if resumable(task) else None
+        if mode == PART_WAY and (why := plan.why_not_start(task)) is not None:
+            return plan.leave(chain, task, why)
+        stop_at = plan.deadline if stoppable and resumable(task) else None
         if run_task(task, plan.decide, ex.work, quiet, stop_at).stopped:
             what = "its seeds resume" if task.kind == "fit-policy" else "its epochs are kept"
             return plan.leave(chain, task, f"stopped at the deadline; {what}")
@@ -316,7 +315,7 @@ def run_chains_ray(order: list[Chain], plan: ChainRun, address: str | None) -> l
         return run_task(task, plan.decide, plan.experiment.work, quiet=True)
 
     def remote_chain(chain: Chain) -> tuple[dict, dict, float]:
-        return run_chain(chain, plan, quiet=True)
+        return run_chain(chain, plan, quiet=True, stoppable=False)
 
     ray = connect_ray(address)
     collects = dict.fromkeys(t for c in order for t in c.tasks if t.kind == "collect")
