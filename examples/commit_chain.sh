@@ -32,7 +32,12 @@ if render; then
   synced=$(env PYTHONPATH="$PWD" python -c \
     'from sarl_cli.experiments.summary import CLAIMS_REPORT, SYNCED; print(*SYNCED, CLAIMS_REPORT)')
   # shellcheck disable=SC2086  # the synced paths are plain relative paths, one per word
-  paths=("$records" "$report" "examples/figures-$scale" $synced)
+  paths=()  # git refuses a pathspec that matches nothing: a scale with no figures yet has none
+  for path in "$records" "$report" "examples/figures-$scale" $synced; do
+    if [ -e "$path" ] || git ls-files --error-unmatch -- "$path" >/dev/null 2>&1; then
+      paths+=("$path")
+    fi
+  done
   git add -A -- "${paths[@]}"
   git diff --cached --quiet -- "${paths[@]}" ||  # nothing new: an earlier call committed it
     git commit -q -m "$what, with its report rendered again" -- "${paths[@]}"

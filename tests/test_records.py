@@ -255,7 +255,8 @@ def test_every_committed_report_renders_again_from_its_records_or_says_it_cannot
     shutil.copy(path, copy)
     shutil.copytree(path.parent / "records" / scale, tmp_path / "records" / scale)
     figures = f"figures-{scale}"
-    shutil.copytree(path.parent / figures, tmp_path / figures)
+    if (path.parent / figures).exists():  # an unfinished scale may have drawn none yet
+        shutil.copytree(path.parent / figures, tmp_path / figures)
     args = ["--scale", scale, "--report-only", "--report", str(copy)]
     result = invoke(*args)
     assert result.exit_code == 0, result.output
